@@ -1,0 +1,94 @@
+"""Build the project's FMUs with pythonfmu, and find them.
+
+Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
+with the ``shiftact`` package in its resources. A build is redone only when
+the hash of its inputs (script, package, pythonfmu version) changes.
+"""
+
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SOURCES = REPO / "fmu_sources"
+PACKAGE = SOURCES / "shiftact"
+LOADER = SOURCES / "_isolated_import.py"
+BUILD_DIR = Path(os.environ.get("COSIM_FMU_DIR", REPO / "build" / "fmus"))
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def available():
+    """Names of the FMUs that have a slave script."""
+    return sorted(p.stem for p in SOURCES.glob("*.py") if not p.stem.startswith("_"))
+
+
+def _inputs_hash(name):
+    import pythonfmu
+    digest = hashlib.sha256(pythonfmu.__version__.encode())
+    files = [SOURCES / f"{name}.py", LOADER] + sorted(
+        p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+    for path in files:
+        digest.update(str(path.relative_to(SOURCES)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def fmu_path(name, build_dir=None):
+    return Path(build_dir or BUILD_DIR) / f"{name}.fmu"
+
+
+def build(name, force=False, build_dir=None, quiet=False):
+    """Build one FMU unless it is up to date; returns (path, rebuilt)."""
+    if name not in available():
+        raise BuildError(f"no FMU source named {name!r} (have: {', '.join(available())})")
+    out_dir = Path(build_dir or BUILD_DIR)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = fmu_path(name, out_dir)
+    stamp = target.with_suffix(".fmu.sha256")
+    digest = _inputs_hash(name)
+    if not force and target.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+        return target, False
+    if not quiet:
+        print(f"building {target.name} ...", file=sys.stderr, flush=True)
+    code = ("import sys; from pythonfmu.builder import FmuBuilder; "
+            "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2], project_files=sys.argv[3:])")
+    # A fresh interpreter per build: pythonfmu imports the slave module to
+    # write the model description, and a stale module must not leak in.
+    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
+        built = Path(tmp) / target.name
+        proc = subprocess.run([sys.executable, "-c", code, str(SOURCES / f"{name}.py"),
+                               str(built), str(PACKAGE), str(LOADER)], capture_output=True, text=True,
+                              cwd=SOURCES)
+        if proc.returncode != 0 or not built.is_file():
+            raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
+        os.replace(built, target)
+    stamp.write_text(digest + "\n")
+    return target, True
+
+
+def ensure(names, build_dir=None):
+    """Paths of the named FMUs, building any that are missing or stale."""
+    return {n: build(n, build_dir=build_dir)[0] for n in names}
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {available()})")
+    ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    ap.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
+    args = ap.parse_args(argv)
+    try:
+        for name in args.names or available():
+            path, rebuilt = build(name, force=args.force, build_dir=args.out)
+            print(f"{'built' if rebuilt else 'up to date'}: {path}")
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0

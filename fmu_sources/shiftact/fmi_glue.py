@@ -1,0 +1,189 @@
+"""Thin pythonfmu adapter shared by every FMU of this project.
+
+A slave module says ``from shiftact.fmi_glue import Fmi2Slave`` and declares
+``class Model(Fmi2Slave):`` (pythonfmu's loader finds the slave class by that
+literal text), sets ``INTERFACE`` and implements three hooks:
+
+- ``make_core(params)``: build the model core from the parameter dict,
+- ``core_step(t, h)``: advance it, reading inputs from ``self.values``,
+- ``core_outputs()``: dict of output values.
+The core provides ``get_state()``/``set_state(s)`` (JSON-able lists) for
+FMU-state save, restore and serialization.
+
+Values live in one list indexed by value reference, so get/set are list
+indexing. Bad input never raises (pythonfmu turns exceptions into fmi2Fatal):
+it is logged with fmi2Error naming the variable, and the next doStep, or
+exitInitializationMode for parameters, reports failure.
+"""
+
+import math
+from pathlib import Path
+
+from pythonfmu import Fmi2Slave as _PythonFmuSlave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Real
+
+from . import model_description
+from .interface import INPUT, OUTPUT, PARAMETER
+
+_CAUSALITY = {PARAMETER: Fmi2Causality.parameter, INPUT: Fmi2Causality.input,
+              OUTPUT: Fmi2Causality.output}
+_VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+                "continuous": Fmi2Variability.continuous}
+_TIME_TOL = 1e-9  # relative tolerance when comparing communication points
+
+
+class InitializationError(Exception):
+    """Parameters were rejected; the message names them and their ranges."""
+
+
+class Fmi2Slave(_PythonFmuSlave):
+    INTERFACE = None
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        itf = self.INTERFACE
+        self.modelName = itf.model_name
+        self.description = itf.description
+        self.author = model_description.AUTHOR
+        self.license = model_description.LICENSE
+        self.version = model_description.VERSION
+        self.values = [0.0 if v.start is None else float(v.start) for v in itf.variables]
+        self._vr = {v.name: vr for vr, v in enumerate(itf.variables)}
+        self._causality = [v.causality for v in itf.variables]
+        self._input_vrs = [vr for vr, c in enumerate(self._causality) if c == INPUT]
+        self._output_vrs = [vr for vr, c in enumerate(self._causality) if c == OUTPUT]
+        self._output_names = [itf.variables[vr].name for vr in self._output_vrs]
+        for vr, v in enumerate(itf.variables):
+            self.register_variable(Real(
+                v.name, causality=_CAUSALITY[v.causality], variability=_VARIABILITY[v.variability],
+                description=v.description,
+                getter=(lambda vr=vr: self.values[vr]),
+                setter=(lambda x, vr=vr: self._set_one(vr, x))), nested=False)
+        self.core = None
+        self.time = 0.0
+        self.failed = None        # reason once the instance can no longer step
+        self._bad_inputs = {}     # vr -> offending value, until the next doStep
+        self._initialized = False
+        self._refresh_outputs()
+
+    # ---- hooks ---------------------------------------------------------
+    def make_core(self, params):
+        raise NotImplementedError
+
+    def core_step(self, t, h):
+        raise NotImplementedError
+
+    def core_outputs(self):
+        raise NotImplementedError
+
+    # ---- helpers for the hooks -----------------------------------------
+    def value(self, name):
+        return self.values[self._vr[name]]
+
+    def parameters(self):
+        return {n: self.values[self._vr[n]] for n in self.INTERFACE.names(PARAMETER)}
+
+    def _refresh_outputs(self):
+        if self.core is None:
+            self.core = self.make_core(self.parameters())
+        out = self.core_outputs()
+        for vr, name in zip(self._output_vrs, self._output_names):
+            self.values[vr] = out[name]
+
+    # ---- FMI entry points ----------------------------------------------
+    def _set_one(self, vr, x):
+        c = self._causality[vr]
+        name = self.INTERFACE.variables[vr].name
+        if c == OUTPUT:
+            self.log(f"{name} is an output and cannot be set", Fmi2Status.error)
+            return
+        if c == PARAMETER and self._initialized:
+            self.log(f"parameter {name} is fixed and cannot be set after initialization",
+                     Fmi2Status.error)
+            self.failed = self.failed or f"parameter {name} set after initialization"
+            return
+        x = float(x)
+        if c == INPUT and not math.isfinite(x):
+            self.log(f"input {name} = {x!r} is not finite; the next doStep is refused",
+                     Fmi2Status.error)
+            self._bad_inputs[vr] = x
+            return
+        self._bad_inputs.pop(vr, None)
+        self.values[vr] = x
+
+    def get_real(self, vrs):
+        v = self.values
+        return [v[r] for r in vrs]
+
+    def set_real(self, vrs, values):
+        for vr, x in zip(vrs, values):
+            self._set_one(vr, x)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = start_time
+
+    def exit_initialization_mode(self):
+        params = self.parameters()
+        problems = self.INTERFACE.check_parameters(params) + self.check_parameters(params)
+        if problems:
+            for msg in problems:
+                self.log(msg, Fmi2Status.error)
+            self.failed = "; ".join(problems)
+            raise InitializationError(self.failed)
+        self.core = self.make_core(params)
+        self._refresh_outputs()
+        self._initialized = True
+
+    def check_parameters(self, params):
+        """Cross-parameter checks of a model (messages); none by default."""
+        return []
+
+    def do_step(self, current_time, step_size):
+        if self.failed:
+            self.log(f"doStep refused: {self.failed}", Fmi2Status.error)
+            return False
+        if self._bad_inputs:
+            names = ", ".join(f"{self.INTERFACE.variables[vr].name} = {x!r}"
+                              for vr, x in sorted(self._bad_inputs.items()))
+            self.log(f"doStep refused: non-finite input {names}", Fmi2Status.error)
+            return False
+        if not step_size > 0.0:
+            self.log(f"doStep refused: communication step size {step_size!r} must be > 0",
+                     Fmi2Status.error)
+            return False
+        if abs(current_time - self.time) > _TIME_TOL * max(1.0, abs(self.time)):
+            self.log(f"doStep refused: currentCommunicationPoint {current_time!r} does not "
+                     f"match the FMU time {self.time!r}", Fmi2Status.error)
+            return False
+        self.core_step(current_time, step_size)
+        self.time = current_time + step_size
+        self._refresh_outputs()
+        bad = [n for vr, n in zip(self._output_vrs, self._output_names)
+               if not math.isfinite(self.values[vr])]
+        if bad:
+            self.failed = f"outputs {', '.join(bad)} became non-finite at t = {self.time!r}"
+            self.log(self.failed, Fmi2Status.error)
+            return False
+        return True
+
+    # ---- FMU state -----------------------------------------------------
+    def _get_fmu_state(self):
+        return {"values": list(self.values), "time": self.time, "failed": self.failed,
+                "initialized": self._initialized, "core": self.core.get_state()}
+
+    def _set_fmu_state(self, state):
+        self.values = list(state["values"])
+        self.time = state["time"]
+        self.failed = state["failed"]
+        self._initialized = state["initialized"]
+        self._bad_inputs = {}
+        self.core = self.make_core(self.parameters())
+        self.core.set_state(state["core"])
+
+    # ---- model description ---------------------------------------------
+    def to_xml(self, model_options=None):
+        root = Path(self.resources) if self.resources else Path(__file__).resolve().parent
+        sources = sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+        guid = model_description.content_guid(self.INTERFACE, [p.read_bytes() for p in sources])
+        return model_description.build(self.INTERFACE, guid)

@@ -1,0 +1,118 @@
+"""Declarative FMU interfaces: one table per model, the single source for the
+FMI variables, the modelDescription (units, ranges, structure) and the docs.
+
+Standard library only: this module ships inside every FMU's resources.
+"""
+
+PARAMETER = "parameter"
+INPUT = "input"
+OUTPUT = "output"
+LOCAL = "local"
+
+
+class Var:
+    """One FMI 2.0 Real variable.
+
+    ``start`` is the default (parameters, inputs); ``lo``/``hi`` are the valid
+    range written as min/max and enforced at initialization for parameters
+    (``lo_open``/``hi_open`` make a bound exclusive, which FMI cannot express).
+    """
+
+    __slots__ = ("name", "causality", "start", "unit", "description", "lo", "hi",
+                 "lo_open", "hi_open", "variability")
+
+    def __init__(self, name, causality, start=None, unit="1", description="",
+                 lo=None, hi=None, lo_open=False, hi_open=False, variability=None):
+        self.name = name
+        self.causality = causality
+        self.start = start
+        self.unit = unit
+        self.description = description
+        self.lo = lo
+        self.hi = hi
+        self.lo_open = lo_open
+        self.hi_open = hi_open
+        if variability is None:
+            variability = {PARAMETER: "fixed", INPUT: "continuous",
+                           OUTPUT: "continuous", LOCAL: "continuous"}[causality]
+        self.variability = variability
+
+    def range_text(self):
+        """Human-readable valid range, e.g. '(0, inf)' or '[-1, 1]'."""
+        lo = "-inf" if self.lo is None else repr(self.lo)
+        hi = "inf" if self.hi is None else repr(self.hi)
+        left = "(" if (self.lo is None or self.lo_open) else "["
+        right = ")" if (self.hi is None or self.hi_open) else "]"
+        return f"{left}{lo}, {hi}{right}"
+
+    def violates(self, value):
+        """True when ``value`` lies outside the valid range (or is not finite)."""
+        if value != value or value in (float("inf"), float("-inf")):
+            return True
+        if self.lo is not None and (value < self.lo or (self.lo_open and value == self.lo)):
+            return True
+        if self.hi is not None and (value > self.hi or (self.hi_open and value == self.hi)):
+            return True
+        return False
+
+
+# Units used by the interfaces: name -> (SI base-unit exponents, display units).
+# Exponents follow FMI 2.0 BaseUnit attributes (kg, m, s, A, K, mol, cd, rad).
+UNITS = {
+    "1": ({}, ()),
+    "m": ({"m": 1}, (("mm", 1000.0),)),
+    "m/s": ({"m": 1, "s": -1}, (("mm/s", 1000.0),)),
+    "m/s2": ({"m": 1, "s": -2}, (("mm/s2", 1000.0),)),
+    "m/s3": ({"m": 1, "s": -3}, ()),
+    "s": ({"s": 1}, (("ms", 1000.0),)),
+    "1/s": ({"s": -1}, ()),
+    "1/s2": ({"s": -2}, ()),
+    "s3/m": ({"m": -1, "s": 3}, ()),
+    "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, ()),
+    "A": ({"A": 1}, ()),
+    "N": ({"kg": 1, "m": 1, "s": -2}, ()),
+    "N/m": ({"kg": 1, "s": -2}, ()),
+    "N.s/m": ({"kg": 1, "s": -1}, ()),
+    "Ohm": ({"kg": 1, "m": 2, "s": -3, "A": -2}, ()),
+    "H": ({"kg": 1, "m": 2, "s": -2, "A": -2}, ()),
+    "V.s/rad": ({"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1}, ()),
+    "N.m/A": ({"kg": 1, "m": 2, "s": -2, "A": -1}, ()),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, ()),
+    "kg.m2": ({"kg": 1, "m": 2}, ()),
+    "kg": ({"kg": 1}, ()),
+    "rad/s": ({"rad": 1, "s": -1}, (("rpm", 60.0 / (2.0 * 3.141592653589793)),)),
+}
+
+
+class Interface:
+    """The variables of one model, in value-reference order."""
+
+    def __init__(self, model_name, description, variables):
+        self.model_name = model_name
+        self.description = description
+        self.variables = list(variables)
+        self.by_name = {v.name: v for v in self.variables}
+        if len(self.by_name) != len(self.variables):
+            raise ValueError(f"duplicate variable names in {model_name}")
+        for v in self.variables:
+            if v.unit not in UNITS:
+                raise ValueError(f"{model_name}.{v.name}: unknown unit {v.unit!r}")
+
+    def vr(self, name):
+        """Value reference of a variable (its index in the table)."""
+        return self.variables.index(self.by_name[name])
+
+    def names(self, causality):
+        return [v.name for v in self.variables if v.causality == causality]
+
+    def defaults(self, causality=PARAMETER):
+        return {v.name: v.start for v in self.variables if v.causality == causality}
+
+    def check_parameters(self, values):
+        """Messages for every parameter outside its valid range."""
+        problems = []
+        for v in self.variables:
+            if v.causality == PARAMETER and v.violates(values[v.name]):
+                problems.append(f"parameter {v.name} = {values[v.name]!r} is outside "
+                                f"its valid range {v.range_text()} [{v.unit}]")
+        return problems

@@ -1,0 +1,108 @@
+"""A complete FMI 2.0 co-simulation modelDescription from an Interface table.
+
+pythonfmu's own writer leaves out units, ranges and InitialUnknowns; the slave
+base class returns this instead, so the XML and the code share one table.
+"""
+
+import hashlib
+import uuid
+from xml.etree.ElementTree import Element, SubElement
+
+from .interface import INPUT, OUTPUT, PARAMETER, UNITS
+
+AUTHOR = "shift-actuator-cosim contributors"
+LICENSE = "MIT"
+VERSION = "0.1.0"
+LOG_CATEGORIES = {
+    "logStatusWarning": "Messages with fmi2Warning status.",
+    "logStatusDiscard": "Messages with fmi2Discard status.",
+    "logStatusError": "Messages with fmi2Error status (bad input or parameter).",
+    "logStatusFatal": "Messages with fmi2Fatal status.",
+    "logAll": "All messages.",
+}
+CAPABILITIES = {
+    "needsExecutionTool": "true",  # a Python 3 runtime (see the FMU documentation)
+    "canHandleVariableCommunicationStepSize": "true",
+    "canInterpolateInputs": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canNotUseMemoryManagementFunctions": "true",
+    "canGetAndSetFMUstate": "true",
+    "canSerializeFMUstate": "true",
+    "providesDirectionalDerivative": "false",
+}
+
+
+def content_guid(interface, sources):
+    """Deterministic GUID: identical sources and interface give the same FMU GUID."""
+    digest = hashlib.sha256(interface.model_name.encode())
+    for text in sources:
+        digest.update(text)
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=5)) + "}"
+
+
+def _fmt(value):
+    return f"{value:.16g}"
+
+
+def build(interface, guid):
+    """The fmiModelDescription element for ``interface``."""
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": interface.model_name, "guid": guid,
+        "description": interface.description, "author": AUTHOR, "version": VERSION,
+        "license": LICENSE, "generationTool": "shiftact (pythonfmu)",
+        "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0",
+    })
+    SubElement(root, "CoSimulation", dict(modelIdentifier=interface.model_name, **CAPABILITIES))
+
+    units = SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in interface.variables}):
+        exponents, displays = UNITS[name]
+        unit = SubElement(units, "Unit", {"name": name})
+        SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
+        for dname, factor in displays:
+            SubElement(unit, "DisplayUnit", {"name": dname, "factor": _fmt(factor)})
+
+    cats = SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        SubElement(cats, "Category", {"name": name, "description": text})
+    SubElement(root, "DefaultExperiment",
+               {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.001"})
+
+    mv = SubElement(root, "ModelVariables")
+    outputs = []
+    for index, v in enumerate(interface.variables, start=1):
+        attrs = {"name": v.name, "valueReference": str(index - 1),
+                 "description": v.description, "causality": v.causality,
+                 "variability": v.variability}
+        real = {"unit": v.unit}
+        displays = UNITS[v.unit][1]
+        if displays:
+            real["displayUnit"] = displays[0][0]
+        if v.lo is not None:
+            real["min"] = _fmt(v.lo)
+        if v.hi is not None:
+            real["max"] = _fmt(v.hi)
+        if v.causality in (PARAMETER, INPUT):
+            attrs["initial"] = "exact" if v.causality == PARAMETER else None
+            real["start"] = _fmt(v.start)
+        elif v.causality == OUTPUT:
+            attrs["initial"] = "calculated"
+            outputs.append(index)
+        sv = SubElement(mv, "ScalarVariable", {k: a for k, a in attrs.items() if a is not None})
+        SubElement(sv, "Real", real)
+
+    ms = SubElement(root, "ModelStructure")
+    # Outputs are computed inside doStep from the inputs held over the step, so
+    # setting an input changes no output before the next doStep: no direct
+    # feedthrough (empty dependencies). Initial outputs depend on parameters.
+    out = SubElement(ms, "Outputs")
+    for index in outputs:
+        SubElement(out, "Unknown", {"index": str(index), "dependencies": ""})
+    params = [str(i) for i, v in enumerate(interface.variables, start=1)
+              if v.causality == PARAMETER]
+    init = SubElement(ms, "InitialUnknowns")
+    for index in outputs:
+        SubElement(init, "Unknown", {"index": str(index), "dependencies": " ".join(params),
+                                     "dependenciesKind": " ".join(["dependent"] * len(params))})
+    return root
