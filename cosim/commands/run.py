@@ -1,0 +1,58 @@
+"""cosim run: one co-simulation of a scenario, with a short summary."""
+
+import sys
+
+from .. import scenario as scenario_mod
+from ..master import ALGORITHMS
+from ..runner import parse_set, run_scenario
+from ..system import CONTROLLERS
+
+
+def add_parser(sub):
+    p = sub.add_parser("run", help="co-simulate a scenario and write CSV + JSON",
+                       description="Co-simulate plant and controller FMUs on a scenario "
+                       f"(built-in: {', '.join(scenario_mod.builtin())}, or a .toml file).")
+    p.add_argument("scenario", help="scenario name or .toml file")
+    p.add_argument("--controller", default="ftac", choices=sorted(CONTROLLERS),
+                   help="controller FMU and preset (default: ftac; ftac-paper is the "
+                   "paper's parameter set)")
+    p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
+    p.add_argument("--step", type=float, default=None,
+                   help="communication step in s (default: scenario's, 0.001)")
+    p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter, e.g. controller.k2=150 (repeatable)")
+    p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    p.add_argument("--out", default=None, help="output folder (default: results/SCENARIO-CONTROLLER)")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary")
+
+
+def print_summary(result, summary, files):
+    if summary:
+        print(f"{'shift':>5} {'t [s]':>7} {'from->to [mm]':>15} {'settle 2% [s]':>14} "
+              f"{'overshoot [mm]':>15} {'|e| after 0.5 s [mm]':>21}")
+        for s in summary["steps"]:
+            print(f"{s['index'] + 1:5d} {s['t_edge']:7.3f} {s['from'] * 1e3:7.2f}->{s['to'] * 1e3:<7.2f}"
+                  f" {s['settling_time']:14.3f} {s['overshoot'] * 1e3:15.4f}"
+                  f" {s['max_error_after_0.5s'] * 1e3:21.4f}")
+        for h in summary.get("hold", []):
+            print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
+                  f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s")
+    print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")
+          + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
+    for kind, path in files.items():
+        print(f"{kind}: {path}")
+
+
+def run(args):
+    out = args.out or f"results/{scenario_mod.load(args.scenario).name}-{args.controller}"
+    result, _, summary, files = run_scenario(
+        args.scenario, controller=args.controller, stop_time=args.stop_time, step=args.step,
+        algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
+        system_file=args.system, progress=not args.quiet and sys.stderr.isatty())
+    if not args.quiet or result.status != "ok":
+        print_summary(result, summary, files)
+    if result.status != "ok":
+        print(f"cosim: error: run {result.status}: {result.reason}", file=sys.stderr)
+        return 1
+    return 0

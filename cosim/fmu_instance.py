@@ -1,0 +1,170 @@
+"""One FMI 2.0 co-simulation FMU instance driven through fmpy's FMU2Slave.
+
+Checks what a user may hand us (missing or corrupt file, FMI 1/3, Model
+Exchange only), collects the FMU's log messages so a failure can say why, and
+keeps the per-step get/set path free of per-call allocations.
+"""
+
+import atexit
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+
+from fmpy import calloc, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+_EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once per process
+
+
+class FmuError(RuntimeError):
+    """An FMU could not be loaded, or one of its calls failed."""
+
+
+def _cleanup():
+    for _, unzipdir in _EXTRACTED.values():
+        shutil.rmtree(unzipdir, ignore_errors=True)
+
+
+atexit.register(_cleanup)
+
+
+def load(path):
+    """(model description, unzip dir) of a checked FMI 2.0 co-simulation FMU."""
+    path = Path(path)
+    if not path.is_file():
+        raise FmuError(f"FMU file not found: {path}")
+    key = (str(path.resolve()), path.stat().st_mtime_ns)
+    if key in _EXTRACTED:
+        return _EXTRACTED[key]
+    if not zipfile.is_zipfile(path):
+        raise FmuError(f"{path} is not an FMU (not a ZIP archive)")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises bare Exceptions for bad XML
+        raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
+    if md.fmiVersion != "2.0":
+        raise FmuError(f"{path}: FMI {md.fmiVersion} FMU; this master runs FMI 2.0 "
+                       "co-simulation FMUs")
+    if md.coSimulation is None:
+        raise FmuError(f"{path}: Model Exchange only; this master needs a co-simulation FMU")
+    unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+    with zipfile.ZipFile(path) as zf:
+        zf.extractall(unzipdir)
+    _EXTRACTED[key] = (md, unzipdir)
+    return md, unzipdir
+
+
+class FmuInstance:
+    """An instantiated FMU with name-based access and a log of its messages."""
+
+    def __init__(self, name, path):
+        self.name = name
+        self.path = Path(path)
+        self.md, unzipdir = load(path)
+        self.guid = self.md.guid
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.messages = []
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        except Exception:  # without the proxy, messages still arrive unformatted
+            pass
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self._instantiated = False
+
+    def _log(self, component, instance, status, category, message):
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        self.messages.append((label, message.decode("utf-8", "replace")))
+
+    def last_error(self):
+        """The most recent error-level message, or None."""
+        for label, text in reversed(self.messages):
+            if label in ("error", "fatal", "discard"):
+                return text
+        return None
+
+    def call(self, what, fn, *args):
+        """Run one FMI call; on failure raise FmuError with the FMU's own reason."""
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            reason = self.last_error()
+            raise FmuError(f"{self.name}: {what} failed ({exc})"
+                           + (f": {reason}" if reason else "")) from None
+
+    def vr(self, name, causalities=None):
+        v = self.variables.get(name)
+        if v is None:
+            raise FmuError(f"{self.name} ({self.md.modelName}) has no variable {name!r}")
+        if causalities and v.causality not in causalities:
+            raise FmuError(f"{self.name}.{name} is a {v.causality}, expected "
+                           f"{' or '.join(causalities)}")
+        return v.valueReference
+
+    def names(self, causality):
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def start_values(self, causality="parameter"):
+        return {v.name: float(v.start) for v in self.md.modelVariables
+                if v.causality == causality and v.type == "Real" and v.start is not None}
+
+    def initialize(self, start_time, stop_time, parameters):
+        """Instantiate, set parameters, and run the initialization mode."""
+        for name in parameters:
+            self.vr(name, ("parameter", "input"))
+        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks)
+        self._instantiated = True
+        self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
+        self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+        if parameters:
+            names = list(parameters)
+            self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
+                      [float(parameters[n]) for n in names])
+        self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def port(self, names):
+        """A fixed set of variables for fast repeated get/set."""
+        return Port(self, [self.vr(n) for n in names])
+
+    def do_step(self, t, h):
+        self.call(f"fmi2DoStep at t = {t:.6g} s", self.fmu.doStep, t, h)
+
+    def close(self):
+        if self._instantiated:
+            try:
+                self.fmu.terminate()
+            except FMICallException:
+                pass
+            self.fmu.freeInstance()
+            self._instantiated = False
+
+
+class Port:
+    """Preallocated value-reference and value arrays for one get or set call."""
+
+    def __init__(self, inst, vrs):
+        self.inst = inst
+        self.n = len(vrs)
+        self.vrs = (ctypes.c_uint * self.n)(*vrs)
+        self.buf = (ctypes.c_double * self.n)()
+
+    def get(self):
+        self.inst.call("fmi2GetReal", self.inst.fmu.fmi2GetReal, self.inst.fmu.component,
+                       self.vrs, self.n, self.buf)
+        return list(self.buf)
+
+    def set(self, values):
+        self.buf[:] = values
+        self.inst.call("fmi2SetReal", self.inst.fmu.fmi2SetReal, self.inst.fmu.component,
+                       self.vrs, self.n, self.buf)

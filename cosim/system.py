@@ -1,0 +1,61 @@
+"""System descriptions: which FMUs, how they connect, which parameters apply."""
+
+from pathlib import Path
+
+from shiftact.ftac import PAPER_GAINS
+
+from .scenario import SOURCE_SIGNALS, tomllib
+
+SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
+
+# --controller NAME -> (FMU name, parameter overrides on the controller instance)
+CONTROLLERS = {
+    "ftac": ("FiniteTimeAdaptiveController", {}),
+    "ftac-paper": ("FiniteTimeAdaptiveController", dict(PAPER_GAINS)),
+}
+
+
+class SystemError_(ValueError):
+    """A system description names something that does not exist."""
+
+
+class System:
+    def __init__(self, components, connections, source):
+        self.components = components      # instance -> FMU name, in execution order
+        self.connections = connections    # [(from "inst.var", to "inst.var")]
+        self.source = str(source)
+
+
+def load(path=None, controller="ftac"):
+    """Read a system TOML; '{controller}' in an FMU name is the chosen controller's FMU."""
+    if controller not in CONTROLLERS:
+        raise SystemError_(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
+    path = Path(path) if path else SYSTEM_DIR / "default.toml"
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SystemError_(f"system file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SystemError_(f"{path}: invalid TOML ({exc})") from None
+    fmu_name = CONTROLLERS[controller][0]
+    comps = {}
+    for inst, table in data.get("components", {}).items():
+        if "fmu" not in table:
+            raise SystemError_(f"{path}: component {inst!r} has no 'fmu'")
+        comps[inst] = table["fmu"].replace("{controller}", fmu_name)
+    conns = []
+    for pair in data.get("connections", []):
+        if len(pair) != 2:
+            raise SystemError_(f"{path}: a connection must be [from, to], got {pair!r}")
+        for end in pair:
+            inst = end.split(".", 1)[0]
+            if "." not in end or (inst not in comps and end not in SOURCE_SIGNALS):
+                raise SystemError_(f"{path}: connection end {end!r} names no component or "
+                                   f"source (components: {', '.join(comps)}; sources: "
+                                   f"{', '.join(SOURCE_SIGNALS)})")
+        conns.append((pair[0], pair[1]))
+    targets = [b for _, b in conns]
+    dup = {b for b in targets if targets.count(b) > 1}
+    if dup:
+        raise SystemError_(f"{path}: input(s) connected more than once: {', '.join(sorted(dup))}")
+    return System(comps, conns, path)
