@@ -24,7 +24,7 @@ def step_metrics(t, x, xr, edges, x_initial=None):
     at the edge (from ``x_initial`` for a step at the first sample).
     """
     out = []
-    for k, t0, t1, i0, i1, before in _segments(t, x if x is not None else xr, edges, t[-1]):
+    for k, t0, t1, i0, i1, before in _segments(t, xr, edges, t[-1]):
         target = xr[i0 + 1] if i0 + 1 < len(xr) else xr[i0]
         start = before if before is not None else (x_initial if x_initial is not None else x[i0])
         size = target - start

@@ -139,7 +139,8 @@ class SigPower:
     def curvature(self, z):
         if -self.delta < z < self.delta:
             return 6.0 * self.c3 * z
-        return math.copysign(self.p * (self.p - 1.0) * abs(z) ** (self.p - 2.0), z)
+        c = self.p * (self.p - 1.0) * abs(z) ** (self.p - 2.0)   # <= 0: sign must follow z
+        return c if z > 0.0 else -c
 
 
 def virtual_controls(g, phi, x1, x2, x3, xd, xd1, xd2):
