@@ -108,7 +108,7 @@ class FmuInstance:
         if v is None:
             raise FmuError(f"{self.name} ({self.md.modelName}) has no variable {name!r}")
         if causalities and v.causality not in causalities:
-            raise FmuError(f"{self.name}.{name} is a {v.causality}, expected "
+            raise FmuError(f"{self.name}.{name} has causality '{v.causality}', expected "
                            f"{' or '.join(causalities)}")
         return v.valueReference
 

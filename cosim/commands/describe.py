@@ -1,0 +1,36 @@
+"""cosim describe: the interface table of an FMU (Markdown), read from its
+modelDescription, so it shows exactly what an importer sees."""
+
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from .. import fmus
+from ..fmu_instance import FmuError
+
+
+def markdown(md):
+    rows = ["| name | causality | unit | default | range | description |",
+            "|---|---|---|---|---|---|"]
+    for v in md.modelVariables:
+        lo, hi = v.min, v.max
+        rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]" \
+            if (lo is not None or hi is not None) else ""
+        default = "" if v.start is None else f"{float(v.start):g}"
+        rows.append(f"| `{v.name}` | {v.causality} | {v.unit or ''} | {default} | {rng} | "
+                    f"{v.description or ''} |")
+    return "\n".join(rows)
+
+
+def add_parser(sub):
+    p = sub.add_parser("describe", help="print an FMU's interface table (Markdown)")
+    p.add_argument("fmu", help=f"one of {', '.join(fmus.available())}, or an .fmu file")
+
+
+def run(args):
+    path = Path(args.fmu)
+    if path.suffix != ".fmu":
+        path = fmus.ensure([args.fmu])[args.fmu]
+    elif not path.is_file():
+        raise FmuError(f"FMU file not found: {path}")
+    print(markdown(read_model_description(str(path), validate=False)))

@@ -1,0 +1,50 @@
+"""Building: valid FMUs, complete model descriptions, rebuild only on change."""
+
+import zipfile
+from xml.etree import ElementTree
+
+import pytest
+from fmpy.validation import validate_fmu
+
+from cosim import fmus
+
+
+@pytest.mark.parametrize("name", fmus.available())
+def test_fmpy_finds_no_problem(fmu_paths, name):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", fmus.available())
+def test_model_description_is_complete(fmu_paths, name):
+    with zipfile.ZipFile(fmu_paths[name]) as zf:
+        root = ElementTree.fromstring(zf.read("modelDescription.xml"))
+    units = {u.get("name") for u in root.iter("Unit")}
+    assert {"m", "m/s"} <= units or name != "ShiftActuatorPlant"
+    assert root.find("DefaultExperiment").get("stepSize") == "0.001"
+    for attr in ("author", "version", "license", "description"):
+        assert root.get(attr)
+    outputs = [sv for sv in root.iter("ScalarVariable") if sv.get("causality") == "output"]
+    assert len(root.find("ModelStructure/Outputs")) == len(outputs)
+    assert len(root.find("ModelStructure/InitialUnknowns")) == len(outputs)
+    for sv in root.iter("ScalarVariable"):
+        real = sv.find("Real")
+        assert sv.get("description") and real.get("unit"), sv.get("name")
+    mm = [u for u in root.iter("Unit") if u.get("name") == "m"]
+    assert not mm or mm[0].find("DisplayUnit").get("name") == "mm"
+
+
+def test_rebuild_only_on_change(tmp_path):
+    name = "ShiftActuatorPlant"
+    path, rebuilt = fmus.build(name, build_dir=tmp_path)
+    assert rebuilt and path.is_file()
+    assert fmus.build(name, build_dir=tmp_path) == (path, False)
+    assert fmus.build(name, build_dir=tmp_path, force=True) == (path, True)
+    (tmp_path / f"{name}.fmu.sha256").write_text("stale\n")
+    assert fmus.build(name, build_dir=tmp_path)[1] is True
+
+
+def test_guid_is_deterministic(tmp_path):
+    a, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "a")
+    b, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "b")
+    read = lambda p: ElementTree.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")
+    assert read(a) == read(b)
