@@ -120,6 +120,16 @@ SOURCE_SIGNALS = ("reference.x_ref", "reference.x_ref_dot", "reference.x_ref_ddo
                   "disturbance.F")
 
 
+def read_toml(path, error, what):
+    """Parsed TOML, or ``error`` with a one-line reason."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise error(f"{what} file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: invalid TOML ({exc})") from None
+
+
 def load(name_or_path):
     """A built-in scenario by name, or a TOML file by path."""
     path = Path(name_or_path)
@@ -128,10 +138,4 @@ def load(name_or_path):
             raise ScenarioError(f"unknown scenario {name_or_path!r} (built-in: "
                                 f"{', '.join(builtin())}; or give a .toml file)")
         path = SCENARIO_DIR / f"{name_or_path}.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML ({exc})") from None
-    return Scenario(data, path)
+    return Scenario(read_toml(path, ScenarioError, "scenario"), path)

@@ -4,7 +4,7 @@ from pathlib import Path
 
 from shiftact.ftac import PAPER_GAINS
 
-from .scenario import SOURCE_SIGNALS, tomllib
+from .scenario import SOURCE_SIGNALS, read_toml
 
 SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
 
@@ -31,12 +31,7 @@ def load(path=None, controller="ftac"):
     if controller not in CONTROLLERS:
         raise SystemError_(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
     path = Path(path) if path else SYSTEM_DIR / "default.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SystemError_(f"system file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SystemError_(f"{path}: invalid TOML ({exc})") from None
+    data = read_toml(path, SystemError_, "system")
     fmu_name = CONTROLLERS[controller][0]
     comps = {}
     for inst, table in data.get("components", {}).items():
