@@ -1,8 +1,10 @@
 """Build the project's FMUs with pythonfmu, and find them.
 
 Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
-with the ``shiftact`` package in its resources. A build is redone only when
-the hash of its inputs (script, package, pythonfmu version) changes.
+with the ``shiftact`` package in its resources and ``documentation/index.html``
+generated from its Interface (cosim.fmu_docs). A build is redone only when
+the hash of its inputs (script, package, docs sources, pythonfmu and Python
+versions) changes.
 """
 
 import hashlib
@@ -16,6 +18,7 @@ REPO = Path(__file__).resolve().parents[1]
 SOURCES = REPO / "fmu_sources"
 PACKAGE = SOURCES / "shiftact"
 LOADER = SOURCES / "_isolated_import.py"
+DOC_GENERATOR = Path(__file__).resolve().parent / "fmu_docs.py"
 BUILD_DIR = Path(os.environ.get("COSIM_FMU_DIR", REPO / "build" / "fmus"))
 
 
@@ -30,11 +33,14 @@ def available():
 
 def _inputs_hash(name):
     import pythonfmu
-    digest = hashlib.sha256(pythonfmu.__version__.encode())
+    from . import fmu_docs
+    # The documentation names the building Python's version and library.
+    digest = hashlib.sha256(repr((pythonfmu.__version__, fmu_docs.host_requirements())).encode())
+    docs = [p for p in (DOC_GENERATOR, fmu_docs.deviations_file(name)) if p.is_file()]
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
-        p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+        p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs
     for path in files:
-        digest.update(str(path.relative_to(SOURCES)).encode())
+        digest.update(str(path.relative_to(REPO)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -56,15 +62,17 @@ def build(name, force=False, build_dir=None, quiet=False):
         return target, False
     if not quiet:
         print(f"building {target.name} ...", file=sys.stderr, flush=True)
-    code = ("import sys; from pythonfmu.builder import FmuBuilder; "
-            "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2], project_files=sys.argv[3:])")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim import fmu_docs; "
+            "from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU(sys.argv[2], "
+            "dest=sys.argv[3], documentation_folder=fmu_docs.write(sys.argv[5], sys.argv[4]), "
+            "project_files=sys.argv[6:])")
     # A fresh interpreter per build: pythonfmu imports the slave module to
     # write the model description, and a stale module must not leak in.
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         built = Path(tmp) / target.name
-        proc = subprocess.run([sys.executable, "-c", code, str(SOURCES / f"{name}.py"),
-                               str(built), str(PACKAGE), str(LOADER)], capture_output=True, text=True,
-                              cwd=SOURCES)
+        proc = subprocess.run([sys.executable, "-c", code, str(REPO), str(SOURCES / f"{name}.py"),
+                               str(built), str(Path(tmp) / "documentation"), name, str(PACKAGE),
+                               str(LOADER)], capture_output=True, text=True, cwd=SOURCES)
         if proc.returncode != 0 or not built.is_file():
             raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, target)

@@ -1,8 +1,9 @@
 """Scenarios: the reference trajectory, the disturbance and parameter overrides,
 read from TOML files a user can copy and edit."""
 
-import math
 from pathlib import Path
+
+from shiftact.reference import Ramp, Square, StepForce, no_force
 
 try:
     import tomllib
@@ -10,7 +11,6 @@ except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
-_EDGE_TOL = 1e-9  # s: a sample within this of a switching instant counts as after it
 
 
 class ScenarioError(ValueError):
@@ -19,62 +19,6 @@ class ScenarioError(ValueError):
 
 def builtin():
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-
-
-class Square:
-    """Square wave: low until first_edge, then high/low for half a period each."""
-
-    def __init__(self, low, high, period, first_edge=0.0):
-        if not period > 0:
-            raise ScenarioError(f"reference.period must be > 0, got {period!r}")
-        self.low, self.high, self.period, self.first_edge = low, high, period, first_edge
-
-    def __call__(self, t):
-        if t < self.first_edge - _EDGE_TOL:
-            return self.low, 0.0, 0.0
-        phase = math.fmod(t - self.first_edge + _EDGE_TOL, self.period)
-        return (self.high if phase < 0.5 * self.period else self.low), 0.0, 0.0
-
-    def edges(self, stop_time):
-        """Switching instants in [0, stop_time)."""
-        out, t = [], self.first_edge
-        while t < stop_time - _EDGE_TOL:
-            if t >= 0:
-                out.append(t)
-            t += 0.5 * self.period
-        return out
-
-
-class Ramp:
-    """Constant start, linear ramp over [t_start, t_end], constant end."""
-
-    def __init__(self, start, end, t_start, t_end):
-        if not t_end > t_start:
-            raise ScenarioError("reference.t_end must be greater than reference.t_start")
-        self.start, self.end, self.t_start, self.t_end = start, end, t_start, t_end
-        self.slope = (end - start) / (t_end - t_start)
-
-    def __call__(self, t):
-        if t < self.t_start:
-            return self.start, 0.0, 0.0
-        if t < self.t_end - _EDGE_TOL:
-            return self.start + self.slope * (t - self.t_start), self.slope, 0.0
-        return self.end, 0.0, 0.0
-
-    def edges(self, stop_time):
-        return [t for t in (self.t_start, self.t_end) if t < stop_time]
-
-
-class StepForce:
-    def __init__(self, time, force):
-        self.time, self.force = time, force
-
-    def __call__(self, t):
-        return self.force if t >= self.time - _EDGE_TOL else 0.0
-
-
-def _none(t):
-    return 0.0
 
 
 _REFERENCES = {"square": Square, "ramp": Ramp}
@@ -88,7 +32,7 @@ def _build(kind, table, registry, section):
         raise ScenarioError(f"{section}.type must be one of {sorted(registry)}, got {name!r}")
     try:
         return registry[name](**table)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ScenarioError(f"bad [{section}] of type {name!r}: {exc}") from None
 
 
@@ -104,7 +48,7 @@ class Scenario:
             raise ScenarioError(f"{source}: missing or bad stop_time/step ({exc})") from None
         self.reference = _build("reference", data.get("reference", {}), _REFERENCES, "reference")
         dist = data.get("disturbance", {"type": "none"})
-        self.disturbance = _none if dist.get("type") == "none" else _build(
+        self.disturbance = no_force if dist.get("type") == "none" else _build(
             "disturbance", dist, _DISTURBANCES, "disturbance")
         self.parameters = {k: dict(v) for k, v in data.get("parameters", {}).items()}
         self.data = data

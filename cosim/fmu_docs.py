@@ -1,0 +1,172 @@
+"""documentation/index.html of an FMU, generated at build time from the same
+Interface table as its modelDescription, so the two cannot disagree.
+
+Sections: what it models, the interface table, the equations (the core
+module's docstring), the paper reference, assumptions and deviations
+(``fmu_sources/docs/<Name>.txt``) and what a host needs to load the FMU,
+including every module the FMU's Python code imports (found by walking its
+imports, so the list is what the code really needs).
+"""
+
+import ast
+import html
+import importlib.util
+import sys
+import sysconfig
+import types
+from pathlib import Path
+
+SOURCES = Path(__file__).resolve().parents[1] / "fmu_sources"
+DOCS = SOURCES / "docs"
+PAPER = ("An improved adaptive position tracking strategy for automatic shift actuator "
+         "with uncertain parameters")
+
+
+def deviations_file(name):
+    return DOCS / f"{name}.txt"
+
+
+def load_slave(name):
+    """(slave class, core module) of fmu_sources/<name>.py, imported like pythonfmu does."""
+    sys.path.insert(0, str(SOURCES))
+    try:
+        spec = importlib.util.spec_from_file_location(f"_doc_{name}", SOURCES / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(SOURCES))
+    cls = getattr(mod, name)
+    cores = [m for m in vars(mod).values() if isinstance(m, types.ModuleType)
+             and getattr(m, "INTERFACE", None) is cls.INTERFACE]
+    return cls, (cores[0] if cores else mod)
+
+
+def _module_file(dotted, name):
+    """Source file of a module shipped in FMU ``name``, or None for an outside module."""
+    parts = dotted.split(".")
+    if parts == [name] or parts == ["_isolated_import"]:
+        return SOURCES / f"{parts[0]}.py"
+    if parts[0] == "pythonfmu":
+        import pythonfmu
+        base = Path(pythonfmu.__file__).parent.parent
+    elif parts[0] == "shiftact":
+        base = SOURCES
+    else:
+        return None
+    path = base.joinpath(*parts)
+    return path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+
+
+def imported_modules(name):
+    """Top-level modules from outside the FMU that its Python code imports, sorted."""
+    outside, seen, todo = set(), set(), [name]
+    while todo:
+        dotted = todo.pop()
+        path = _module_file(dotted, name)
+        if dotted in seen or path is None or not path.is_file():
+            continue
+        seen.add(dotted)
+        package = dotted if path.name == "__init__.py" else dotted.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = ".".join(package.split(".")[:len(package.split(".")) - node.level + 1]) \
+                    if node.level else ""
+                mod = ".".join(p for p in (base, node.module) if p)
+                targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+            else:
+                continue
+            for target in targets:
+                parts = target.split(".")
+                if _module_file(parts[0], name) is None and parts[0] not in ("shiftact", "pythonfmu"):
+                    outside.add(parts[0])
+                else:  # a package's __init__ runs too
+                    todo += [".".join(parts[:i]) for i in range(1, len(parts) + 1)]
+    return sorted(outside - {"__future__"})
+
+
+def host_requirements():
+    """(Python version, libpython file name) the FMUs were built and tested with."""
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    lib = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
+    return version, lib
+
+
+def _paragraphs(text):
+    out, items = [], []
+    for block in text.strip().split("\n\n"):
+        lines = [ln for ln in block.splitlines() if ln.strip()]
+        if all(ln.startswith("- ") for ln in lines):
+            items = "".join(f"<li>{html.escape(ln[2:])}</li>" for ln in lines)
+            out.append(f"<ul>{items}</ul>")
+        else:
+            out.append(f"<p>{html.escape(' '.join(lines))}</p>")
+    return "\n".join(out)
+
+
+def render(name):
+    """The HTML page of FMU ``name``."""
+    cls, core = load_slave(name)
+    itf = cls.INTERFACE
+    dev = deviations_file(name)
+    if not dev.is_file():
+        raise FileNotFoundError(f"{dev} is missing: write the assumptions and deviations of {name}")
+    rows = []
+    for vr, v in enumerate(itf.variables):
+        default = "" if v.start is None else repr(v.start)
+        rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in (
+            v.name, v.causality, v.unit, default, v.range_text(), vr, v.description)) + "</tr>")
+    version, lib = host_requirements()
+    mods = ", ".join(f"<code>{m}</code>" for m in imported_modules(name))
+    e = html.escape
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{e(name)}</title>
+<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}
+td,th{{border:1px solid #999;padding:2px 6px;text-align:left}}pre{{background:#f4f4f4;padding:1em}}</style>
+</head><body>
+<h1>{e(name)}</h1>
+<h2 id="models">What it models</h2>
+<p>{e(itf.description)}</p>
+<h2 id="interface">Interface</h2>
+<p>All variables are FMI 2.0 Reals in SI units. Parameters are fixed: set them before
+initialization; a value outside its range is rejected by fmi2ExitInitializationMode.</p>
+<table><tr><th>name</th><th>causality</th><th>unit</th><th>default</th><th>range</th>
+<th>value reference</th><th>description</th></tr>
+{chr(10).join(rows)}
+</table>
+<h2 id="equations">Equations</h2>
+<pre>{e((core.__doc__ or "").strip())}</pre>
+<h2 id="reference">Paper</h2>
+<p>&ldquo;{e(PAPER)}&rdquo;: the actuator, its Table 1 parameters and the finite-time adaptive
+backstepping law.</p>
+<h2 id="deviations">Assumptions and deviations</h2>
+{_paragraphs(dev.read_text())}
+<h2 id="hosts">Loading this FMU outside Python</h2>
+<p>The FMU is a pythonfmu 0.7 co-simulation FMU: its binary embeds a CPython interpreter and
+runs the model code in <code>resources/</code>. It was built and tested with CPython
+{version}. The binary does not link libpython, so the host process must provide it:</p>
+<ul>
+<li>Python hosts (fmpy, libcosimpy, ...) provide it already.</li>
+<li>C, C++ or Java hosts on Linux: <code>LD_PRELOAD=/path/to/{e(lib)}</code> (the shared
+library of a CPython {version}; without it loading fails with &ldquo;undefined symbol:
+Py...&rdquo;), or the host calls <code>dlopen("{e(lib)}", RTLD_NOW | RTLD_GLOBAL)</code> before
+loading the FMU.</li>
+<li><code>PYTHONHOME</code>=the prefix of that Python (<code>sys.base_prefix</code>) when its
+standard library is not where the library was built to look (a relocated installation).</li>
+<li>The embedded interpreter picks up the first <code>python3</code> on <code>PATH</code>
+(and its venv); no packages are needed in it.</li>
+</ul>
+<p>The model code needs only the Python standard library plus what ships in
+<code>resources/</code> (<code>shiftact</code>, <code>pythonfmu</code>). Modules it imports
+from outside the FMU: {mods}.</p>
+</body></html>
+"""
+
+
+def write(name, folder):
+    """Write documentation/index.html content for ``name`` into ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "index.html").write_text(render(name))
+    return folder
