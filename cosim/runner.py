@@ -3,7 +3,7 @@ parameters, step, record, summarise. Shared by every command that simulates."""
 
 from pathlib import Path
 
-from . import fmus, metrics, scenario as scenario_mod, system as system_mod
+from . import fmus, metrics, scenario as scenario_mod, ssp, system as system_mod
 from .errors import UsageError
 from .master import CoSimulation
 from .results import Recorder, write_sidecar
@@ -49,15 +49,29 @@ def summarise(frame, scen, u_max=1.0):
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False):
-    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files)."""
-    scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
-    system = system_mod.load(system_file, controller)
-    preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
-        if "controller" in system.components else {}
+    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
+
+    ``scenario`` may be an .ssp package (its system, parameters, reference and
+    default experiment); ``system_file`` may be one (its system and parameters,
+    with the scenario's reference, timing and parameters on top).
+    """
+    package = ssp.SspSystem(system_file if ssp.is_ssp(system_file) else scenario) \
+        if ssp.is_ssp(system_file) or ssp.is_ssp(scenario) else None
+    if isinstance(scenario, scenario_mod.Scenario):
+        scen = scenario
+    else:
+        scen = package.scenario() if ssp.is_ssp(scenario) else scenario_mod.load(scenario)
+    if package:  # the package's FMUs and parameter values, no controller preset
+        system, paths = package.system()
+        preset = package.component_parameters()
+    else:
+        system = system_mod.load(system_file, controller)
+        preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
+            if "controller" in system.components else {}
+        paths = fmus.ensure(sorted(set(system.components.values())))
     params = merge(preset, scen.parameters, overrides or {})
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
-    paths = fmus.ensure(sorted(set(system.components.values())))
     sim = CoSimulation(system, paths, scen, params, algorithm)
     files = {}
     if out_dir:

@@ -1,10 +1,13 @@
 """cosim run: one co-simulation of a scenario, with a short summary."""
 
 import sys
+from pathlib import Path
 
 from .. import scenario as scenario_mod
+from ..errors import UsageError
 from ..master import ALGORITHMS
 from ..runner import parse_set, run_scenario
+from ..ssp import is_ssp
 from ..system import CONTROLLERS
 
 
@@ -12,17 +15,20 @@ def add_parser(sub):
     p = sub.add_parser("run", help="co-simulate a scenario and write CSV + JSON",
                        description="Co-simulate plant and controller FMUs on a scenario "
                        f"(built-in: {', '.join(scenario_mod.builtin())}, or a .toml file).")
-    p.add_argument("scenario", help="scenario name or .toml file")
-    p.add_argument("--controller", default="ftac", choices=sorted(CONTROLLERS),
+    p.add_argument("scenario", help="scenario name, .toml file, or .ssp package (its system, "
+                   "parameters, reference and default experiment)")
+    p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
                    help="controller FMU and preset (default: ftac; ftac-paper is the "
-                   "paper's parameter set)")
+                   "paper's parameter set; not with an .ssp, which names its own)")
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None,
                    help="communication step in s (default: scenario's, 0.001)")
     p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter, e.g. controller.k2=150 (repeatable)")
-    p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    p.add_argument("--system", default=None,
+                   help="system description: TOML, or an .ssp package whose components, "
+                   "connections and parameter values run with the scenario (default: built-in)")
     p.add_argument("--out", default=None, help="output folder (default: results/SCENARIO-CONTROLLER)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
 
@@ -45,9 +51,16 @@ def print_summary(result, summary, files):
 
 
 def run(args):
-    out = args.out or f"results/{scenario_mod.load(args.scenario).name}-{args.controller}"
+    package = is_ssp(args.scenario) or is_ssp(args.system)
+    if package and args.controller:
+        raise UsageError("--controller does not apply to an .ssp system: the package names its "
+                         "controller FMU and parameter values (use --set to change them)")
+    controller = None if package else args.controller or "ftac"
+    name = Path(args.scenario).stem if is_ssp(args.scenario) else \
+        scenario_mod.load(args.scenario).name
+    out = args.out or f"results/{name}-{controller or 'ssp'}"
     result, _, summary, files = run_scenario(
-        args.scenario, controller=args.controller, stop_time=args.stop_time, step=args.step,
+        args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
         system_file=args.system, progress=not args.quiet and sys.stderr.isatty())
     if not args.quiet or result.status != "ok":

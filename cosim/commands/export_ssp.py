@@ -1,0 +1,31 @@
+"""cosim export-ssp: the system and a scenario as an SSP 1.0 package."""
+
+from pathlib import Path
+
+from .. import scenario as scenario_mod, ssp
+from ..system import CONTROLLERS
+
+
+def add_parser(sub):
+    p = sub.add_parser("export-ssp", help="write the system as an SSP 1.0 package (.ssp)",
+                       description="Write OUT.ssp: SystemStructure.ssd (controller, plant and a "
+                       "ReferenceSource FMU carrying the scenario's reference and disturbance, "
+                       "their connections and every parameter value, the default experiment) "
+                       "and the FMUs under resources/. Loads in SSP tools such as OSP libcosim; "
+                       "`cosim run OUT.ssp` runs it again.")
+    p.add_argument("out", help="output .ssp file")
+    p.add_argument("--controller", default="ftac", choices=sorted(CONTROLLERS),
+                   help="controller FMU and preset (default: ftac)")
+    p.add_argument("--scenario", default="bench",
+                   help="scenario name or .toml file for the reference, disturbance, parameters, "
+                   "stop time and step (default: bench)")
+    p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+
+
+def run(args):
+    scen = scenario_mod.load(args.scenario)
+    names = ssp.export(args.out, scen, controller=args.controller, system_file=args.system)
+    size = Path(args.out).stat().st_size
+    print(f"wrote {args.out} ({size / 1e6:.1f} MB): {', '.join(names)}; "
+          f"scenario {scen.name}, stop {scen.stop_time:g} s, step {scen.step:g} s")
+    return 0
