@@ -12,9 +12,10 @@ import ast
 import html
 import importlib.util
 import sys
-import sysconfig
 import types
 from pathlib import Path
+
+from . import hosts
 
 SOURCES = Path(__file__).resolve().parents[1] / "fmu_sources"
 DOCS = SOURCES / "docs"
@@ -88,9 +89,7 @@ def imported_modules(name):
 
 def host_requirements():
     """(Python version, libpython file name) the FMUs were built and tested with."""
-    version = f"{sys.version_info.major}.{sys.version_info.minor}"
-    lib = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
-    return version, lib
+    return hosts.python_version(), hosts.libpython_name()
 
 
 def _paragraphs(text):

@@ -40,7 +40,7 @@ def _inputs_hash(name):
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
         p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs
     for path in files:
-        digest.update(str(path.relative_to(REPO)).encode())
+        digest.update(str(path.relative_to(REPO) if path.is_relative_to(REPO) else path.name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 

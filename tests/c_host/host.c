@@ -4,8 +4,9 @@
  *
  * dlopen()s UNZIPDIR/binaries/linux64/MODEL_IDENTIFIER.so, instantiates it,
  * sets the given start values (parameters and inputs) in initialization mode,
- * steps from 0 to STOP and prints one CSV row per communication point: the
- * time and the Reals of OUT_VRS (comma-separated value references).
+ * steps from 0 to STOP (communication points k*STEP) and prints one CSV row
+ * per communication point: the time and the Reals of OUT_VRS (comma-separated
+ * value references).
  * No Python headers or libraries are involved: a pythonfmu FMU needs the host
  * process to provide libpython (LD_PRELOAD), which is what this host tests.
  *
@@ -124,8 +125,9 @@ int main(int argc, char **argv)
     double values[256];
     long n = (long)(stop / h + 0.5);
     for (long k = 0; k <= n; k++) {
+        /* communication points t_k = k h, steps t_k - t_(k-1): no drift */
         if (k > 0)
-            CHECK(do_step(c, (k - 1) * h, h, 1), "fmi2DoStep");
+            CHECK(do_step(c, (k - 1) * h, k * h - (k - 1) * h, 1), "fmi2DoStep");
         CHECK(get_real(c, out, n_out, values), "fmi2GetReal");
         printf("%.17g", k * h);
         for (size_t j = 0; j < n_out; j++)
