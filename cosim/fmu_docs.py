@@ -143,22 +143,26 @@ backstepping law.</p>
 {_paragraphs(dev.read_text())}
 <h2 id="hosts">Loading this FMU outside Python</h2>
 <p>The FMU is a pythonfmu 0.7 co-simulation FMU: its binary embeds a CPython interpreter and
-runs the model code in <code>resources/</code>. It was built and tested with CPython
-{version}. The binary does not link libpython, so the host process must provide it:</p>
+runs the model code in <code>resources/</code>. It was built with CPython {version}; the binary
+calls only long-stable C-API functions (the libpython of CPython 3.8 to 3.13 gave identical
+results). The binary does not link libpython, so the host process must provide it:</p>
 <ul>
-<li>Python hosts (fmpy, libcosimpy, ...) provide it already.</li>
-<li>C, C++ or Java hosts on Linux: <code>LD_PRELOAD=/path/to/{e(lib)}</code> (the shared
-library of a CPython {version}; without it loading fails with &ldquo;undefined symbol:
-Py...&rdquo;), or the host calls <code>dlopen("{e(lib)}", RTLD_NOW | RTLD_GLOBAL)</code> before
-loading the FMU.</li>
-<li><code>PYTHONHOME</code>=the prefix of that Python (<code>sys.base_prefix</code>) when its
-standard library is not where the library was built to look (a relocated installation).</li>
-<li>The embedded interpreter picks up the first <code>python3</code> on <code>PATH</code>
-(and its venv); no packages are needed in it.</li>
+<li>Python hosts (fmpy, libcosimpy, PyFMI, ...) already have it: nothing to do.</li>
+<li>C, C++ or Java hosts on Linux: <code>LD_PRELOAD=/path/to/{e(lib)}</code>, the shared
+library of a CPython 3 (without it loading fails with &ldquo;undefined symbol: _Py_NoneStruct&rdquo;
+or another <code>Py</code> symbol), or the host calls
+<code>dlopen("/path/to/{e(lib)}", RTLD_NOW | RTLD_GLOBAL)</code> before it loads the FMU.</li>
+<li><code>PYTHONHOME</code>=the prefix of that Python (its <code>sys.base_prefix</code>); needed
+when its standard library is not where the library was built to look (a relocated
+installation), harmless otherwise.</li>
+<li>The embedded interpreter uses the first <code>python3</code> on <code>PATH</code> (and its venv,
+if it is one) for <code>sys.path</code>; it needs no packages from it.</li>
 </ul>
+<pre>LIB=$(python3 -c 'import os, sysconfig as s; print(os.path.join(s.get_config_var("LIBDIR"), s.get_config_var("INSTSONAME")))')
+LD_PRELOAD=$LIB PYTHONHOME=$(python3 -c 'import sys; print(sys.base_prefix)') my_fmi_host {e(name)}.fmu</pre>
 <p>The model code needs only the Python standard library plus what ships in
-<code>resources/</code> (<code>shiftact</code>, <code>pythonfmu</code>). Modules it imports
-from outside the FMU: {mods}.</p>
+<code>resources/</code> (<code>shiftact</code>, <code>pythonfmu</code>): no numpy, scipy or pandas.
+Modules it imports from outside the FMU: {mods}.</p>
 </body></html>
 """
 

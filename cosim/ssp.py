@@ -249,6 +249,9 @@ class SspSystem:
             self.parameters[inst] = values
         self.connections = []
         for c in sysnode.iterfind("ssd:Connections/ssd:Connection", NS):
+            if len(c):
+                raise self._error(f"connection to {c.get('endElement')}.{c.get('endConnector')}"
+                                  ": transformations are not supported")
             ends = []
             for side in ("start", "end"):
                 elem, conn = c.get(f"{side}Element"), c.get(f"{side}Connector")

@@ -220,7 +220,7 @@ def test_libcosim_runs_the_package_like_our_jacobi_master(short):
     _, gs, _, _ = run_scenario(str(path), algorithm="gauss-seidel")
     ours, other = _trace(jacobi)[1:], _trace(gs)[1:]
     scale = np.abs(ours).max(axis=0) + 1e-30
-    # libcosim keeps time in integer nanoseconds: rounding-level differences only
+    # rounding-level differences only (libcosim counts time in integer nanoseconds)
     assert (np.abs(theirs - ours).max(axis=0) / scale).max() < 1e-9
     # ... and the comparison is sharp enough to tell the two coupling orders apart
     assert (np.abs(other - ours).max(axis=0) / scale).max() > 1e-3
