@@ -108,9 +108,11 @@ def render(name):
     """The HTML page of FMU ``name``."""
     cls, core = load_slave(name)
     itf = cls.INTERFACE
+    e = html.escape
     dev = deviations_file(name)
-    if not dev.is_file():
-        raise FileNotFoundError(f"{dev} is missing: write the assumptions and deviations of {name}")
+    # A missing file must not break the build; tests/test_fmu_docs.py fails on it.
+    deviations = _paragraphs(dev.read_text()) if dev.is_file() else \
+        f"<p>Not documented: fmu_sources/docs/{e(dev.name)} is missing.</p>"
     rows = []
     for vr, v in enumerate(itf.variables):
         default = "" if v.start is None else repr(v.start)
@@ -118,7 +120,6 @@ def render(name):
             v.name, v.causality, v.unit, default, v.range_text(), vr, v.description)) + "</tr>")
     version, lib = host_requirements()
     mods = ", ".join(f"<code>{m}</code>" for m in imported_modules(name))
-    e = html.escape
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(name)}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}
@@ -140,7 +141,7 @@ initialization; a value outside its range is rejected by fmi2ExitInitializationM
 <p>&ldquo;{e(PAPER)}&rdquo;: the actuator, its Table 1 parameters and the finite-time adaptive
 backstepping law.</p>
 <h2 id="deviations">Assumptions and deviations</h2>
-{_paragraphs(dev.read_text())}
+{deviations}
 <h2 id="hosts">Loading this FMU outside Python</h2>
 <p>The FMU is a pythonfmu 0.7 co-simulation FMU: its binary embeds a CPython interpreter and
 runs the model code in <code>resources/</code>. It was built with CPython {version}; the binary

@@ -73,6 +73,8 @@ def test_interface_table_matches_model_description(page):
 
 def test_every_section_is_there_and_says_something(page):
     name, md, doc = page
+    assert fmu_docs.deviations_file(name).is_file(), \
+        f"write the assumptions and deviations of {name} in {fmu_docs.deviations_file(name)}"
     for section in SECTIONS:
         assert len(doc.sections.get(section, "").split()) > 5, f"{name}: section {section!r}"
     assert fmu_docs.PAPER in " ".join(doc.sections["reference"].split())
