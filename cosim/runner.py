@@ -53,10 +53,13 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
 
     ``scenario`` may be an .ssp package (its system, parameters, reference and
     default experiment); ``system_file`` may be one (its system and parameters,
-    with the scenario's reference, timing and parameters on top).
+    with the scenario's reference, timing and parameters on top). With a
+    package, ``controller`` is not used: the package names its controller.
     """
-    package = ssp.SspSystem(system_file if ssp.is_ssp(system_file) else scenario) \
-        if ssp.is_ssp(system_file) or ssp.is_ssp(scenario) else None
+    if ssp.is_ssp(scenario) and system_file:
+        raise UsageError("an .ssp package is the whole experiment: give no --system with it")
+    package = ssp.SspSystem(scenario if ssp.is_ssp(scenario) else system_file) \
+        if ssp.is_ssp(scenario) or ssp.is_ssp(system_file) else None
     if isinstance(scenario, scenario_mod.Scenario):
         scen = scenario
     else:

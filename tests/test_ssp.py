@@ -194,12 +194,12 @@ def test_system_from_package_with_another_scenario(short):
 def test_libcosim_runs_the_package_like_our_jacobi_master(short):
     """OSP libcosim (C++, an independent master) loads the .ssp from its default
     experiment and steps it; every sample equals our Jacobi trace."""
-    lc = pytest.importorskip("libcosimpy.CosimExecution")
+    from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     _, path = short
     log_output_level(CosimLogLevel.WARNING)
-    ex = lc.CosimExecution.from_ssp_file(str(path))
+    ex = CosimExecution.from_ssp_file(str(path))
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     index = {}
@@ -245,6 +245,7 @@ def test_cli_export_and_run(tmp_path):
     (["run", "{ssp}", "--controller", "ftac"], "--controller does not apply"),
     (["run", "{txt}"], "not an SSP archive"),
     (["export-ssp", "out.zip"], "must end in .ssp"),
+    (["run", "{ssp}", "--system", "{ssp}"], "give no --system"),
 ])
 def test_cli_errors_are_one_line(tmp_path, short, argv, message):
     (tmp_path / "x.ssp").write_text("not a zip")
