@@ -23,6 +23,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         return modules[args.command].run(args) or 0
+    except BrokenPipeError:  # output piped into e.g. head
+        sys.stderr.close()
+        return 0
     except Exception as exc:
         if args.debug or os.environ.get("COSIM_DEBUG"):
             raise
