@@ -1,67 +1,162 @@
-"""Step-response and chatter metrics of a recorded trace."""
+"""Tracking, effort and chatter metrics of a recorded trace (SI units).
+
+Conventions: the error is e = x - x_ref; a trace row k holds the duty u_k
+that the plant held over [t_{k-1}, t_k] (cosim.master), so integrals of u
+are exact sums over those intervals; integrals of continuous signals (e, i)
+use the trapezoid rule.
+"""
 
 import numpy as np
 
 BAND = 0.02          # settling band, fraction of the step size
 HOLD_DELAY = 1.0     # s after a shift before its hold phase starts
+SS_WINDOW = 0.5      # s at the end of a step's segment that give its steady-state error
+_LIMIT_TOL = 1e-9    # |u| >= u_max (1 - tol) counts as at the limit
 
 
-def _segments(t, xr, edges, stop):
-    bounds = list(edges) + [stop + 1e-9]
+def _trapz(y, t):
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _segments(t, edges):
+    """(k, t_edge, t_end, i0, i1) for each edge with at least two samples; a
+    segment runs to the next edge, the last one to the end of the trace."""
+    bounds = list(edges) + [np.inf]
     for k, t0 in enumerate(edges):
         i0 = int(np.searchsorted(t, t0 - 1e-9))
         i1 = int(np.searchsorted(t, bounds[k + 1] - 1e-9))
-        if i1 - i0 < 2:
-            continue
-        before = xr[i0 - 1] if i0 > 0 else None
-        yield k, t0, bounds[k + 1], i0, i1, before
+        if i1 - i0 >= 2:
+            yield k, t0, min(bounds[k + 1], float(t[-1])), i0, i1
+
+
+def _crossing(t, q, level):
+    """First time q reaches ``level`` (linear interpolation), NaN if never."""
+    idx = np.nonzero(q >= level)[0]
+    if idx.size == 0:
+        return float("nan")
+    j = idx[0]
+    if j == 0:
+        return float(t[0])
+    return float(t[j - 1] + (level - q[j - 1]) * (t[j] - t[j - 1]) / (q[j] - q[j - 1]))
 
 
 def step_metrics(t, x, xr, edges, x_initial=None):
-    """Per reference step: settling time (2 % band), overshoot, final error.
+    """Per reference step (an edge after which the reference is constant):
+    2 % settling time, rise time 10-90 %, overshoot, steady-state error.
 
-    ``edges`` are the switching instants; the step size is the reference jump
-    at the edge (from ``x_initial`` for a step at the first sample).
+    The step starts from the reference just before the edge, or from where a
+    ramp that ends at the edge began (so the end of a ramp is judged against
+    the whole move), or from ``x_initial`` for a step at the first sample.
+    Settling time: from the edge to the first sample after the last one
+    outside the band (NaN if the segment ends outside). Rise time: NaN when
+    the response is past 10 % at the edge (not a step response) or never
+    reaches 90 %. Steady-state error: mean of e over the segment's last
+    SS_WINDOW seconds.
     """
     out = []
-    for k, t0, t1, i0, i1, before in _segments(t, x if x is not None else xr, edges, t[-1]):
+    prev_i0 = 0
+    for k, t0, t1, i0, i1 in _segments(t, edges):
         target = xr[i0 + 1] if i0 + 1 < len(xr) else xr[i0]
-        start = before if before is not None else (x_initial if x_initial is not None else x[i0])
+        if i0 == 0:
+            start = x_initial if x_initial is not None else x[0]
+        elif np.ptp(xr[prev_i0:i0]) > 1e-12:   # a ramp ends at this edge
+            start = xr[prev_i0]
+        else:
+            start = xr[i0 - 1]
+        prev_i0 = i0
         size = target - start
-        if abs(size) < 1e-12:
+        if np.ptp(xr[i0 + 1:i1]) > 1e-12 or abs(size) < 1e-12:
             continue
-        err = x[i0:i1] - target
-        band = BAND * abs(size)
-        outside = np.nonzero(np.abs(err) > band)[0]
-        settled = outside.size == 0 or outside[-1] + 1 < err.size
-        t_settle = (t[i0 + outside[-1] + 1] - t0) if outside.size else 0.0
+        tt, err = t[i0:i1], x[i0:i1] - target
+        outside = np.nonzero(np.abs(err) > BAND * abs(size))[0]
+        if outside.size == 0:
+            t_settle = 0.0
+        elif outside[-1] + 1 < err.size:
+            t_settle = float(tt[outside[-1] + 1] - t0)
+        else:
+            t_settle = float("nan")
+        q = (x[i0:i1] - start) / size
+        rise = _crossing(tt, q, 0.9) - _crossing(tt, q, 0.1) if q[0] < 0.1 else float("nan")
+        late = tt >= t0 + 0.5
         over = max(0.0, float(np.max(err * np.sign(size))))
         out.append({
             "index": k, "t_edge": float(t0), "from": float(start), "to": float(target),
-            "settling_time": float(t_settle) if settled else float("nan"),
+            "settling_time": t_settle,
+            "rise_time": float(rise),
             "overshoot": over, "overshoot_pct": 100.0 * over / abs(size),
+            "steady_state_error": float(np.mean(err[tt >= tt[-1] - SS_WINDOW])),
             "final_error": float(err[-1]),
-            "max_error_after_0.5s": float(np.max(np.abs(err[t[i0:i1] >= t0 + 0.5])))
-            if np.any(t[i0:i1] >= t0 + 0.5) else float("nan"),
+            "max_error_after_0.5s": float(np.max(np.abs(err[late]))) if late.any()
+            else float("nan"),
         })
     return out
 
 
-def hold_metrics(t, u, edges, stop, u_max=1.0, delay=HOLD_DELAY):
+def _hold_masks(t, edges, delay):
+    for k, t0, t1, i0, i1 in _segments(t, edges):
+        mask = np.zeros(t.size, bool)
+        mask[i0:i1] = t[i0:i1] >= t0 + delay - 1e-9
+        if mask.sum() >= 2:
+            yield k, t0 + delay, t1, mask
+
+
+def _at_limit(u, u_max):
+    return np.abs(u) >= u_max * (1 - _LIMIT_TOL)
+
+
+def hold_metrics(t, u, edges, stop=None, u_max=1.0, delay=HOLD_DELAY):
     """Duty statistics while holding a gear: from ``delay`` after each shift to
     the next one. Share of samples at the limit, standard deviation, total
-    variation per second."""
+    variation per second. ``stop`` is accepted for compatibility: the last
+    hold phase ends with the trace."""
     out = []
-    for k, t0, t1, i0, i1, _ in _segments(t, u, edges, stop):
-        mask = (t >= t0 + delay) & (t < t1 - 1e-9)
+    for k, t_from, t_to, mask in _hold_masks(t, edges, delay):
         seg = u[mask]
-        if seg.size < 2:
-            continue
         dur = seg.size * (t[1] - t[0])
         out.append({
-            "index": k, "from": float(t0 + delay), "to": float(t1),
-            "at_limit_share": float(np.mean(np.abs(seg) >= u_max * (1 - 1e-9))),
+            "index": k, "from": float(t_from), "to": float(t_to),
+            "at_limit_share": float(np.mean(_at_limit(seg, u_max))),
             "u_std": float(np.std(seg)),
             "u_tv_per_s": float(np.sum(np.abs(np.diff(seg))) / dur),
         })
+    return out
+
+
+def run_metrics(t, x, xr, edges, u=None, i=None, V_bat=None, u_max=1.0, delay=HOLD_DELAY):
+    """Whole-run integrals and extremes.
+
+    IAE, ISE, ITAE of e (ITAE weighs |e| by the time since the latest
+    reference edge, so every shift counts alike), RMS and max |e|; with the
+    duty: control effort (integral of u^2), fraction of time at the duty
+    limit, total variation of u per second and the share of hold-phase
+    samples at the limit; with the current and supply voltage: electrical
+    energy (integral of V_bat u i, negative when the motor feeds back).
+    """
+    t = np.asarray(t, float)
+    e = np.asarray(x, float) - np.asarray(xr, float)
+    dur = t[-1] - t[0]
+    marks = np.asarray([t[0]] + [s for s in edges if s > t[0]])
+    tau = t - marks[np.searchsorted(marks, t + 1e-9, side="right") - 1]
+    out = {
+        "IAE": _trapz(np.abs(e), t),
+        "ISE": _trapz(e * e, t),
+        "ITAE": _trapz(tau * np.abs(e), t),
+        "max_abs_error": float(np.max(np.abs(e))),
+    }
+    out["rms_error"] = float(np.sqrt(out["ISE"] / dur))
+    if u is None:
+        return out
+    u = np.asarray(u, float)
+    dt = np.diff(t)
+    held = u[1:]
+    out["control_effort"] = float(np.sum(held * held * dt))
+    out["saturated_fraction"] = float(np.sum(dt[_at_limit(held, u_max)]) / dur)
+    out["u_tv_per_s"] = float(np.sum(np.abs(np.diff(held))) / dur)
+    hold = [m for _, _, _, m in _hold_masks(t, edges, delay)]
+    if hold:
+        mask = np.any(hold, axis=0)
+        out["hold_at_limit_share"] = float(np.mean(_at_limit(u[mask], u_max)))
+    if i is not None and V_bat is not None:
+        i = np.asarray(i, float)
+        out["electrical_energy"] = float(V_bat * np.sum(held * 0.5 * (i[1:] + i[:-1]) * dt))
     return out

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+from shiftact import adaptive
 from shiftact.ftac import PAPER_GAINS
 
 from .scenario import SOURCE_SIGNALS, tomllib
@@ -12,6 +13,9 @@ SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
 CONTROLLERS = {
     "ftac": ("FiniteTimeAdaptiveController", {}),
     "ftac-paper": ("FiniteTimeAdaptiveController", dict(PAPER_GAINS)),
+    "adaptive": ("AdaptiveController", {}),
+    "adaptive-paper": ("AdaptiveController", dict(adaptive.PAPER_GAINS)),
+    "pid": ("PIDController", {}),
 }
 
 

@@ -1,0 +1,129 @@
+"""PID position controller: the industrial baseline for the FTAC comparison.
+
+    u = sat(Kp e + I + D),  e = x_ref - x
+    D: derivative of -x (no kick on reference steps) through a first-order
+       filter Td/N, discretised backward-Euler (stable for every h)
+    I: Kp/Ti * integral of e, with back-calculation anti-windup
+       dI/dt = Kp/Ti e + (u - v)/Tt  (v: the unsaturated sum; Astrom & Hagglund)
+
+Default gains come from ``tune`` applied to the nominal linear model
+X/U = b / (s (s^2 - a2 s - a1)) of ``ftac.nominal_model`` (plant defaults),
+with half a sample of delay for the zero-order hold: crossover at
+``sqrt(-a1) / 3`` (a third of the natural frequency of the motor's electro-
+mechanical pole pair) with 60 deg phase margin, Ti = 4 Td, N = 10, and
+Tt = sqrt(Ti Td). The targets are fixed before any simulation, not fitted to
+the scenarios.
+
+Standard library only: this module ships inside the FMU's resources.
+"""
+
+import cmath
+import math
+
+from . import ftac
+from .interface import OUTPUT, PARAMETER, Interface, Var
+from .plant import INTERFACE as PLANT
+
+INPUTS = ("x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a")
+TUNE_SAMPLE = 1e-3   # s, the communication step the defaults are tuned for
+TUNE_PM = math.radians(60.0)
+TUNE_RATIO = 4.0     # Ti / Td
+TUNE_N = 10.0        # derivative filter: time constant Td / N
+
+
+def plant_response(w, a1, a2, b, delay=0.0):
+    """Frequency response of b / (s (s^2 - a2 s - a1)) e^(-s delay) at s = jw."""
+    s = 1j * w
+    return b / (s * (s * s - a2 * s - a1)) * cmath.exp(-s * delay)
+
+
+def pid_response(w, kp, ti, td, n):
+    s = 1j * w
+    return kp * (1.0 + 1.0 / (ti * s) + td * s / (1.0 + td * s / n))
+
+
+def tune(a1, a2, b, wc, pm=TUNE_PM, ratio=TUNE_RATIO, n=TUNE_N, delay=TUNE_SAMPLE / 2):
+    """(Kp, Ti, Td) giving loop crossover ``wc`` [rad/s] with phase margin ``pm``
+    [rad] for Ti = ratio Td: Td sets the controller phase at wc (smallest Td
+    that reaches it), Kp sets |L(j wc)| = 1."""
+    need = -math.pi + pm - cmath.phase(plant_response(wc, a1, a2, b, delay))
+
+    def phase(x):  # x = wc Td
+        return cmath.phase(pid_response(wc, 1.0, ratio * x / wc, x / wc, n))
+
+    grid = [10.0 ** (k / 50.0) for k in range(-150, 151)]
+    lo = next((x for x, y in zip(grid, grid[1:]) if phase(x) < need <= phase(y)), None)
+    if lo is None:
+        raise ValueError(f"no PID with Ti = {ratio} Td reaches {math.degrees(pm):.0f} deg "
+                         f"phase margin at {wc:.3g} rad/s")
+    hi = lo * 10.0 ** 0.02
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if phase(mid) < need else (lo, mid)
+    td = 0.5 * (lo + hi) / wc
+    ti = ratio * td
+    kp = 1.0 / abs(plant_response(wc, a1, a2, b, delay) * pid_response(wc, 1.0, ti, td, n))
+    return kp, ti, td
+
+
+def default_tuning():
+    """Crossover, (Kp, Ti, Td) of the shipped defaults (see the module docstring)."""
+    a1, a2, b = ftac.nominal_model(PLANT.defaults())
+    wc = math.sqrt(-a1) / 3.0
+    return wc, tune(a1, a2, b, wc)
+
+
+_WC, (_KP, _TI, _TD) = default_tuning()
+
+INTERFACE = Interface("PIDController", (
+    "PID position controller for the AMT shift actuator: filtered derivative on the "
+    "measurement, back-calculation anti-windup, duty limit (sampled; one output per "
+    "communication step)."),
+    [ftac.INTERFACE.by_name[n] for n in INPUTS] + [
+        Var("u", OUTPUT, unit="1", description="Duty cycle command, saturated to [-u_max, u_max]"),
+        Var("z1", OUTPUT, unit="m", description="Position error x - x_ref"),
+        Var("u_i", OUTPUT, unit="1", description="Integral part of the duty"),
+        Var("Kp", PARAMETER, _KP, "1/m", f"Proportional gain (duty per metre; default: "
+            f"crossover {_WC:.1f} rad/s, 60 deg phase margin)", lo=0.0),
+        Var("Ti", PARAMETER, _TI, "s", "Integral time", lo=0.0, lo_open=True),
+        Var("Td", PARAMETER, _TD, "s", "Derivative time", lo=0.0),
+        Var("N", PARAMETER, TUNE_N, "1", "Derivative filter ratio (filter time constant Td/N)",
+            lo=0.0, lo_open=True),
+        Var("Tt", PARAMETER, math.sqrt(_TI * _TD), "s", "Anti-windup tracking time",
+            lo=0.0, lo_open=True),
+        Var("u_max", PARAMETER, 1.0, "1", "Duty limit", lo=0.0, hi=1.0, lo_open=True),
+    ])
+
+
+class PIDLaw:
+    """Sampled PID: step(x_ref, x, h) returns the duty held over the next h."""
+
+    def __init__(self, params=None):
+        p = INTERFACE.defaults()
+        if params:
+            unknown = set(params) - set(p)
+            if unknown:
+                raise KeyError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
+            p.update(params)
+        self.params = p
+        self.set_state([0.0, 0.0, None, 0.0, 0.0])
+
+    def step(self, xd, x, h):
+        p = self.params
+        kp, td, n = p["Kp"], p["Td"], p["N"]
+        e = xd - x
+        y_prev = x if self.y_prev is None else self.y_prev
+        self.d = (td * self.d - kp * td * n * (x - y_prev)) / (td + n * h)
+        v = kp * e + self.i + self.d
+        u = max(-p["u_max"], min(p["u_max"], v))
+        self.i += h * (kp / p["Ti"] * e + (u - v) / p["Tt"])
+        self.y_prev = x
+        self.out = {"u": u, "z1": -e, "u_i": self.i}
+        return u
+
+    def get_state(self):
+        return [self.i, self.d, self.y_prev, self.out["u"], self.out["z1"]]
+
+    def set_state(self, state):
+        self.i, self.d, self.y_prev = state[0], state[1], state[2]
+        self.out = {"u": state[3], "z1": state[4], "u_i": self.i}
