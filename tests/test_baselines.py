@@ -20,7 +20,7 @@ def test_default_pid_meets_its_crossover_and_phase_margin():
     a1, a2, b = ftac.nominal_model(plant.INTERFACE.defaults())
     p = pid.INTERFACE.defaults()
     kp, ti, td, n = p["Kp"], p["Ti"], p["Td"], p["N"]
-    assert ti == pytest.approx(pid.TUNE_RATIO * td)
+    assert ti == pytest.approx(pid.TUNE_TI_WC / (math.sqrt(-a1) / 3.0))
     # open loop from numpy polynomials, half a sample of delay for the hold
     num_c = kp * np.polyadd(np.polymul([ti, 0.0], [td / n, 1.0]),
                             np.polyadd([td / n, 1.0], np.polymul([ti * td, 0.0], [1.0, 0.0])))

@@ -10,9 +10,12 @@ Default gains come from ``tune`` applied to the nominal linear model
 X/U = b / (s (s^2 - a2 s - a1)) of ``ftac.nominal_model`` (plant defaults),
 with half a sample of delay for the zero-order hold: crossover at
 ``sqrt(-a1) / 3`` (a third of the natural frequency of the motor's electro-
-mechanical pole pair) with 60 deg phase margin, Ti = 4 Td, N = 10, and
-Tt = sqrt(Ti Td). The targets are fixed before any simulation, not fitted to
-the scenarios.
+mechanical pole pair) with 60 deg phase margin, the integral corner 1/Ti a
+fifth of the crossover (Ti = 5/wc: costs ~11 deg at wc), N = 10 and
+Tt = sqrt(Ti Td). The targets are fixed from the linear model, not fitted to
+the scenarios. The loop is type 2 (the plant integrates the velocity, the PID
+the error), so a reference step overshoots even in the linear model (~20 %);
+that is the price of integral action against friction and load forces.
 
 Standard library only: this module ships inside the FMU's resources.
 """
@@ -27,7 +30,7 @@ from .plant import INTERFACE as PLANT
 INPUTS = ("x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a")
 TUNE_SAMPLE = 1e-3   # s, the communication step the defaults are tuned for
 TUNE_PM = math.radians(60.0)
-TUNE_RATIO = 4.0     # Ti / Td
+TUNE_TI_WC = 5.0     # Ti * wc: integral corner a fifth of the crossover
 TUNE_N = 10.0        # derivative filter: time constant Td / N
 
 
@@ -42,26 +45,26 @@ def pid_response(w, kp, ti, td, n):
     return kp * (1.0 + 1.0 / (ti * s) + td * s / (1.0 + td * s / n))
 
 
-def tune(a1, a2, b, wc, pm=TUNE_PM, ratio=TUNE_RATIO, n=TUNE_N, delay=TUNE_SAMPLE / 2):
+def tune(a1, a2, b, wc, pm=TUNE_PM, ti_wc=TUNE_TI_WC, n=TUNE_N, delay=TUNE_SAMPLE / 2):
     """(Kp, Ti, Td) giving loop crossover ``wc`` [rad/s] with phase margin ``pm``
-    [rad] for Ti = ratio Td: Td sets the controller phase at wc (smallest Td
+    [rad] for Ti = ti_wc / wc: Td sets the controller phase at wc (smallest Td
     that reaches it), Kp sets |L(j wc)| = 1."""
     need = -math.pi + pm - cmath.phase(plant_response(wc, a1, a2, b, delay))
+    ti = ti_wc / wc
 
     def phase(x):  # x = wc Td
-        return cmath.phase(pid_response(wc, 1.0, ratio * x / wc, x / wc, n))
+        return cmath.phase(pid_response(wc, 1.0, ti, x / wc, n))
 
     grid = [10.0 ** (k / 50.0) for k in range(-150, 151)]
     lo = next((x for x, y in zip(grid, grid[1:]) if phase(x) < need <= phase(y)), None)
     if lo is None:
-        raise ValueError(f"no PID with Ti = {ratio} Td reaches {math.degrees(pm):.0f} deg "
+        raise ValueError(f"no PID with Ti = {ti_wc:g}/wc reaches {math.degrees(pm):.0f} deg "
                          f"phase margin at {wc:.3g} rad/s")
     hi = lo * 10.0 ** 0.02
     for _ in range(100):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if phase(mid) < need else (lo, mid)
     td = 0.5 * (lo + hi) / wc
-    ti = ratio * td
     kp = 1.0 / abs(plant_response(wc, a1, a2, b, delay) * pid_response(wc, 1.0, ti, td, n))
     return kp, ti, td
 

@@ -1,0 +1,66 @@
+"""cosim compare: every controller on one scenario; metrics table and overlaid figures."""
+
+from pathlib import Path
+
+from .. import comparison, figures, scenario as scenario_mod
+
+SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
+         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share")
+
+
+def add_parser(sub):
+    p = sub.add_parser("compare", help="run every controller on a scenario; metrics + figures",
+                       description="Run each controller on the same scenario and write a "
+                       "metrics table (metrics.csv, metrics.md) and overlaid figures (PNG + SVG).")
+    p.add_argument("scenario", help="scenario name or .toml file")
+    p.add_argument("--controllers", default=",".join(comparison.DEFAULT_CONTROLLERS),
+                   help="comma-separated controller names (default: %(default)s)")
+    p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
+    p.add_argument("--step", type=float, default=None, help="communication step in s")
+    p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
+
+
+def zoom_windows(scen, stop):
+    """A zoom on the first reference edge after t = 0 (the end of a ramp that
+    starts at 0), where the controllers differ most."""
+    edges = [e for e in scen.reference.edges(stop) if e + 0.05 < stop]
+    later = [e for e in edges if e > 0.0]
+    edge = later[0] if later else (edges[0] if edges else None)
+    return [] if edge is None else [(max(0.0, edge - 0.05), min(stop, edge + 0.6))]
+
+
+def write(runs, scen, out, stop):
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = comparison.table(runs)
+    comparison.write_csv(rows, out / "metrics.csv")
+    md = comparison.markdown(rows)
+    (out / "metrics.md").write_text(f"# {scen.name}: {scen.description}\n\n{md}\n\n"
+                                    f"{comparison.legend()}\n")
+    win = zoom_windows(scen, stop)
+    figs = [
+        (figures.tracking(runs, f"{scen.name}: tracking", win), "tracking"),
+        (figures.tracking_error(runs, f"{scen.name}: tracking error", win), "error"),
+        (figures.duty(runs, f"{scen.name}: duty", win), "duty"),
+        (figures.force_and_torque(runs, f"{scen.name}: fork force and motor torque", win),
+         "force_torque"),
+    ]
+    pngs = [figures.save(fig, out, stem) for fig, stem in figs]
+    return rows, [out / "metrics.csv", out / "metrics.md"] + pngs
+
+
+def run(args):
+    scen = scenario_mod.load(args.scenario)
+    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    runs = comparison.run_cases(scen, comparison.controller_cases(names),
+                                stop_time=args.stop_time, step=args.step)
+    failed = [r for r in runs if r.status != "ok"]
+    stop = scen.stop_time if args.stop_time is None else args.stop_time
+    out = args.out or f"results/compare-{scen.name}"
+    rows, files = write([r for r in runs if r.metrics], scen, out, stop)
+    print(comparison.markdown(rows, SHORT))
+    for path in files:
+        print(f"wrote {path}")
+    for r in failed:
+        print(f"cosim: error: {r.label}: run {r.status}")
+    return 1 if failed else 0

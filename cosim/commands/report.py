@@ -1,0 +1,25 @@
+"""cosim report: the paper-vs-measured results page (one self-contained HTML)."""
+
+import shlex
+import sys
+
+from .. import report
+
+
+def add_parser(sub):
+    p = sub.add_parser("report", help="run all scenarios and sweeps; write an HTML results report",
+                       description="Run every controller on slope, square and bench, the beta "
+                       "and s1 sweeps, and write OUT/report.html (figures embedded; PNG and SVG "
+                       "copies in OUT/figures) with metrics and the paper's claims vs measured.")
+    p.add_argument("--out", default="results/report", help="output folder (default: %(default)s)")
+    p.add_argument("--stop-time", type=float, default=None,
+                   help="cap every run at this many seconds (for quick checks; the claims "
+                   "then cover less)")
+
+
+def run(args):
+    cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
+        + (f" --out {shlex.quote(args.out)}")
+    page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr)
+    print(f"wrote {page}")
+    return 0

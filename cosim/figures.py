@@ -1,0 +1,141 @@
+"""Figures of the paper's results section (matplotlib, Agg): overlaid traces of
+several runs, each saved as PNG (for the HTML report) and SVG (for print).
+Positions in mm, time in s."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+MM = 1e3
+
+
+def _axes(windows, nrows=1, height=2.6):
+    """A figure with one column for the whole run and one per zoom window."""
+    ncols = 1 + len(windows)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(9.0, 4.2 * ncols), height * nrows + 0.6),
+                             squeeze=False, gridspec_kw={"width_ratios": [2] + [1] * len(windows)})
+    return fig, axes
+
+
+def _zoom(axes_row, windows):
+    for ax, (t0, t1) in zip(axes_row[1:], windows):
+        ax.set_xlim(t0, t1)
+        ax.set_title(f"zoom {t0:g}-{t1:g} s", fontsize=9)
+
+
+def _finish(fig, axes, title, ylabels):
+    for r, label in enumerate(ylabels):
+        axes[r][0].set_ylabel(label)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    for row in axes:
+        for ax in row:
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False)
+    axes[0][0].legend(fontsize=8, loc="best")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def _autoscale_y(ax, t, ys, t0, t1, pad=0.08):
+    lo = hi = None
+    for y in ys:
+        sel = y[(t >= t0) & (t <= t1)]
+        if sel.size:
+            lo = sel.min() if lo is None else min(lo, sel.min())
+            hi = sel.max() if hi is None else max(hi, sel.max())
+    if lo is not None:
+        span = (hi - lo) or max(abs(hi), 1e-9)
+        ax.set_ylim(lo - pad * span, hi + pad * span)
+
+
+def traces(runs, signals, ylabels, title, windows=(), reference=None, held=False):
+    """Rows of overlaid signals; ``signals`` are functions run -> array (display
+    units); ``reference`` (run -> array) is drawn dashed in the first row;
+    ``held`` draws row k's value over [t_{k-1}, t_k] (a sampled duty)."""
+    fig, axes = _axes(windows, nrows=len(signals))
+    t = runs[0].col("time")
+    for r, sig in enumerate(signals):
+        for ax_i, ax in enumerate(axes[r]):
+            ys = []
+            if reference is not None and r == 0:
+                ref = reference(runs[0])
+                ax.plot(t, ref, "k--", lw=1.0, label="reference")
+                ys.append(ref)
+            for run in runs:
+                y = sig(run)
+                ax.plot(run.col("time"), y, lw=1.1, label=run.label,
+                        drawstyle="steps-pre" if held else "default")
+                ys.append(y)
+            if ax_i > 0:
+                _autoscale_y(ax, t, ys, *windows[ax_i - 1])
+        _zoom(axes[r], windows)
+    return _finish(fig, axes, title, ylabels)
+
+
+def position(run):
+    return run.col("plant.x") * MM
+
+
+def reference(run):
+    return run.col("reference.x_ref") * MM
+
+
+def error(run):
+    return (run.col("plant.x") - run.col("reference.x_ref")) * MM
+
+
+def tracking(runs, title, windows=()):
+    return traces(runs, [position], ["position x [mm]"], title, windows, reference)
+
+
+def tracking_error(runs, title, windows=()):
+    return traces(runs, [error], ["error x - x_ref [mm]"], title, windows)
+
+
+def duty(runs, title, windows=()):
+    return traces(runs, [lambda r: r.col("controller.u")], ["duty u [1]"], title, windows,
+                  held=True)
+
+
+def alpha1_and_velocity(runs, title, windows=()):
+    """Paper Fig. 5: the virtual velocity command alpha1 against the fork velocity x2."""
+    fig, axes = _axes(windows)
+    for ax in axes[0]:
+        for run in runs:
+            line, = ax.plot(run.col("time"), run.col("plant.v") * MM, lw=1.1,
+                            label=f"{run.label}: x2")
+            ax.plot(run.col("time"), run.col("controller.alpha1") * MM, "--", lw=1.0,
+                    color=line.get_color(), label=f"{run.label}: alpha1")
+    _zoom(axes[0], windows)
+    return _finish(fig, axes, title, ["velocity [mm/s]"])
+
+
+def estimates(runs, title):
+    """Paper Fig. 6: a1_hat, a2_hat, kappa_hat over time."""
+    rows = [("controller.a1_hat", "a1_hat [1/s2]"), ("controller.a2_hat", "a2_hat [1/s]"),
+            ("controller.kappa_hat", "kappa_hat [s3/m]")]
+    return traces(runs, [lambda r, c=c: r.col(c) for c, _ in rows], [y for _, y in rows], title)
+
+
+def force_and_torque(runs, title, windows=()):
+    """Paper Fig. 15: axial fork load and motor torque K_t i."""
+    def torque(run):
+        return run.parameters["plant"]["K_t"] * run.col("plant.i")
+    return traces(runs, [lambda r: r.col("plant.F_fork"), torque],
+                  ["fork force F_fork [N]", "motor torque K_t i [N m]"], title, windows)
+
+
+def save(fig, out_dir, stem):
+    """Write stem.png and stem.svg; returns the PNG path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    png = out_dir / f"{stem}.png"
+    fig.savefig(png, dpi=110)
+    fig.savefig(out_dir / f"{stem}.svg")
+    plt.close(fig)
+    return png

@@ -1,0 +1,404 @@
+"""The results report: every controller on the paper's three scenarios, the
+beta and s1 sweeps, the paper's figures, metrics tables and a claims table
+(paper vs measured), as one self-contained HTML page."""
+
+import base64
+import html
+import math
+import sys
+from pathlib import Path
+
+from . import comparison, figures, scenario as scenario_mod
+
+SCENARIOS = ("slope", "square", "bench")
+SWEEP_SCENARIO = "square"
+SWEEP_STOP = 9.5           # s: one step up, one down, the disturbance from 6 s
+BETAS = (0.85, 0.9, 0.95)
+S1S = (1.0, 3.0, 5.0)
+# (name, FTAC controller, conventional controller) for each parameter set
+PRESETS = (("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+
+
+class Data:
+    """All runs of a report: runs[scenario] (one per controller); beta and s1
+    sweeps of the FTAC, one list of runs per entry of PRESETS."""
+
+    def __init__(self, runs, beta, s1, stop_time):
+        self.runs, self.beta, self.s1, self.stop_time = runs, beta, s1, stop_time
+
+    def by(self, scenario, label):
+        return next(r for r in self.runs[scenario] if r.label == label)
+
+
+def _stop(scen, stop_time, cap=None):
+    stop = scen.stop_time if stop_time is None else min(stop_time, scen.stop_time)
+    return stop if cap is None else min(stop, cap)
+
+
+def collect(stop_time=None, log=sys.stderr):
+    runs = {}
+    for name in SCENARIOS:
+        scen = scenario_mod.load(name)
+        runs[name] = comparison.run_cases(scen, comparison.controller_cases(),
+                                          stop_time=_stop(scen, stop_time), log=log)
+    sweep = scenario_mod.load(SWEEP_SCENARIO)
+    stop = _stop(sweep, stop_time, SWEEP_STOP)
+    beta = [comparison.run_cases(sweep, [(f"beta = {b:g}", ftac, {"beta": b}) for b in BETAS],
+                                 stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+    s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
+                               stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+    return Data(runs, beta, s1, stop_time)
+
+
+# ---------------------------------------------------------------- claims
+TOL = 0.25   # relative: a measured time "matches" the paper's within 25 %
+NEGLIGIBLE = 1e-3  # overshoot differences below 0.1 % of the step count as equal
+
+
+def _smaller(a, b, step):
+    return a < b - NEGLIGIBLE * abs(step)
+
+
+def _step_size(run):
+    steps = run.metrics["steps"]
+    return steps[0]["to"] - steps[0]["from"] if steps else 0.0
+
+
+def _row(run):
+    return comparison.summary_row(run)
+
+
+def window(run, t0, t1):
+    """IAE and max |e| of a run over [t0, t1)."""
+    t = run.col("time")
+    sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
+    m = comparison.metrics.run_metrics(t[sel], run.col("plant.x")[sel],
+                                       run.col("reference.x_ref")[sel], [])
+    return m["IAE"], m["max_abs_error"]
+
+
+def _times_claim(fast, slow, paper_fast, paper_slow):
+    """Verdict on 'FTAC settles in paper_fast, conventional in paper_slow'."""
+    if math.isnan(fast) or math.isnan(slow):
+        return "not reproduced", "a controller does not settle within the 2 % band"
+    close = abs(fast - paper_fast) <= TOL * paper_fast and abs(slow - paper_slow) <= TOL * paper_slow
+    ratio = slow / fast
+    if close and ratio > 1.0:
+        return "reproduced", f"both within {TOL:.0%} of the paper's times; ratio {ratio:.2f}"
+    if ratio >= 1.4:
+        return "partly", (f"FTAC {ratio:.2f}x faster, but the times differ from the paper's by "
+                          f"more than {TOL:.0%}")
+    return "not reproduced", f"ratio conventional/FTAC = {ratio:.2f}"
+
+
+def _both(a_ok, b_ok, a_text, b_text):
+    if a_ok and b_ok:
+        return "reproduced", f"{a_text} and {b_text}"
+    if a_ok or b_ok:
+        return "partly", f"{a_text if a_ok else b_text}, but not {b_text if a_ok else a_text}"
+    return "not reproduced", f"neither {a_text} nor {b_text}"
+
+
+def _s(v):
+    return "n/a" if math.isnan(v) else f"{v:.3f} s"
+
+
+def claims(data):
+    """[(claim, paper, [(measured, verdict, reason) per preset])]."""
+    out = []
+    stop_sq = _stop(scenario_mod.load("square"), data.stop_time)
+
+    def per_preset(fn):
+        return [fn(fast, slow) for _, fast, slow in PRESETS]
+
+    def slope(f, c):
+        rf, rc = _row(data.by("slope", f)), _row(data.by("slope", c))
+        text = (f"IAE {rf['IAE'] * 1e3:.3f} vs {rc['IAE'] * 1e3:.3f} mm.s; overshoot after the "
+                f"ramp {rf['overshoot_max'] * 1e3:.4f} vs {rc['overshoot_max'] * 1e3:.4f} mm")
+        return (text,) + _both(rf["IAE"] < rc["IAE"], _smaller(
+            rf["overshoot_max"], rc["overshoot_max"], _step_size(data.by("slope", f))),
+            "smaller IAE (faster convergence)", "smaller overshoot")
+    out.append(("Slope (Figs. 3-4): both track; FTAC converges faster, smaller overshoot",
+                "qualitative", per_preset(slope)))
+
+    def times(scen, pf, ps, first_only):
+        def settle(name):
+            if first_only:
+                steps = data.by(scen, name).metrics["steps"]
+                return steps[0]["settling_time"] if steps else float("nan")
+            return _row(data.by(scen, name))["settling_mean"]
+
+        def fn(f, c):
+            tf, tc = settle(f), settle(c)
+            what = "first step, before the disturbance" if first_only else "mean per shift"
+            return (f"FTAC {_s(tf)}, conventional {_s(tc)} (2 % settling, {what})",) + \
+                _times_claim(tf, tc, pf, ps)
+        return fn
+    out.append(("Square wave (Figs. 7-8): conventional settles in ~0.3 s, FTAC in ~0.15 s",
+                "0.15 s vs 0.3 s", per_preset(times("square", 0.15, 0.3, True))))
+
+    def disturbance(f, c):
+        if stop_sq <= 6.0:
+            return ("run too short for the disturbance at 6 s", "not reproduced", "not measured")
+        (iae_f, max_f), (iae_c, max_c) = (window(data.by("square", n), 6.0, min(stop_sq, 10.0))
+                                          for n in (f, c))
+        text = (f"after 6 s: max |e| {max_f * 1e3:.4f} vs {max_c * 1e3:.4f} mm, IAE "
+                f"{iae_f * 1e3:.4f} vs {iae_c * 1e3:.4f} mm.s")
+        return (text,) + _both(max_f < max_c, iae_f < iae_c, "smaller peak error",
+                               "smaller integrated error")
+    out.append(("Square wave: under the disturbance at 6 s FTAC has smaller overshoot and error",
+                "qualitative (amplitude not given; ours: 100 N step)", per_preset(disturbance)))
+
+    def sweep(runs_by_preset, values, name):
+        res = []
+        for runs in runs_by_preset:
+            rows = [_row(r) for r in runs]
+            iae = [r["IAE"] for r in rows]
+            st = [r["settling_mean"] for r in rows]
+            over = [r["overshoot_max"] for r in rows]
+            text = "; ".join(f"{name} = {v:g}: settle {_s(s)}, IAE {i * 1e3:.3f} mm.s, "
+                             f"overshoot {o * 1e3:.4f} mm" for v, s, i, o in zip(values, st, iae, over))
+            res.append((text, iae, st, over, [r.get("hold_at_limit_share", 0.0) for r in rows]))
+        return res
+
+    beta = sweep(data.beta, BETAS, "beta")
+    out.append(("beta = 0.9 gives the best accuracy and convergence of {0.85, 0.9, 0.95} "
+                "(Figs. 9-10)", "qualitative", [(text,) + _best_of(BETAS, 1, iae, st, chat, "beta")
+                                                for text, iae, st, _, chat in beta]))
+    s1 = sweep(data.s1, S1S, "s1")
+    out.append(("s1 = 1 best of {1, 3, 5}; overshoot grows with s1 (Figs. 11-12)",
+                "qualitative", [
+                    (text,) + _both(_smaller(over[0], over[1], _step_size(runs[0]))
+                                    and _smaller(over[1], over[2], _step_size(runs[0])),
+                                    min(iae) == iae[0],
+                                    "overshoot grows with s1", "s1 = 1 has the smallest IAE")
+                    for (text, iae, _, over, _), runs in zip(s1, data.s1)]))
+    out.append(("Bench (Fig. 14): conventional ~0.3 s per shift, FTAC ~0.2 s",
+                "0.2 s vs 0.3 s", per_preset(times("bench", 0.2, 0.3, False))))
+
+    def target(f, c):
+        rf, rc = _row(data.by("bench", f)), _row(data.by("bench", c))
+        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"])
+        ratio = min((b["settling_time"] / a["settling_time"] for a, b in pairs), default=math.nan)
+        hold = rf.get("hold_at_limit_share", float("nan"))
+        text = (f"smallest per-shift ratio {ratio:.2f}; overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
+                f"{rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
+                f"{100 * hold:.1f} %")
+        ok = [ratio >= 1.4, not _smaller(rc["overshoot_max"], rf["overshoot_max"],
+                                         _step_size(data.by("bench", f))),
+              hold == 0.0]
+        if all(ok):
+            return text, "reproduced", "all three hold"
+        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok)
+                  if not k]
+        return text, "partly" if any(ok) else "not reproduced", "fails: " + ", ".join(failed)
+    out.append(("Issue target on the bench: FTAC settles each shift >= 1.4x faster than the "
+                "conventional controller, no more overshoot, no chatter while holding",
+                ">= 1.4x, no chatter", per_preset(target)))
+    return out
+
+
+def _best_of(values, k, iae, st, chat, name):
+    """Verdict on 'values[k] is best': smallest IAE and settling time; a value
+    that chatters (hold samples at the duty limit) cannot be the best."""
+    verdict = _both(_argmin(iae) == k, _argmin(st) == k, f"{name} = {values[k]:g} has the "
+                    "smallest IAE", f"{name} = {values[k]:g} settles fastest")
+    if verdict[0] == "reproduced" or chat[k] > 0:
+        return verdict
+    clean = [j for j in range(len(values)) if chat[j] == 0]
+    noisy = [f"{name} = {values[j]:g} ({100 * chat[j]:.0f} %)" for j in range(len(values))
+             if chat[j] > 0]
+    if noisy and all(iae[k] <= iae[j] and st[k] <= st[j] for j in clean):
+        return "partly", (f"faster values chatter while holding ({', '.join(noisy)} of hold "
+                          f"samples at the duty limit); of the chatter-free ones {name} = "
+                          f"{values[k]:g} is best")
+    return verdict
+
+
+def _argmin(values):
+    vals = [math.inf if math.isnan(v) else v for v in values]
+    return vals.index(min(vals))
+
+
+# ---------------------------------------------------------------- figures
+MAIN = ("ftac", "adaptive", "pid")
+ADAPTIVE = ("ftac", "adaptive")
+
+
+def _pick(data, scenario, labels):
+    return [data.by(scenario, n) for n in labels]
+
+
+def make_figures(data, fig_dir):
+    """[(section, caption, png)] for the paper's Figs. 3-15 and the chatter views."""
+    from .commands.compare import zoom_windows
+    out = []
+
+    def add(section, caption, fig, stem):
+        out.append((section, caption, figures.save(fig, fig_dir, stem)))
+
+    def stop(name):
+        return _stop(scenario_mod.load(name), data.stop_time)
+
+    sl = _pick(data, "slope", MAIN)
+    win = zoom_windows(scenario_mod.load("slope"), stop("slope"))
+    add("slope", "Fig. 3: tracking of the slope signal (shipped defaults)",
+        figures.tracking(sl, "Fig. 3: slope, tracking", win), "fig03_slope_tracking")
+    add("slope", "Fig. 4: tracking error", figures.tracking_error(sl, "Fig. 4: slope, error", win),
+        "fig04_slope_error")
+    ad = _pick(data, "slope", ADAPTIVE)
+    add("slope", "Fig. 5: virtual control alpha1 and fork velocity x2",
+        figures.alpha1_and_velocity(ad, "Fig. 5: slope, alpha1 and x2", win), "fig05_slope_alpha1")
+    add("slope", "Fig. 6: estimates a1_hat, a2_hat, kappa_hat",
+        figures.estimates(ad, "Fig. 6: slope, estimates"), "fig06_slope_estimates")
+    sq = _pick(data, "square", MAIN)
+    s_stop = stop("square")
+    win = [w for w in (zoom_windows(scenario_mod.load("square"), s_stop) + [(5.9, 6.5)])
+           if w[0] < s_stop]
+    add("square", "Fig. 7: square wave with the disturbance at 6 s, tracking",
+        figures.tracking(sq, "Fig. 7: square, tracking", win), "fig07_square_tracking")
+    add("square", "Fig. 8: square wave, tracking error",
+        figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
+    sw = scenario_mod.load(SWEEP_SCENARIO)
+    win = zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
+    for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
+        tag = "" if preset == PRESETS[0][0] else "_paperset"
+        add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
+            figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win), f"fig09_beta_tracking{tag}")
+        add("sweeps", f"Fig. 10: beta sweep, error ({preset})",
+            figures.tracking_error(beta, f"Fig. 10: beta sweep ({preset})", win),
+            f"fig10_beta_error{tag}")
+        add("sweeps", f"Fig. 11: s1 sweep, tracking ({preset})",
+            figures.tracking(s1, f"Fig. 11: s1 sweep ({preset})", win), f"fig11_s1_tracking{tag}")
+        add("sweeps", f"Fig. 12: s1 sweep, error ({preset})",
+            figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win), f"fig12_s1_error{tag}")
+    be = _pick(data, "bench", MAIN)
+    b_stop = stop("bench")
+    win = zoom_windows(scenario_mod.load("bench"), b_stop)
+    add("bench", "Fig. 14: bench, fork displacement over four shifts",
+        figures.tracking(be, "Fig. 14: bench, fork displacement", win), "fig14_bench_tracking")
+    add("bench", "Fig. 15: bench, fork force and motor torque",
+        figures.force_and_torque(be, "Fig. 15: bench, fork force / motor torque", win),
+        "fig15_bench_force_torque")
+    hold = win + ([(8.0, 8.05)] if b_stop > 8.05 else [])
+    for (preset, ftac, _), labels in zip(PRESETS, (MAIN, ("ftac-paper", "adaptive-paper"))):
+        add("chatter", f"Duty on the bench ({preset}); zooms: the first shift, and 50 ms "
+            "holding gear 2", figures.duty(_pick(data, "bench", labels),
+                                           f"bench: duty u ({preset})", hold),
+            f"bench_duty_{ftac}")
+    return out
+
+
+# ---------------------------------------------------------------- HTML
+CHATTER_COLS = ("hold_at_limit_share", "hold_u_std_max", "u_tv_per_s", "saturated_fraction",
+                "control_effort", "electrical_energy")
+BENCH_COLS = ("settling_mean", "settling_max", "rise_mean", "overshoot_max", "ss_error_max", "IAE")
+VERDICT_COLOUR = {"reproduced": "#d7f5d7", "partly": "#fff1c2", "not reproduced": "#f8d0d0"}
+STYLE = """body{font-family:sans-serif;max-width:1300px;margin:1em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.6em 0;font-size:13px}td,th{border:1px solid #bbb;
+padding:3px 6px;vertical-align:top}th{background:#eee}img{max-width:100%;border:1px solid #ddd}
+figure{margin:1em 0}figcaption{font-size:13px;color:#444}code{background:#f3f3f3}"""
+
+
+def html_table(rows, columns=None):
+    cols = [c for c in comparison.COLUMNS if columns is None or c[0] in columns]
+    head = "".join(f"<th>{html.escape(c)} [{html.escape(u)}]</th>" for c, u, _, _ in cols)
+    body = "".join("<tr><td>" + html.escape(label) + "</td>" + "".join(
+        f"<td>{comparison._fmt(vals[c])}</td>" for c, _, _, _ in cols) + "</tr>"
+        for label, vals in rows)
+    return f"<table><tr><th>controller</th>{head}</tr>{body}</table>"
+
+
+def claims_table(rows):
+    head = "<tr><th>paper's claim</th><th>paper</th>" + "".join(
+        f"<th>measured: {html.escape(p)}</th><th>verdict</th>" for p, _, _ in PRESETS) + "</tr>"
+    body = []
+    for claim, paper, results in rows:
+        cells = "".join(
+            f"<td>{html.escape(text)}</td><td style='background:{VERDICT_COLOUR[v]}'>"
+            f"<b>{v}</b><br>{html.escape(reason)}</td>" for text, v, reason in results)
+        body.append(f"<tr><td>{html.escape(claim)}</td><td>{html.escape(paper)}</td>{cells}</tr>")
+    return f"<table>{head}{''.join(body)}</table>"
+
+
+def _img(png):
+    data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
+    return f"<img src='data:image/png;base64,{data}' alt='{html.escape(Path(png).stem)}'>"
+
+
+def render(data, figs, command, notes_html=""):
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>FTAC paper "
+             f"reproduction report</title><style>{STYLE}</style></head><body>",
+             "<h1>Finite-time adaptive shift control: paper vs measured</h1>",
+             f"<p>Generated by <code>{html.escape(command)}</code>. Every run: FMI 2.0 "
+             "co-simulation (plant and controller FMUs, fmpy master, Gauss-Seidel, 1 ms "
+             "communication step; the controller's duty is held over each step).</p>",
+             "<h2>Bench: settling / overshoot / IAE</h2>",
+             html_table(comparison.table(data.runs["bench"]), BENCH_COLS),
+             "<h2>Claims</h2>", claims_table(claims(data)),
+             "<p>Thresholds: a time matches the paper's when within "
+             f"{TOL:.0%}; 'partly' when the ordering holds but a number or a second part "
+             "does not. Sweeps vary one FTAC parameter on the square wave (first "
+             f"{SWEEP_STOP:g} s), everything else as in the preset.</p>",
+             "<h2>Chatter: what each parameter set does at 1 ms</h2>"]
+    for name in ("bench", "square"):
+        parts += [f"<h3>{name}</h3>", html_table(comparison.table(data.runs[name]), CHATTER_COLS)]
+    parts.append(notes_html)
+    sections = {"slope": "Slope (Figs. 3-6)", "square": "Square wave with disturbance "
+                "(Figs. 7-8)", "sweeps": "Sensitivity to beta and s1 (Figs. 9-12)",
+                "bench": "Bench scenario (Figs. 14-15)", "chatter": "Duty cycles"}
+    for key, title in sections.items():
+        parts.append(f"<h2>{title}</h2>")
+        if key in data.runs:
+            parts.append(html_table(comparison.table(data.runs[key])))
+        if key == "sweeps":
+            for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
+                parts += [f"<h3>{html.escape(preset)}</h3>",
+                          html_table(comparison.table(beta) + comparison.table(s1))]
+        parts += [f"<figure>{_img(png)}<figcaption>{html.escape(cap)}</figcaption></figure>"
+                  for sec, cap, png in figs if sec == key]
+    parts += ["<h2>Metric definitions</h2><ul>"] + [
+        f"<li><code>{html.escape(c)}</code> [{html.escape(u)}]: {html.escape(d)}</li>"
+        for c, u, _, d in comparison.COLUMNS] + ["</ul></body></html>"]
+    return "\n".join(parts)
+
+
+def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr):
+    """Run everything, write OUT/figures/*.png|svg and OUT/report.html; returns its path."""
+    out_dir = Path(out_dir)
+    data = collect(stop_time, log=log)
+    figs = make_figures(data, out_dir / "figures")
+    page = out_dir / "report.html"
+    page.write_text(render(data, figs, command, NOTES))
+    return page
+
+
+NOTES = """<h2>How to read this</h2><ul>
+<li><b>Conventional adaptive controller</b> (<code>adaptive</code>, FMU AdaptiveController):
+the paper says its parameters are the same as the FTAC's, so it is the same law with
+beta = 1: every sig(z)^(2 beta - 1) becomes z and k_j acts as a linear gain next to s_j.
+Both presets use one law implementation (shiftact.ftac.FTACLaw).</li>
+<li><b>Paper's set vs shipped defaults.</b> <code>ftac-paper</code>/<code>adaptive-paper</code>
+use the paper's gains (k2 = k3 = 2000, k4..k7 = 1000, gamma = 0.5) at our 1 ms step. The
+inner loop is then too fast for the sample time (acceleration feedback ~1.7 duty per m/s^2
+against ~2.3 m/s^2 of acceleration per held step of duty: a loop gain per step near 4), so
+the duty limit-cycles between the limits while holding a gear. The shipped defaults
+lower k2 = k3 to 200 and switch off the finite-time leakage k4..k7 (at 1000 it pins the
+estimates to their priors). The paper's continuous-time simulation cannot show this.</li>
+<li><b>PID</b> (<code>pid</code>, FMU PIDController): tuned on the nominal linear model
+b/(s(s^2 - a2 s - a1)) plus half a sample of hold delay: crossover sqrt(-a1)/3, 60 deg
+phase margin, integral corner at a fifth of the crossover, derivative on the measurement
+with filter Td/10, back-calculation anti-windup. It feeds back position only (the adaptive
+controllers also use the measured velocity and acceleration, which are ideal here: no
+sensor noise is modelled, which flatters them). The loop is type 2, so steps overshoot.</li>
+<li><b>Disturbance</b>: the paper gives no amplitude; our square scenario applies a 100 N
+step force on the fork from t = 6 s. Without integral action the beta = 1 law keeps a
+steady error under it, which is why its later square-wave steps may not settle in the
+2 % band.</li>
+<li><b>s1</b> hardly matters in SI units: at a 5 mm error the finite-time term
+k1 |z1|^0.8 asks for 0.19 m/s, s1 z1 for 0.005-0.025 m/s, and the duty is at its limit
+for most of the move; the paper's growing overshoot with s1 does not appear.</li>
+<li><b>beta</b>: smaller beta means a larger gain near zero error; at 1 ms, beta = 0.85
+with the shipped defaults settles fastest but limit-cycles while holding a gear.</li>
+<li><b>Overshoot</b> differences below 0.1 % of the step are treated as equal.</li>
+</ul>"""

@@ -1,0 +1,72 @@
+"""cosim compare / cosim report end to end, on short runs."""
+
+import csv
+import re
+
+import pandas as pd
+import pytest
+
+from cosim import cli, metrics, scenario
+from cosim.report import PRESETS
+
+
+def _table(path):
+    with open(path) as fh:
+        return {row["controller"]: row for row in csv.DictReader(fh)}
+
+
+def test_compare_tabulates_each_controller_like_its_own_run(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", "bench", "--stop-time", "5.4", "--controllers",
+                     "ftac,adaptive,pid", "--out", str(out)]) == 0
+    table = _table(out / "metrics.csv")
+    assert list(table) == ["ftac", "adaptive", "pid"]
+    assert "| ftac |" in capsys.readouterr().out
+    md = (out / "metrics.md").read_text()
+    assert md.count("\n| ") >= 3 and "settling_mean [s]" in md
+    for stem in ("tracking", "error", "duty", "force_torque"):
+        assert (out / f"{stem}.png").stat().st_size > 10_000
+        assert (out / f"{stem}.svg").read_text().lstrip().startswith("<?xml")
+    # the table row of a controller = metrics of a separate `cosim run` of it
+    scen = scenario.load("bench")
+    for name in ("adaptive", "pid"):
+        assert cli.main(["run", "bench", "--controller", name, "--stop-time", "5.4", "--quiet",
+                         "--out", str(tmp_path / name)]) == 0
+        f = pd.read_csv(tmp_path / name / "bench.csv")
+        t, x, xr = f["time"].to_numpy(), f["plant.x"].to_numpy(), f["reference.x_ref"].to_numpy()
+        (step,) = metrics.step_metrics(t, x, xr, scen.reference.edges(t[-1]), x_initial=0.0164)
+        run = metrics.run_metrics(t, x, xr, scen.reference.edges(t[-1]),
+                                  u=f["controller.u"].to_numpy(), i=f["plant.i"].to_numpy(),
+                                  V_bat=24.0)
+        row = table[name]
+        assert float(row["settling_mean [s]"]) == pytest.approx(step["settling_time"])
+        assert float(row["overshoot_max [mm]"]) == pytest.approx(1e3 * step["overshoot"])
+        assert float(row["IAE [mm.s]"]) == pytest.approx(1e3 * run["IAE"])
+        assert float(row["electrical_energy [J]"]) == pytest.approx(run["electrical_energy"])
+    # different controllers really ran: the three settling times differ
+    assert len({table[n]["settling_mean [s]"] for n in table}) == 3
+
+
+def test_compare_rejects_an_unknown_controller(tmp_path, capsys):
+    assert cli.main(["compare", "bench", "--controllers", "ftac,nope", "--stop-time", "0.01",
+                     "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope" in err[0]
+
+
+def test_report_is_one_self_contained_page(tmp_path):
+    out = tmp_path / "rep"
+    assert cli.main(["report", "--stop-time", "0.3", "--out", str(out)]) == 0
+    page = (out / "report.html").read_text()
+    srcs = re.findall(r"src='([^']*)'", page)
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "href=" not in page                      # nothing external
+    pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert len(srcs) == len(pngs) == 18
+    assert all((out / "figures" / p.replace(".png", ".svg")).exists() for p in pngs)
+    claims = page.split("<h2>Claims</h2>")[1].split("</table>")[0]
+    verdicts = re.findall(r"<b>(reproduced|partly|not reproduced)</b>", claims)
+    assert len(verdicts) == 7 * len(PRESETS)
+    # 0.3 s ends before the bench's first shift: its claims cannot be reproduced
+    bench = claims.split("Bench (Fig. 14)")[1].split("</tr>")[0]
+    assert re.findall(r"<b>([a-z ]+)</b>", bench) == ["not reproduced"] * len(PRESETS)
