@@ -8,20 +8,11 @@ from _isolated_import import isolated
 with isolated(__file__):
     from shiftact import adaptive
     from shiftact.fmi_glue import Fmi2Slave
+    from shiftact.law_slave import SampledLawHooks
 
-_IN = [adaptive.INTERFACE.vr(n) for n in ("x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a")]
 
-
-class AdaptiveController(Fmi2Slave):
+class AdaptiveController(SampledLawHooks, Fmi2Slave):
     INTERFACE = adaptive.INTERFACE
 
     def make_core(self, params):
         return adaptive.make_law(params)
-
-    def core_step(self, t, h):
-        v = self.values
-        self.core.compute(*[v[i] for i in _IN])
-        self.core.adapt(h)
-
-    def core_outputs(self):
-        return self.core.out

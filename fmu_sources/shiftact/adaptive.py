@@ -29,8 +29,4 @@ PAPER_GAINS = {k: v for k, v in ftac.PAPER_GAINS.items() if k not in FIXED}
 
 def make_law(params=None):
     """The FTAC law with beta fixed at 1; ``params`` are names of INTERFACE."""
-    params = dict(params or {})
-    bad = set(params) - set(INTERFACE.by_name)
-    if bad:
-        raise KeyError(f"unknown controller parameter(s): {', '.join(sorted(bad))}")
-    return ftac.FTACLaw(dict(params, **FIXED))
+    return ftac.FTACLaw(dict(INTERFACE.parameters(params), **FIXED))

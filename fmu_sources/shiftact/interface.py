@@ -109,6 +109,15 @@ class Interface:
     def defaults(self, causality=PARAMETER):
         return {v.name: v.start for v in self.variables if v.causality == causality}
 
+    def parameters(self, given=None):
+        """The parameter defaults overridden by ``given``; KeyError names unknown ones."""
+        p = self.defaults()
+        unknown = set(given or ()) - set(p)
+        if unknown:
+            raise KeyError(f"unknown {self.model_name} parameter(s): {', '.join(sorted(unknown))}")
+        p.update(given or {})
+        return p
+
     def check_parameters(self, values):
         """Messages for every parameter outside its valid range."""
         problems = []

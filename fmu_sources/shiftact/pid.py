@@ -25,9 +25,9 @@ import math
 
 from . import ftac
 from .interface import OUTPUT, PARAMETER, Interface, Var
+from .law_slave import INPUTS
 from .plant import INTERFACE as PLANT
 
-INPUTS = ("x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a")
 TUNE_SAMPLE = 1e-3   # s, the communication step the defaults are tuned for
 TUNE_PM = math.radians(60.0)
 TUNE_TI_WC = 5.0     # Ti * wc: integral corner a fifth of the crossover
@@ -102,13 +102,7 @@ class PIDLaw:
     """Sampled PID: step(x_ref, x, h) returns the duty held over the next h."""
 
     def __init__(self, params=None):
-        p = INTERFACE.defaults()
-        if params:
-            unknown = set(params) - set(p)
-            if unknown:
-                raise KeyError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
-            p.update(params)
-        self.params = p
+        self.params = INTERFACE.parameters(params)
         self.set_state([0.0, 0.0, None, 0.0, 0.0])
 
     def step(self, xd, x, h):
