@@ -6,8 +6,9 @@ import math
 import sys
 
 from . import metrics, scenario as scenario_mod
-from .system import CONTROLLERS
+from .errors import UsageError
 from .runner import run_scenario
+from .system import CONTROLLERS
 
 # Every registered controller, the paper's presets last.
 DEFAULT_CONTROLLERS = ("ftac", "adaptive", "pid", "ftac-paper", "adaptive-paper")
@@ -61,7 +62,6 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
 def controller_cases(names=DEFAULT_CONTROLLERS):
     unknown = [n for n in names if n not in CONTROLLERS]
     if unknown:
-        from .errors import UsageError
         raise UsageError(f"unknown controller(s) {', '.join(unknown)} "
                          f"(have: {', '.join(CONTROLLERS)})")
     return [(n, n, {}) for n in names]
@@ -125,7 +125,7 @@ def table(runs):
     return out
 
 
-def _fmt(v):
+def fmt(v):
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "n/a"
     return f"{v:.4g}"
@@ -144,7 +144,7 @@ def markdown(rows, columns=None):
     cols = [c for c in COLUMNS if columns is None or c[0] in columns]
     head = "| controller | " + " | ".join(f"{c} [{u}]" for c, u, _, _ in cols) + " |"
     rule = "|" + "---|" * (len(cols) + 1)
-    body = ["| " + label + " | " + " | ".join(_fmt(vals[c]) for c, _, _, _ in cols) + " |"
+    body = ["| " + label + " | " + " | ".join(fmt(vals[c]) for c, _, _, _ in cols) + " |"
             for label, vals in rows]
     return "\n".join([head, rule] + body)
 

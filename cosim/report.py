@@ -8,7 +8,7 @@ import math
 import sys
 from pathlib import Path
 
-from . import comparison, figures, scenario as scenario_mod
+from . import comparison, figures, metrics, scenario as scenario_mod
 
 SCENARIOS = ("slope", "square", "bench")
 SWEEP_SCENARIO = "square"
@@ -72,8 +72,7 @@ def window(run, t0, t1):
     """IAE and max |e| of a run over [t0, t1)."""
     t = run.col("time")
     sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
-    m = comparison.metrics.run_metrics(t[sel], run.col("plant.x")[sel],
-                                       run.col("reference.x_ref")[sel], [])
+    m = metrics.run_metrics(t[sel], run.col("plant.x")[sel], run.col("reference.x_ref")[sel], [])
     return m["IAE"], m["max_abs_error"]
 
 
@@ -206,11 +205,11 @@ def _best_of(values, k, iae, st, chat, name):
     if verdict[0] == "reproduced" or chat[k] > 0:
         return verdict
     clean = [j for j in range(len(values)) if chat[j] == 0]
-    noisy = [f"{name} = {values[j]:g} ({100 * chat[j]:.0f} %)" for j in range(len(values))
+    noisy = [f"{name} = {values[j]:g}: {100 * chat[j]:.0f} %" for j in range(len(values))
              if chat[j] > 0]
     if noisy and all(iae[k] <= iae[j] and st[k] <= st[j] for j in clean):
-        return "partly", (f"faster values chatter while holding ({', '.join(noisy)} of hold "
-                          f"samples at the duty limit); of the chatter-free ones {name} = "
+        return "partly", (f"faster values chatter while holding (hold samples at the duty "
+                          f"limit: {'; '.join(noisy)}); of the chatter-free ones {name} = "
                           f"{values[k]:g} is best")
     return verdict
 
@@ -304,7 +303,7 @@ def html_table(rows, columns=None):
     cols = [c for c in comparison.COLUMNS if columns is None or c[0] in columns]
     head = "".join(f"<th>{html.escape(c)} [{html.escape(u)}]</th>" for c, u, _, _ in cols)
     body = "".join("<tr><td>" + html.escape(label) + "</td>" + "".join(
-        f"<td>{comparison._fmt(vals[c])}</td>" for c, _, _, _ in cols) + "</tr>"
+        f"<td>{comparison.fmt(vals[c])}</td>" for c, _, _, _ in cols) + "</tr>"
         for label, vals in rows)
     return f"<table><tr><th>controller</th>{head}</tr>{body}</table>"
 
@@ -400,5 +399,12 @@ k1 |z1|^0.8 asks for 0.19 m/s, s1 z1 for 0.005-0.025 m/s, and the duty is at its
 for most of the move; the paper's growing overshoot with s1 does not appear.</li>
 <li><b>beta</b>: smaller beta means a larger gain near zero error; at 1 ms, beta = 0.85
 with the shipped defaults settles fastest but limit-cycles while holding a gear.</li>
+<li><b>Hold ripple of the shipped FTAC</b>: no hold sample is at the duty limit, but the
+duty alternates by about +-0.004 from one sample to the next (a 500 Hz, +-0.1 V limit
+cycle; u_tv_per_s about 9 /s; see the duty figure). Inside |z| &lt; delta = 1e-4 the C1
+patch of sig(z)^0.8 has slope ~7, so near zero error the finite-time terms act as a gain
+~7 k on z2 and z3, too high for 1 ms. With <code>--set controller.delta=0.001</code> the
+ripple vanishes on the bench and the settling time stays 0.155 s (checked with
+<code>cosim run bench --set controller.delta=0.001</code>; not one of this page's runs).</li>
 <li><b>Overshoot</b> differences below 0.1 % of the step are treated as equal.</li>
 </ul>"""

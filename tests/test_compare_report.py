@@ -1,6 +1,7 @@
 """cosim compare / cosim report end to end, on short runs."""
 
 import csv
+import math
 import re
 
 import pandas as pd
@@ -70,3 +71,18 @@ def test_report_is_one_self_contained_page(tmp_path):
     # 0.3 s ends before the bench's first shift: its claims cannot be reproduced
     bench = claims.split("Bench (Fig. 14)")[1].split("</tr>")[0]
     assert re.findall(r"<b>([a-z ]+)</b>", bench) == ["not reproduced"] * len(PRESETS)
+
+
+def test_claim_verdict_rules():
+    from cosim import report
+    assert report._times_claim(0.16, 0.31, 0.15, 0.3)[0] == "reproduced"
+    assert report._times_claim(0.08, 0.32, 0.15, 0.3)[0] == "partly"       # ratio holds only
+    assert report._times_claim(0.30, 0.31, 0.15, 0.3)[0] == "not reproduced"
+    assert report._times_claim(0.15, math.nan, 0.15, 0.3)[0] == "not reproduced"
+    b = (0.85, 0.9, 0.95)
+    # the best value wins both -> reproduced; a faster value that chatters -> partly
+    assert report._best_of(b, 1, [2, 1, 3], [2, 1, 3], [0, 0, 0], "beta")[0] == "reproduced"
+    v, why = report._best_of(b, 1, [1, 2, 3], [1, 2, 3], [0.7, 0, 0], "beta")
+    assert v == "partly" and "beta = 0.85: 70 %" in why
+    assert report._best_of(b, 1, [1, 2, 3], [1, 2, 3], [0, 0, 0], "beta")[0] == "not reproduced"
+    assert report._smaller(1e-3, 2e-3, 0.03) and not report._smaller(1e-6, 2e-6, 0.03)
