@@ -83,7 +83,8 @@ COLUMNS = [
     ("rise_mean", "s", 1.0, "mean 10-90 % rise time"),
     ("overshoot_max", "mm", 1e3, "largest overshoot"),
     ("overshoot_pct_max", "%", 1.0, "largest overshoot, % of the step"),
-    ("ss_error_max", "mm", 1e3, "largest |steady-state error| (mean e over a step's last 0.5 s)"),
+    ("ss_error_max", "mm", 1e3, "largest |steady-state error| (mean e over a step's last "
+     "0.5 s; steps shorter than 1 s have none)"),
     ("IAE", "mm.s", 1e3, "integral of |e|"),
     ("ISE", "mm2.s", 1e6, "integral of e^2"),
     ("ITAE", "mm.s2", 1e3, "integral of (t - t_edge)|e|"),
@@ -108,7 +109,8 @@ def summary_row(run):
         "rise_mean": _nanmean([s["rise_time"] for s in steps]),
         "overshoot_max": max((s["overshoot"] for s in steps), default=float("nan")),
         "overshoot_pct_max": max((s["overshoot_pct"] for s in steps), default=float("nan")),
-        "ss_error_max": max((abs(s["steady_state_error"]) for s in steps), default=float("nan")),
+        "ss_error_max": max((abs(s["steady_state_error"]) for s in steps
+                             if not math.isnan(s["steady_state_error"])), default=float("nan")),
         "hold_u_std_max": max((h["u_std"] for h in m["hold"]), default=float("nan")),
     }
     row.update(m["run"])

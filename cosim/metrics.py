@@ -51,7 +51,8 @@ def step_metrics(t, x, xr, edges, x_initial=None):
     outside the band (NaN if the segment ends outside). Rise time: NaN when
     the response is past 10 % at the edge (not a step response) or never
     reaches 90 %. Steady-state error: mean of e over the segment's last
-    SS_WINDOW seconds.
+    SS_WINDOW seconds (NaN when the segment is shorter than twice that: the
+    window would hold the transient).
     """
     out = []
     prev_i0 = 0
@@ -84,7 +85,8 @@ def step_metrics(t, x, xr, edges, x_initial=None):
             "settling_time": t_settle,
             "rise_time": float(rise),
             "overshoot": over, "overshoot_pct": 100.0 * over / abs(size),
-            "steady_state_error": float(np.mean(err[tt >= tt[-1] - SS_WINDOW])),
+            "steady_state_error": float(np.mean(err[tt >= tt[-1] - SS_WINDOW]))
+            if tt[-1] - tt[0] >= 2 * SS_WINDOW - 1e-9 else float("nan"),
             "final_error": float(err[-1]),
             "max_error_after_0.5s": float(np.max(np.abs(err[late]))) if late.any()
             else float("nan"),

@@ -90,9 +90,11 @@ def test_unsettled_step_and_ramp_end():
     assert math.isnan(s["rise_time"])           # past 10 % at the edge
     assert s["overshoot"] == pytest.approx(0.1, rel=1e-6)
     assert s["settling_time"] == pytest.approx(math.log(5.0), abs=1e-3)
-    # a step that never enters the band has no settling time
-    t2, x2, xr2 = first_order(tau=1.0, stop=1.0)
-    assert math.isnan(metrics.step_metrics(t2, x2, xr2, [0.0], x_initial=0.0)[0]["settling_time"])
+    # a step that never enters the band has no settling time; a segment shorter
+    # than 2 SS_WINDOW has no steady-state error
+    t2, x2, xr2 = first_order(tau=1.0, stop=0.9)
+    (s2,) = metrics.step_metrics(t2, x2, xr2, [0.0], x_initial=0.0)
+    assert math.isnan(s2["settling_time"]) and math.isnan(s2["steady_state_error"])
 
 
 def test_duty_integrals_saturation_energy_and_chatter():
