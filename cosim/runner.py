@@ -32,17 +32,22 @@ def merge(*layers):
     return out
 
 
-def summarise(frame, scen, u_max=1.0):
-    """Per-shift settling/overshoot and hold-phase duty statistics."""
+def summarise(frame, scen, parameters):
+    """Per-step, hold-phase and whole-run metrics of a trace (cosim.metrics)."""
     t = frame["time"].to_numpy()
     x = frame["plant.x"].to_numpy()
     xr = frame["reference.x_ref"].to_numpy()
-    edges = scen.reference.edges(t[-1])
-    x0 = scen.parameters.get("plant", {}).get("x0", x[0])
-    summary = {"steps": metrics.step_metrics(t, x, xr, edges, x_initial=x0)}
+    # an edge exactly at the last sample still ends the segment before it
+    edges = scen.reference.edges(t[-1] + 0.5 * (t[1] - t[0]))
+    plant = parameters.get("plant", {})
+    u_max = parameters.get("controller", {}).get("u_max", 1.0)
+    summary = {"steps": metrics.step_metrics(t, x, xr, edges, x_initial=plant.get("x0", x[0]))}
     if "controller.u" in frame:
-        summary["hold"] = metrics.hold_metrics(t, frame["controller.u"].to_numpy(), edges,
-                                               t[-1], u_max=u_max)
+        u = frame["controller.u"].to_numpy()
+        summary["hold"] = metrics.hold_metrics(t, u, edges, u_max=u_max)
+        summary["run"] = metrics.run_metrics(
+            t, x, xr, edges, u=u, i=frame["plant.i"].to_numpy() if "plant.i" in frame else None,
+            V_bat=plant.get("V_bat"), u_max=u_max)
     return summary
 
 
@@ -89,8 +94,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     frame = rec.frame() if keep else None
     summary = None
     if frame is not None and len(frame) > 1 and "plant.x" in frame:
-        u_max = result.parameters.get("controller", {}).get("u_max", 1.0)
-        summary = summarise(frame, scen, u_max)
+        summary = summarise(frame, scen, result.parameters)
     if out_dir:
         write_sidecar(files["json"], result, scenario=scen.name, scenario_file=scen.source,
                       controller=controller, system_file=system.source,

@@ -66,6 +66,7 @@ UNITS = {
     "m/s3": ({"m": 1, "s": -3}, ()),
     "s": ({"s": 1}, (("ms", 1000.0),)),
     "1/s": ({"s": -1}, ()),
+    "1/m": ({"m": -1}, ()),
     "1/s2": ({"s": -2}, ()),
     "s3/m": ({"m": -1, "s": 3}, ()),
     "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, ()),
@@ -107,6 +108,15 @@ class Interface:
 
     def defaults(self, causality=PARAMETER):
         return {v.name: v.start for v in self.variables if v.causality == causality}
+
+    def parameters(self, given=None):
+        """The parameter defaults overridden by ``given``; KeyError names unknown ones."""
+        p = self.defaults()
+        unknown = set(given or ()) - set(p)
+        if unknown:
+            raise KeyError(f"unknown {self.model_name} parameter(s): {', '.join(sorted(unknown))}")
+        p.update(given or {})
+        return p
 
     def check_parameters(self, values):
         """Messages for every parameter outside its valid range."""

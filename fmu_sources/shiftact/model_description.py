@@ -41,7 +41,8 @@ def content_guid(interface, sources):
 
 
 def _fmt(value):
-    return f"{value:.16g}"
+    """Shortest text that reads back as the same double (%.16g can lose the last bit)."""
+    return repr(float(value))
 
 
 def build(interface, guid):
