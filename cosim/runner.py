@@ -48,8 +48,10 @@ def summarise(frame, scen, u_max=1.0):
 
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
-                 keep=True, progress=False):
-    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files)."""
+                 keep=True, progress=False, fmu_paths=None):
+    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
+
+    ``fmu_paths`` ({FMU name: path}) skips the build check (study workers)."""
     scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
     system = system_mod.load(system_file, controller)
     preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
@@ -57,7 +59,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     params = merge(preset, scen.parameters, overrides or {})
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
-    paths = fmus.ensure(sorted(set(system.components.values())))
+    paths = fmu_paths or fmus.ensure(sorted(set(system.components.values())))
     sim = CoSimulation(system, paths, scen, params, algorithm)
     files = {}
     if out_dir:

@@ -1,0 +1,39 @@
+"""cosim montecarlo: robustness over random plant parameters, on Dask."""
+
+from .. import sampling, scenario as scenario_mod
+from ..errors import UsageError
+from ..runner import parse_set
+from ..study import Study, nominal_values
+from . import _study
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "montecarlo", help="run N random plant variants per controller on Dask",
+        description="Draw N samples of the uncertain parameters (default: plant R_a, L_a, K_t, "
+        "K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the scenario's disturbance force, "
+        "uniform +-20 %%; see --uncertainty) and co-simulate each with every controller.")
+    _study.add_arguments(p)
+    p.add_argument("--samples", type=int, required=True, help="number of samples N")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, "
+                   "same samples")
+    p.add_argument("--uncertainty", default=None, metavar="TOML",
+                   help=f"distributions and spreads (default: {sampling.DEFAULT_UNCERTAINTY.name}"
+                   " shipped in cosim/uncertainty/)")
+
+
+def run(args):
+    if args.samples < 1:
+        raise UsageError(f"--samples must be >= 1, got {args.samples}")
+    scen = scenario_mod.load(args.scenario)
+    controllers = args.controller or ["ftac"]
+    overrides = parse_set(args.set)
+    entries = sampling.load_uncertainty(args.uncertainty)
+    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides)
+    dists, skipped = sampling.resolve(entries, nominal)
+    design = {"seed": args.seed, "distributions": [d.describe() for d in dists]}
+    study = Study("montecarlo", scen, controllers, sampling.draw(dists, args.samples, args.seed),
+                  design, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
+                  system_file=args.system, overrides=overrides, skipped=skipped)
+    return _study.execute_and_report(
+        study, args, f"Monte Carlo: {scen.name}, {args.samples} samples, seed {args.seed}")

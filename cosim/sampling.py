@@ -1,0 +1,157 @@
+"""What a study varies: Monte Carlo draws from an uncertainty file, or the full
+factorial of a sweep grid. Both give a table of samples (one row per sample id,
+one column per "instance.parameter") that does not depend on the machine, the
+number of workers or the order in which runs finish."""
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import UsageError
+from .scenario import tomllib
+
+UNCERTAINTY_DIR = Path(__file__).resolve().parent / "uncertainty"
+DEFAULT_UNCERTAINTY = UNCERTAINTY_DIR / "default.toml"
+SCENARIO_SECTIONS = ("reference", "disturbance")  # sampled in the scenario, not an FMU
+DISTRIBUTIONS = ("uniform", "normal")
+
+
+class Dist:
+    """One uncertain parameter with absolute bounds (uniform) or mean/sigma (normal)."""
+
+    def __init__(self, name, kind, nominal, low=None, high=None, sigma=None, truncate=3.0):
+        self.name, self.kind, self.nominal = name, kind, nominal
+        self.low, self.high, self.sigma, self.truncate = low, high, sigma, truncate
+
+    def draw(self, rng):
+        if self.kind == "uniform":
+            return float(rng.uniform(self.low, self.high))
+        while True:  # truncated normal by rejection: deterministic for a given stream
+            z = rng.standard_normal()
+            if abs(z) <= self.truncate:
+                return float(self.nominal + self.sigma * z)
+
+    def describe(self):
+        if self.kind == "uniform":
+            return {"name": self.name, "distribution": "uniform", "nominal": self.nominal,
+                    "low": self.low, "high": self.high}
+        return {"name": self.name, "distribution": "normal", "nominal": self.nominal,
+                "sigma": self.sigma, "truncate": self.truncate}
+
+
+def load_uncertainty(path=None):
+    """{name: entry table} with [defaults] filled in, from an uncertainty TOML."""
+    path = Path(path) if path else DEFAULT_UNCERTAINTY
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"uncertainty file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{path}: invalid TOML ({exc})") from None
+    defaults = data.get("defaults", {})
+    entries = data.get("parameters", {})
+    if not entries:
+        raise UsageError(f"{path}: no [parameters] to sample")
+    out = {}
+    for name, entry in entries.items():
+        if not isinstance(entry, dict):
+            raise UsageError(f"{path}: {name} must be a table, e.g. {{ spread = 0.2 }}")
+        _split_name(name, f"{path}: parameter")
+        full = dict(defaults, **entry)
+        if "low" in entry or "high" in entry:
+            full.pop("spread", None)
+        out[name] = full
+    return out
+
+
+def _split_name(name, what):
+    inst, dot, param = name.partition(".")
+    if not dot or not inst or not param:
+        raise UsageError(f"{what} {name!r} must be instance.parameter")
+    return inst, param
+
+
+def resolve(entries, nominal):
+    """Dists with absolute numbers; ``nominal`` maps names to nominal values
+    (missing: not applicable to this scenario). Returns (dists, skipped names)."""
+    dists, skipped = [], []
+    for name, e in entries.items():
+        kind = e.get("distribution", "uniform")
+        if kind not in DISTRIBUTIONS:
+            raise UsageError(f"{name}: distribution must be one of {DISTRIBUTIONS}, got {kind!r}")
+        if name not in nominal:
+            skipped.append(name)
+            continue
+        nom = float(nominal[name])
+        try:
+            if kind == "uniform" and "low" in e:
+                low, high = float(e["low"]), float(e["high"])
+            elif kind == "uniform":
+                low, high = nom * (1 - float(e["spread"])), nom * (1 + float(e["spread"]))
+                low, high = min(low, high), max(low, high)
+            else:
+                sigma = abs(nom) * float(e["spread"])
+        except KeyError as exc:
+            raise UsageError(f"{name}: needs {exc.args[0]!r} (or [defaults] {exc.args[0]})") from None
+        except (TypeError, ValueError):
+            raise UsageError(f"{name}: spread/low/high must be numbers") from None
+        if kind == "uniform":
+            if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+                raise UsageError(f"{name}: need finite low <= high, got {low!r}, {high!r}")
+            dists.append(Dist(name, kind, nom, low=low, high=high))
+        else:
+            truncate = float(e.get("truncate", 3.0))
+            if not (sigma >= 0 and truncate > 0):
+                raise UsageError(f"{name}: normal needs spread >= 0 and truncate > 0")
+            dists.append(Dist(name, kind, nom, sigma=sigma, truncate=truncate))
+    return dists, skipped
+
+
+def draw(dists, n, seed):
+    """n samples; sample i comes from its own stream (seed, i), so it is the same
+    whatever n is: a study extended to more samples keeps its first ones."""
+    rows = []
+    for i in range(n):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
+        rows.append([d.draw(rng) for d in dists])
+    return pd.DataFrame(rows, columns=[d.name for d in dists],
+                        index=pd.RangeIndex(n, name="sample"))
+
+
+def parse_grid(items):
+    """['controller.beta=0.85,0.9', ...] -> {'controller.beta': [0.85, 0.9], ...}."""
+    grid = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        _split_name(name, "--grid")
+        if not sep or not values:
+            raise UsageError(f"--grid expects instance.parameter=V1,V2,..., got {item!r}")
+        if name in grid:
+            raise UsageError(f"--grid {name} given twice")
+        try:
+            grid[name] = [float(v) for v in values.split(",")]
+        except ValueError:
+            raise UsageError(f"--grid {name}: {values!r} is not a comma-separated list of "
+                             "numbers") from None
+    if not grid:
+        raise UsageError("give at least one --grid instance.parameter=V1,V2,...")
+    return grid
+
+
+def factorial(grid):
+    """Every combination of the grid values, the last parameter varying fastest."""
+    rows = list(itertools.product(*grid.values()))
+    return pd.DataFrame(rows, columns=list(grid), index=pd.RangeIndex(len(rows), name="sample"))
+
+
+def split_values(values):
+    """{'plant.R_a': 0.5, 'disturbance.force': 80} -> (FMU overrides by instance,
+    scenario table changes by section)."""
+    fmu, scen = {}, {}
+    for name, v in values.items():
+        inst, param = _split_name(name, "parameter")
+        (scen if inst in SCENARIO_SECTIONS else fmu).setdefault(inst, {})[param] = float(v)
+    return fmu, scen

@@ -1,0 +1,251 @@
+"""Studies: many independent co-simulations of one scenario (Monte Carlo
+samples or sweep points, times one or more controllers) run on Dask.
+
+- Each run is one task (``run_sample``) with fresh FMU instances. It never
+  raises for a model failure: the row carries status and reason.
+- The FMUs travel to every worker once, inside a worker plugin, and are
+  extracted there once per worker process (also on workers that join or are
+  restarted later), so ``--scheduler`` on another machine works unchanged.
+- Each finished run is written at once to its own small file under
+  ``DIR/runs``; a rerun of the same study skips what is there.
+- A worker that dies takes its running task with it; the scheduler reruns it
+  on another worker (up to distributed's ``allowed-failures``). ``retries``
+  covers tasks that raise (e.g. an FMU file missing on a worker).
+"""
+
+import json
+import logging
+import os
+import sys
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+
+import pandas as pd
+
+from . import fmu_instance, fmus, sampling, system as system_mod
+from .errors import UsageError
+
+RETRIES = 2
+
+
+# ---------------------------------------------------------------- the study
+
+class Study:
+    """A scenario, controllers, a table of samples and fixed run settings.
+
+    ``design`` describes how the samples were made (distributions or grid);
+    with the settings and scenario it is the study's identity for resuming.
+    """
+
+    def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
+                 step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
+                 skipped=()):
+        self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
+        self.controllers = list(dict.fromkeys(controllers))
+        self.skipped = list(skipped)
+        self.settings = {
+            "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
+            "step": scenario.step if step is None else float(step), "algorithm": algorithm,
+            "system": str(Path(system_file).resolve()) if system_file else None,
+            "overrides": overrides or {}}
+        self.fmu_files = study_fmus(self.controllers, system_file)
+
+    @property
+    def parameters(self):
+        return list(self.samples.columns)
+
+    def identity(self):
+        return {"kind": self.kind, "scenario": self.scenario.data, "design": self.design,
+                "settings": self.settings}
+
+    def jobs(self):
+        digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
+        for sample, values in zip(self.samples.index, self.samples.to_dict("records")):
+            for c in self.controllers:
+                yield {"sample": int(sample), "controller": c, "values": values,
+                       "scenario": self.scenario.data, "source": self.scenario.source,
+                       "settings": self.settings, "fmus": digests}
+
+
+def _sha256(path):
+    import hashlib
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def study_fmus(controllers, system_file=None):
+    """{FMU name: path} of every FMU any of the controllers' systems uses (built if stale)."""
+    names = set()
+    for c in controllers:
+        names |= set(system_mod.load(system_file, c).components.values())
+    return fmus.ensure(sorted(names))
+
+
+def nominal_values(names, scenario, controllers, system_file=None, overrides=None):
+    """Nominal value of each name that applies (scenario table field, else the
+    run's parameter value: --set, scenario, controller preset, FMU start value).
+
+    Unknown instances or FMU parameters raise; a scenario field the scenario does
+    not have is left out (the caller decides whether that is an error).
+    """
+    from .runner import merge
+    out = {}
+    for c in controllers:
+        system = system_mod.load(system_file, c)
+        paths = fmus.ensure(sorted(set(system.components.values())))
+        preset = {"controller": system_mod.CONTROLLERS[c][1]} \
+            if "controller" in system.components else {}
+        given = merge(preset, scenario.parameters, overrides or {})
+        for name in names:
+            inst, param = name.split(".", 1)
+            if inst in sampling.SCENARIO_SECTIONS:
+                value = scenario.data.get(inst, {}).get(param)
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    out.setdefault(name, float(value))
+                continue
+            if inst not in system.components:
+                raise UsageError(f"{name}: no instance {inst!r} (have: "
+                                 f"{', '.join(list(system.components) + list(sampling.SCENARIO_SECTIONS))})")
+            md = fmu_instance.load(paths[system.components[inst]])[0]
+            starts = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+            if param not in starts:
+                raise UsageError(f"{name}: {system.components[inst]} (controller {c!r}) has no "
+                                 f"parameter {param!r}")
+            value = given.get(inst, {}).get(param, starts[param].start)
+            out.setdefault(name, float(value))
+    return out
+
+
+# ---------------------------------------------------------------- result store
+
+class ResultStore:
+    """DIR/study.json (what the study is) + DIR/runs/<sample>-<controller>.json,
+    one file per finished run, written atomically."""
+
+    def __init__(self, out_dir, identity):
+        self.dir = Path(out_dir)
+        self.runs = self.dir / "runs"
+        manifest = self.dir / "study.json"
+        if manifest.exists():
+            old = json.loads(manifest.read_text())
+            for key in identity:
+                if _canonical(old.get(key)) != _canonical(identity[key]):
+                    raise UsageError(f"{self.dir} holds a different study ({key} differs); "
+                                     "use another --out or delete it")
+        self.runs.mkdir(parents=True, exist_ok=True)
+        if not manifest.exists():
+            manifest.write_text(json.dumps(identity, indent=1, sort_keys=True) + "\n")
+
+    def _path(self, sample, controller):
+        return self.runs / f"{sample:06d}-{controller}.json"
+
+    def done(self, sample, controller):
+        return self._path(sample, controller).exists()
+
+    def add(self, row):
+        path = self._path(row["sample"], row["controller"])
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(row))
+        os.replace(tmp, path)
+
+    def table(self, study):
+        """Rows of this study's samples and controllers that have finished."""
+        rows = [json.loads(self._path(s, c).read_text())
+                for s in study.samples.index for c in study.controllers if self.done(s, c)]
+        from .study_worker import METRICS
+        cols = ["sample", "controller"] + study.parameters + list(METRICS) + \
+            ["status", "error", "wall_time"]
+        table = pd.DataFrame(rows, columns=cols)
+        table["error"] = table["error"].astype("string")
+        return table
+
+
+def _canonical(value):
+    return json.dumps(value, sort_keys=True)
+
+
+# ---------------------------------------------------------------- engine
+
+def default_workers():
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+@contextmanager
+def dask_client(workers=None, scheduler=None):
+    """A Client on an existing scheduler, or on a LocalCluster of single-threaded
+    worker processes on loopback TCP that lives as long as the context."""
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise UsageError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        with client:
+            yield client
+        return
+    n = workers or default_workers()
+    if n < 1:
+        raise UsageError(f"--workers must be >= 1, got {n}")
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, protocol="tcp",
+                      host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client
+
+
+def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
+            on_row=None):
+    """Run every (sample, controller) not yet in ``out_dir``; returns the table.
+
+    ``client``: an existing distributed Client (tests share one); otherwise
+    ``dask_client(workers, scheduler)`` is opened for the duration.
+    """
+    store = ResultStore(out_dir, study.identity())
+    jobs = [j for j in study.jobs() if not store.done(j["sample"], j["controller"])]
+    total = len(study.samples) * len(study.controllers)
+    if progress:
+        print(f"{study.kind}: {total} runs ({len(study.samples)} samples x "
+              f"{len(study.controllers)} controller(s)); {total - len(jobs)} already in "
+              f"{store.dir}", file=sys.stderr)
+    if jobs:
+        if client is None:
+            with dask_client(workers, scheduler) as own:
+                _submit_and_collect(own, study, jobs, store, progress, on_row)
+        else:
+            _submit_and_collect(client, study, jobs, store, progress, on_row)
+    return store.table(study)
+
+
+def _submit_and_collect(client, study, jobs, store, progress, on_row):
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    from .study_worker import FmuShipment, empty_row, run_sample
+    blobs = {_sha256(p): (name, Path(p).read_bytes()) for name, p in study.fmu_files.items()}
+    client.register_plugin(FmuShipment(blobs), name="cosim-fmus-" + "-".join(
+        sorted(d[:12] for d in blobs)))
+    token = uuid.uuid4().hex[:8]
+    keys = [f"cosim-{j['sample']}-{j['controller']}-{token}" for j in jobs]
+    by_key = dict(zip(keys, jobs))
+    futures = client.map(run_sample, jobs, key=keys, retries=RETRIES, pure=False)
+    failed = 0
+    bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True,
+               disable=None if progress else True)  # None: only on a terminal
+    try:
+        for fut in as_completed(futures):
+            if fut.status == "finished":
+                row = fut.result()
+            else:  # worker died too often, or a task kept raising
+                exc = fut.exception()
+                row = empty_row(by_key[fut.key], "crashed", f"{type(exc).__name__}: {exc}")
+            fut.release()
+            store.add(row)
+            failed += row["status"] != "ok"
+            bar.set_postfix(failed=failed, refresh=False)
+            bar.update()
+            if on_row:
+                on_row(row)
+    except BaseException:
+        client.cancel(futures)
+        raise
+    finally:
+        bar.close()

@@ -1,0 +1,148 @@
+"""What a study's table says: the tidy files, a per-controller robustness
+summary (percentiles, share meeting a spec, paired differences) and plots."""
+
+import numpy as np
+import pandas as pd
+
+HEADLINE = (("settling_time_max", "settle [s]", 1.0),
+            ("overshoot_max", "overshoot [mm]", 1e3),
+            ("rms_error", "RMS error [mm]", 1e3),
+            ("hold_at_limit_max", "hold duty at limit [%]", 1e2))
+SPEC_SETTLE = 0.3        # s
+SPEC_OVERSHOOT = 0.5e-3  # m
+
+
+def quantile(values, q):
+    """Empirical quantile that is always one of the values (inf-safe: an
+    unsettled run is +inf and interpolating towards it would give nan)."""
+    v = np.asarray(values, float)
+    return float(np.quantile(v, q, method="inverted_cdf")) if v.size else float("nan")
+
+
+def meets_spec(table, settle=SPEC_SETTLE, overshoot=SPEC_OVERSHOOT):
+    return (table["status"] == "ok") & (table["settling_time_max"] <= settle) & \
+        (table["overshoot_max"] <= overshoot)
+
+
+def summary(table, settle=SPEC_SETTLE, overshoot=SPEC_OVERSHOOT):
+    """One row per controller: run counts, p50/p95/max of the headline metrics
+    over its ok runs (display units), and the share of all its runs meeting the spec."""
+    rows = []
+    for c, g in table.groupby("controller", sort=False):
+        ok = g[g["status"] == "ok"]
+        row = {"controller": c, "runs": len(g), "ok": len(ok), "not ok": len(g) - len(ok)}
+        for col, label, scale in HEADLINE:
+            for name, q in (("p50", 0.5), ("p95", 0.95), ("max", 1.0)):
+                row[f"{label} {name}"] = quantile(ok[col], q) * scale
+        row["meets spec [%]"] = 100.0 * float(meets_spec(g, settle, overshoot).mean())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def paired(table):
+    """Each controller against the first on the samples where both ran ok:
+    median difference of each headline metric and the share it does better."""
+    controllers = list(dict.fromkeys(table["controller"]))
+    ok = table[table["status"] == "ok"].set_index(["sample", "controller"])
+    rows = []
+    for c in controllers[1:]:
+        base, other = controllers[0], c
+        idx = sorted(set(ok.xs(base, level="controller").index) &
+                     set(ok.xs(other, level="controller").index))
+        row = {"controller": f"{other} vs {base}", "paired samples": len(idx)}
+        for col, label, scale in HEADLINE:
+            a = ok.xs(base, level="controller").loc[idx, col].to_numpy(float)
+            b = ok.xs(other, level="controller").loc[idx, col].to_numpy(float)
+            with np.errstate(invalid="ignore"):
+                d = b - a
+            d = d[~np.isnan(d)]
+            row[f"{label} median diff"] = quantile(d, 0.5) * scale
+            row[f"{label} better [%]"] = 100.0 * float(np.mean(b < a)) if idx else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown(frame, digits=4):
+    """A DataFrame as a GitHub Markdown table (no extra dependency)."""
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.{digits}g}"
+        return str(v)
+    lines = ["| " + " | ".join(map(str, frame.columns)) + " |",
+             "|" + "---|" * len(frame.columns)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |"
+              for row in frame.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_OVERSHOOT):
+    """results.parquet/.csv, summary.md/.csv, paired.csv and the plots; returns
+    the Markdown summary."""
+    table.to_parquet(out_dir / "results.parquet", index=False)
+    table.to_csv(out_dir / "results.csv", index=False)
+    summ = summary(table, settle, overshoot)
+    summ.to_csv(out_dir / "summary.csv", index=False)
+    text = [f"# {title}", "",
+            f"Spec: settling (2 % band, worst shift) <= {settle:g} s and overshoot <= "
+            f"{overshoot * 1e3:g} mm. Percentiles over the runs with status ok; an unsettled "
+            "shift counts as an infinite settling time.", "", markdown(summ)]
+    pair = paired(table)
+    if len(pair):
+        pair.to_csv(out_dir / "paired.csv", index=False)
+        text += ["", "Paired comparison on the same samples (negative difference = better "
+                 "than the first controller):", "", markdown(pair)]
+    bad = table[table["status"] != "ok"]
+    if len(bad):
+        text += ["", f"Runs not ok ({len(bad)}):", "",
+                 markdown(bad[["sample", "controller", "status", "error"]].head(20))]
+    md = "\n".join(text) + "\n"
+    (out_dir / "summary.md").write_text(md)
+    plots(table, out_dir, parameters)
+    return md
+
+
+def plots(table, out_dir, parameters):
+    """histograms.png (headline metrics per controller) and sensitivity.png
+    (each headline metric against each varied parameter)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ok = table[table["status"] == "ok"]
+    groups = list(ok.groupby("controller", sort=False))
+    fig, axes = plt.subplots(1, len(HEADLINE), figsize=(5 * len(HEADLINE), 3.8))
+    for ax, (col, label, scale) in zip(axes, HEADLINE):
+        finite = ok[col][np.isfinite(ok[col])] * scale
+        bins = np.histogram_bin_edges(finite, bins=30) if len(finite) else 10
+        for c, g in groups:
+            v = g[col].to_numpy(float) * scale
+            unsettled = int(np.sum(np.isinf(v)))
+            ax.hist(v[np.isfinite(v)], bins=bins, alpha=0.55,
+                    label=c + (f" ({unsettled} unsettled)" if unsettled else ""))
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=8)
+    n_bad = int((table["status"] != "ok").sum())
+    fig.suptitle(f"{len(table)} runs, {n_bad} not ok")
+    fig.tight_layout()
+    fig.savefig(out_dir / "histograms.png", dpi=110)
+    plt.close(fig)
+    if not parameters:
+        return
+    fig, axes = plt.subplots(len(HEADLINE), len(parameters), squeeze=False, sharey="row",
+                             figsize=(2.6 * len(parameters) + 1, 2.4 * len(HEADLINE) + 0.6))
+    for i, (col, label, scale) in enumerate(HEADLINE):
+        for j, p in enumerate(parameters):
+            ax = axes[i][j]
+            for c, g in groups:
+                y = g[col].to_numpy(float) * scale
+                keep = np.isfinite(y)
+                ax.plot(g[p].to_numpy(float)[keep], y[keep], ".", ms=4, alpha=0.7, label=c)
+            if i == len(HEADLINE) - 1:
+                ax.set_xlabel(p, fontsize=8)
+            if j == 0:
+                ax.set_ylabel(label, fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "sensitivity.png", dpi=100)
+    plt.close(fig)

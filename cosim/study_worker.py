@@ -1,0 +1,124 @@
+"""The worker side of a study: the task that runs one co-simulation and turns
+its trace into a row of metrics, and the plugin that brings the FMUs to each
+worker. Imported by Dask workers (and by the client only when it submits, as
+distributed takes most of a second to import)."""
+
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from . import fmu_instance, sampling
+from .errors import is_user_error
+from .runner import merge, run_scenario
+from .scenario import Scenario
+
+METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
+           "n_shifts", "n_unsettled", "hold_at_limit_max", "hold_u_tv_mean")
+
+
+def tracking_rms(x, x_ref):
+    """RMS of the tracking error over the whole run (m)."""
+    e = np.asarray(x, float) - np.asarray(x_ref, float)
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def run_metrics(frame, summary):
+    """One row of study metrics from a trace and its runner summary.
+
+    An unsettled shift counts as an infinite settling time, so it can never
+    meet a settling spec and percentiles stay honest.
+    """
+    steps = summary["steps"] if summary else []
+    hold = summary.get("hold", []) if summary else []
+    settle = [s["settling_time"] for s in steps]
+    unsettled = sum(1 for s in settle if math.isnan(s))
+    nan = float("nan")
+    return {
+        "settling_time_max": (math.inf if unsettled else max(settle)) if settle else nan,
+        "overshoot_max": max((s["overshoot"] for s in steps), default=nan),
+        "rms_error": tracking_rms(frame["plant.x"], frame["reference.x_ref"]),
+        "final_error_max": max((abs(s["final_error"]) for s in steps), default=nan),
+        "n_shifts": len(steps),
+        "n_unsettled": unsettled,
+        "hold_at_limit_max": max((h["at_limit_share"] for h in hold), default=nan),
+        "hold_u_tv_mean": float(np.mean([h["u_tv_per_s"] for h in hold])) if hold else nan,
+    }
+
+
+def empty_row(job, status, error):
+    """A row with the job's identity and sampled values and no metrics."""
+    return {"sample": job["sample"], "controller": job["controller"], **job["values"],
+            **dict.fromkeys(METRICS, float("nan")), "status": status, "error": error,
+            "wall_time": float("nan")}
+
+
+_WORKER_FMUS = {}  # sha256 of an FMU file -> its path on this worker
+
+
+class FmuShipment(WorkerPlugin):
+    """Writes the study's FMUs into the worker's local directory and extracts
+    each once (fmu_instance.load caches per process). The scheduler keeps the
+    plugin, so workers that join or restart later get the FMUs too."""
+
+    idempotent = True
+
+    def __init__(self, blobs):
+        self.blobs = blobs  # sha256 -> (FMU name, file bytes)
+
+    def setup(self, worker):
+        folder = Path(worker.local_directory) / "cosim-fmus"
+        folder.mkdir(parents=True, exist_ok=True)
+        for digest, (name, data) in self.blobs.items():
+            path = folder / f"{name}-{digest[:16]}.fmu"
+            if not path.exists():
+                tmp = path.with_suffix(".tmp")
+                tmp.write_bytes(data)
+                os.replace(tmp, path)
+            fmu_instance.load(path)
+            _WORKER_FMUS[digest] = path
+
+
+def _worker_paths(digests):
+    missing = [name for name, d in digests.items() if d not in _WORKER_FMUS]
+    if missing:  # raises -> the task is retried, possibly on another worker
+        raise RuntimeError(f"FMU(s) {', '.join(missing)} not shipped to this worker")
+    return {name: _WORKER_FMUS[d] for name, d in digests.items()}
+
+
+def run_sample(job):
+    """One co-simulation of a study with fresh FMU instances: its result row.
+
+    A model failure (rejected parameter, FMU error mid-run, non-finite output)
+    is the sample's result, not an exception; anything else raises so that
+    Dask retries the task.
+    """
+    row = empty_row(job, "failed", None)
+    t0 = time.perf_counter()
+    try:
+        fmu_params, scen_changes = sampling.split_values(job["values"])
+        data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in job["scenario"].items()}
+        for section, fields in scen_changes.items():
+            data[section] = dict(data.get(section, {}), **fields)
+        s = job["settings"]
+        result, frame, summary, _ = run_scenario(
+            Scenario(data, job["source"]), controller=job["controller"],
+            stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
+            overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
+            keep=True, fmu_paths=_worker_paths(job["fmus"]))
+        row["status"], row["error"] = result.status, result.reason
+        if result.status == "ok":
+            bad = [c for c in frame if not np.all(np.isfinite(frame[c].to_numpy()))]
+            if bad:
+                row["status"], row["error"] = "diverged", f"non-finite values in {', '.join(bad)}"
+            else:
+                row.update(run_metrics(frame, summary))
+    except Exception as exc:
+        if not is_user_error(exc):
+            raise
+        row["status"], row["error"] = "failed", str(exc)
+    row["wall_time"] = time.perf_counter() - t0
+    return row

@@ -1,0 +1,216 @@
+"""Studies on a real 2-worker Dask LocalCluster over loopback TCP: sampling,
+fault capture, resume after an interruption, a worker killed mid-study, the
+CLI on an existing scheduler."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import sampling, scenario as scenario_mod, study_report
+from cosim.errors import UsageError
+from cosim.runner import parse_set, run_scenario
+from cosim.study import Study, execute, nominal_values
+from cosim.study_worker import run_metrics
+
+pytest.importorskip("distributed")
+
+CONTROLLERS = ["ftac", "ftac-paper"]
+COSIM = [sys.executable, "-c", "import sys; from cosim.cli import main; sys.exit(main())"]
+
+
+def short_bench():
+    """The bench shift 16.4 -> 46.6 mm at t = 0.05 s, then 0.25 s of hold: 1.3 s long."""
+    data = json.loads(json.dumps(scenario_mod.load("bench").data))
+    data.update(name="shortbench", stop_time=1.3)
+    data["reference"]["first_edge"] = 0.05
+    return scenario_mod.Scenario(data, "shortbench.toml")
+
+
+def mc_study(n, seed=7, controllers=CONTROLLERS):
+    scen = short_bench()
+    entries = sampling.load_uncertainty()
+    dists, skipped = sampling.resolve(entries, nominal_values(list(entries), scen, controllers))
+    return Study("montecarlo", scen, controllers, sampling.draw(dists, n, seed),
+                 {"seed": seed, "distributions": [d.describe() for d in dists]}, skipped=skipped)
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+    import logging
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
+                      host="127.0.0.1", dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+        assert all(addr.startswith("tcp://127.0.0.1:") for addr in c.scheduler_info()["workers"])
+        yield c
+
+
+def comparable(table):
+    return table.drop(columns=["wall_time"]).reset_index(drop=True)
+
+
+def test_sampling_is_seeded_per_sample_and_within_spread():
+    scen = short_bench()
+    entries = sampling.load_uncertainty()
+    dists, skipped = sampling.resolve(entries, nominal_values(list(entries), scen, ["ftac"]))
+    assert skipped == ["disturbance.force"]      # bench has no disturbance
+    a, b = sampling.draw(dists, 50, seed=3), sampling.draw(dists, 20, seed=3)
+    pd.testing.assert_frame_equal(a.iloc[:20], b)  # sample i does not depend on N
+    assert not np.allclose(sampling.draw(dists, 20, seed=4).to_numpy(), b.to_numpy())
+    nominal = {"plant.R_a": 0.4933, "plant.V_bat": 24.0, "plant.F_sync": 250.0}
+    for name, nom in nominal.items():
+        assert a[name].between(0.8 * nom, 1.2 * nom).all()
+        assert a[name].min() < 0.9 * nom and a[name].max() > 1.1 * nom
+
+
+def test_normal_and_absolute_entries(tmp_path):
+    f = tmp_path / "u.toml"
+    f.write_text('[parameters]\n"plant.R_a" = { distribution = "normal", spread = 0.1, '
+                 'truncate = 1.5 }\n"plant.F_c" = { low = 5.0, high = 6.0 }\n')
+    dists, _ = sampling.resolve(sampling.load_uncertainty(f), {"plant.R_a": 2.0, "plant.F_c": 20})
+    s = sampling.draw(dists, 2000, seed=1)
+    assert s["plant.F_c"].between(5.0, 6.0).all()
+    assert s["plant.R_a"].between(2.0 - 0.3, 2.0 + 0.3).all()   # truncated at 1.5 sigma
+    # truncated normal at +-1.5 sigma: sd = sigma * sqrt(1 - 2 c phi(c) / (2 Phi(c) - 1))
+    from scipy.stats import truncnorm
+    assert s["plant.R_a"].std() == pytest.approx(truncnorm(-1.5, 1.5).std() * 0.2, rel=0.06)
+    with pytest.raises(UsageError, match="plant.nope"):
+        nominal_values(["plant.nope"], short_bench(), ["ftac"])
+
+
+def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_path):
+    study = mc_study(3)
+    t1 = execute(study, tmp_path / "a", client=client, progress=False)
+    t2 = execute(mc_study(3), tmp_path / "b", client=client, progress=False)
+    pd.testing.assert_frame_equal(comparable(t1), comparable(t2))
+    assert len(t1) == 6 and (t1["status"] == "ok").all()
+    assert list(t1["controller"]) == CONTROLLERS * 3
+    # the distributed run of sample 1 / ftac-paper equals the same run done here
+    row = t1[(t1["sample"] == 1) & (t1["controller"] == "ftac-paper")].iloc[0]
+    sets = [f"{p}={float(row[p])!r}" for p in study.parameters]
+    _, frame, summary, _ = run_scenario(short_bench(), "ftac-paper", overrides=parse_set(sets))
+    local = run_metrics(frame, summary)
+    for k, v in local.items():
+        assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-15, nan_ok=True), k
+    assert not math.isnan(row["hold_at_limit_max"])
+    # and the sampled plant really differs between samples
+    assert t1["rms_error"].nunique() == 6
+
+
+def test_failed_sample_is_captured_and_others_go_on(client, tmp_path):
+    grid = sampling.parse_grid(["plant.R_a=0.4933,-1,0.6"])
+    study = Study("sweep", short_bench(), ["ftac"], sampling.factorial(grid), {"grid": grid})
+    table = execute(study, tmp_path, client=client, progress=False)
+    bad = table[table["plant.R_a"] == -1].iloc[0]
+    assert bad["status"] == "failed" and "initialization" in bad["error"]
+    assert math.isnan(bad["settling_time_max"])
+    good = table[table["plant.R_a"] != -1]
+    assert (good["status"] == "ok").all() and good["settling_time_max"].between(0.05, 0.3).all()
+    md = study_report.write(table, tmp_path, study.parameters, "t")
+    assert "| ftac | 3 | 2 | 1 |" in md
+    assert (tmp_path / "results.parquet").exists() and (tmp_path / "sensitivity.png").exists()
+
+
+def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
+    seen = []
+
+    def stop_after_two(row):
+        seen.append((row["sample"], row["controller"]))
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        execute(mc_study(3), tmp_path, client=client, progress=False, on_row=stop_after_two)
+    done = sorted((tmp_path / "runs").glob("*.json"))
+    assert len(done) == 2
+    stamps = {p.name: p.stat().st_mtime_ns for p in done}
+    first = list(seen)
+    seen.clear()
+    table = execute(mc_study(3), tmp_path, client=client, progress=False, on_row=seen.append)
+    rerun = {(r["sample"], r["controller"]) for r in seen}
+    assert len(rerun) == 4 and not rerun & set(first)
+    assert {p.name: p.stat().st_mtime_ns for p in done} == stamps
+    fresh = execute(mc_study(3), tmp_path / "fresh", client=client, progress=False)
+    pd.testing.assert_frame_equal(comparable(table), comparable(fresh))
+    with pytest.raises(UsageError, match="different study"):
+        execute(mc_study(3, seed=8), tmp_path, client=client, progress=False)
+
+
+def test_killed_worker_loses_no_sample(client, tmp_path):
+    pids = client.run(os.getpid)
+    killed = []
+
+    def kill_a_busy_worker(row):
+        if killed:
+            return
+        busy = [w for w, keys in client.processing().items() if keys]
+        if busy:
+            os.kill(pids[busy[0]], signal.SIGKILL)
+            killed.append(busy[0])
+
+    table = execute(mc_study(5, controllers=["ftac"]), tmp_path, client=client, progress=False,
+                    on_row=kill_a_busy_worker)
+    assert killed, "no worker was busy to be killed"
+    assert sorted(table["sample"]) == [0, 1, 2, 3, 4] and (table["status"] == "ok").all()
+    client.wait_for_workers(2, timeout=60)
+
+
+def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
+    text = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
+    text = text.replace("stop_time = 25.0", "stop_time = 1.3").replace(
+        "first_edge = 5.0", "first_edge = 0.05")
+    scen = tmp_path / "shortbench.toml"
+    scen.write_text(text)
+    out = tmp_path / "mc"
+    cmd = [*COSIM, "montecarlo", str(scen), "--samples", "3",
+           "--seed", "7", "--controller", "ftac", "--controller", "ftac-paper",
+           "--scheduler", client.scheduler.address, "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "| ftac-paper | 3 | 3 | 0 |" in proc.stdout
+    table = pd.read_parquet(out / "results.parquet")
+    api = execute(mc_study(3), tmp_path / "api", client=client, progress=False)
+    pd.testing.assert_frame_equal(comparable(table), comparable(api))
+    assert pd.read_csv(out / "results.csv").shape == table.shape
+    for name in ("summary.md", "summary.csv", "paired.csv", "histograms.png", "sensitivity.png"):
+        assert (out / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["sweep", "bench", "--grid", "plant.R_a=1,x"], "not a comma-separated list"),
+    (["sweep", "bench", "--grid", "plant.nope=1,2"], "has no parameter 'nope'"),
+    (["sweep", "bench", "--grid", "disturbance.force=1,2"], "has no such field"),
+    (["montecarlo", "bench", "--samples", "0"], "--samples must be >= 1"),
+    (["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
+     "cannot reach the Dask scheduler"),
+])
+def test_cli_errors_are_one_line(argv, message, tmp_path):
+    proc = subprocess.run([*COSIM, *argv, "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_summary_quantiles_and_spec_share():
+    t = pd.DataFrame({
+        "controller": ["a"] * 4 + ["b"] * 4, "sample": [0, 1, 2, 3] * 2,
+        "status": ["ok", "ok", "ok", "failed", "ok", "ok", "ok", "ok"],
+        "settling_time_max": [0.1, 0.2, math.inf, np.nan, 0.15, 0.25, 0.35, 0.2],
+        "overshoot_max": [0.0, 0.6e-3, 0.0, np.nan, 0.0, 0.0, 0.0, 0.4e-3],
+        "rms_error": [1e-3, 2e-3, 3e-3, np.nan, 1e-3, 1e-3, 1e-3, 1e-3],
+        "hold_at_limit_max": [0.0] * 8})
+    s = study_report.summary(t).set_index("controller")
+    assert s.loc["a", "ok"] == 3 and s.loc["a", "settle [s] max"] == math.inf
+    assert s.loc["a", "settle [s] p50"] == 0.2
+    assert s.loc["a", "meets spec [%]"] == 25.0        # only sample 0 of 4
+    assert s.loc["b", "meets spec [%]"] == 75.0
+    p = study_report.paired(t).iloc[0]
+    assert p["paired samples"] == 3                     # sample 3 failed for a
+    assert p["settle [s] better [%]"] == pytest.approx(100 / 3)
