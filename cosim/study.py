@@ -174,7 +174,7 @@ def default_workers():
 def dask_client(workers=None, scheduler=None):
     """A Client on an existing scheduler, or on a LocalCluster of single-threaded
     worker processes on loopback TCP that lives as long as the context."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
     if scheduler:
         try:
             client = Client(scheduler, timeout="10s")
@@ -186,10 +186,20 @@ def dask_client(workers=None, scheduler=None):
     n = workers or default_workers()
     if n < 1:
         raise UsageError(f"--workers must be >= 1, got {n}")
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, protocol="tcp",
-                      host="127.0.0.1", dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with local_cluster(n) as cluster, Client(cluster) as client:
         yield client
+
+
+def local_cluster(n_workers):
+    """A LocalCluster of single-threaded worker processes (FMU instances are not
+    shared between threads) that listens on loopback TCP only: no dashboard, and
+    the scheduler's HTTP endpoint on a free loopback port."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                        protocol="tcp", host="127.0.0.1", dashboard_address=None,
+                        scheduler_kwargs={"dashboard": False,
+                                          "dashboard_address": "127.0.0.1:0"},
+                        silence_logs=logging.ERROR)
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,

@@ -16,7 +16,7 @@ import pytest
 from cosim import sampling, scenario as scenario_mod, study_report
 from cosim.errors import UsageError
 from cosim.runner import parse_set, run_scenario
-from cosim.study import Study, execute, nominal_values
+from cosim.study import Study, execute, local_cluster, nominal_values
 from cosim.study_worker import run_metrics
 
 pytest.importorskip("distributed")
@@ -43,11 +43,8 @@ def mc_study(n, seed=7, controllers=CONTROLLERS):
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
-    import logging
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
-                      host="127.0.0.1", dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+    from distributed import Client
+    with local_cluster(2) as cluster, Client(cluster) as c:
         assert all(addr.startswith("tcp://127.0.0.1:") for addr in c.scheduler_info()["workers"])
         yield c
 
