@@ -75,9 +75,10 @@ def markdown(frame, digits=4):
     return "\n".join(lines)
 
 
-def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_OVERSHOOT):
+def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_OVERSHOOT,
+          best=0):
     """results.parquet/.csv, summary.md/.csv, paired.csv and the plots; returns
-    the Markdown summary."""
+    the Markdown summary (with the ``best`` runs by worst settling time listed)."""
     table.to_parquet(out_dir / "results.parquet", index=False)
     table.to_csv(out_dir / "results.csv", index=False)
     summ = summary(table, settle, overshoot)
@@ -91,6 +92,12 @@ def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_
         pair.to_csv(out_dir / "paired.csv", index=False)
         text += ["", "Paired comparison on the same samples (negative difference = better "
                  "than the first controller):", "", markdown(pair)]
+    if best:
+        ok = table[table["status"] == "ok"]
+        cols = ["sample", "controller"] + parameters + [c for c, _, _ in HEADLINE]
+        top = ok.sort_values(["settling_time_max", "overshoot_max"]).head(best)[cols]
+        text += ["", f"Best {len(top)} of {len(ok)} ok runs by worst settling time (SI units):",
+                 "", markdown(top)]
     bad = table[table["status"] != "ok"]
     if len(bad):
         text += ["", f"Runs not ok ({len(bad)}):", "",
@@ -107,10 +114,11 @@ def plots(table, out_dir, parameters):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
     ok = table[table["status"] == "ok"]
     groups = list(ok.groupby("controller", sort=False))
-    fig, axes = plt.subplots(1, len(HEADLINE), figsize=(5 * len(HEADLINE), 3.8))
-    for ax, (col, label, scale) in zip(axes, HEADLINE):
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for ax, (col, label, scale) in zip(axes.flat, HEADLINE):
         finite = ok[col][np.isfinite(ok[col])] * scale
         bins = np.histogram_bin_edges(finite, bins=30) if len(finite) else 10
         for c, g in groups:
@@ -128,20 +136,21 @@ def plots(table, out_dir, parameters):
     plt.close(fig)
     if not parameters:
         return
-    fig, axes = plt.subplots(len(HEADLINE), len(parameters), squeeze=False, sharey="row",
-                             figsize=(2.6 * len(parameters) + 1, 2.4 * len(HEADLINE) + 0.6))
-    for i, (col, label, scale) in enumerate(HEADLINE):
-        for j, p in enumerate(parameters):
+    # one row per parameter, one column per metric: stays readable for many parameters
+    fig, axes = plt.subplots(len(parameters), len(HEADLINE), squeeze=False, sharex="row",
+                             sharey="col", figsize=(3.3 * len(HEADLINE), 2.0 * len(parameters) + 0.6))
+    for i, p in enumerate(parameters):
+        for j, (col, label, scale) in enumerate(HEADLINE):
             ax = axes[i][j]
             for c, g in groups:
                 y = g[col].to_numpy(float) * scale
                 keep = np.isfinite(y)
                 ax.plot(g[p].to_numpy(float)[keep], y[keep], ".", ms=4, alpha=0.7, label=c)
-            if i == len(HEADLINE) - 1:
-                ax.set_xlabel(p, fontsize=8)
-            if j == 0:
-                ax.set_ylabel(label, fontsize=8)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
             ax.tick_params(labelsize=7)
+            ax.set_xlabel(p, fontsize=8, labelpad=1)
+            if i == 0:
+                ax.set_title(label, fontsize=9)
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out_dir / "sensitivity.png", dpi=100)

@@ -32,7 +32,7 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 
-def execute_and_report(study, args, title):
+def execute_and_report(study, args, title, best=0):
     out = Path(args.out or f"results/{study.kind}-{study.scenario.name}")
     for name in study.skipped:
         print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
@@ -45,7 +45,7 @@ def execute_and_report(study, args, title):
               "resume", file=sys.stderr)
         return 130
     md = study_report.write(table, out, study.parameters, title, args.spec_settle,
-                            args.spec_overshoot)
+                            args.spec_overshoot, best=best)
     if not args.quiet:
         print(md)
         print(f"results: {out / 'results.parquet'} (+ .csv), summary: {out / 'summary.md'}, "

@@ -32,4 +32,5 @@ def run(args):
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
                   system_file=args.system, overrides=overrides)
     points = len(study.samples)
-    return _study.execute_and_report(study, args, f"Sweep: {scen.name}, {points} points")
+    return _study.execute_and_report(study, args, f"Sweep: {scen.name}, {points} points",
+                                     best=10)
