@@ -28,7 +28,8 @@ def add_arguments(p):
                    help="spec: worst settling time in s (default %(default)s)")
     p.add_argument("--spec-overshoot", type=float, default=study_report.SPEC_OVERSHOOT,
                    help="spec: worst overshoot in m (default %(default)s)")
-    p.add_argument("--out", default=None, help="study folder; rerun to resume")
+    p.add_argument("--out", default=None, help="study folder, rerun to resume (default: "
+                   "results/COMMAND-SCENARIO)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 

@@ -12,7 +12,7 @@ def add_parser(sub):
         "montecarlo", help="run N random plant variants per controller on Dask",
         description="Draw N samples of the uncertain parameters (default: plant R_a, L_a, K_t, "
         "K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the scenario's disturbance force, "
-        "uniform +-20 %%; see --uncertainty) and co-simulate each with every controller.")
+        "uniform +-20 %; see --uncertainty) and co-simulate each with every controller.")
     _study.add_arguments(p)
     p.add_argument("--samples", type=int, required=True, help="number of samples N")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, "
