@@ -49,6 +49,12 @@ def client():
         yield c
 
 
+def extractions_on_worker():
+    """Runs on a worker (shipped by value): how many FMUs this process unzipped."""
+    from cosim import fmu_instance
+    return len(fmu_instance._EXTRACTED)
+
+
 def comparable(table):
     return table.drop(columns=["wall_time"]).reset_index(drop=True)
 
@@ -99,6 +105,13 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
     assert not math.isnan(row["hold_at_limit_max"])
     # and the sampled plant really differs between samples
     assert t1["rms_error"].nunique() == 6
+    # 12 runs, but each worker unzipped each of the two FMUs once
+    import cloudpickle
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        assert set(client.run(extractions_on_worker).values()) == {len(study.fmu_files)} == {2}
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
 
 
 def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
