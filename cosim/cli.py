@@ -6,7 +6,8 @@ import os
 import sys
 
 # Subcommand modules (cosim/commands/<name>.py), each with add_parser(sub) and run(args).
-COMMANDS = ["run", "build", "describe", "export-ssp", "compare", "report"]
+COMMANDS = ["run", "build", "describe", "export-ssp", "compare", "report", "sweep",
+            "montecarlo"]
 
 
 def main(argv=None):

@@ -53,13 +53,14 @@ def summarise(frame, scen, parameters):
 
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
-                 keep=True, progress=False):
+                 keep=True, progress=False, fmu_paths=None):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     ``scenario`` may be an .ssp package (its system, parameters, reference and
     default experiment); ``system_file`` may be one (its system and parameters,
     with the scenario's reference, timing and parameters on top). With a
     package, ``controller`` is not used: the package names its controller.
+    ``fmu_paths`` ({FMU name: path}) skips the build check (study workers).
     """
     if ssp.is_ssp(scenario) and system_file:
         raise UsageError("an .ssp package is the whole experiment: give no --system with it")
@@ -76,7 +77,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         system = system_mod.load(system_file, controller)
         preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
             if "controller" in system.components else {}
-        paths = fmus.ensure(sorted(set(system.components.values())))
+        paths = fmu_paths or fmus.ensure(sorted(set(system.components.values())))
     params = merge(preset, scen.parameters, overrides or {})
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
