@@ -2,7 +2,9 @@
 
 Checks what a user may hand us (missing or corrupt file, FMI 1/3, Model
 Exchange only), collects the FMU's log messages so a failure can say why, and
-keeps the per-step get/set path free of per-call allocations.
+keeps the per-step path lean: fmi2GetReal/SetReal/DoStep are called through the
+library's raw ctypes functions (fmpy's wrappers add a Python layer per call)
+with preallocated arrays, and the status is checked here.
 """
 
 import atexit
@@ -18,6 +20,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+_WARNING = 1  # statuses above fmi2Warning are failures
 _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once per process
 
 
@@ -81,6 +84,10 @@ class FmuInstance:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
+        raw = self.fmu._functions
+        self._doStep = raw["fmi2DoStep"]
+        self._getReal = raw["fmi2GetReal"]
+        self._setReal = raw["fmi2SetReal"]
         self._instantiated = False
 
     def _log(self, component, instance, status, category, message):
@@ -99,9 +106,16 @@ class FmuInstance:
         try:
             return fn(*args)
         except FMICallException as exc:
-            reason = self.last_error()
-            raise FmuError(f"{self.name}: {what} failed ({exc})"
-                           + (f": {reason}" if reason else "")) from None
+            raise self._failure(what, exc) from None
+
+    def check(self, what, function, status):
+        """Raise like call() for the status of a raw call above fmi2Warning."""
+        if status > _WARNING:
+            raise self._failure(what, FMICallException(function=function, status=status))
+
+    def _failure(self, what, exc):
+        reason = self.last_error()
+        return FmuError(f"{self.name}: {what} failed ({exc})" + (f": {reason}" if reason else ""))
 
     def vr(self, name, causalities=None):
         v = self.variables.get(name)
@@ -138,7 +152,9 @@ class FmuInstance:
         return Port(self, [self.vr(n) for n in names])
 
     def do_step(self, t, h):
-        self.call(f"fmi2DoStep at t = {t:.6g} s", self.fmu.doStep, t, h)
+        status = self._doStep(self.fmu.component, t, h, 1)  # noSetFMUStatePriorToCurrentPoint
+        if status > _WARNING:
+            self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
     def close(self):
         if self._instantiated:
@@ -160,11 +176,15 @@ class Port:
         self.buf = (ctypes.c_double * self.n)()
 
     def get(self):
-        self.inst.call("fmi2GetReal", self.inst.fmu.fmi2GetReal, self.inst.fmu.component,
-                       self.vrs, self.n, self.buf)
-        return list(self.buf)
+        inst = self.inst
+        status = inst._getReal(inst.fmu.component, self.vrs, self.n, self.buf)
+        if status > _WARNING:
+            inst.check("fmi2GetReal", "fmi2GetReal", status)
+        return self.buf[:]
 
     def set(self, values):
         self.buf[:] = values
-        self.inst.call("fmi2SetReal", self.inst.fmu.fmi2SetReal, self.inst.fmu.component,
-                       self.vrs, self.n, self.buf)
+        inst = self.inst
+        status = inst._setReal(inst.fmu.component, self.vrs, self.n, self.buf)
+        if status > _WARNING:
+            inst.check("fmi2SetReal", "fmi2SetReal", status)

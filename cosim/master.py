@@ -13,6 +13,7 @@ Orders:
 """
 
 import math
+import operator
 import sys
 import time
 
@@ -34,6 +35,16 @@ class RunResult:
         self.wall_time = 0.0
         self.guids = {}
         self.parameters = {}
+        self.realtime = None   # pacing report of a --realtime run
+
+
+def _gather(idx):
+    """vals -> the values at the indices idx, as a tuple (itemgetter of one index
+    would return a bare value)."""
+    if len(idx) == 1:
+        i = idx[0]
+        return lambda vals: (vals[i],)
+    return operator.itemgetter(*idx)
 
 
 def steps_for(start, stop, h):
@@ -107,9 +118,10 @@ class CoSimulation:
         for fi in self.instances.values():
             fi.close()
 
-    def run(self, stop_time, step, recorder, start_time=0.0, progress=False):
+    def run(self, stop_time, step, recorder, start_time=0.0, progress=False, pacer=None):
         """Step from start to stop; the recorder gets each row. Never raises on an
-        FMU failure mid-run: the result says where and why it stopped."""
+        FMU failure mid-run: the result says where and why it stopped. A pacer
+        (cosim.realtime.Pacer) holds each row back until its wall-clock deadline."""
         n = steps_for(start_time, stop_time, step)
         res = RunResult()
         res.guids = {inst: fi.guid for inst, fi in self.instances.items()}
@@ -130,8 +142,15 @@ class CoSimulation:
             vals[base:base + port.n] = port.get()
         recorder.add(start_time, vals)
         jacobi = self.algorithm == "jacobi"
+        # Gauss-Seidel stages, bound once: (set inputs, gather them, step, get outputs, slots)
+        stages = [(iport.set if iport else None, _gather(idx), fi.do_step, oport.get,
+                   base, base + oport.n)
+                  for (fi, iport, idx), (_, oport, base) in zip(self.in_ports, self.out_ports)]
+        add = recorder.add
         report_every = max(1, n // 50)
         res.status = "running"
+        if pacer:
+            pacer.start(start_time)
         try:
             for k in range(n):
                 t = start_time + k * step
@@ -145,15 +164,17 @@ class CoSimulation:
                     for fi, port, base in self.out_ports:
                         vals[base:base + port.n] = port.get()
                 else:
-                    for (fi, iport, idx), (_, oport, base) in zip(self.in_ports, self.out_ports):
-                        if iport:
-                            iport.set([vals[i] for i in idx])
-                        fi.do_step(t, step)
-                        vals[base:base + oport.n] = oport.get()
+                    for set_in, gather, do_step, get_out, lo, hi in stages:
+                        if set_in:
+                            set_in(gather(vals))
+                        do_step(t, step)
+                        vals[lo:hi] = get_out()
                 t_next = start_time + (k + 1) * step
                 vals[:nsrc] = sources(t_next).values()
-                recorder.add(t_next, vals)
+                add(t_next, vals)
                 res.steps_done = k + 1
+                if pacer:
+                    pacer.wait(t_next)
                 if progress and (k + 1) % report_every == 0:
                     print(f"\r  {100 * (k + 1) // n:3d}%  t = {t_next:8.3f} s", end="",
                           file=sys.stderr, flush=True)
@@ -166,4 +187,6 @@ class CoSimulation:
             if progress:
                 print("\r" + " " * 40 + "\r", end="", file=sys.stderr, flush=True)
             res.wall_time = time.perf_counter() - t_wall
+            if pacer:
+                res.realtime = pacer.report()
         return res

@@ -17,6 +17,7 @@ exitInitializationMode for parameters, reports failure.
 """
 
 import math
+from math import isfinite
 from pathlib import Path
 
 from pythonfmu import Fmi2Slave as _PythonFmuSlave
@@ -54,6 +55,8 @@ class Fmi2Slave(_PythonFmuSlave):
         self._input_vrs = [vr for vr, c in enumerate(self._causality) if c == INPUT]
         self._output_vrs = [vr for vr, c in enumerate(self._causality) if c == OUTPUT]
         self._output_names = [itf.variables[vr].name for vr in self._output_vrs]
+        self._out_pairs = tuple(zip(self._output_vrs, self._output_names))
+        self._is_input = [c == INPUT for c in self._causality]
         for vr, v in enumerate(itf.variables):
             self.register_variable(Real(
                 v.name, causality=_CAUSALITY[v.causality], variability=_VARIABILITY[v.variability],
@@ -85,11 +88,16 @@ class Fmi2Slave(_PythonFmuSlave):
         return {n: self.values[self._vr[n]] for n in self.INTERFACE.names(PARAMETER)}
 
     def _refresh_outputs(self):
+        """Copy the core's outputs into the values; True when all are finite."""
         if self.core is None:
             self.core = self.make_core(self.parameters())
         out = self.core_outputs()
-        for vr, name in zip(self._output_vrs, self._output_names):
-            self.values[vr] = out[name]
+        values = self.values
+        finite = True
+        for vr, name in self._out_pairs:
+            x = values[vr] = out[name]
+            finite = finite and isfinite(x)
+        return finite
 
     # ---- FMI entry points ----------------------------------------------
     def _set_one(self, vr, x):
@@ -117,8 +125,15 @@ class Fmi2Slave(_PythonFmuSlave):
         return [v[r] for r in vrs]
 
     def set_real(self, vrs, values):
+        # Hot path: finite float inputs go straight in (x - x == 0 is False
+        # for inf and NaN); anything else takes the checked path of _set_one.
+        own, is_input = self.values, self._is_input
+        clean = not self._bad_inputs
         for vr, x in zip(vrs, values):
-            self._set_one(vr, x)
+            if clean and is_input[vr] and type(x) is float and x - x == 0.0:
+                own[vr] = x
+            else:
+                self._set_one(vr, x)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
@@ -158,10 +173,8 @@ class Fmi2Slave(_PythonFmuSlave):
             return False
         self.core_step(current_time, step_size)
         self.time = current_time + step_size
-        self._refresh_outputs()
-        bad = [n for vr, n in zip(self._output_vrs, self._output_names)
-               if not math.isfinite(self.values[vr])]
-        if bad:
+        if not self._refresh_outputs():
+            bad = [n for vr, n in self._out_pairs if not isfinite(self.values[vr])]
             self.failed = f"outputs {', '.join(bad)} became non-finite at t = {self.time!r}"
             self.log(self.failed, Fmi2Status.error)
             return False

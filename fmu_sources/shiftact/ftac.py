@@ -187,6 +187,8 @@ class FTACLaw:
         self.a1_0, self.a2_0, self.b_0 = nominal_model(p)
         self.kappa_0 = 1.0 / self.b_0
         self.phi = SigPower(2.0 * p["beta"] - 1.0, p["delta"])
+        # (gamma, k, s) of each estimate's gradient and leakage, looked up once
+        self._rates = tuple((p[f"gamma{j + 1}"], p[f"k{j + 4}"], p[f"s{j + 4}"]) for j in range(4))
         self.reset()
 
     def reset(self):
@@ -224,11 +226,11 @@ class FTACLaw:
         """Advance the estimates by h: gradient (unless saturated), leakage, projection."""
         p = self.params
         t = self.theta
-        for j in range(4):
-            gamma = p[f"gamma{j + 1}"]
-            if self._grad is not None:
-                t[j] += h * gamma * self._grad[j]
-            t[j] = _leak(t[j], h * gamma, p[f"k{j + 4}"], p[f"s{j + 4}"], self.phi)
+        grad, phi = self._grad, self.phi
+        for j, (gamma, k, s) in enumerate(self._rates):
+            if grad is not None:
+                t[j] += h * gamma * grad[j]
+            t[j] = _leak(t[j], h * gamma, k, s, phi)
         tm = p["theta_max"]
         t[0] = max(-tm, min(tm, t[0]))
         t[1] = max(-tm, min(tm, t[1]))

@@ -82,6 +82,71 @@ def check_geometry(p):
     return problems
 
 
+def _force_function(p, gears, sync_width):
+    """fork_force(x, v, F_dist): axial load on the nut [N], positive when resisting
+    motion in +x. A closure over the parameters: the integrator calls it 40 times
+    per 1 ms step, so no dictionary look-ups on that path."""
+    F_c, c_v, veps, F_sync = p["F_c"], p["c_v"], p["v_eps"], p["F_sync"]
+    sync_start, sync_end, x_min, x_max = p["sync_start"], p["sync_end"], p["x_min"], p["x_max"]
+    tanh, cos = math.tanh, math.cos
+    # (gear, direction, direction * F_sync); no windows without a synchroniser force
+    windows = tuple((g, d, d * F_sync) for g, d in gears) if F_sync > 0.0 else ()
+    stop_push = _stop_function(p["k_stop"], p["c_stop"])
+
+    def fork_force(x, v, F_dist):
+        F = F_c * tanh(v / veps) + c_v * v - F_dist
+        for gear, direction, push in windows:
+            d = direction * (gear - x)          # distance before the gear, neutral side > 0
+            if sync_end < d < sync_start:
+                # tanh(s)(1 + tanh(s))/2: smooth, -> 1 towards the gear, -> 0 away
+                # from it, same sign as the velocity (dissipative) everywhere.
+                s = tanh(direction * v / veps)
+                shape = 0.5 * (1.0 - cos(TWO_PI * (d - sync_end) / sync_width))
+                F += push * shape * s * 0.5 * (1.0 + s)
+        if x < x_min:
+            F -= stop_push(x_min - x, -v)
+        if x > x_max:
+            F += stop_push(x - x_max, v)
+        return F
+
+    return fork_force
+
+
+def _stop_function(k_stop, c_stop):
+    """Contact force of an end stop at penetration pen > 0, moving inwards at v_in.
+
+    Spring and damper fade in over STOP_DAMPING_RAMP (quadratic spring onset,
+    smoothstep damping) so the force is C1 in the state and RK4 keeps its order;
+    a contact pushes, never pulls.
+    """
+    r = STOP_DAMPING_RAMP
+
+    def stop_push(pen, v_in):
+        if pen < r:
+            s = pen / r
+            spring = k_stop * pen * pen / (2.0 * r)
+            damper = c_stop * v_in * s * s * (3.0 - 2.0 * s)
+        else:
+            spring = k_stop * (pen - 0.5 * r)
+            damper = c_stop * v_in
+        return max(0.0, spring + damper)
+
+    return stop_push
+
+
+def _rhs_function(p, lead, torque_per_force, J_t, fork_force):
+    """rhs(i, w, x, u V_bat, F_dist) -> (di/dt, dw/dt, dx/dt, F_fork)."""
+    R_a, K_e, L_a, K_t, B_equ = p["R_a"], p["K_e"], p["L_a"], p["K_t"], p["B_equ"]
+
+    def rhs(i, w, x, uV, F_dist):
+        v = lead * w
+        F = fork_force(x, v, F_dist)
+        return ((uV - R_a * i - K_e * w) / L_a,
+                (K_t * i - B_equ * w - F * torque_per_force) / J_t, v, F)
+
+    return rhs
+
+
 class ActuatorPlant:
     """The actuator ODE with a fixed-step RK4 integrator holding (u, F_dist)."""
 
@@ -106,6 +171,9 @@ class ActuatorPlant:
         # (gear position, direction of travel towards it from neutral)
         self.gears = ((g1, -1.0 if g1 < neutral else 1.0), (g2, 1.0 if g2 > neutral else -1.0))
         self.sync_width = p["sync_start"] - p["sync_end"]
+        self.fork_force = _force_function(p, self.gears, self.sync_width)
+        self._rhs = _rhs_function(p, self.lead, self.torque_per_force, self.J_t, self.fork_force)
+        self._substeps = {}   # h -> (n, dt, dt/2, dt/6)
 
     def reset(self):
         self.i = 0.0
@@ -114,80 +182,41 @@ class ActuatorPlant:
         self.u = 0.0
         self.F_dist = 0.0
 
-    def fork_force(self, x, v, F_dist):
-        """Axial load on the nut [N], positive when resisting motion in +x."""
-        p = self.params
-        veps = p["v_eps"]
-        F = p["F_c"] * math.tanh(v / veps) + p["c_v"] * v - F_dist
-        F_sync = p["F_sync"]
-        if F_sync > 0.0:
-            for gear, direction in self.gears:
-                d = direction * (gear - x)          # distance before the gear, neutral side > 0
-                if p["sync_end"] < d < p["sync_start"]:
-                    # tanh(s)(1 + tanh(s))/2: smooth, -> 1 towards the gear, -> 0 away
-                    # from it, same sign as the velocity (dissipative) everywhere.
-                    s = math.tanh(direction * v / veps)
-                    shape = 0.5 * (1.0 - math.cos(TWO_PI * (d - p["sync_end"]) / self.sync_width))
-                    F += direction * F_sync * shape * s * 0.5 * (1.0 + s)
-        pen = p["x_min"] - x
-        if pen > 0.0:
-            F -= self._stop_push(pen, -v)
-        pen = x - p["x_max"]
-        if pen > 0.0:
-            F += self._stop_push(pen, v)
-        return F
-
-    def _stop_push(self, pen, v_in):
-        """Contact force of an end stop at penetration pen > 0, moving inwards at v_in.
-
-        Spring and damper fade in over STOP_DAMPING_RAMP (quadratic spring onset,
-        smoothstep damping) so the force is C1 in the state and RK4 keeps its order;
-        a contact pushes, never pulls.
-        """
-        p = self.params
-        r = STOP_DAMPING_RAMP
-        if pen < r:
-            s = pen / r
-            spring = p["k_stop"] * pen * pen / (2.0 * r)
-            damper = p["c_stop"] * v_in * s * s * (3.0 - 2.0 * s)
-        else:
-            spring = p["k_stop"] * (pen - 0.5 * r)
-            damper = p["c_stop"] * v_in
-        return max(0.0, spring + damper)
-
     def derivatives(self, i, w, x, u, F_dist):
         """(di/dt, dw/dt, dx/dt) for duty u (already clipped) and disturbance F_dist."""
-        p = self.params
-        v = self.lead * w
-        T_load = self.fork_force(x, v, F_dist) * self.torque_per_force
-        di = (u * p["V_bat"] - p["R_a"] * i - p["K_e"] * w) / p["L_a"]
-        dw = (p["K_t"] * i - p["B_equ"] * w - T_load) / self.J_t
-        return di, dw, v
+        return self._rhs(i, w, x, u * self.params["V_bat"], F_dist)[:3]
+
+    def _substep(self, h):
+        n = max(1, math.ceil(h / self.params["max_substep"] - 1e-9))
+        dt = h / n
+        return n, dt, 0.5 * dt, dt / 6.0
 
     def step(self, u, F_dist, h):
         """Advance by h with u (clipped to [-1, 1]) and F_dist held constant."""
         u = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)
         self.u, self.F_dist = u, F_dist
-        n = max(1, math.ceil(h / self.params["max_substep"] - 1e-9))
-        dt = h / n
-        f = self.derivatives
+        sub = self._substeps.get(h)
+        if sub is None:
+            sub = self._substeps[h] = self._substep(h)
+        n, dt, dt2, dt6 = sub
+        f = self._rhs
+        uV = u * self.params["V_bat"]
         i, w, x = self.i, self.w, self.x
         for _ in range(n):
-            k1i, k1w, k1x = f(i, w, x, u, F_dist)
-            k2i, k2w, k2x = f(i + 0.5 * dt * k1i, w + 0.5 * dt * k1w, x + 0.5 * dt * k1x, u, F_dist)
-            k3i, k3w, k3x = f(i + 0.5 * dt * k2i, w + 0.5 * dt * k2w, x + 0.5 * dt * k2x, u, F_dist)
-            k4i, k4w, k4x = f(i + dt * k3i, w + dt * k3w, x + dt * k3x, u, F_dist)
-            i += dt / 6.0 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
-            w += dt / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-            x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+            k1i, k1w, k1x, _F = f(i, w, x, uV, F_dist)
+            k2i, k2w, k2x, _F = f(i + dt2 * k1i, w + dt2 * k1w, x + dt2 * k1x, uV, F_dist)
+            k3i, k3w, k3x, _F = f(i + dt2 * k2i, w + dt2 * k2w, x + dt2 * k2x, uV, F_dist)
+            k4i, k4w, k4x, _F = f(i + dt * k3i, w + dt * k3w, x + dt * k3x, uV, F_dist)
+            i += dt6 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
+            w += dt6 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+            x += dt6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         self.i, self.w, self.x = i, w, x
 
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
-        v = self.lead * self.w
-        _, dw, _ = self.derivatives(self.i, self.w, self.x, self.u, self.F_dist)
+        _, dw, v, F = self._rhs(self.i, self.w, self.x, self.u * self.params["V_bat"], self.F_dist)
         return {"x": self.x, "v": v, "a": self.lead * dw, "i": self.i, "omega": self.w,
-                "F_fork": self.fork_force(self.x, v, self.F_dist)}
+                "F_fork": F}
 
     def get_state(self):
         return [self.i, self.w, self.x, self.u, self.F_dist]
