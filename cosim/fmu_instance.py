@@ -2,9 +2,10 @@
 
 Checks what a user may hand us (missing or corrupt file, FMI 1/3, Model
 Exchange only), collects the FMU's log messages so a failure can say why, and
-keeps the per-step path lean: fmi2GetReal/SetReal/DoStep are called through the
-library's raw ctypes functions (fmpy's wrappers add a Python layer per call)
-with preallocated arrays, and the status is checked here.
+keeps the per-step path lean: fmi2GetReal/SetReal/DoStep are called through
+the library's raw ctypes functions (fmpy's wrappers add a Python layer per call)
+without argtypes, every argument preconverted to its ctypes type once (argtypes
+conversion alone costs about 1 us per call), and the status is checked here.
 """
 
 import atexit
@@ -84,11 +85,17 @@ class FmuInstance:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
-        raw = self.fmu._functions
-        self._doStep = raw["fmi2DoStep"]
-        self._getReal = raw["fmi2GetReal"]
-        self._setReal = raw["fmi2SetReal"]
+        self._doStep, self._getReal, self._setReal = (
+            self._raw(f) for f in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal"))
+        self._component = None                 # c_void_p once instantiated
+        self._t, self._h = ctypes.c_double(), ctypes.c_double()
         self._instantiated = False
+
+    def _raw(self, function):
+        """A fresh ctypes function object (fmpy's own carry argtypes) returning the status."""
+        fn = self.fmu.dll[function]
+        fn.restype = ctypes.c_int
+        return fn
 
     def _log(self, component, instance, status, category, message):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
@@ -139,6 +146,7 @@ class FmuInstance:
             self.vr(name, ("parameter", "input"))
         self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks)
         self._instantiated = True
+        self._component = ctypes.c_void_p(self.fmu.component)
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         if parameters:
@@ -152,7 +160,9 @@ class FmuInstance:
         return Port(self, [self.vr(n) for n in names])
 
     def do_step(self, t, h):
-        status = self._doStep(self.fmu.component, t, h, 1)  # noSetFMUStatePriorToCurrentPoint
+        self._t.value = t
+        self._h.value = h
+        status = self._doStep(self._component, self._t, self._h, 1)  # noSetFMUState... = true
         if status > _WARNING:
             self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
@@ -164,6 +174,7 @@ class FmuInstance:
                 pass
             self.fmu.freeInstance()
             self._instantiated = False
+            self._component = None
 
 
 class Port:
@@ -174,10 +185,11 @@ class Port:
         self.n = len(vrs)
         self.vrs = (ctypes.c_uint * self.n)(*vrs)
         self.buf = (ctypes.c_double * self.n)()
+        self._n = ctypes.c_size_t(self.n)
 
     def get(self):
         inst = self.inst
-        status = inst._getReal(inst.fmu.component, self.vrs, self.n, self.buf)
+        status = inst._getReal(inst._component, self.vrs, self._n, self.buf)
         if status > _WARNING:
             inst.check("fmi2GetReal", "fmi2GetReal", status)
         return self.buf[:]
@@ -185,6 +197,6 @@ class Port:
     def set(self, values):
         self.buf[:] = values
         inst = self.inst
-        status = inst._setReal(inst.fmu.component, self.vrs, self.n, self.buf)
+        status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
         if status > _WARNING:
             inst.check("fmi2SetReal", "fmi2SetReal", status)

@@ -32,7 +32,8 @@ class RunResult:
         self.status = "not started"
         self.reason = None
         self.steps_done = 0
-        self.wall_time = 0.0
+        self.wall_time = 0.0       # s, initialization included
+        self.stepping_time = 0.0   # s, the stepping loop only
         self.guids = {}
         self.parameters = {}
         self.realtime = None   # pacing report of a --realtime run
@@ -150,7 +151,8 @@ class CoSimulation:
         report_every = max(1, n // 50)
         res.status = "running"
         if pacer:
-            pacer.start(start_time)
+            pacer.start(start_time, step)
+        t_loop = time.perf_counter()
         try:
             for k in range(n):
                 t = start_time + k * step
@@ -186,6 +188,7 @@ class CoSimulation:
         finally:
             if progress:
                 print("\r" + " " * 40 + "\r", end="", file=sys.stderr, flush=True)
+            res.stepping_time = time.perf_counter() - t_loop
             res.wall_time = time.perf_counter() - t_wall
             if pacer:
                 res.realtime = pacer.report()

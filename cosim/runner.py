@@ -48,8 +48,9 @@ def summarise(frame, scen, u_max=1.0):
 
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
-                 keep=True, progress=False):
-    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files)."""
+                 keep=True, progress=False, pacer=None):
+    """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
+    A pacer (cosim.realtime.Pacer) runs it against the wall clock."""
     scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
     system = system_mod.load(system_file, controller)
     preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
@@ -65,7 +66,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         files = {"csv": out_dir / f"{scen.name}.csv", "json": out_dir / f"{scen.name}.json"}
     rec = Recorder(sim.columns, files.get("csv"), keep=keep)
     try:
-        result = sim.run(stop, h, rec, progress=progress)
+        result = sim.run(stop, h, rec, progress=progress, pacer=pacer)
     finally:
         rec.close()
         sim.close()
@@ -79,5 +80,6 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                       controller=controller, system_file=system.source,
                       components=system.components, connections=system.connections,
                       algorithm=algorithm, step=h, stop_time=stop, rows=rec.rows,
-                      columns=rec.columns, summary=summary)
+                      columns=rec.columns, summary=summary,
+                      **({"realtime": result.realtime} if result.realtime else {}))
     return result, frame, summary, files

@@ -3,6 +3,8 @@
 import sys
 
 from .. import scenario as scenario_mod
+from ..errors import UsageError
+from ..realtime import Pacer, describe
 from ..master import ALGORITHMS
 from ..runner import parse_set, run_scenario
 from ..system import CONTROLLERS
@@ -25,6 +27,10 @@ def add_parser(sub):
     p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
     p.add_argument("--out", default=None, help="output folder (default: results/SCENARIO-CONTROLLER)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the run to the wall clock; overruns are counted and reported")
+    p.add_argument("--rtf", type=float, default=None, metavar="R",
+                   help="with --realtime: simulated seconds per wall-clock second (default: 1)")
 
 
 def print_summary(result, summary, files):
@@ -40,16 +46,30 @@ def print_summary(result, summary, files):
                   f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s")
     print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")
           + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
+    if result.realtime:
+        print(describe(result.realtime))
     for kind, path in files.items():
         print(f"{kind}: {path}")
 
 
+def _pacer(args):
+    if args.rtf is not None and not args.realtime:
+        raise UsageError("--rtf needs --realtime")
+    if not args.realtime:
+        return None
+    try:
+        return Pacer(1.0 if args.rtf is None else args.rtf)
+    except ValueError as exc:
+        raise UsageError(f"--rtf: {exc}") from None
+
+
 def run(args):
+    pacer = _pacer(args)
     out = args.out or f"results/{scenario_mod.load(args.scenario).name}-{args.controller}"
     result, _, summary, files = run_scenario(
         args.scenario, controller=args.controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
-        system_file=args.system, progress=not args.quiet and sys.stderr.isatty())
+        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     if result.status != "ok":

@@ -1,0 +1,60 @@
+"""Wall-clock pacing of a co-simulation (``cosim run --realtime [--rtf R]``).
+
+Step k may be released only at its absolute deadline wall_0 + (t_k - t_0) / rtf.
+Deadlines are never "now + one step", so a late step does not shift the later
+ones: the run catches up, and the lag does not accumulate. A step whose result
+is ready after its deadline is an overrun; overruns are counted and reported,
+never hidden.
+"""
+
+import math
+import time
+
+
+class Pacer:
+    """Holds each communication point back until its deadline (see module doc)."""
+
+    def __init__(self, rtf=1.0, clock=time.perf_counter, sleep=time.sleep):
+        if not (isinstance(rtf, (int, float)) and math.isfinite(rtf) and rtf > 0):
+            raise ValueError(f"real-time factor must be a positive number, got {rtf!r}")
+        self.rtf = float(rtf)
+        self.clock, self.sleep = clock, sleep
+        self.steps = 0
+        self.overruns = 0
+        self.max_late = 0.0    # s, worst lateness of a result at its deadline
+        self.lag = 0.0         # s, wall clock minus the deadline after the last step
+        self.max_lag = 0.0
+        self.t0 = self.wall0 = self.step = None
+
+    def start(self, t0, step):
+        """Anchor simulated time t0 to the wall clock now; step is the macro step."""
+        self.t0, self.step, self.wall0 = t0, step, self.clock()
+
+    def deadline(self, t):
+        return self.wall0 + (t - self.t0) / self.rtf
+
+    def wait(self, t):
+        """The result of simulated time t is ready: hold it until its deadline."""
+        due = self.deadline(t)
+        now = self.clock()
+        self.steps += 1
+        if now > due:
+            self.overruns += 1
+            self.max_late = max(self.max_late, now - due)
+        else:
+            self.sleep(due - now)
+            now = self.clock()
+        self.lag = now - due
+        self.max_lag = max(self.max_lag, self.lag)
+
+    def report(self):
+        return {"rtf": self.rtf, "step_s": self.step, "steps": self.steps,
+                "overruns": self.overruns,
+                "max_late_s": self.max_late, "final_lag_s": self.lag, "max_lag_s": self.max_lag}
+
+
+def describe(r):
+    """One line for the run summary."""
+    return (f"realtime x{r['rtf']:g}: {r['overruns']} of {r['steps']} steps overran "
+            f"(worst {r['max_late_s'] * 1e3:.2f} ms late); lag at the end "
+            f"{r['final_lag_s'] * 1e3:.3f} ms (one step = {r['step_s'] / r['rtf'] * 1e3:g} ms wall)")

@@ -1,0 +1,20 @@
+"""The benchmark harness in its CI mode: short, no thresholds, complete JSON."""
+
+import json
+
+from cosim import bench
+
+
+def test_short_json(capsys):
+    assert bench.main(["--short", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master"):
+        assert r[key] > 0
+    assert r["steps"] == round(bench.SHORT_STOP / r["step_s"])
+    # the three parts of (a) measured inside the FMUs, and the master's own share,
+    # add up to the instrumented run's total
+    parts = r["breakdown_us_per_step"]
+    total = parts.pop("total (instrumented run)")
+    assert sum(parts.values()) == __import__("pytest").approx(total)
+    # libcosim ran the same FMUs: at rest before the first shift, both hold x0 exactly
+    assert r["libcosim_final_x_minus_master"] == 0.0

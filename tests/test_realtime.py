@@ -1,0 +1,87 @@
+"""Real-time pacing: absolute deadlines (no cumulative drift) and the overrun count."""
+
+import pytest
+
+from cosim.realtime import Pacer
+from cosim.runner import run_scenario
+
+
+class FakeTime:
+    """A clock that moves only when the loop computes or sleeps; each sleep
+    wakes up `jitter` seconds late, as a real one does."""
+
+    def __init__(self, jitter):
+        self.now = 100.0
+        self.jitter = jitter
+
+    def clock(self):
+        return self.now
+
+    def sleep(self, dt):
+        assert dt >= 0
+        self.now += dt + self.jitter
+
+
+def paced(costs, step, rtf, jitter):
+    ft = FakeTime(jitter)
+    pacer = Pacer(rtf, clock=ft.clock, sleep=ft.sleep)
+    pacer.start(0.0, step)
+    for k, cost in enumerate(costs):
+        ft.now += cost
+        pacer.wait((k + 1) * step)
+    return pacer, ft
+
+
+def test_wake_up_jitter_does_not_accumulate():
+    h = 1e-3
+    pacer, ft = paced([0.3 * h] * 25000, h, rtf=1.0, jitter=0.1 * h)
+    r = pacer.report()
+    assert r["overruns"] == 0
+    # sleeping "one step" each time would have drifted by 25000 * jitter = 2.5 s
+    assert r["final_lag_s"] == pytest.approx(0.1 * h)
+    assert ft.now - 100.0 == pytest.approx(25.0 + 0.1 * h)
+
+
+def test_overruns_are_counted_until_the_run_has_caught_up():
+    h = 1e-3
+    costs = [0.3 * h] * 20
+    costs[9] = 3.5 * h                    # one slow step
+    pacer, _ = paced(costs, h, rtf=1.0, jitter=0.1 * h)
+    r = pacer.report()
+    # step 10 starts 0.1 h after deadline 9 and ends 2.6 h after deadline 10;
+    # the next ones, 0.3 h each, arrive 1.9 h, 1.2 h and 0.5 h late, step 14 is on time
+    assert r["overruns"] == 4
+    assert r["max_late_s"] == pytest.approx(2.6 * h)
+    assert r["final_lag_s"] == pytest.approx(0.1 * h)
+
+
+def test_rtf_scales_the_deadlines():
+    h = 1e-3
+    pacer, ft = paced([0.1 * h] * 100, h, rtf=4.0, jitter=0.0)
+    assert pacer.report()["overruns"] == 0
+    assert ft.now - 100.0 == pytest.approx(100 * h / 4.0)
+    pacer, _ = paced([0.3 * h] * 100, h, rtf=4.0, jitter=0.0)   # 0.3 h > h / 4: every step late
+    assert pacer.report()["overruns"] == 100
+
+
+@pytest.mark.parametrize("rtf", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_rtf_is_refused(rtf):
+    with pytest.raises(ValueError, match="real-time factor"):
+        Pacer(rtf)
+
+
+def test_paced_run_keeps_the_results_and_the_schedule():
+    stop, rtf = 0.2, 0.5                               # 2 ms of wall clock per step
+    free, f_free, _, _ = run_scenario("bench", stop_time=stop, keep=True)
+    res, f_paced, _, _ = run_scenario("bench", stop_time=stop, keep=True, pacer=Pacer(rtf))
+    assert res.status == "ok"
+    assert f_paced.equals(f_free)                      # pacing changes no value
+    r = res.realtime
+    assert r["steps"] == 200 and r["rtf"] == rtf
+    assert 0 <= r["overruns"] <= r["steps"]
+    # released at absolute deadlines: never ahead of the schedule, the reported
+    # lag is the wall clock's lag behind it, and (generous bound for a loaded
+    # 2-core machine) it stays small
+    assert res.stepping_time >= stop / rtf * (1 - 1e-6)
+    assert res.stepping_time - stop / rtf == pytest.approx(r["final_lag_s"], abs=5e-3)
+    assert 0.0 <= r["final_lag_s"] < 0.2

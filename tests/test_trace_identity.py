@@ -1,0 +1,46 @@
+"""The stepping-path optimisations of issue 5 change no result.
+
+1. The 25 s bench trace hashes to the checksum of the trace produced by the
+   code before any optimisation (commit 65b08cd, `cosim run bench`). libm's
+   tanh/cos enter the trace, so the checksum holds for this platform's libm;
+   a mismatch elsewhere should first be checked against test 2.
+2. The master's trace equals, bit for bit, the same model code stepped in
+   plain Python with the same Gauss-Seidel data flow (cosim.bench.run_bare):
+   the FMI layer transports values, it never alters them.
+"""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from cosim import bench
+from cosim.runner import run_scenario
+
+COLUMNS = ["time", "plant.x", "plant.v", "plant.a", "plant.i", "plant.omega", "plant.F_fork",
+           "controller.u"]
+# sha256 of the float64 (little-endian, row-major) array of COLUMNS of the bench
+# trace, 25001 rows, computed from the trace of commit 65b08cd before any optimisation.
+BENCH_SHA256 = "c5a1d0a8ae10783bd6424defdfb69c665b2e067526d24c41c17bd672ab380572"
+
+
+def trace_hash(frame):
+    data = np.ascontiguousarray(frame[COLUMNS].to_numpy(dtype="<f8"))
+    return hashlib.sha256(data.tobytes()).hexdigest()
+
+
+def test_bench_trace_matches_the_unoptimised_checksum():
+    result, frame, _, _ = run_scenario("bench", keep=True)
+    assert result.status == "ok"
+    assert len(frame) == 25001
+    assert trace_hash(frame) == BENCH_SHA256
+
+
+@pytest.mark.parametrize("stop", [5.6])   # covers the first shift (edge at 5 s)
+def test_master_equals_bare_model_loop(stop):
+    setup = bench.Setup(stop)
+    _, frame, _, params = bench.run_master(setup)
+    _, xs = bench.run_bare(setup, params)
+    x = frame["plant.x"].tolist()
+    assert max(x) - min(x) > 0.02            # the fork actually shifted
+    assert x == xs
