@@ -9,7 +9,9 @@ machine load hits every contender alike:
 - (c) bare:     the same model code (shiftact) stepped directly in Python, no
                 FMI in between: the floor for Python FMUs.
 
-Times exclude start-up (loading, instantiation, initialization). The bare loop
+Times exclude start-up (loading, instantiation, initialization). Each is
+measured as wall-clock time (what the targets are about) and as this process's
+CPU time, which a busy shared machine disturbs far less. The bare loop
 reproduces the master's Gauss-Seidel data flow exactly, so its trajectory is
 bit-identical to (a)'s, which is checked on every run.
 
@@ -60,7 +62,7 @@ class Setup:
 
 # ---- (a) our master --------------------------------------------------------
 def run_master(setup, instrument=False):
-    """(stepping seconds, trace rows, FMI-call seconds or None, parameters)."""
+    """((wall, CPU) stepping seconds, trace rows, FMI-call seconds or None, parameters)."""
     sim = setup.simulation()
     fmi = [0.0] if instrument else None
     try:
@@ -70,7 +72,8 @@ def run_master(setup, instrument=False):
         res = sim.run(setup.stop, setup.step, rec)
         if res.status != "ok":
             raise RuntimeError(f"master run {res.status}: {res.reason}")
-        return res.stepping_time, rec.frame(), (fmi[0] if fmi else None), res.parameters
+        return ((res.stepping_time, res.stepping_cpu_time), rec.frame(),
+                (fmi[0] if fmi else None), res.parameters)
     finally:
         sim.close()
 
@@ -98,7 +101,8 @@ def _instrument(sim, acc):
 
 # ---- (c) the model code, no FMI ---------------------------------------------
 def run_bare(setup, parameters, timers=None):
-    """Stepping seconds and the plant's x trace of the Gauss-Seidel loop without FMI.
+    """(wall, CPU) stepping seconds and the plant's x trace of the Gauss-Seidel loop
+    without FMI.
 
     Same data flow as the master: the controller samples the plant outputs and
     the sources at t_k, the plant then holds the duty over [t_k, t_k+1]. With
@@ -112,7 +116,7 @@ def run_bare(setup, parameters, timers=None):
     out = plant.outputs()
     xs = [out["x"]]
     clock = time.perf_counter
-    t0 = clock()
+    t0, cpu0 = clock(), time.process_time()
     if timers is None:
         for k in range(n):
             t = k * h
@@ -137,12 +141,13 @@ def run_bare(setup, parameters, timers=None):
             tc += c1 - c0
             xs.append(out["x"])
         timers["plant"], timers["controller"] = tp, tc
-    return clock() - t0, xs
+    return (clock() - t0, time.process_time() - cpu0), xs
 
 
 # ---- (b) libcosim --------------------------------------------------------------
 def run_libcosim(setup, parameters):
-    """Stepping seconds (first step, which initializes, excluded) and the final plant.x.
+    """(wall, CPU) stepping seconds (first step, which initializes, excluded), the
+    number of steps timed, and the final plant.x.
 
     The master's sources enter as libcosim overrides, re-applied only when
     they change (the bench reference is piecewise constant). libcosim's fixed-step
@@ -197,13 +202,13 @@ def run_libcosim(setup, parameters):
         raise RuntimeError("libcosim: the first step failed")
     runs[0][0] += 1
     runs[0][1] -= 1
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     for k, count in runs:
         if count:
             apply_sources(k * setup.step)
             if not ex.step(count):
                 raise RuntimeError(f"libcosim: stepping failed after t = {k * setup.step} s")
-    elapsed = time.perf_counter() - t0
+    elapsed = (time.perf_counter() - t0, time.process_time() - cpu0)
     x_final = observer.last_real_values(index["plant"], [vrs["plant"]["x"]])[0]
     return elapsed, (setup.n - 1), x_final
 
@@ -232,11 +237,17 @@ def call_floor(setup, calls=20000):
 
 
 # ---- the benchmark ------------------------------------------------------------------
-def _stats(seconds, sim_time, steps):
-    med = statistics.median(seconds)
+def _stats(runs, sim_time, steps):
+    """runs: [(wall, CPU) seconds] of one contender, all scaled to ``steps`` steps."""
+    wall = [w for w, _ in runs]
+    cpu = [c for _, c in runs]
+    med = statistics.median(wall)
     return {"rtf": sim_time / med, "us_per_step": med / steps * 1e6,
-            "us_per_step_min": min(seconds) / steps * 1e6,
-            "us_per_step_max": max(seconds) / steps * 1e6, "seconds": seconds}
+            "us_per_step_min": min(wall) / steps * 1e6,
+            "us_per_step_max": max(wall) / steps * 1e6,
+            "cpu_rtf": sim_time / statistics.median(cpu),
+            "cpu_us_per_step": statistics.median(cpu) / steps * 1e6,
+            "wall_s": wall, "cpu_s": cpu}
 
 
 def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
@@ -259,9 +270,9 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
         if with_libcosim:
             say(f"repetition {r + 1}/{reps}: libcosim")
             t_b, n_b, x_lib = run_libcosim(setup, params)
-            times["libcosim"].append(t_b * n / n_b)   # same number of steps as (a), (c)
+            times["libcosim"].append(tuple(t * n / n_b for t in t_b))  # per n steps, as (a), (c)
     say("breakdown")
-    t_instr, _, t_fmi, _ = run_master(setup, instrument=True)
+    (t_instr, _), _, t_fmi, _ = run_master(setup, instrument=True)
     parts = {}
     run_bare(setup, params, timers=parts)
     floor = call_floor(setup)
@@ -275,12 +286,15 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
     report.update({f"rtf_{k}": s["rtf"] for k, s in stats.items()})
     report["rtf_libcosim"] = stats["libcosim"]["rtf"] if "libcosim" in stats else None
     report["us_per_step_master"] = stats["master"]["us_per_step"]
+    report.update({f"cpu_rtf_{k}": s["cpu_rtf"] for k, s in stats.items()})
     report["contenders"] = stats
     a, c = stats["master"]["us_per_step"], stats["bare"]["us_per_step"]
     report["ratio_master_over_bare"] = a / c
     # best of the repetitions: the least load-disturbed figure on a shared machine
     report["ratio_master_over_bare_best"] = (stats["master"]["us_per_step_min"]
                                              / stats["bare"]["us_per_step_min"])
+    report["ratio_master_over_bare_cpu"] = (stats["master"]["cpu_us_per_step"]
+                                            / stats["bare"]["cpu_us_per_step"])
     report["ratio_libcosim_over_master"] = (stats["libcosim"]["us_per_step"] / a
                                             if "libcosim" in stats else None)
     per = 1e6 / n
@@ -309,16 +323,18 @@ def format_report(r):
     lines = [f"{r['scenario']} scenario, {r['simulated_s']:g} s simulated = {r['steps']} steps of "
              f"{r['step_s'] * 1e3:g} ms; {r['reps']} repetitions (median [min-max]); "
              f"{r['machine']['cpus']} CPUs, load {r['machine']['load_average'][0]:.2f}",
-             f"{'':24} {'RTF':>8} {'us/step':>9} {'range us/step':>16}"]
+             f"{'':24} {'RTF':>8} {'us/step':>9} {'range us/step':>16} {'CPU us/step':>12}"]
     names = {"master": "(a) master (fmpy, FMUs)", "libcosim": "(b) libcosim (FMUs)",
              "bare": "(c) model code, no FMI"}
     for key, label in names.items():
         s = r["contenders"].get(key)
         if s:
             lines.append(f"{label:24} {s['rtf']:8.1f} {s['us_per_step']:9.1f} "
-                         f"{s['us_per_step_min']:7.1f}-{s['us_per_step_max']:<8.1f}")
+                         f"{s['us_per_step_min']:7.1f}-{s['us_per_step_max']:<8.1f} "
+                         f"{s['cpu_us_per_step']:12.1f}")
     lines.append(f"(a)/(c) = {r['ratio_master_over_bare']:.2f} "
-                 f"(best of {r['reps']}: {r['ratio_master_over_bare_best']:.2f})"
+                 f"(best of {r['reps']}: {r['ratio_master_over_bare_best']:.2f}, "
+                 f"CPU: {r['ratio_master_over_bare_cpu']:.2f})"
                  + (f"   (b)/(a) = {r['ratio_libcosim_over_master']:.2f}"
                     if r["ratio_libcosim_over_master"] is not None else ""))
     lines.append("where (a) spends its time, us per step (one instrumented run of (a); "

@@ -34,6 +34,7 @@ class RunResult:
         self.steps_done = 0
         self.wall_time = 0.0       # s, initialization included
         self.stepping_time = 0.0   # s, the stepping loop only
+        self.stepping_cpu_time = 0.0   # s of this process's CPU in the loop (load-robust)
         self.guids = {}
         self.parameters = {}
         self.realtime = None   # pacing report of a --realtime run
@@ -152,7 +153,7 @@ class CoSimulation:
         res.status = "running"
         if pacer:
             pacer.start(start_time, step)
-        t_loop = time.perf_counter()
+        t_loop, cpu_loop = time.perf_counter(), time.process_time()
         try:
             for k in range(n):
                 t = start_time + k * step
@@ -189,6 +190,7 @@ class CoSimulation:
             if progress:
                 print("\r" + " " * 40 + "\r", end="", file=sys.stderr, flush=True)
             res.stepping_time = time.perf_counter() - t_loop
+            res.stepping_cpu_time = time.process_time() - cpu_loop
             res.wall_time = time.perf_counter() - t_wall
             if pacer:
                 res.realtime = pacer.report()

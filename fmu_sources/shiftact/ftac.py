@@ -169,7 +169,8 @@ def _leak(theta, rate, k, s, phi):
     """One finite-time leakage step (rate * (k phi(|theta|) + s |theta|)) towards 0
     that never crosses it: explicit Euler of the stiff leakage would oscillate."""
     mag = abs(theta)
-    pull = rate * (k * phi.value(mag) + s * mag)
+    # k = 0 (the shipped default) skips phi: k * phi(mag) is +0.0 for finite mag
+    pull = rate * ((k * phi.value(mag) if k else 0.0) + s * mag)
     return 0.0 if pull >= mag else theta - math.copysign(pull, theta)
 
 
@@ -189,6 +190,9 @@ class FTACLaw:
         self.phi = SigPower(2.0 * p["beta"] - 1.0, p["delta"])
         # (gamma, k, s) of each estimate's gradient and leakage, looked up once
         self._rates = tuple((p[f"gamma{j + 1}"], p[f"k{j + 4}"], p[f"s{j + 4}"]) for j in range(4))
+        self._bounds = ((-p["theta_max"], p["theta_max"]), (-p["theta_max"], p["theta_max"]),
+                        (p["kappa_min_ratio"] - 1.0, p["kappa_max_ratio"] - 1.0),
+                        (0.0, p["D_max"] / self.b_0))
         self.reset()
 
     def reset(self):
@@ -198,44 +202,41 @@ class FTACLaw:
         self.out.update(self.estimates())
 
     def estimates(self):
+        return dict(zip(("a1_hat", "a2_hat", "kappa_hat", "D_hat"), self._estimates()))
+
+    def _estimates(self):
         t = self.theta
-        return {"a1_hat": self.a1_0 * (1.0 + t[0]), "a2_hat": self.a2_0 * (1.0 + t[1]),
-                "kappa_hat": self.kappa_0 * (1.0 + t[2]), "D_hat": self.b_0 * t[3]}
+        return (self.a1_0 * (1.0 + t[0]), self.a2_0 * (1.0 + t[1]), self.kappa_0 * (1.0 + t[2]),
+                self.b_0 * t[3])
 
     def compute(self, xd, xd1, xd2, x1, x2, x3):
         """Duty for the sampled inputs; records what adapt() needs."""
         p = self.params
-        est = self.estimates()
+        a1_hat, a2_hat, kappa_hat, D_hat = self._estimates()
         z1, z2, alpha1, alpha2, _, dalpha2 = virtual_controls(p, self.phi, x1, x2, x3, xd, xd1, xd2)
         z3 = x3 - alpha2
         th = math.tanh(z3 / p["epsilon"])
-        ubar = (-est["a1_hat"] * x2 - est["a2_hat"] * x3 - th * est["D_hat"] - z2 + dalpha2
+        ubar = (-a1_hat * x2 - a2_hat * x3 - th * D_hat - z2 + dalpha2
                 - p["k3"] * self.phi.value(z3) - p["s3"] * z3)
-        u_raw = est["kappa_hat"] * ubar
+        u_raw = kappa_hat * ubar
         u_max = p["u_max"]
         u = max(-u_max, min(u_max, u_raw))
         # Regressors in duty units (docs/deviations.md, "Adaptation").
         b0 = self.b_0
         self._grad = None if u != u_raw else (
             self.a1_0 * x2 / b0 * z3, self.a2_0 * x3 / b0 * z3, -ubar / b0 * z3, th * z3)
-        self.out = {"u": u, "z1": z1, "z2": z2, "z3": z3, "alpha1": alpha1}
-        self.out.update(est)
+        self.out = {"u": u, "z1": z1, "z2": z2, "z3": z3, "alpha1": alpha1, "a1_hat": a1_hat,
+                    "a2_hat": a2_hat, "kappa_hat": kappa_hat, "D_hat": D_hat}
         return u
 
     def adapt(self, h):
         """Advance the estimates by h: gradient (unless saturated), leakage, projection."""
-        p = self.params
         t = self.theta
         grad, phi = self._grad, self.phi
-        for j, (gamma, k, s) in enumerate(self._rates):
-            if grad is not None:
-                t[j] += h * gamma * grad[j]
-            t[j] = _leak(t[j], h * gamma, k, s, phi)
-        tm = p["theta_max"]
-        t[0] = max(-tm, min(tm, t[0]))
-        t[1] = max(-tm, min(tm, t[1]))
-        t[2] = max(p["kappa_min_ratio"] - 1.0, min(p["kappa_max_ratio"] - 1.0, t[2]))
-        t[3] = max(0.0, min(p["D_max"] / self.b_0, t[3]))
+        for j, ((gamma, k, s), (lo, hi)) in enumerate(zip(self._rates, self._bounds)):
+            rate = h * gamma
+            x = t[j] if grad is None else t[j] + rate * grad[j]
+            t[j] = max(lo, min(hi, _leak(x, rate, k, s, phi)))
 
     def get_state(self):
         return list(self.theta) + [self.out[k] for k in ("u", "z1", "z2", "z3", "alpha1")] + [
