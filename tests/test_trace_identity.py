@@ -1,9 +1,14 @@
 """The stepping-path optimisations of issue 5 change no result.
 
-1. The 25 s bench trace hashes to the checksum of the trace produced by the
-   code before any optimisation (commit 65b08cd, `cosim run bench`). libm's
-   tanh/cos enter the trace, so the checksum holds for this platform's libm;
-   a mismatch elsewhere should first be checked against test 2.
+1. The 25 s bench trace hashes to a frozen checksum. History: the fast FMI
+   path, the closure-based plant right-hand side and the FTAC arithmetic were
+   proven bit-identical against the trace of the unoptimised commit 65b08cd
+   (sha256 c5a1d0a8...0572, RK4 with 10 sub-steps); then the plant integrator
+   was replaced (a model-accuracy change, proven in tests/test_integrator.py:
+   the bench trace moved by < 2e-11 m in x) and the checksum was frozen
+   anew. Any later change to the stepping path must keep it. libm's tanh/cos
+   enter the trace, so the checksum holds for this platform's libm; a mismatch
+   elsewhere should first be checked against test 2.
 2. The master's trace equals, bit for bit, the same model code stepped in
    plain Python with the same Gauss-Seidel data flow (cosim.bench.run_bare):
    the FMI layer transports values, it never alters them.
@@ -20,8 +25,8 @@ from cosim.runner import run_scenario
 COLUMNS = ["time", "plant.x", "plant.v", "plant.a", "plant.i", "plant.omega", "plant.F_fork",
            "controller.u"]
 # sha256 of the float64 (little-endian, row-major) array of COLUMNS of the bench
-# trace, 25001 rows, computed from the trace of commit 65b08cd before any optimisation.
-BENCH_SHA256 = "c5a1d0a8ae10783bd6424defdfb69c665b2e067526d24c41c17bd672ab380572"
+# trace, 25001 rows, frozen when the adaptive Dormand-Prince integrator came in.
+BENCH_SHA256 = "f625f7cdbaffd70b36d01e89273151361fe1b8f233e1abeaefdab5124b9dbe3e"
 
 
 def trace_hash(frame):
@@ -29,7 +34,7 @@ def trace_hash(frame):
     return hashlib.sha256(data.tobytes()).hexdigest()
 
 
-def test_bench_trace_matches_the_unoptimised_checksum():
+def test_bench_trace_matches_the_frozen_checksum():
     result, frame, _, _ = run_scenario("bench", keep=True)
     assert result.status == "ok"
     assert len(frame) == 25001

@@ -21,6 +21,23 @@ from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
 
 TWO_PI = 2.0 * math.pi
 STOP_DAMPING_RAMP = 1e-4  # m of penetration over which end-stop contact fades in
+# Local error bounds per internal step on (i [A], omega [rad/s], x [m]). Against a
+# tight solve_ivp reference the fork position then stays within ~1e-10 m over
+# 1 s of an aggressive duty sequence (tests/test_integrator.py, docs/performance.md).
+ERROR_BOUNDS = (1e-9, 1e-7, 1e-12)
+
+# Dormand-Prince 5(4) tableau: stages A, 5th-order weights B (B2 = 0, B7 = 0),
+# error weights E = B - B* of the embedded 4th-order solution.
+A21 = 1 / 5
+A31, A32 = 3 / 40, 9 / 40
+A41, A42, A43 = 44 / 45, -56 / 15, 32 / 9
+A51, A52, A53, A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
+A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
+B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+E1, E3, E4, E5, E6, E7 = (71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525,
+                          -1 / 40)
+_ERR_FOR_MAX_GROWTH = (0.9 / 5.0) ** 5   # below this error 0.9 err^(-1/5) exceeds 5
+_MIN_STEP = 1e-9                         # smallest internal step, as a fraction of h
 
 INTERFACE = Interface("ShiftActuatorPlant", (
     "AMT gear-shift actuator: brushed DC motor driving a ball screw that pushes "
@@ -63,7 +80,8 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("k_stop", PARAMETER, 1e6, "N/m", "End-stop stiffness", lo=0.0),
     Var("c_stop", PARAMETER, 2000.0, "N.s/m", "End-stop damping", lo=0.0),
     Var("x0", PARAMETER, 0.0164, "m", "Initial position (default: gear 1)"),
-    Var("max_substep", PARAMETER, 1e-4, "s", "Largest internal RK4 step", lo=0.0, lo_open=True),
+    Var("max_substep", PARAMETER, 1e-3, "s",
+        "Largest internal step of the adaptive Runge-Kutta integrator", lo=0.0, lo_open=True),
 ])
 
 
@@ -116,7 +134,7 @@ def _stop_function(k_stop, c_stop):
     """Contact force of an end stop at penetration pen > 0, moving inwards at v_in.
 
     Spring and damper fade in over STOP_DAMPING_RAMP (quadratic spring onset,
-    smoothstep damping) so the force is C1 in the state and RK4 keeps its order;
+    smoothstep damping) so the force is C1 in the state and the integrator keeps its order;
     a contact pushes, never pulls.
     """
     r = STOP_DAMPING_RAMP
@@ -148,7 +166,7 @@ def _rhs_function(p, lead, torque_per_force, J_t, fork_force):
 
 
 class ActuatorPlant:
-    """The actuator ODE with a fixed-step RK4 integrator holding (u, F_dist)."""
+    """The actuator ODE with an adaptive Runge-Kutta integrator holding (u, F_dist)."""
 
     def __init__(self, params=None):
         p = INTERFACE.defaults()
@@ -173,7 +191,7 @@ class ActuatorPlant:
         self.sync_width = p["sync_start"] - p["sync_end"]
         self.fork_force = _force_function(p, self.gears, self.sync_width)
         self._rhs = _rhs_function(p, self.lead, self.torque_per_force, self.J_t, self.fork_force)
-        self._substeps = {}   # h -> (n, dt, dt/2, dt/6)
+        self._error_weights = tuple(1.0 / e for e in ERROR_BOUNDS)
 
     def reset(self):
         self.i = 0.0
@@ -181,36 +199,71 @@ class ActuatorPlant:
         self.x = self.params["x0"]
         self.u = 0.0
         self.F_dist = 0.0
+        self.h_try = self.params["max_substep"]   # next internal step to try
 
     def derivatives(self, i, w, x, u, F_dist):
         """(di/dt, dw/dt, dx/dt) for duty u (already clipped) and disturbance F_dist."""
         return self._rhs(i, w, x, u * self.params["V_bat"], F_dist)[:3]
 
-    def _substep(self, h):
-        n = max(1, math.ceil(h / self.params["max_substep"] - 1e-9))
-        dt = h / n
-        return n, dt, 0.5 * dt, dt / 6.0
-
     def step(self, u, F_dist, h):
-        """Advance by h with u (clipped to [-1, 1]) and F_dist held constant."""
+        """Advance by h with u (clipped to [-1, 1]) and F_dist held constant.
+
+        Adaptive Dormand-Prince 5(4) (local extrapolation, FSAL) under the
+        absolute error bounds ERROR_BOUNDS, internal steps <= max_substep; the
+        proposed next internal step carries over to the next call (it is part
+        of the state, so a restored state continues identically).
+        """
         u = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)
         self.u, self.F_dist = u, F_dist
-        sub = self._substeps.get(h)
-        if sub is None:
-            sub = self._substeps[h] = self._substep(h)
-        n, dt, dt2, dt6 = sub
         f = self._rhs
         uV = u * self.params["V_bat"]
+        h_max = self.params["max_substep"]
+        si, sw, sx = self._error_weights
         i, w, x = self.i, self.w, self.x
-        for _ in range(n):
-            k1i, k1w, k1x, _F = f(i, w, x, uV, F_dist)
-            k2i, k2w, k2x, _F = f(i + dt2 * k1i, w + dt2 * k1w, x + dt2 * k1x, uV, F_dist)
-            k3i, k3w, k3x, _F = f(i + dt2 * k2i, w + dt2 * k2w, x + dt2 * k2x, uV, F_dist)
-            k4i, k4w, k4x, _F = f(i + dt * k3i, w + dt * k3w, x + dt * k3x, uV, F_dist)
-            i += dt6 * (k1i + 2.0 * k2i + 2.0 * k3i + k4i)
-            w += dt6 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-            x += dt6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        self.i, self.w, self.x = i, w, x
+        k1i, k1w, k1x, _ = f(i, w, x, uV, F_dist)
+        t = 0.0
+        h_try = min(self.h_try, h_max)
+        while True:
+            dt = h - t
+            last = h_try >= dt * (1.0 - 1e-12)
+            if not last:
+                dt = h_try
+            k2i, k2w, k2x, _ = f(i + dt * (A21 * k1i), w + dt * (A21 * k1w), x + dt * (A21 * k1x),
+                                 uV, F_dist)
+            k3i, k3w, k3x, _ = f(i + dt * (A31 * k1i + A32 * k2i), w + dt * (A31 * k1w + A32 * k2w),
+                                 x + dt * (A31 * k1x + A32 * k2x), uV, F_dist)
+            k4i, k4w, k4x, _ = f(i + dt * (A41 * k1i + A42 * k2i + A43 * k3i),
+                                 w + dt * (A41 * k1w + A42 * k2w + A43 * k3w),
+                                 x + dt * (A41 * k1x + A42 * k2x + A43 * k3x), uV, F_dist)
+            k5i, k5w, k5x, _ = f(i + dt * (A51 * k1i + A52 * k2i + A53 * k3i + A54 * k4i),
+                                 w + dt * (A51 * k1w + A52 * k2w + A53 * k3w + A54 * k4w),
+                                 x + dt * (A51 * k1x + A52 * k2x + A53 * k3x + A54 * k4x), uV, F_dist)
+            k6i, k6w, k6x, _ = f(i + dt * (A61 * k1i + A62 * k2i + A63 * k3i + A64 * k4i + A65 * k5i),
+                                 w + dt * (A61 * k1w + A62 * k2w + A63 * k3w + A64 * k4w + A65 * k5w),
+                                 x + dt * (A61 * k1x + A62 * k2x + A63 * k3x + A64 * k4x + A65 * k5x),
+                                 uV, F_dist)
+            ni = i + dt * (B1 * k1i + B3 * k3i + B4 * k4i + B5 * k5i + B6 * k6i)
+            nw = w + dt * (B1 * k1w + B3 * k3w + B4 * k4w + B5 * k5w + B6 * k6w)
+            nx = x + dt * (B1 * k1x + B3 * k3x + B4 * k4x + B5 * k5x + B6 * k6x)
+            k7i, k7w, k7x, _ = f(ni, nw, nx, uV, F_dist)
+            err = max(abs(dt * (E1 * k1i + E3 * k3i + E4 * k4i + E5 * k5i + E6 * k6i + E7 * k7i)) * si,
+                      abs(dt * (E1 * k1w + E3 * k3w + E4 * k4w + E5 * k5w + E6 * k6w + E7 * k7w)) * sw,
+                      abs(dt * (E1 * k1x + E3 * k3x + E4 * k4x + E5 * k5x + E6 * k6x + E7 * k7x)) * sx)
+            # step-size factor 0.9 err^(-1/5), limited to [0.2, 5]
+            grow = 5.0 if err <= _ERR_FOR_MAX_GROWTH else max(0.2, 0.9 * err ** -0.2)
+            # NaN (overflow) or a vanishing step: accept, the FMU then reports the
+            # non-finite outputs instead of looping here
+            if err <= 1.0 or err != err or dt < _MIN_STEP * h:
+                i, w, x = ni, nw, nx
+                k1i, k1w, k1x = k7i, k7w, k7x
+                t += dt
+                # a last step shortened to land on h says nothing against h_try
+                h_try = min(h_max, max(h_try, dt * grow) if last else dt * grow)
+                if last:
+                    break
+            else:
+                h_try = dt * grow
+        self.i, self.w, self.x, self.h_try = i, w, x, h_try
 
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
@@ -219,7 +272,7 @@ class ActuatorPlant:
                 "F_fork": F}
 
     def get_state(self):
-        return [self.i, self.w, self.x, self.u, self.F_dist]
+        return [self.i, self.w, self.x, self.u, self.F_dist, self.h_try]
 
     def set_state(self, state):
-        self.i, self.w, self.x, self.u, self.F_dist = state
+        self.i, self.w, self.x, self.u, self.F_dist, self.h_try = state
