@@ -200,6 +200,7 @@ class ActuatorPlant:
         self.u = 0.0
         self.F_dist = 0.0
         self.h_try = self.params["max_substep"]   # next internal step to try
+        self._end = None   # (i, w, x, u, F_dist, rhs there) left by the last step
 
     def derivatives(self, i, w, x, u, F_dist):
         """(di/dt, dw/dt, dx/dt) for duty u (already clipped) and disturbance F_dist."""
@@ -245,7 +246,8 @@ class ActuatorPlant:
             ni = i + dt * (B1 * k1i + B3 * k3i + B4 * k4i + B5 * k5i + B6 * k6i)
             nw = w + dt * (B1 * k1w + B3 * k3w + B4 * k4w + B5 * k5w + B6 * k6w)
             nx = x + dt * (B1 * k1x + B3 * k3x + B4 * k4x + B5 * k5x + B6 * k6x)
-            k7i, k7w, k7x, _ = f(ni, nw, nx, uV, F_dist)
+            r7 = f(ni, nw, nx, uV, F_dist)
+            k7i, k7w, k7x, _ = r7
             err = max(abs(dt * (E1 * k1i + E3 * k3i + E4 * k4i + E5 * k5i + E6 * k6i + E7 * k7i)) * si,
                       abs(dt * (E1 * k1w + E3 * k3w + E4 * k4w + E5 * k5w + E6 * k6w + E7 * k7w)) * sw,
                       abs(dt * (E1 * k1x + E3 * k3x + E4 * k4x + E5 * k5x + E6 * k6x + E7 * k7x)) * sx)
@@ -254,7 +256,7 @@ class ActuatorPlant:
             # NaN (overflow) or a vanishing step: accept, the FMU then reports the
             # non-finite outputs instead of looping here
             if err <= 1.0 or err != err or dt < _MIN_STEP * h:
-                i, w, x = ni, nw, nx
+                i, w, x, end_rhs = ni, nw, nx, r7
                 k1i, k1w, k1x = k7i, k7w, k7x
                 t += dt
                 # a last step shortened to land on h says nothing against h_try
@@ -264,10 +266,17 @@ class ActuatorPlant:
             else:
                 h_try = dt * grow
         self.i, self.w, self.x, self.h_try = i, w, x, h_try
+        self._end = (i, w, x, u, F_dist, end_rhs)   # FSAL: outputs() needs this evaluation
 
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
-        _, dw, v, F = self._rhs(self.i, self.w, self.x, self.u * self.params["V_bat"], self.F_dist)
+        e = self._end
+        if (e and e[0] is self.i and e[1] is self.w and e[2] is self.x and e[3] is self.u
+                and e[4] is self.F_dist):   # the very objects the last step left: its rhs holds
+            _, dw, v, F = e[5]
+        else:
+            _, dw, v, F = self._rhs(self.i, self.w, self.x, self.u * self.params["V_bat"],
+                                    self.F_dist)
         return {"x": self.x, "v": v, "a": self.lead * dw, "i": self.i, "omega": self.w,
                 "F_fork": F}
 
