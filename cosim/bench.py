@@ -215,8 +215,9 @@ def run_libcosim(setup, parameters):
 
 # ---- the FMI call floor -----------------------------------------------------------
 def call_floor(setup, calls=20000):
-    """Microseconds per fmi2GetReal of one output and of all outputs of the controller
-    FMU (the pythonfmu C++ -> Python round trip, our glue's get_real included)."""
+    """CPU microseconds per fmi2GetReal of one output and of all outputs of the
+    controller FMU (the pythonfmu C++ -> Python round trip, our glue's get_real
+    included): the floor under each of the master's 6 FMI calls per step."""
     sim = setup.simulation()
     try:
         for inst, fi in sim.instances.items():
@@ -226,10 +227,10 @@ def call_floor(setup, calls=20000):
         for label, names in (("get_1", fi.names("output")[:1]), ("get_all", fi.names("output"))):
             port = fi.port(names)
             get = port.get
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(calls):
                 get()
-            out[label] = (time.perf_counter() - t0) / calls * 1e6
+            out[label] = (time.process_time() - t0) / calls * 1e6
         out["get_all_n"] = len(fi.names("output"))
         return out
     finally:
@@ -274,7 +275,7 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
     say("breakdown")
     (t_instr, _), _, t_fmi, _ = run_master(setup, instrument=True)
     parts = {}
-    run_bare(setup, params, timers=parts)
+    (t_bare_timed, _), _ = run_bare(setup, params, timers=parts)
     floor = call_floor(setup)
     report = {
         "scenario": SCENARIO, "controller": CONTROLLER, "simulated_s": sim_time, "steps": n,
@@ -297,14 +298,17 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
                                             / stats["bare"]["cpu_us_per_step"])
     report["ratio_libcosim_over_master"] = (stats["libcosim"]["us_per_step"] / a
                                             if "libcosim" in stats else None)
-    per = 1e6 / n
-    plant, ctrl = parts["plant"] * per, parts["controller"] * per
-    fmi_calls = t_fmi * per
+    # Shares of wall time in one timed run each (preemption on a busy machine
+    # falls on every part in proportion), scaled to the median CPU time per step.
+    a_cpu, c_cpu = stats["master"]["cpu_us_per_step"], stats["bare"]["cpu_us_per_step"]
+    fmi_calls = t_fmi / t_instr * a_cpu
+    plant = parts["plant"] / t_bare_timed * c_cpu
+    ctrl = parts["controller"] / t_bare_timed * c_cpu
     report["breakdown_us_per_step"] = {
-        "master (loop, sources, recording)": t_instr * per - fmi_calls,
+        "master (loop, sources, recording)": a_cpu - fmi_calls,
         "FMI layer (ctypes, pythonfmu, glue)": fmi_calls - plant - ctrl,
         "plant model": plant, "controller model": ctrl,
-        "total (instrumented run)": t_instr * per,
+        "total (CPU, median of (a))": a_cpu,
     }
     report["fmi2GetReal_us"] = floor
     report["libcosim_final_x_minus_master"] = (x_lib - float(frame["plant.x"].iloc[-1])
@@ -337,12 +341,12 @@ def format_report(r):
                  f"CPU: {r['ratio_master_over_bare_cpu']:.2f})"
                  + (f"   (b)/(a) = {r['ratio_libcosim_over_master']:.2f}"
                     if r["ratio_libcosim_over_master"] is not None else ""))
-    lines.append("where (a) spends its time, us per step (one instrumented run of (a); "
-                 "the models timed in (c)):")
+    lines.append("where (a) spends its time, CPU us per step (shares from one timed run of "
+                 "(a) and of (c)):")
     for part, us in r["breakdown_us_per_step"].items():
         lines.append(f"  {part:38} {us:7.1f}")
     f = r["fmi2GetReal_us"]
-    lines.append(f"fmi2GetReal round trip (controller FMU): {f['get_1']:.1f} us for 1 value, "
+    lines.append(f"fmi2GetReal round trip (controller FMU, CPU): {f['get_1']:.1f} us for 1 value, "
                  f"{f['get_all']:.1f} us for {f['get_all_n']}")
     if r["libcosim_final_x_minus_master"] is not None:
         lines.append(f"libcosim final plant.x - master final plant.x: "

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from cosim import bench
 
 
@@ -11,10 +13,9 @@ def test_short_json(capsys):
     for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master"):
         assert r[key] > 0
     assert r["steps"] == round(bench.SHORT_STOP / r["step_s"])
-    # the three parts of (a) measured inside the FMUs, and the master's own share,
-    # add up to the instrumented run's total
+    # the parts of (a) add up to its total
     parts = r["breakdown_us_per_step"]
-    total = parts.pop("total (instrumented run)")
-    assert sum(parts.values()) == __import__("pytest").approx(total)
+    total = parts.pop("total (CPU, median of (a))")
+    assert sum(parts.values()) == pytest.approx(total)
     # libcosim ran the same FMUs: at rest before the first shift, both hold x0 exactly
     assert r["libcosim_final_x_minus_master"] == 0.0
