@@ -1,6 +1,7 @@
 """Run one scenario with one controller: build FMUs if needed, apply
 parameters, step, record, summarise. Shared by every command that simulates."""
 
+import math
 from pathlib import Path
 
 from . import fmus, metrics, scenario as scenario_mod, system as system_mod
@@ -64,7 +65,10 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     if out_dir:
         out_dir = Path(out_dir)
         files = {"csv": out_dir / f"{scen.name}.csv", "json": out_dir / f"{scen.name}.json"}
-    rec = Recorder(sim.columns, files.get("csv"), keep=keep)
+    # Paced runs write the CSV at the end (or on Ctrl-C): a chunk of disk output
+    # would otherwise stall the schedule by far more than one step.
+    chunk = {"chunk": math.inf} if pacer else {}
+    rec = Recorder(sim.columns, files.get("csv"), keep=keep, **chunk)
     try:
         result = sim.run(stop, h, rec, progress=progress, pacer=pacer)
     finally:
