@@ -1,0 +1,56 @@
+"""The raw-ctypes FMI path keeps the FMUs' checks and the master's error messages."""
+
+import math
+
+import pytest
+
+from cosim import cli
+from cosim.bench import Setup
+from cosim.fmu_instance import FmuError
+
+
+@pytest.fixture()
+def sim():
+    setup = Setup(0.01)
+    s = setup.simulation()
+    for inst, fi in s.instances.items():
+        fi.initialize(0.0, 1.0, s.parameters[inst])
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_input_refuses_the_next_step(sim, bad):
+    plant = sim.instances["plant"]
+    port = plant.port(["u", "F_dist"])
+    port.set([0.2, 0.0])
+    plant.do_step(0.0, 1e-3)                      # finite inputs: fine
+    port.set([bad, 0.0])
+    assert port.get() == [0.2, 0.0]               # the bad value was not taken
+    # the FMU's reason reaches the message only when its logging is on (issue 3);
+    # the refusal itself must come through the raw status check
+    with pytest.raises(FmuError, match=r"^plant: fmi2DoStep at t = 0.001 s failed "
+                                       r"\(fmi2DoStep failed with status [234] "):
+        plant.do_step(1e-3, 1e-3)
+
+
+def test_finite_input_after_a_bad_one_is_accepted(sim):
+    plant = sim.instances["plant"]
+    port = plant.port(["u"])
+    port.set([math.nan])
+    port.set([0.1])                               # replaces the bad value
+    plant.do_step(0.0, 1e-3)
+    assert plant.port(["u"]).get() == [0.1]
+
+
+def test_time_mismatch_is_refused(sim):
+    ctrl = sim.instances["controller"]
+    with pytest.raises(FmuError, match=r"^controller: fmi2DoStep at t = 0.5 s failed"):
+        ctrl.do_step(0.5, 1e-3)                   # the FMU is at t = 0
+    ctrl.do_step(0.0, 1e-3)                       # and still steps from where it is
+
+
+@pytest.mark.parametrize("argv", [["--rtf", "2"], ["--realtime", "--rtf", "0"]])
+def test_bad_pacing_flags_exit_2(argv, capsys):
+    assert cli.main(["run", "bench", "--stop-time", "0.01", *argv]) == 2
+    assert "rtf" in capsys.readouterr().err
