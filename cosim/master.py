@@ -145,8 +145,8 @@ class CoSimulation:
         recorder.add(start_time, vals)
         jacobi = self.algorithm == "jacobi"
         # Gauss-Seidel stages, bound once: (set inputs, gather them, step, get outputs, slots)
-        stages = [(iport.set if iport else None, _gather(idx), fi.do_step, oport.get,
-                   base, base + oport.n)
+        stages = [(iport.set if iport else None, _gather(idx) if idx else None, fi.do_step,
+                   oport.get, base, base + oport.n)
                   for (fi, iport, idx), (_, oport, base) in zip(self.in_ports, self.out_ports)]
         add = recorder.add
         report_every = max(1, n // 50)

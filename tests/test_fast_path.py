@@ -54,3 +54,25 @@ def test_time_mismatch_is_refused(sim):
 def test_bad_pacing_flags_exit_2(argv, capsys):
     assert cli.main(["run", "bench", "--stop-time", "0.01", *argv]) == 2
     assert "rtf" in capsys.readouterr().err
+
+
+def test_a_repeated_input_keeps_the_last_value(sim):
+    """pythonfmu passes value references as given: NaN then a finite value for the
+    same input in one call must leave the finite one, and no refusal pending."""
+    plant = sim.instances["plant"]
+    vr = plant.vr("u")
+    port = plant.port(["u", "u"])
+    assert port.vrs[:] == [vr, vr]
+    port.set([math.nan, 0.3])
+    plant.do_step(0.0, 1e-3)
+    assert plant.port(["u"]).get() == [0.3]
+
+
+def test_a_component_without_connected_inputs_steps(tmp_path):
+    from cosim.runner import run_scenario
+    system = tmp_path / "open_loop.toml"
+    system.write_text('connections = [["controller.u", "plant.u"]]\n'
+                      '[components.controller]\nfmu = "{controller}"\n'
+                      '[components.plant]\nfmu = "ShiftActuatorPlant"\n')
+    result, frame, _, _ = run_scenario("bench", stop_time=0.01, system_file=system)
+    assert result.status == "ok" and len(frame) == 11

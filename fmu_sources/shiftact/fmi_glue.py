@@ -134,6 +134,7 @@ class Fmi2Slave(_PythonFmuSlave):
                 own[vr] = x
             else:
                 self._set_one(vr, x)
+                clean = not self._bad_inputs
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
