@@ -19,7 +19,6 @@ Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--json]``
 (or ``python -m cosim.bench ...``).
 """
 
-import argparse
 import json
 import os
 import platform
@@ -382,9 +381,9 @@ def run(args):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__.split("\n")[0])
-    add_arguments(ap)
-    return run(ap.parse_args(argv))
+    """``python -m cosim.bench ARGS`` is ``cosim bench ARGS`` (same errors and exit codes)."""
+    from .cli import main as cli_main
+    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
