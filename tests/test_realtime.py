@@ -85,3 +85,15 @@ def test_paced_run_keeps_the_results_and_the_schedule():
     assert res.stepping_time >= stop / rtf * (1 - 1e-6)
     assert res.stepping_time - stop / rtf == pytest.approx(r["final_lag_s"], abs=5e-3)
     assert 0.0 <= r["final_lag_s"] < 0.2
+
+
+def test_cli_reports_pacing_in_summary_and_sidecar(tmp_path, capsys):
+    import json
+    from cosim import cli
+    assert cli.main(["run", "bench", "--stop-time", "0.05", "--realtime", "--rtf", "1",
+                     "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "realtime x1: " in out and " of 50 steps overran" in out
+    side = json.loads((tmp_path / "bench.json").read_text())["realtime"]
+    assert side["steps"] == 50 and side["rtf"] == 1.0 and side["step_s"] == 0.001
+    assert (tmp_path / "bench.csv").read_text().count("\n") == 52   # header + 51 rows
