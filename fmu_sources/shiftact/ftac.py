@@ -220,7 +220,8 @@ class FTACLaw:
                 - p["k3"] * self.phi.value(z3) - p["s3"] * z3)
         u_raw = kappa_hat * ubar
         u_max = p["u_max"]
-        u = max(-u_max, min(u_max, u_raw))
+        u = u_raw if u_raw < u_max else u_max       # = max(-u_max, min(u_max, u_raw)),
+        u = u if u > -u_max else -u_max             # without the slow builtin calls
         # Regressors in duty units (docs/deviations.md, "Adaptation").
         b0 = self.b_0
         self._grad = None if u != u_raw else (
@@ -236,7 +237,9 @@ class FTACLaw:
         for j, ((gamma, k, s), (lo, hi)) in enumerate(zip(self._rates, self._bounds)):
             rate = h * gamma
             x = t[j] if grad is None else t[j] + rate * grad[j]
-            t[j] = max(lo, min(hi, _leak(x, rate, k, s, phi)))
+            x = _leak(x, rate, k, s, phi)
+            x = x if x < hi else hi                     # = max(lo, min(hi, x))
+            t[j] = x if x > lo else lo
 
     def get_state(self):
         return list(self.theta) + [self.out[k] for k in ("u", "z1", "z2", "z3", "alpha1")] + [

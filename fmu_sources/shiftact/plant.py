@@ -147,7 +147,8 @@ def _stop_function(k_stop, c_stop):
         else:
             spring = k_stop * (pen - 0.5 * r)
             damper = c_stop * v_in
-        return max(0.0, spring + damper)
+        push = spring + damper
+        return push if push > 0.0 else 0.0
 
     return stop_push
 
@@ -223,7 +224,8 @@ class ActuatorPlant:
         i, w, x = self.i, self.w, self.x
         k1i, k1w, k1x, _ = f(i, w, x, uV, F_dist)
         t = 0.0
-        h_try = min(self.h_try, h_max)
+        # min()/max() builtins cost ~0.4 us a call here: plain comparisons, same results
+        h_try = h_max if h_max < self.h_try else self.h_try
         while True:
             dt = h - t
             last = h_try >= dt * (1.0 - 1e-12)
@@ -248,11 +250,19 @@ class ActuatorPlant:
             nx = x + dt * (B1 * k1x + B3 * k3x + B4 * k4x + B5 * k5x + B6 * k6x)
             r7 = f(ni, nw, nx, uV, F_dist)
             k7i, k7w, k7x, _ = r7
-            err = max(abs(dt * (E1 * k1i + E3 * k3i + E4 * k4i + E5 * k5i + E6 * k6i + E7 * k7i)) * si,
-                      abs(dt * (E1 * k1w + E3 * k3w + E4 * k4w + E5 * k5w + E6 * k6w + E7 * k7w)) * sw,
-                      abs(dt * (E1 * k1x + E3 * k3x + E4 * k4x + E5 * k5x + E6 * k6x + E7 * k7x)) * sx)
+            err = abs(dt * (E1 * k1i + E3 * k3i + E4 * k4i + E5 * k5i + E6 * k6i + E7 * k7i)) * si
+            e = abs(dt * (E1 * k1w + E3 * k3w + E4 * k4w + E5 * k5w + E6 * k6w + E7 * k7w)) * sw
+            if e > err:
+                err = e
+            e = abs(dt * (E1 * k1x + E3 * k3x + E4 * k4x + E5 * k5x + E6 * k6x + E7 * k7x)) * sx
+            if e > err:
+                err = e
             # step-size factor 0.9 err^(-1/5), limited to [0.2, 5]
-            grow = 5.0 if err <= _ERR_FOR_MAX_GROWTH else max(0.2, 0.9 * err ** -0.2)
+            if err <= _ERR_FOR_MAX_GROWTH:
+                grow = 5.0
+            else:
+                grow = 0.9 * err ** -0.2
+                grow = grow if grow > 0.2 else 0.2
             # NaN (overflow) or a vanishing step: accept, the FMU then reports the
             # non-finite outputs instead of looping here
             if err <= 1.0 or err != err or dt < _MIN_STEP * h:
@@ -260,7 +270,10 @@ class ActuatorPlant:
                 k1i, k1w, k1x = k7i, k7w, k7x
                 t += dt
                 # a last step shortened to land on h says nothing against h_try
-                h_try = min(h_max, max(h_try, dt * grow) if last else dt * grow)
+                h_new = dt * grow
+                if last and not h_new > h_try:
+                    h_new = h_try
+                h_try = h_new if h_new < h_max else h_max
                 if last:
                     break
             else:
