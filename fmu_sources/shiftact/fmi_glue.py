@@ -168,7 +168,8 @@ class Fmi2Slave(_PythonFmuSlave):
             self.log(f"doStep refused: communication step size {step_size!r} must be > 0",
                      Fmi2Status.error)
             return False
-        if abs(current_time - self.time) > _TIME_TOL * max(1.0, abs(self.time)):
+        scale = abs(self.time)
+        if abs(current_time - self.time) > _TIME_TOL * (scale if scale > 1.0 else 1.0):
             self.log(f"doStep refused: currentCommunicationPoint {current_time!r} does not "
                      f"match the FMU time {self.time!r}", Fmi2Status.error)
             return False
