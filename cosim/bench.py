@@ -19,6 +19,7 @@ Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--json]``
 (or ``python -m cosim.bench ...``).
 """
 
+import importlib.util
 import json
 import os
 import platform
@@ -253,13 +254,10 @@ def _stats(runs, sim_time, steps):
 def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
     """Run (a), (b), (c) interleaved ``reps`` times; returns the report dict."""
     say = progress or (lambda msg: None)
-    if with_libcosim:
-        try:
-            import libcosimpy  # noqa: F401  (the test extra installs it)
-        except ImportError:
-            from .errors import UsageError
-            raise UsageError("libcosimpy is not installed: pip install libcosimpy, "
-                             "or run with --no-libcosim") from None
+    if with_libcosim and importlib.util.find_spec("libcosimpy") is None:
+        from .errors import UsageError
+        raise UsageError("libcosimpy is not installed (the test extra has it): "
+                         "pip install libcosimpy, or run with --no-libcosim")
     setup = Setup(stop_time)
     sim_time, n = setup.stop, setup.n
     times = {"master": [], "libcosim": [], "bare": []}
