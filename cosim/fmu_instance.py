@@ -2,7 +2,10 @@
 
 Checks what a user may hand us (missing or corrupt file, FMI 1/3, Model
 Exchange only), collects the FMU's log messages so a failure can say why, and
-keeps the per-step get/set path free of per-call allocations.
+keeps the per-step path lean: fmi2GetReal/SetReal/DoStep are called through
+the library's raw ctypes functions (fmpy's wrappers add a Python layer per call)
+without argtypes, every argument preconverted to its ctypes type once (argtypes
+conversion alone costs about 1 us per call), and the status is checked here.
 """
 
 import atexit
@@ -18,6 +21,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+_WARNING = 1  # statuses above fmi2Warning are failures
 _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once per process
 
 
@@ -81,7 +85,17 @@ class FmuInstance:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
+        self._doStep, self._getReal, self._setReal = (
+            self._raw(f) for f in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal"))
+        self._component = None                 # c_void_p once instantiated
+        self._t, self._h = ctypes.c_double(), ctypes.c_double()
         self._instantiated = False
+
+    def _raw(self, function):
+        """A fresh ctypes function object (fmpy's own carry argtypes) returning the status."""
+        fn = self.fmu.dll[function]
+        fn.restype = ctypes.c_int
+        return fn
 
     def _log(self, component, instance, status, category, message):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
@@ -99,9 +113,16 @@ class FmuInstance:
         try:
             return fn(*args)
         except FMICallException as exc:
-            reason = self.last_error()
-            raise FmuError(f"{self.name}: {what} failed ({exc})"
-                           + (f": {reason}" if reason else "")) from None
+            raise self._failure(what, exc) from None
+
+    def check(self, what, function, status):
+        """Raise like call() for the status of a raw call above fmi2Warning."""
+        if status > _WARNING:
+            raise self._failure(what, FMICallException(function=function, status=status))
+
+    def _failure(self, what, exc):
+        reason = self.last_error()
+        return FmuError(f"{self.name}: {what} failed ({exc})" + (f": {reason}" if reason else ""))
 
     def vr(self, name, causalities=None):
         v = self.variables.get(name)
@@ -125,6 +146,7 @@ class FmuInstance:
             self.vr(name, ("parameter", "input"))
         self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks)
         self._instantiated = True
+        self._component = ctypes.c_void_p(self.fmu.component)
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         if parameters:
@@ -138,7 +160,11 @@ class FmuInstance:
         return Port(self, [self.vr(n) for n in names])
 
     def do_step(self, t, h):
-        self.call(f"fmi2DoStep at t = {t:.6g} s", self.fmu.doStep, t, h)
+        self._t.value = t
+        self._h.value = h
+        status = self._doStep(self._component, self._t, self._h, 1)  # noSetFMUState... = true
+        if status > _WARNING:
+            self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
     def close(self):
         if self._instantiated:
@@ -148,6 +174,7 @@ class FmuInstance:
                 pass
             self.fmu.freeInstance()
             self._instantiated = False
+            self._component = None
 
 
 class Port:
@@ -158,13 +185,18 @@ class Port:
         self.n = len(vrs)
         self.vrs = (ctypes.c_uint * self.n)(*vrs)
         self.buf = (ctypes.c_double * self.n)()
+        self._n = ctypes.c_size_t(self.n)
 
     def get(self):
-        self.inst.call("fmi2GetReal", self.inst.fmu.fmi2GetReal, self.inst.fmu.component,
-                       self.vrs, self.n, self.buf)
-        return list(self.buf)
+        inst = self.inst
+        status = inst._getReal(inst._component, self.vrs, self._n, self.buf)
+        if status > _WARNING:
+            inst.check("fmi2GetReal", "fmi2GetReal", status)
+        return self.buf[:]
 
     def set(self, values):
         self.buf[:] = values
-        self.inst.call("fmi2SetReal", self.inst.fmu.fmi2SetReal, self.inst.fmu.component,
-                       self.vrs, self.n, self.buf)
+        inst = self.inst
+        status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
+        if status > _WARNING:
+            inst.check("fmi2SetReal", "fmi2SetReal", status)

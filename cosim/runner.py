@@ -1,6 +1,7 @@
 """Run one scenario with one controller: build FMUs if needed, apply
 parameters, step, record, summarise. Shared by every command that simulates."""
 
+import math
 from pathlib import Path
 
 from . import fmus, metrics, scenario as scenario_mod, ssp, system as system_mod
@@ -53,7 +54,7 @@ def summarise(frame, scen, parameters):
 
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
-                 keep=True, progress=False, fmu_paths=None):
+                 keep=True, progress=False, fmu_paths=None, pacer=None):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     ``scenario`` may be an .ssp package (its system, parameters, reference and
@@ -61,6 +62,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     with the scenario's reference, timing and parameters on top). With a
     package, ``controller`` is not used: the package names its controller.
     ``fmu_paths`` ({FMU name: path}) skips the build check (study workers).
+    A pacer (cosim.realtime.Pacer) runs it against the wall clock.
     """
     if ssp.is_ssp(scenario) and system_file:
         raise UsageError("an .ssp package is the whole experiment: give no --system with it")
@@ -86,9 +88,12 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     if out_dir:
         out_dir = Path(out_dir)
         files = {"csv": out_dir / f"{scen.name}.csv", "json": out_dir / f"{scen.name}.json"}
-    rec = Recorder(sim.columns, files.get("csv"), keep=keep)
+    # Paced runs write the CSV at the end (or on Ctrl-C): a chunk of disk output
+    # would otherwise stall the schedule by far more than one step.
+    chunk = {"chunk": math.inf} if pacer else {}
+    rec = Recorder(sim.columns, files.get("csv"), keep=keep, **chunk)
     try:
-        result = sim.run(stop, h, rec, progress=progress)
+        result = sim.run(stop, h, rec, progress=progress, pacer=pacer)
     finally:
         rec.close()
         sim.close()
@@ -101,5 +106,6 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                       controller=controller, system_file=system.source,
                       components=system.components, connections=system.connections,
                       algorithm=algorithm, step=h, stop_time=stop, rows=rec.rows,
-                      columns=rec.columns, summary=summary)
+                      columns=rec.columns, summary=summary,
+                      **({"realtime": result.realtime} if result.realtime else {}))
     return result, frame, summary, files

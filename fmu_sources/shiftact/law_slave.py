@@ -6,17 +6,19 @@ Mixed in before shiftact.fmi_glue.Fmi2Slave.
 Standard library only: this module ships inside the FMU's resources.
 """
 
+from operator import itemgetter
+
 INPUTS = ("x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a")
 
 
 class SampledLawHooks:
-    _input_vrs = None
+    _inputs = None   # itemgetter of the INPUTS' value references, per slave class
 
     def core_step(self, t, h):
-        if self._input_vrs is None:
-            self._input_vrs = [self.INTERFACE.vr(n) for n in INPUTS]
-        v = self.values
-        self.core.compute(*[v[i] for i in self._input_vrs])
+        get = type(self)._inputs
+        if get is None:
+            get = type(self)._inputs = itemgetter(*[self.INTERFACE.vr(n) for n in INPUTS])
+        self.core.compute(*get(self.values))
         self.core.adapt(h)
 
     def core_outputs(self):
