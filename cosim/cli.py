@@ -6,7 +6,7 @@ import os
 import sys
 
 # Subcommand modules (cosim/commands/<name>.py), each with add_parser(sub) and run(args).
-COMMANDS = ["run", "build"]
+COMMANDS = ["run", "build", "validate"]
 
 
 def main(argv=None):

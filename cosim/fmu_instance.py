@@ -120,10 +120,16 @@ class FmuInstance:
                 if v.causality == causality and v.type == "Real" and v.start is not None}
 
     def initialize(self, start_time, stop_time, parameters):
-        """Instantiate, set parameters, and run the initialization mode."""
+        """Instantiate, set parameters, and run the initialization mode.
+
+        Logging is switched on (pythonfmu forwards no message otherwise), and an
+        error the FMU logged during initialization fails it even though
+        pythonfmu FMUs can only return fmi2OK from exitInitializationMode.
+        """
         for name in parameters:
             self.vr(name, ("parameter", "input"))
-        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks)
+        first = len(self.messages)
+        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
         self._instantiated = True
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
@@ -132,6 +138,9 @@ class FmuInstance:
             self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
                       [float(parameters[n]) for n in names])
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+        errors = [text for label, text in self.messages[first:] if label in ("error", "fatal")]
+        if errors:
+            raise FmuError(f"{self.name}: initialization rejected: {'; '.join(errors)}")
 
     def port(self, names):
         """A fixed set of variables for fast repeated get/set."""

@@ -32,6 +32,17 @@ def merge(*layers):
     return out
 
 
+def resolve_fmus(system):
+    """FMU name -> file: a value ending in .fmu is a file (relative to the system
+    file's folder), used as it is; any other is one of ours, built if needed."""
+    names = sorted(set(system.components.values()))
+    ours = [n for n in names if not n.endswith(".fmu")]
+    paths = fmus.ensure(ours)
+    base = Path(system.source).parent
+    paths.update({n: base / n for n in names if n.endswith(".fmu")})
+    return paths
+
+
 def summarise(frame, scen, u_max=1.0):
     """Per-shift settling/overshoot and hold-phase duty statistics."""
     t = frame["time"].to_numpy()
@@ -57,7 +68,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     params = merge(preset, scen.parameters, overrides or {})
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
-    paths = fmus.ensure(sorted(set(system.components.values())))
+    paths = resolve_fmus(system)
     sim = CoSimulation(system, paths, scen, params, algorithm)
     files = {}
     if out_dir:

@@ -11,9 +11,17 @@ The core provides ``get_state()``/``set_state(s)`` (JSON-able lists) for
 FMU-state save, restore and serialization.
 
 Values live in one list indexed by value reference, so get/set are list
-indexing. Bad input never raises (pythonfmu turns exceptions into fmi2Fatal):
-it is logged with fmi2Error naming the variable, and the next doStep, or
-exitInitializationMode for parameters, reports failure.
+indexing.
+
+Error semantics (docs/validation.md): pythonfmu 0.7.0 maps a Python callback
+only to fmi2OK, to fmi2Discard (doStep returning False) or, for any exception,
+to fmi2Fatal, whose cleanup over-releases the slave class so that the next
+instantiation in the process fails. So nothing here raises on bad input: the
+problem is logged with fmi2Error status naming the variable (and its valid
+range), and the next doStep returns fmi2Discard with the reason. Non-finite
+inputs only block the steps until a finite value is set; bad parameters, a
+fixed parameter set after initialization, a write to an output or a step that
+produced non-finite outputs make the instance refuse every further step.
 """
 
 import math
@@ -31,10 +39,6 @@ _CAUSALITY = {PARAMETER: Fmi2Causality.parameter, INPUT: Fmi2Causality.input,
 _VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
                 "continuous": Fmi2Variability.continuous}
 _TIME_TOL = 1e-9  # relative tolerance when comparing communication points
-
-
-class InitializationError(Exception):
-    """Parameters were rejected; the message names them and their ranges."""
 
 
 class Fmi2Slave(_PythonFmuSlave):
@@ -96,12 +100,10 @@ class Fmi2Slave(_PythonFmuSlave):
         c = self._causality[vr]
         name = self.INTERFACE.variables[vr].name
         if c == OUTPUT:
-            self.log(f"{name} is an output and cannot be set", Fmi2Status.error)
+            self._fail(f"{name} is an output and cannot be set")
             return
         if c == PARAMETER and self._initialized:
-            self.log(f"parameter {name} is fixed and cannot be set after initialization",
-                     Fmi2Status.error)
-            self.failed = self.failed or f"parameter {name} set after initialization"
+            self._fail(f"parameter {name} is fixed and cannot be set after initialization")
             return
         x = float(x)
         if c == INPUT and not math.isfinite(x):
@@ -117,23 +119,44 @@ class Fmi2Slave(_PythonFmuSlave):
         return [v[r] for r in vrs]
 
     def set_real(self, vrs, values):
+        n = len(self.values)
         for vr, x in zip(vrs, values):
-            self._set_one(vr, x)
+            if 0 <= vr < n:
+                self._set_one(vr, x)
+            else:
+                self._fail(f"fmi2SetReal: no variable has value reference {vr}")
+
+    def _fail(self, reason):
+        """Log ``reason`` as an error; the instance refuses every further step."""
+        self.log(reason, Fmi2Status.error)
+        self.failed = self.failed or reason
+
+    def _make_core(self, params):
+        """The core for ``params``, or None (logged, instance failed) if it cannot be built."""
+        try:
+            return self.make_core(params)
+        except Exception as exc:  # never let it reach pythonfmu (fmi2Fatal)
+            self._fail(f"cannot build the model from its parameters: {type(exc).__name__}: {exc}")
+            return None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
     def exit_initialization_mode(self):
+        # pythonfmu returns fmi2OK here whatever happens short of an exception;
+        # a rejected parameter shows as the error message and a refused doStep.
+        self._initialized = True
         params = self.parameters()
         problems = self.INTERFACE.check_parameters(params) + self.check_parameters(params)
         if problems:
             for msg in problems:
                 self.log(msg, Fmi2Status.error)
-            self.failed = "; ".join(problems)
-            raise InitializationError(self.failed)
-        self.core = self.make_core(params)
-        self._refresh_outputs()
-        self._initialized = True
+            self.failed = self.failed or "; ".join(problems)
+            return
+        core = self._make_core(params)
+        if core is not None:
+            self.core = core
+            self._refresh_outputs()
 
     def check_parameters(self, params):
         """Cross-parameter checks of a model (messages); none by default."""
@@ -152,19 +175,24 @@ class Fmi2Slave(_PythonFmuSlave):
             self.log(f"doStep refused: communication step size {step_size!r} must be > 0",
                      Fmi2Status.error)
             return False
-        if abs(current_time - self.time) > _TIME_TOL * max(1.0, abs(self.time)):
+        if not abs(current_time - self.time) <= _TIME_TOL * max(1.0, abs(self.time)):
             self.log(f"doStep refused: currentCommunicationPoint {current_time!r} does not "
                      f"match the FMU time {self.time!r}", Fmi2Status.error)
             return False
-        self.core_step(current_time, step_size)
-        self.time = current_time + step_size
-        self._refresh_outputs()
-        bad = [n for vr, n in zip(self._output_vrs, self._output_names)
-               if not math.isfinite(self.values[vr])]
-        if bad:
-            self.failed = f"outputs {', '.join(bad)} became non-finite at t = {self.time!r}"
-            self.log(self.failed, Fmi2Status.error)
+        try:
+            self.core_step(current_time, step_size)
+            out = self.core_outputs()
+        except Exception as exc:  # e.g. OverflowError of a diverging state: discard, not fatal
+            self._fail(f"step at t = {current_time!r} failed: {type(exc).__name__}: {exc}")
             return False
+        bad = [n for n in self._output_names if not math.isfinite(out[n])]
+        if bad:  # the outputs keep their last finite values
+            self._fail(f"outputs {', '.join(bad)} became non-finite in the step from "
+                       f"t = {current_time!r}")
+            return False
+        self.time = current_time + step_size
+        for vr, name in zip(self._output_vrs, self._output_names):
+            self.values[vr] = out[name]
         return True
 
     # ---- FMU state -----------------------------------------------------
@@ -178,8 +206,10 @@ class Fmi2Slave(_PythonFmuSlave):
         self.failed = state["failed"]
         self._initialized = state["initialized"]
         self._bad_inputs = {}
-        self.core = self.make_core(self.parameters())
-        self.core.set_state(state["core"])
+        core = self._make_core(self.parameters())
+        if core is not None:
+            core.set_state(state["core"])
+            self.core = core
 
     # ---- model description ---------------------------------------------
     def to_xml(self, model_options=None):

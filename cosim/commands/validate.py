@@ -1,0 +1,73 @@
+"""cosim validate: the co-simulation against a monolithic solve_ivp reference."""
+
+import sys
+import time
+
+from .. import reference, scenario as scenario_mod, system as system_mod
+from ..errors import UsageError
+from ..runner import parse_set, run_scenario
+
+DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
+
+
+def add_parser(sub):
+    ftac_presets = sorted(n for n, (fmu, _) in system_mod.CONTROLLERS.items()
+                          if fmu == reference.CONTROLLER_FMU)
+    p = sub.add_parser(
+        "validate", help="compare the co-simulation with a monolithic solve_ivp reference",
+        description="Run the Gauss-Seidel co-simulation and a monolithic reference of the "
+        "same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
+        "over each step; the same FTAC law, sampled the same way), print the max and RMS "
+        "difference of every signal, and exit 1 if max |dx| exceeds --tol.")
+    p.add_argument("scenario", nargs="?", default="bench",
+                   help="scenario name or .toml file (default: bench)")
+    p.add_argument("--controller", default="ftac", choices=ftac_presets,
+                   help="FTAC preset (default: ftac)")
+    p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
+    p.add_argument("--step", type=float, default=None, help="s (default: scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
+                   help="override a parameter in both (repeatable)")
+    p.add_argument("--tol", type=float, default=DEFAULT_TOL,
+                   help=f"threshold on max |dx| in m (default {DEFAULT_TOL:g})")
+
+
+def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=None,
+             progress=None):
+    """(stats {column: (max, rms)}, co-simulation RunResult, wall times (cosim, ref))."""
+    scen = scenario_mod.load(scenario)
+    say = progress or (lambda msg: None)
+    say("co-simulation ...")
+    t0 = time.perf_counter()
+    result, frame, _, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
+                                       step=step, overrides=overrides)
+    t1 = time.perf_counter()
+    if result.status != "ok":
+        raise UsageError(f"the co-simulation did not finish: {result.status} ({result.reason})")
+    stop = scen.stop_time if stop_time is None else float(stop_time)
+    h = scen.step if step is None else float(step)
+    say("reference (solve_ivp) ...")
+    ref = reference.simulate(scen, result.parameters["plant"],
+                             result.parameters["controller"], stop, h)
+    t2 = time.perf_counter()
+    return reference.compare(frame, ref), result, (t1 - t0, t2 - t1)
+
+
+def run(args):
+    if args.tol != args.tol or args.tol < 0:
+        raise UsageError(f"--tol must be a non-negative number, got {args.tol!r}")
+
+    def say(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    stats, result, (t_cosim, t_ref) = validate(
+        args.scenario, args.controller, args.stop_time, args.step, parse_set(args.set), say)
+    units = reference.units()
+    print(f"{'signal':22s} {'max |d|':>11s} {'RMS d':>11s}  unit")
+    for name, (mx, rms) in stats.items():
+        print(f"{name:22s} {mx:11.3e} {rms:11.3e}  {units.get(name, '')}")
+    dx = stats["plant.x"][0]
+    ok = dx <= args.tol
+    print(f"{result.steps_done} steps; co-simulation {t_cosim:.1f} s, reference {t_ref:.1f} s wall")
+    print(f"max |dx| = {dx:.3e} m {'<=' if ok else '>'} tol {args.tol:.3e} m: "
+          f"{'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
