@@ -18,15 +18,28 @@ def _ours(name):
     return name == PACKAGE or name.startswith(PACKAGE + ".")
 
 
+# pythonfmu 0.7.0 executes the slave script afresh for every fmi2Instantiate
+# and never frees the result; reusing one import per resources folder (and
+# content) keeps that per-instance leak to the slave class alone.
+_LOADED = {}
+
+
+def _key(here):
+    pkg = Path(here) / PACKAGE
+    files = sorted(pkg.rglob("*.py")) if pkg.is_dir() else []
+    return here, tuple((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in files)
+
+
 @contextlib.contextmanager
 def isolated(slave_file):
     here = str(Path(slave_file).resolve().parent)
+    key = _key(here)
     saved = {k: sys.modules.pop(k) for k in list(sys.modules) if _ours(k)}
+    sys.modules.update(_LOADED.get(key, {}))
     sys.path.insert(0, here)
     try:
         yield
     finally:
         sys.path.remove(here)
-        for k in [k for k in sys.modules if _ours(k)]:
-            del sys.modules[k]
+        _LOADED[key] = {k: sys.modules.pop(k) for k in list(sys.modules) if _ours(k)}
         sys.modules.update(saved)

@@ -1,0 +1,113 @@
+"""Instance lifecycle of every FMU we build: independent instances, fmi2Reset,
+repeated instantiation, and doStep arguments the FMU must refuse."""
+
+import ctypes
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from _fmu_harness import DISCARD, OK, Harness
+from cosim import fmus
+
+NAMES = fmus.available()
+HARNESS = Path(__file__).with_name("_fmu_harness.py")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_two_instances_do_not_interfere(name):
+    alone = Harness(name)
+    expected = [row for k in range(300) for row in alone.run((k + 1) * 1e-3)]
+    alone.close()
+    a, b = Harness(name, instance="a"), Harness(name, instance="b")
+    b.base = [x + 0.5 * (abs(x) + 1e-3) for x in b.base]   # other inputs for b
+    got = []
+    for k in range(300):          # interleave the two instances step by step
+        got += a.run((k + 1) * 1e-3)
+        b.run((k + 1) * 1e-3)
+    assert got == expected
+    a.close()
+    b.close()
+
+
+def _reinitialize(dut, params):
+    assert dut.raw("fmi2Reset") == OK
+    assert dut.raw("fmi2SetupExperiment", 0, ctypes.c_double(0.0), ctypes.c_double(0.0), 0,
+                   ctypes.c_double(0.0)) == OK
+    assert dut.raw("fmi2EnterInitializationMode") == OK
+    if params:
+        assert dut.set_real(list(params), list(params.values())) == OK
+    assert dut.raw("fmi2ExitInitializationMode") == OK
+    dut.t = 0.0
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_then_rerun_equals_a_fresh_instance(name):
+    fresh = Harness(name)
+    expected = fresh.run(0.3)
+    fresh.close()
+    dut = Harness(name)
+    dut.run(0.2)
+    _reinitialize(dut, {})
+    assert dut.run(0.3) == expected
+    dut.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_forgets_parameters(name):
+    """Parameters set before fmi2Reset do not survive it: the rerun uses the defaults."""
+    fresh = Harness(name)
+    expected = fresh.run(0.2)
+    param = fresh.fi.names("parameter")[0]
+    start = fresh.fi.start_values()[param]
+    fresh.close()
+    dut = Harness(name, {param: start * 1.5 if start else 1.0})
+    changed = dut.run(0.2)
+    _reinitialize(dut, {})
+    assert dut.run(0.2) == expected
+    assert changed != expected or start == 0.0   # the parameter mattered (or is a no-op)
+    dut.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_100_instantiate_free_cycles_without_crash_or_growth(name):
+    proc = subprocess.run([sys.executable, str(HARNESS), "cycles", name, "100"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rss = json.loads(proc.stdout)
+    # pythonfmu 0.7.0 re-executes the slave script on every instantiation and
+    # never frees it: a few KiB per cycle remain (docs/validation.md). Anything
+    # like a leaked model instance or module copy (~70 KiB a cycle) fails here.
+    growth_kib = rss[-1] - rss[19]
+    assert growth_kib < 1024, rss
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_do_step_refuses_bad_communication_points(name):
+    dut = Harness(name)
+    dut.run(0.01)
+    before = dut.out_port.get()
+    for t, h in [(0.02, 1e-3), (0.0, 1e-3), (0.01, 0.0), (0.01, -1e-3), (0.01, float("nan")),
+                 (float("nan"), 1e-3)]:
+        assert dut.do_step(t, h) == DISCARD, (t, h)
+        assert "doStep refused" in dut.errors()[-1]
+        assert dut.out_port.get() == before
+    assert "does not match the FMU time 0.01" in dut.errors()[0]
+    assert "must be > 0" in dut.errors()[2]
+    # a refused call leaves the instance usable
+    assert dut.do_step(0.01, 1e-3) == OK
+    dut.close()
+
+
+def test_stop_time_is_not_visible_to_a_pythonfmu_fmu():
+    """pythonfmu 0.7.0 passes only the start time to the slave, so the FMU cannot
+    refuse a doStep past the stop time given to fmi2SetupExperiment; our master
+    never issues one (the run ends exactly at the stop time). This pins the
+    limitation documented in docs/validation.md: if a future pythonfmu forwards
+    the stop time, this test fails and the refusal should be added."""
+    dut = Harness("ShiftActuatorPlant", stop=0.005)
+    dut.run(0.005)
+    assert dut.do_step(0.005, 1e-3) == OK
+    dut.close()
