@@ -11,6 +11,7 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 from fmpy import calloc, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -43,13 +44,20 @@ def load(path):
         return _EXTRACTED[key]
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path} is not an FMU (not a ZIP archive)")
+    try:  # the version first: an FMI 1 or 3 description need not parse as FMI 2
+        with zipfile.ZipFile(path) as zf:
+            version = ElementTree.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
+    except KeyError:
+        raise FmuError(f"{path}: no modelDescription.xml in the archive") from None
+    except (zipfile.BadZipFile, ElementTree.ParseError) as exc:
+        raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
+    if version != "2.0":
+        raise FmuError(f"{path}: FMI {version} FMU; this master runs FMI 2.0 "
+                       "co-simulation FMUs")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for bad XML
         raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
-    if md.fmiVersion != "2.0":
-        raise FmuError(f"{path}: FMI {md.fmiVersion} FMU; this master runs FMI 2.0 "
-                       "co-simulation FMUs")
     if md.coSimulation is None:
         raise FmuError(f"{path}: Model Exchange only; this master needs a co-simulation FMU")
     unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")

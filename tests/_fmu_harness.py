@@ -43,6 +43,18 @@ class Harness:
         starts = self.fi.start_values("input")
         self.base = [starts.get(n, 0.0) for n in self.inputs]
 
+    @staticmethod
+    def interface_of(name):
+        """The shiftact Interface table an FMU was built from."""
+        import importlib
+        import pkgutil
+        import shiftact
+        for info in pkgutil.iter_modules(shiftact.__path__):
+            itf = getattr(importlib.import_module(f"shiftact.{info.name}"), "INTERFACE", None)
+            if itf is not None and itf.model_name == name:
+                return itf
+        raise LookupError(f"no shiftact module has the interface of {name}")
+
     @property
     def dll(self):
         return self.fi.fmu.dll

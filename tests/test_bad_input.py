@@ -1,0 +1,268 @@
+"""Bad input gets a clear error and loses nothing: non-finite inputs, parameters
+out of range, writes the FMI state machine forbids, an FMU failing mid-run,
+unusable FMU files and system descriptions.
+
+What each case returns is fixed by pythonfmu 0.7.0 (docs/validation.md): a
+Python callback can only give fmi2OK, fmi2Discard (doStep) or fmi2Fatal, so the
+FMUs report with an fmi2Error-level log message naming the variable and refuse
+the next doStep with fmi2Discard.
+"""
+
+import json
+import math
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from _fmu_harness import DISCARD, OK, Harness, fmu_path
+from cosim import fmus
+from cosim.fmu_instance import FmuError, FmuInstance
+from shiftact.interface import PARAMETER
+
+NAMES = fmus.available()
+COSIM = [str(Path(sys.executable).with_name("cosim"))]
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_input_is_refused_and_named(name, bad):
+    dut = Harness(name)
+    dut.run(0.01)
+    before = dut.out_port.get()
+    for var in dut.inputs:
+        n_err = len(dut.errors())
+        assert dut.set_real([var], [bad]) == OK          # pythonfmu: setReal cannot fail
+        assert dut.do_step(dut.t, 1e-3) == DISCARD
+        new = dut.errors()[n_err:]
+        assert any(f"input {var} = {bad!r} is not finite" in m for m in new), new
+        assert any(f"non-finite input {var} = {bad!r}" in m for m in new), new
+        assert dut.out_port.get() == before              # no NaN leaks into the outputs
+        dut.in_port.set(dut.input_values(dut.t))         # a finite value lets it go on
+    dut.run(dut.t + 0.002)
+    assert all(math.isfinite(v) for v in dut.out_port.get())
+    dut.close()
+
+
+def _outside(var):
+    """A value just outside ``var``'s valid range (None if it has none)."""
+    if var.lo is not None:
+        return var.lo if var.lo_open else var.lo - max(abs(var.lo), 1.0) * 0.5
+    if var.hi is not None:
+        return var.hi + max(abs(var.hi), 1.0) * 0.5
+    return None
+
+
+def _bad_parameters():
+    cases = []
+    for name in NAMES:
+        itf = Harness.interface_of(name)
+        for var in itf.variables:
+            if var.causality == PARAMETER and _outside(var) is not None:
+                cases.append((name, var.name, _outside(var), var.range_text()))
+            if var.causality == PARAMETER and var.hi is not None and var.lo is not None:
+                cases.append((name, var.name, var.hi + max(abs(var.hi), 1.0) * 0.5,
+                              var.range_text()))
+    return cases
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_parameter_range_is_enforced(name):
+    cases = [c for c in _bad_parameters() if c[0] == name]
+    assert cases
+    for _, param, value, valid in cases:
+        fi = FmuInstance("dut", fmu_path(name))
+        with pytest.raises(FmuError) as err:
+            fi.initialize(0.0, None, {param: value})
+        assert f"parameter {param} = {value!r} is outside its valid range {valid}" in str(err.value)
+        fi.close()
+
+
+@pytest.mark.parametrize("name,param,value,valid", [
+    ("ShiftActuatorPlant", "R_a", -1.0, "(0.0, inf)"),
+    ("ShiftActuatorPlant", "h", 0.0, "(0.0, inf)"),
+    ("FiniteTimeAdaptiveController", "beta", 0.5, "(0.5, 1.0]"),
+    ("FiniteTimeAdaptiveController", "beta", 1.01, "(0.5, 1.0]"),
+    ("FiniteTimeAdaptiveController", "h", 0.0, "(0.0, inf)"),
+    ("FiniteTimeAdaptiveController", "k1", math.nan, "(0.0, inf)"),
+])
+def test_bad_parameter_statuses(name, param, value, valid):
+    """exitInitializationMode: fmi2OK (pythonfmu cannot return fmi2Error there) with an
+    error message naming parameter and range; every doStep then: fmi2Discard."""
+    fi = FmuInstance("dut", fmu_path(name))
+    fi.fmu.instantiate(False, fi._callbacks, True)
+    fi._instantiated = True
+    dll, c = fi.fmu.dll, fi.fmu.component
+    assert dll.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert dll.fmi2EnterInitializationMode(c) == OK
+    fi.fmu.setReal([fi.vr(param)], [value])
+    assert dll.fmi2ExitInitializationMode(c) == OK
+    errors = [m for label, m in fi.messages if label == "error"]
+    assert errors == [f"parameter {param} = {value!r} is outside its valid range {valid} "
+                      f"[{fi.md.modelVariables[fi.vr(param)].unit}]"]
+    for _ in range(2):
+        assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == DISCARD
+        assert fi.messages[-1][1].startswith(f"doStep refused: parameter {param}")
+    fi.close()
+
+
+def test_inconsistent_geometry_is_refused():
+    fi = FmuInstance("plant", fmu_path("ShiftActuatorPlant"))
+    with pytest.raises(FmuError, match="sync_end = 0.007 must be smaller than sync_start"):
+        fi.initialize(0.0, None, {"sync_end": 0.007})
+    fi.close()
+
+
+def test_fixed_parameter_after_initialization_is_rejected():
+    dut = Harness("ShiftActuatorPlant")
+    dut.run(0.01)
+    assert dut.set_real(["R_a"], [1.0]) == OK       # pythonfmu: setReal cannot fail
+    assert dut.get_real(["R_a"]) == [0.4933]         # ... but the value is not taken
+    assert dut.errors()[-1] == "parameter R_a is fixed and cannot be set after initialization"
+    assert dut.do_step(dut.t, 1e-3) == DISCARD       # and the instance stops
+    assert "doStep refused: parameter R_a is fixed" in dut.errors()[-1]
+    dut.close()
+
+
+def test_writing_an_output_is_rejected():
+    dut = Harness("ShiftActuatorPlant")
+    assert dut.set_real(["x"], [0.03]) == OK
+    assert dut.get_real(["x"]) == [0.0164]
+    assert dut.errors()[-1] == "x is an output and cannot be set"
+    assert dut.do_step(0.0, 1e-3) == DISCARD
+    dut.close()
+
+
+def test_a_rejected_instance_does_not_poison_the_process():
+    """A Python exception inside a pythonfmu 0.7.0 FMU (fmi2Fatal) over-releases the
+    slave class, and the next instantiation in the process fails. Our FMUs never
+    raise on bad input, so a good instance after a bad one works."""
+    for _ in range(3):
+        fi = FmuInstance("bad", fmu_path("ShiftActuatorPlant"))
+        with pytest.raises(FmuError):
+            fi.initialize(0.0, None, {"L_a": 0.0})
+        fi.close()
+    good = Harness("ShiftActuatorPlant")
+    assert len(good.run(0.01)) == 10
+    good.close()
+
+
+# ---- the master and the command line ------------------------------------
+
+def _cosim(*args, cwd=None):
+    return subprocess.run(COSIM + list(args), capture_output=True, text=True, cwd=cwd,
+                          timeout=300)
+
+
+def _one_clear_line(proc, code=2):
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cosim: error: "), proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+    return lines[0]
+
+
+def test_fmu_failure_mid_run_keeps_results_and_reports(tmp_path):
+    scen = tmp_path / "nanforce.toml"
+    scen.write_text(
+        'stop_time = 0.1\n[reference]\ntype = "square"\nlow = 0.0164\nhigh = 0.02\n'
+        'period = 1.0\nfirst_edge = 0.02\n[disturbance]\ntype = "step"\ntime = 0.05\n'
+        'force = nan\n')
+    out = tmp_path / "out"
+    proc = _cosim("run", str(scen), "--out", str(out), "--quiet")
+    line = _one_clear_line(proc, code=1)
+    assert "non-finite input F_dist = nan" in line
+    side = json.loads((out / "nanforce.json").read_text())
+    assert side["status"] == "failed" and "non-finite input F_dist = nan" in side["reason"]
+    assert side["steps_done"] == 50
+    rows = (out / "nanforce.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 51                         # header, t = 0 .. 0.05 s
+    assert float(rows[-1].split(",")[0]) == pytest.approx(0.05)
+    assert side["rows"] == 51
+
+
+FMI3_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Plant3" instantiationToken="{0}">
+  <CoSimulation modelIdentifier="ShiftActuatorPlant"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float64 name="x" valueReference="1" causality="output" variability="continuous"/>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="1"/></ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _edited_fmu(tmp_path, name, edit):
+    src = fmu_path("ShiftActuatorPlant")
+    dst = tmp_path / name
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def _system_with_plant(tmp_path, plant_fmu, connections=None):
+    default = (fmus.REPO / "cosim" / "systems" / "default.toml").read_text()
+    text = default.replace('fmu = "ShiftActuatorPlant"', f'fmu = "{plant_fmu}"')
+    if connections:
+        text = text.replace('["plant.x", "controller.x"]', connections)
+    path = tmp_path / "system.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("case,expect", [
+    ("missing", r"FMU file not found: .*nothere\.fmu"),
+    ("corrupt", r"not an FMU \(not a ZIP archive\)"),
+    ("me-only", r"Model Exchange only; this master needs a co-simulation FMU"),
+    ("fmi3", r"FMI 3\.0 FMU; this master runs FMI 2\.0 co-simulation FMUs"),
+])
+def test_unusable_fmu_files_get_one_clear_line(tmp_path, case, expect):
+    if case == "missing":
+        fmu = "nothere.fmu"
+    elif case == "corrupt":
+        (tmp_path / "corrupt.fmu").write_bytes(b"PK\x03\x04 this is not a zip file")
+        fmu = "corrupt.fmu"
+    elif case == "me-only":
+        fmu = _edited_fmu(tmp_path, "me.fmu", lambda x: re.sub(
+            r"<CoSimulation\b", "<ModelExchange", x)).name
+    else:
+        fmu = _edited_fmu(tmp_path, "fmi3.fmu", lambda x: FMI3_DESCRIPTION).name
+    system = _system_with_plant(tmp_path, fmu)
+    line = _one_clear_line(_cosim("run", "bench", "--system", str(system), "--stop-time",
+                                  "0.01", "--out", str(tmp_path / "o"), "--quiet"))
+    assert re.search(expect, line), line
+
+
+@pytest.mark.parametrize("connection,expect", [
+    ('["plant.position", "controller.x"]', "plant (ShiftActuatorPlant) has no variable 'position'"),
+    ('["plant.x", "controller.xx"]', "controller (FiniteTimeAdaptiveController) has no variable 'xx'"),
+    ('["motor.x", "controller.x"]', "connection end 'motor.x' names no component or source"),
+    ('["plant.x", "plant.u"]', "input(s) connected more than once: plant.u"),
+])
+def test_bad_connection_names_get_one_clear_line(tmp_path, connection, expect):
+    system = _system_with_plant(tmp_path, "ShiftActuatorPlant", connection)
+    line = _one_clear_line(_cosim("run", "bench", "--system", str(system), "--stop-time",
+                                  "0.01", "--out", str(tmp_path / "o"), "--quiet"))
+    assert expect in line, line
+
+
+def test_two_identical_runs_give_bit_identical_files(tmp_path):
+    csvs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        proc = _cosim("run", "bench", "--stop-time", "5.3", "--out", str(out), "--quiet")
+        assert proc.returncode == 0, proc.stderr
+        csvs.append((out / "bench.csv").read_bytes())
+        side = json.loads((out / "bench.json").read_text())
+        side.pop("wall_time_s")
+        csvs.append(json.dumps(side).encode())
+    assert csvs[0] == csvs[2] and csvs[1] == csvs[3]
+    assert len(csvs[0].splitlines()) == 5302
