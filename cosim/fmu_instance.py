@@ -7,8 +7,10 @@ keeps the per-step get/set path free of per-call allocations.
 
 import atexit
 import ctypes
+import itertools
 import shutil
 import tempfile
+import weakref
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
@@ -24,6 +26,19 @@ _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once
 
 class FmuError(RuntimeError):
     """An FMU could not be loaded, or one of its calls failed."""
+
+
+_IDS = itertools.count(1)
+_BY_ENV = weakref.WeakValueDictionary()  # componentEnvironment -> FmuInstance
+
+
+def _dispatch(env, instance, status, category, message):
+    target = _BY_ENV.get(env)
+    if target is not None:
+        target._log(status, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 def _cleanup():
@@ -78,7 +93,12 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages = []
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        # fmpy's logger proxy keeps ONE target logger per process, so every
+        # instance shares one dispatcher that routes by componentEnvironment.
+        self._env = next(_IDS)
+        _BY_ENV[self._env] = self
+        self._callbacks.componentEnvironment = self._env
+        self._callbacks.logger = _LOGGER
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -91,7 +111,7 @@ class FmuInstance:
                              instanceName=name)
         self._instantiated = False
 
-    def _log(self, component, instance, status, category, message):
+    def _log(self, status, message):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         self.messages.append((label, message.decode("utf-8", "replace")))
 

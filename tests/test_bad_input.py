@@ -266,3 +266,16 @@ def test_two_identical_runs_give_bit_identical_files(tmp_path):
         csvs.append(json.dumps(side).encode())
     assert csvs[0] == csvs[2] and csvs[1] == csvs[3]
     assert len(csvs[0].splitlines()) == 5302
+
+
+def test_messages_reach_the_instance_that_logged_them():
+    """fmpy's logger proxy keeps one target per process: with two instances the
+    first one's errors used to land in the second one's log."""
+    ctrl = FmuInstance("controller", fmu_path("FiniteTimeAdaptiveController"))
+    plant = FmuInstance("plant", fmu_path("ShiftActuatorPlant"))
+    plant.initialize(0.0, None, {})
+    with pytest.raises(FmuError, match=r"^controller: .*parameter beta = 1.5 is outside"):
+        ctrl.initialize(0.0, None, {"beta": 1.5})
+    assert plant.messages == []
+    ctrl.close()
+    plant.close()
