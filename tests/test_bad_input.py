@@ -8,6 +8,7 @@ FMUs report with an fmi2Error-level log message naming the variable and refuse
 the next doStep with fmi2Discard.
 """
 
+import ctypes
 import json
 import math
 import re
@@ -279,3 +280,25 @@ def test_messages_reach_the_instance_that_logged_them():
     assert plant.messages == []
     ctrl.close()
     plant.close()
+
+
+def test_a_state_turning_non_finite_is_discarded_not_published():
+    dut = Harness("ShiftActuatorPlant")
+    dut.run(0.01)
+    before = dut.out_port.get()
+    assert dut.set_real(["F_dist"], [1e308]) == OK   # finite, but overflows the ODE
+    assert dut.do_step(dut.t, 1e-3) == DISCARD
+    assert re.match(r"outputs .*a.* became non-finite in the step from t = 0\.01", dut.errors()[-1])
+    assert dut.out_port.get() == before
+    assert dut.do_step(dut.t, 1e-3) == DISCARD       # and it stays stopped
+    dut.close()
+
+
+def test_an_unknown_value_reference_is_rejected():
+    dut = Harness("ShiftActuatorPlant")
+    vrs = (ctypes.c_uint * 1)(99)
+    vals = (ctypes.c_double * 1)(1.0)
+    assert dut.raw("fmi2SetReal", vrs, 1, vals) == OK
+    assert dut.errors()[-1] == "fmi2SetReal: no variable has value reference 99"
+    assert dut.do_step(0.0, 1e-3) == DISCARD
+    dut.close()
