@@ -9,6 +9,7 @@ instantiate/free cycles).
 """
 
 import ctypes
+import gc
 import json
 import math
 import os
@@ -165,6 +166,7 @@ def cycles(name, count):
         dut = Harness(name)
         dut.run(0.01)
         dut.close()
+        gc.collect()  # count what is leaked, not what the cyclic GC has yet to free
         rss.append(_rss_kib())
     print(json.dumps(rss))
 
