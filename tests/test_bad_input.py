@@ -302,3 +302,11 @@ def test_an_unknown_value_reference_is_rejected():
     assert dut.errors()[-1] == "fmi2SetReal: no variable has value reference 99"
     assert dut.do_step(0.0, 1e-3) == DISCARD
     dut.close()
+
+
+def test_parameters_the_model_cannot_be_built_from_are_rejected():
+    """In range, but the C1 polynomial's coefficients overflow: an error, not a fatal."""
+    fi = FmuInstance("controller", fmu_path("FiniteTimeAdaptiveController"))
+    with pytest.raises(FmuError, match="cannot build the model from its parameters: OverflowError"):
+        fi.initialize(0.0, None, {"delta": 1e-300})
+    fi.close()
