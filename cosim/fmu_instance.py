@@ -10,10 +10,13 @@ conversion alone costs about 1 us per call), and the status is checked here.
 
 import atexit
 import ctypes
+import itertools
 import shutil
 import tempfile
+import weakref
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 from fmpy import calloc, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -27,6 +30,19 @@ _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once
 
 class FmuError(RuntimeError):
     """An FMU could not be loaded, or one of its calls failed."""
+
+
+_IDS = itertools.count(1)
+_BY_ENV = weakref.WeakValueDictionary()  # componentEnvironment -> FmuInstance
+
+
+def _dispatch(env, instance, status, category, message):
+    target = _BY_ENV.get(env)
+    if target is not None:
+        target._log(status, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 def _cleanup():
@@ -47,13 +63,20 @@ def load(path):
         return _EXTRACTED[key]
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path} is not an FMU (not a ZIP archive)")
+    try:  # the version first: an FMI 1 or 3 description need not parse as FMI 2
+        with zipfile.ZipFile(path) as zf:
+            version = ElementTree.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
+    except KeyError:
+        raise FmuError(f"{path}: no modelDescription.xml in the archive") from None
+    except (zipfile.BadZipFile, ElementTree.ParseError) as exc:
+        raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
+    if version != "2.0":
+        raise FmuError(f"{path}: FMI {version} FMU; this master runs FMI 2.0 "
+                       "co-simulation FMUs")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for bad XML
         raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
-    if md.fmiVersion != "2.0":
-        raise FmuError(f"{path}: FMI {md.fmiVersion} FMU; this master runs FMI 2.0 "
-                       "co-simulation FMUs")
     if md.coSimulation is None:
         raise FmuError(f"{path}: Model Exchange only; this master needs a co-simulation FMU")
     unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
@@ -74,7 +97,12 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages = []
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        # fmpy's logger proxy keeps ONE target logger per process, so every
+        # instance shares one dispatcher that routes by componentEnvironment.
+        self._env = next(_IDS)
+        _BY_ENV[self._env] = self
+        self._callbacks.componentEnvironment = self._env
+        self._callbacks.logger = _LOGGER
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -97,7 +125,7 @@ class FmuInstance:
         fn.restype = ctypes.c_int
         return fn
 
-    def _log(self, component, instance, status, category, message):
+    def _log(self, status, message):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         self.messages.append((label, message.decode("utf-8", "replace")))
 
@@ -141,10 +169,16 @@ class FmuInstance:
                 if v.causality == causality and v.type == "Real" and v.start is not None}
 
     def initialize(self, start_time, stop_time, parameters):
-        """Instantiate, set parameters, and run the initialization mode."""
+        """Instantiate, set parameters, and run the initialization mode.
+
+        Logging is switched on (pythonfmu forwards no message otherwise), and an
+        error the FMU logged during initialization fails it even though
+        pythonfmu FMUs can only return fmi2OK from exitInitializationMode.
+        """
         for name in parameters:
             self.vr(name, ("parameter", "input"))
-        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks)
+        first = len(self.messages)
+        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
         self._instantiated = True
         self._component = ctypes.c_void_p(self.fmu.component)
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
@@ -154,6 +188,9 @@ class FmuInstance:
             self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
                       [float(parameters[n]) for n in names])
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+        errors = [text for label, text in self.messages[first:] if label in ("error", "fatal")]
+        if errors:
+            raise FmuError(f"{self.name}: initialization rejected: {'; '.join(errors)}")
 
     def port(self, names):
         """A fixed set of variables for fast repeated get/set."""

@@ -33,6 +33,17 @@ def merge(*layers):
     return out
 
 
+def resolve_fmus(system):
+    """FMU name -> file: a value ending in .fmu is a file (relative to the system
+    file's folder), used as it is; any other is one of ours, built if needed."""
+    names = sorted(set(system.components.values()))
+    ours = [n for n in names if not n.endswith(".fmu")]
+    paths = fmus.ensure(ours)
+    base = Path(system.source).parent
+    paths.update({n: base / n for n in names if n.endswith(".fmu")})
+    return paths
+
+
 def summarise(frame, scen, parameters):
     """Per-step, hold-phase and whole-run metrics of a trace (cosim.metrics)."""
     t = frame["time"].to_numpy()
@@ -79,7 +90,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         system = system_mod.load(system_file, controller)
         preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
             if "controller" in system.components else {}
-        paths = fmu_paths or fmus.ensure(sorted(set(system.components.values())))
+        paths = fmu_paths or resolve_fmus(system)
     params = merge(preset, scen.parameters, overrides or {})
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
