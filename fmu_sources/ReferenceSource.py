@@ -16,13 +16,13 @@ class ReferenceSource(Fmi2Slave):
     INTERFACE = reference.INTERFACE
 
     def make_core(self, params):
-        return reference.ReferenceSignals(params)
+        return reference.ReferenceSignals(params, self.time)
 
     def check_parameters(self, params):
         return reference.check_parameters(params)
 
     def core_step(self, t, h):
-        """Nothing to integrate: the outputs are a function of time."""
+        self.core.advance(t + h)
 
     def core_outputs(self):
-        return self.core.outputs(self.time)
+        return self.core.outputs()

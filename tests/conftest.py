@@ -8,3 +8,18 @@ from cosim import fmus
 @pytest.fixture(scope="session")
 def fmu_paths():
     return fmus.ensure(fmus.available())
+
+
+@pytest.fixture
+def libcosim_clock(monkeypatch):
+    """Our master handed libcosim's integer-nanosecond clock: t_k = k*ns/1e9 and
+    h_k = t_(k+1) - t_k, which differ from k*h and h in the last bits."""
+    from cosim import fmu_instance
+    do_step = fmu_instance.FmuInstance.do_step
+
+    def on_ns_clock(self, t, h):
+        ns, k = round(h * 1e9), round(t / h)
+        t0, t1 = k * ns / 1e9, (k + 1) * ns / 1e9
+        return do_step(self, t0, t1 - t0)
+
+    monkeypatch.setattr(fmu_instance.FmuInstance, "do_step", on_ns_clock)

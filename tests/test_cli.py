@@ -22,7 +22,7 @@ def test_run_writes_trace_and_sidecar(tmp_path, fmu_paths, capsys):
     side = json.loads((tmp_path / "bench.json").read_text())
     assert side["status"] == "ok" and side["steps_done"] == 5200
     assert side["parameters"]["plant"]["F_c"] == 25.0
-    assert side["parameters"]["controller"]["k2"] == 200.0
+    assert side["parameters"]["controller"]["k2"] == 60.0
     assert set(side["fmu_guids"]) == {"plant", "controller"}
     assert side["algorithm"] == "gauss-seidel" and side["step"] == 0.001
 

@@ -36,7 +36,7 @@ def test_libcosim_equals_our_jacobi_trace():
     assert np.array_equal(ours, theirs)     # in fact bit for bit
 
 
-def test_at_1ms_the_only_difference_is_libcosims_clock(monkeypatch):
+def test_at_1ms_the_only_difference_is_libcosims_clock(request):
     """libcosim steps from t_k = k*1e6 ns / 1e9 with h_k = t_(k+1) - t_k, which
     differs from our k*0.001 and 0.001 in the last bits; the closed loop
     amplifies that to ~1e-10 of the duty's range. Fed libcosim's clock, our
@@ -44,14 +44,7 @@ def test_at_1ms_the_only_difference_is_libcosims_clock(monkeypatch):
     cols, ours, theirs = _traces("bench", 5.6, 1e-3)
     assert _worst_relative(ours, theirs) <= 1e-8
 
-    do_step = fmu_instance.FmuInstance.do_step
-
-    def on_ns_clock(self, t, h):
-        ns, k = round(h * 1e9), round(t / h)
-        t0, t1 = k * ns / 1e9, (k + 1) * ns / 1e9
-        return do_step(self, t0, t1 - t0)
-
-    monkeypatch.setattr(fmu_instance.FmuInstance, "do_step", on_ns_clock)
+    request.getfixturevalue("libcosim_clock")
     cols, ours, theirs = _traces("bench", 5.6, 1e-3)
     assert _worst_relative(ours, theirs) <= 1e-12
     assert np.array_equal(ours, theirs)

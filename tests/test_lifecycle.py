@@ -11,6 +11,7 @@ import pytest
 
 from _fmu_harness import DISCARD, OK, Harness
 from cosim import fmus
+from cosim.fmu_instance import FmuError
 
 NAMES = fmus.available()
 HARNESS = Path(__file__).with_name("_fmu_harness.py")
@@ -60,10 +61,15 @@ def test_reset_forgets_parameters(name):
     """Parameters set before fmi2Reset do not survive it: the rerun uses the defaults."""
     fresh = Harness(name)
     expected = fresh.run(0.2)
-    param = fresh.fi.names("parameter")[0]
-    start = fresh.fi.start_values()[param]
+    starts = fresh.fi.start_values()
     fresh.close()
-    dut = Harness(name, {param: start * 1.5 if start else 1.0})
+    for param in starts:   # the first parameter that accepts 1.5 x its default
+        start = starts[param]
+        try:
+            dut = Harness(name, {param: start * 1.5 if start else 1.0})
+            break
+        except FmuError:
+            continue
     changed = dut.run(0.2)
     _reinitialize(dut, {})
     assert dut.run(0.2) == expected

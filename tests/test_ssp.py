@@ -191,9 +191,10 @@ def test_system_from_package_with_another_scenario(short):
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())
 
 
-def test_libcosim_runs_the_package_like_our_jacobi_master(short):
+def test_libcosim_runs_the_package_like_our_jacobi_master(short, libcosim_clock):
     """OSP libcosim (C++, an independent master) loads the .ssp from its default
-    experiment and steps it; every sample equals our Jacobi trace."""
+    experiment and steps it; every sample equals our Jacobi trace on libcosim's
+    clock (see tests/test_libcosim.py for why the clock matters)."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
@@ -220,8 +221,7 @@ def test_libcosim_runs_the_package_like_our_jacobi_master(short):
     _, gs, _, _ = run_scenario(str(path), algorithm="gauss-seidel")
     ours, other = _trace(jacobi)[1:], _trace(gs)[1:]
     scale = np.abs(ours).max(axis=0) + 1e-30
-    # rounding-level differences only (libcosim counts time in integer nanoseconds)
-    assert (np.abs(theirs - ours).max(axis=0) / scale).max() < 1e-9
+    assert (np.abs(theirs - ours).max(axis=0) / scale).max() < 1e-12
     # ... and the comparison is sharp enough to tell the two coupling orders apart
     assert (np.abs(other - ours).max(axis=0) / scale).max() > 1e-3
 

@@ -115,20 +115,21 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
 
 
 def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
-    # R_a < 0 is refused at initialization; L_a = 1e-7 makes the plant's RK4
-    # blow up within a few steps (the FMU refuses the step with non-finite outputs)
-    grid = sampling.parse_grid(["plant.R_a=0.4933,-1,0.6", "plant.L_a=0.005,1e-7"])
+    # R_a < 0 is refused at initialization; F_c = 1e306 N makes the plant ODE so
+    # stiff that its integrator gives up within the first step (the FMU refuses it)
+    grid = sampling.parse_grid(["plant.R_a=0.4933,-1,0.6", "plant.F_c=20,1e306"])
     study = Study("sweep", short_bench(), ["ftac"], sampling.factorial(grid), {"grid": grid})
     table = execute(study, tmp_path, client=client, progress=False)
     assert len(table) == 6
     init = table[table["plant.R_a"] == -1]
     assert (init["status"] == "failed").all()
     assert init["error"].str.contains("initialization").all()
-    blown = table[(table["plant.R_a"] != -1) & (table["plant.L_a"] == 1e-7)]
+    blown = table[(table["plant.R_a"] != -1) & (table["plant.F_c"] == 1e306)]
     assert (blown["status"] == "failed").all()
-    assert blown["error"].str.contains(r"fmi2DoStep at t = 0\.0[5-9]", regex=True).all()
+    assert blown["error"].str.contains("fmi2DoStep at t = 0").all()
+    assert blown["error"].str.contains("internal steps").all()
     assert table.loc[table["status"] != "ok", "settling_time_max"].isna().all()
-    good = table[(table["plant.R_a"] != -1) & (table["plant.L_a"] == 0.005)]
+    good = table[(table["plant.R_a"] != -1) & (table["plant.F_c"] == 20)]
     assert len(good) == 2 and (good["status"] == "ok").all()
     assert good["settling_time_max"].between(0.05, 0.3).all()
     md = study_report.write(table, tmp_path, study.parameters, "t")

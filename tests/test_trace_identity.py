@@ -6,7 +6,10 @@
    (sha256 c5a1d0a8...0572, RK4 with 10 sub-steps); then the plant integrator
    was replaced (a model-accuracy change, proven in tests/test_integrator.py:
    the bench trace moved by < 2e-11 m in x) and the checksum was frozen
-   anew. Any later change to the stepping path must keep it. libm's tanh/cos
+   anew; then two changes of the law itself (the sign of phi'' in
+   d(alpha2)/dt, found by the sympy test, and the shipped k2 = k3 = 60 of
+   docs/deviations.md) changed the trace and it was frozen again. Any later
+   change to the stepping path must keep it. libm's tanh/cos
    enter the trace, so the checksum holds for this platform's libm; a mismatch
    elsewhere should first be checked against test 2.
 2. The master's trace equals, bit for bit, the same model code stepped in
@@ -25,8 +28,8 @@ from cosim.runner import run_scenario
 COLUMNS = ["time", "plant.x", "plant.v", "plant.a", "plant.i", "plant.omega", "plant.F_fork",
            "controller.u"]
 # sha256 of the float64 (little-endian, row-major) array of COLUMNS of the bench
-# trace, 25001 rows, frozen when the adaptive Dormand-Prince integrator came in.
-BENCH_SHA256 = "f625f7cdbaffd70b36d01e89273151361fe1b8f233e1abeaefdab5124b9dbe3e"
+# trace, 25001 rows, frozen after the law changes listed above.
+BENCH_SHA256 = "60b11ed93b80de2d8aa8cde0cf831215cd1b9da3ce784d391d2009a7497d753d"
 
 
 def trace_hash(frame):

@@ -37,7 +37,7 @@ PAPER_GAINS = {
 # the loop is stable when sampled at 1 ms, and without the finite-time leakage
 # k4..k7, which at 1000 pins every estimate to its prior within a sample, i.e.
 # no adaptation at all (docs/deviations.md, "Chatter" and "Adaptation").
-DEFAULT_GAINS = dict(PAPER_GAINS, k2=200.0, k3=200.0, k4=0.0, k5=0.0, k6=0.0, k7=0.0)
+DEFAULT_GAINS = dict(PAPER_GAINS, k2=60.0, k3=60.0, k4=0.0, k5=0.0, k6=0.0, k7=0.0)
 
 
 def _gain(name, desc, lo_open=True):

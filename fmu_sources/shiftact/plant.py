@@ -38,6 +38,11 @@ E1, E3, E4, E5, E6, E7 = (71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 2
                           -1 / 40)
 _ERR_FOR_MAX_GROWTH = (0.9 / 5.0) ** 5   # below this error 0.9 err^(-1/5) exceeds 5
 _MIN_STEP = 1e-9                         # smallest internal step, as a fraction of h
+MAX_STEPS = 20000                        # internal steps allowed in one communication step
+
+
+class StepBudgetExceeded(ArithmeticError):
+    """The ODE needs more internal steps than MAX_STEPS: parameters too stiff."""
 
 INTERFACE = Interface("ShiftActuatorPlant", (
     "AMT gear-shift actuator: brushed DC motor driving a ball screw that pushes "
@@ -224,9 +229,15 @@ class ActuatorPlant:
         i, w, x = self.i, self.w, self.x
         k1i, k1w, k1x, _ = f(i, w, x, uV, F_dist)
         t = 0.0
+        steps = 0
         # min()/max() builtins cost ~0.4 us a call here: plain comparisons, same results
         h_try = h_max if h_max < self.h_try else self.h_try
         while True:
+            steps += 1
+            if steps > MAX_STEPS:
+                raise StepBudgetExceeded(
+                    f"the plant needed more than {MAX_STEPS} internal steps within one "
+                    f"communication step of {h!r} s (stiff parameters?)")
             dt = h - t
             last = h_try >= dt * (1.0 - 1e-12)
             if not last:

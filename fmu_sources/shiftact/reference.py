@@ -136,19 +136,24 @@ def to_parameters(reference, disturbance):
 
 
 class ReferenceSignals:
-    """The FMU core: outputs are a function of time only (no state)."""
+    """The FMU core: outputs are a function of time; the state is the time they are at."""
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, t=0.0):
         p = INTERFACE.defaults()
         p.update(params or {})
         self.reference, self.disturbance = from_parameters(p)
+        self.t = t
 
-    def outputs(self, t):
-        xr, xr1, xr2 = self.reference(t)
-        return {"x_ref": xr, "x_ref_dot": xr1, "x_ref_ddot": xr2, "F_dist": self.disturbance(t)}
+    def advance(self, t):
+        self.t = t
+
+    def outputs(self):
+        xr, xr1, xr2 = self.reference(self.t)
+        return {"x_ref": xr, "x_ref_dot": xr1, "x_ref_ddot": xr2,
+                "F_dist": self.disturbance(self.t)}
 
     def get_state(self):
-        return []
+        return [self.t]
 
     def set_state(self, state):
-        pass
+        self.t = state[0]
