@@ -4,9 +4,9 @@ from .fmu_instance import FmuError
 from .fmus import BuildError
 from .master import MasterError
 from .scenario import ScenarioError
-from .system import SystemError_
+from .system import SystemDescriptionError
 
-USER_ERRORS = (FmuError, BuildError, MasterError, ScenarioError, SystemError_)
+USER_ERRORS = (FmuError, BuildError, MasterError, ScenarioError, SystemDescriptionError)
 
 
 class UsageError(ValueError):

@@ -45,7 +45,7 @@ _UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _EXTRACTED = []
 
 
-class SspError(system_mod.SystemError_):
+class SspError(system_mod.SystemDescriptionError):
     """An .ssp file is missing, malformed or names something that does not exist."""
 
 

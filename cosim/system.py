@@ -19,7 +19,7 @@ CONTROLLERS = {
 }
 
 
-class SystemError_(ValueError):
+class SystemDescriptionError(ValueError):
     """A system description names something that does not exist."""
 
 
@@ -33,28 +33,28 @@ class System:
 def load(path=None, controller="ftac"):
     """Read a system TOML; '{controller}' in an FMU name is the chosen controller's FMU."""
     if controller not in CONTROLLERS:
-        raise SystemError_(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
+        raise SystemDescriptionError(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
     path = Path(path) if path else SYSTEM_DIR / "default.toml"
-    data = read_toml(path, SystemError_, "system")
+    data = read_toml(path, SystemDescriptionError, "system")
     fmu_name = CONTROLLERS[controller][0]
     comps = {}
     for inst, table in data.get("components", {}).items():
         if "fmu" not in table:
-            raise SystemError_(f"{path}: component {inst!r} has no 'fmu'")
+            raise SystemDescriptionError(f"{path}: component {inst!r} has no 'fmu'")
         comps[inst] = table["fmu"].replace("{controller}", fmu_name)
     conns = []
     for pair in data.get("connections", []):
         if len(pair) != 2:
-            raise SystemError_(f"{path}: a connection must be [from, to], got {pair!r}")
+            raise SystemDescriptionError(f"{path}: a connection must be [from, to], got {pair!r}")
         for end in pair:
             inst = end.split(".", 1)[0]
             if "." not in end or (inst not in comps and end not in SOURCE_SIGNALS):
-                raise SystemError_(f"{path}: connection end {end!r} names no component or "
+                raise SystemDescriptionError(f"{path}: connection end {end!r} names no component or "
                                    f"source (components: {', '.join(comps)}; sources: "
                                    f"{', '.join(SOURCE_SIGNALS)})")
         conns.append((pair[0], pair[1]))
     targets = [b for _, b in conns]
     dup = {b for b in targets if targets.count(b) > 1}
     if dup:
-        raise SystemError_(f"{path}: input(s) connected more than once: {', '.join(sorted(dup))}")
+        raise SystemDescriptionError(f"{path}: input(s) connected more than once: {', '.join(sorted(dup))}")
     return System(comps, conns, path)
