@@ -106,11 +106,10 @@ def _at_limit(u, u_max):
     return np.abs(u) >= u_max * (1 - _LIMIT_TOL)
 
 
-def hold_metrics(t, u, edges, stop=None, u_max=1.0, delay=HOLD_DELAY):
+def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY):
     """Duty statistics while holding a gear: from ``delay`` after each shift to
-    the next one. Share of samples at the limit, standard deviation, total
-    variation per second. ``stop`` is accepted for compatibility: the last
-    hold phase ends with the trace."""
+    the next one (the last hold phase ends with the trace). Share of samples at
+    the limit, standard deviation, total variation per second."""
     out = []
     for k, t_from, t_to, mask in _hold_masks(t, edges, delay):
         seg = u[mask]

@@ -119,5 +119,5 @@ def test_duty_integrals_saturation_energy_and_chatter():
                for j in range(n - 1000))
     assert r["electrical_energy"] == pytest.approx(24.0 * (1.5 + tail))
     assert r["hold_at_limit_share"] == pytest.approx(1 / 1001)  # row t = 1 s: held over [0.999, 1]
-    hold = metrics.hold_metrics(t, u, [0.0], t[-1], u_max=1.0, delay=0.5)
+    hold = metrics.hold_metrics(t, u, [0.0], u_max=1.0, delay=0.5)
     assert hold[0]["at_limit_share"] == pytest.approx(501 / 1501, rel=1e-9)
