@@ -55,7 +55,6 @@ class Fmi2Slave(_PythonFmuSlave):
         self.values = [0.0 if v.start is None else float(v.start) for v in itf.variables]
         self._vr = {v.name: vr for vr, v in enumerate(itf.variables)}
         self._causality = [v.causality for v in itf.variables]
-        self._input_vrs = [vr for vr, c in enumerate(self._causality) if c == INPUT]
         self._output_vrs = [vr for vr, c in enumerate(self._causality) if c == OUTPUT]
         self._output_names = [itf.variables[vr].name for vr in self._output_vrs]
         self._is_input = [c == INPUT for c in self._causality]
@@ -83,9 +82,6 @@ class Fmi2Slave(_PythonFmuSlave):
         raise NotImplementedError
 
     # ---- helpers for the hooks -----------------------------------------
-    def value(self, name):
-        return self.values[self._vr[name]]
-
     def parameters(self):
         return {n: self.values[self._vr[n]] for n in self.INTERFACE.names(PARAMETER)}
 

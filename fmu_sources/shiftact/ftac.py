@@ -179,13 +179,7 @@ class FTACLaw:
     """Sampled finite-time adaptive controller: compute(), then adapt(h)."""
 
     def __init__(self, params=None):
-        p = INTERFACE.defaults()
-        if params:
-            unknown = set(params) - set(p)
-            if unknown:
-                raise KeyError(f"unknown controller parameter(s): {', '.join(sorted(unknown))}")
-            p.update(params)
-        self.params = p
+        self.params = p = INTERFACE.parameters(params)
         self.a1_0, self.a2_0, self.b_0 = nominal_model(p)
         self.kappa_0 = 1.0 / self.b_0
         self.phi = SigPower(2.0 * p["beta"] - 1.0, p["delta"])

@@ -175,13 +175,7 @@ class ActuatorPlant:
     """The actuator ODE with an adaptive Runge-Kutta integrator holding (u, F_dist)."""
 
     def __init__(self, params=None):
-        p = INTERFACE.defaults()
-        if params:
-            unknown = set(params) - set(p)
-            if unknown:
-                raise KeyError(f"unknown plant parameter(s): {', '.join(sorted(unknown))}")
-            p.update(params)
-        self.params = p
+        self.params = INTERFACE.parameters(params)
         self._derive()
         self.reset()
 

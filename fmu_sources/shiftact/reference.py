@@ -139,9 +139,7 @@ class ReferenceSignals:
     """The FMU core: outputs are a function of time; the state is the time they are at."""
 
     def __init__(self, params=None, t=0.0):
-        p = INTERFACE.defaults()
-        p.update(params or {})
-        self.reference, self.disturbance = from_parameters(p)
+        self.reference, self.disturbance = from_parameters(INTERFACE.parameters(params))
         self.t = t
 
     def advance(self, t):
