@@ -15,8 +15,9 @@ import time
 import pandas as pd
 from distributed import Client
 
-from cosim import sampling, scenario as scenario_mod
-from cosim.study import Study, execute, local_cluster, nominal_values
+from cosim.setup import scenario as scenario_mod
+from cosim.studies import sampling
+from cosim.studies.study import Study, execute, local_cluster, nominal_values
 
 
 def make_study(scenario, n, seed, stop_time, controller):

@@ -1,26 +1,31 @@
-"""The ``cosim`` command line: one subcommand per module in cosim.commands."""
+"""The ``cosim`` command line: one subcommand per module in cosim.commands,
+imported only for the command that runs."""
 
 import argparse
 import importlib
 import os
 import sys
 
-# Subcommand modules (cosim/commands/<name>.py), each with add_parser(sub) and run(args).
-COMMANDS = ["run", "build", "describe", "export-ssp", "compare", "report", "sweep",
-            "montecarlo", "bench", "validate"]
+from .commands import COMMANDS, module_name
+from .errors import CosimError
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(
         prog="cosim", description="Co-simulate the AMT shift actuator and its controllers "
         "(FMI 2.0 co-simulation FMUs, fmpy master).")
     ap.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # --debug is the only option before the command, so the first other word names it
+    chosen = next((a for a in argv if not a.startswith("-")), None)
     modules = {}
-    for name in COMMANDS:
-        mod = importlib.import_module(f"cosim.commands.{name.replace('-', '_')}")
-        mod.add_parser(sub)
-        modules[name] = mod
+    for name, summary in COMMANDS.items():
+        if name == chosen:
+            modules[name] = importlib.import_module(module_name(name))
+            modules[name].add_parser(sub)
+        else:
+            sub.add_parser(name, help=summary)
     args = ap.parse_args(argv)
     try:
         return modules[args.command].run(args) or 0
@@ -30,10 +35,10 @@ def main(argv=None):
     except Exception as exc:
         if args.debug or os.environ.get("COSIM_DEBUG"):
             raise
-        from .errors import is_user_error
-        if is_user_error(exc):
+        if isinstance(exc, CosimError):
             print(f"cosim: error: {exc}", file=sys.stderr)
             return 2
         print(f"cosim: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
               "for the traceback)", file=sys.stderr)
         return 1
+

@@ -1,17 +1,14 @@
-"""Which exceptions are the user's to fix (one-line message, exit 2)."""
+"""The one base class of every error that is the user's to fix.
 
-from .fmu_instance import FmuError
-from .fmus import BuildError
-from .master import MasterError
-from .scenario import ScenarioError
-from .system import SystemDescriptionError
-
-USER_ERRORS = (FmuError, BuildError, MasterError, ScenarioError, SystemDescriptionError)
+A ``CosimError`` reaches the user as one line on stderr and exit code 2
+(cosim.cli); anything else is an internal error. This module imports nothing,
+so any layer may raise these without loading the layers above it.
+"""
 
 
-class UsageError(ValueError):
+class CosimError(Exception):
+    """Bad input or an unusable file: the message says what and where."""
+
+
+class UsageError(CosimError, ValueError):
     """Bad command-line value."""
-
-
-def is_user_error(exc):
-    return isinstance(exc, USER_ERRORS + (UsageError,))

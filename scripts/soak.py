@@ -14,10 +14,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim import scenario as scenario_mod, system as system_mod  # noqa: E402
-from cosim.master import CoSimulation  # noqa: E402
-from cosim.results import Recorder, write_sidecar  # noqa: E402
-from cosim.runner import merge, resolve_fmus  # noqa: E402
+from cosim.engine.recording import Recorder, write_sidecar  # noqa: E402
+from cosim.setup.experiment import prepare  # noqa: E402
 
 
 def rss_mib():
@@ -70,10 +68,9 @@ def main(argv=None):
                     help="MiB allowed between the end of warm-up (10 %%) and the end")
     args = ap.parse_args(argv)
 
-    scen = scenario_mod.load(args.scenario)
-    system = system_mod.load(None, "ftac")
-    params = merge({"controller": system_mod.CONTROLLERS["ftac"][1]}, scen.parameters)
-    sim = CoSimulation(system, resolve_fmus(system), scen, params)
+    exp = prepare(args.scenario, "ftac", stop_time=args.stop_time)
+    scen = exp.scenario
+    sim = exp.simulation()
     args.out.mkdir(parents=True, exist_ok=True)
     csv = args.out / f"{scen.name}.csv"
     rec = SampledRecorder(sim.columns, csv, keep=False, chunk=args.chunk,
@@ -81,7 +78,7 @@ def main(argv=None):
     print(f"soak: {args.stop_time:.0f} s of '{scen.name}' at {scen.step * 1e3:g} ms -> {csv}",
           file=sys.stderr)
     try:
-        result = sim.run(args.stop_time, scen.step, rec)
+        result = sim.run(args.stop_time, scen.step, [rec])
     finally:
         rec.close()
         sim.close()

@@ -18,8 +18,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim import fmus  # noqa: E402
-from cosim.fmu_instance import FmuInstance  # noqa: E402
+from cosim.setup import fmus  # noqa: E402
+from cosim.engine.instance import FmuInstance  # noqa: E402
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 

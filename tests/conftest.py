@@ -2,7 +2,7 @@
 
 import pytest
 
-from cosim import fmus
+from cosim.setup import fmus
 
 
 @pytest.fixture(scope="session")
@@ -14,7 +14,7 @@ def fmu_paths():
 def libcosim_clock(monkeypatch):
     """Our master handed libcosim's integer-nanosecond clock: t_k = k*ns/1e9 and
     h_k = t_(k+1) - t_k, which differ from k*h and h in the last bits."""
-    from cosim import fmu_instance
+    from cosim.engine import instance as fmu_instance
     do_step = fmu_instance.FmuInstance.do_step
 
     def on_ns_clock(self, t, h):

@@ -20,8 +20,9 @@ from pathlib import Path
 import pytest
 
 from _fmu_harness import DISCARD, OK, Harness, fmu_path
-from cosim import fmus
-from cosim.fmu_instance import FmuError, FmuInstance
+from cosim.setup import fmus
+from cosim.setup.system import SYSTEM_DIR
+from cosim.engine.instance import FmuError, FmuInstance
 from shiftact.interface import PARAMETER
 
 NAMES = fmus.available()
@@ -210,7 +211,7 @@ def _edited_fmu(tmp_path, name, edit):
 
 
 def _system_with_plant(tmp_path, plant_fmu, connections=None):
-    default = (fmus.REPO / "cosim" / "systems" / "default.toml").read_text()
+    default = (SYSTEM_DIR / "default.toml").read_text()
     text = default.replace('fmu = "ShiftActuatorPlant"', f'fmu = "{plant_fmu}"')
     if connections:
         text = text.replace('["plant.x", "controller.x"]', connections)

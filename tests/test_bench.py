@@ -4,11 +4,12 @@ import json
 
 import pytest
 
-from cosim import bench
+from cosim import cli
+from cosim.analysis import bench
 
 
 def test_short_json(capsys):
-    assert bench.main(["--short", "--json"]) == 0
+    assert cli.main(["bench", "--short", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master"):
         assert r[key] > 0

@@ -6,7 +6,7 @@ from xml.etree import ElementTree
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim import fmus
+from cosim.setup import fmus
 
 
 @pytest.mark.parametrize("name", fmus.available())

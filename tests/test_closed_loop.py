@@ -4,31 +4,24 @@ direct loop over the same cores, and the Core issue's acceptance criteria."""
 import numpy as np
 import pytest
 
-from cosim import scenario as scenario_mod
-from cosim.runner import run_scenario
+from cosim.analysis.oracle import closed_loop
+from cosim.analysis.runs import run_scenario
+from cosim.setup import scenario as scenario_mod
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
 
 def direct_loop(scen, stop, delay):
-    """Plant and law stepped in plain Python; ``delay`` = 1 applies u_{k-1} (Jacobi)."""
-    h = scen.step
+    """Plant and law stepped in plain Python (the oracle); ``delay`` applies u_{k-1} (Jacobi)."""
     plant = ActuatorPlant(scen.parameters.get("plant"))
     law = FTACLaw()
-    o = plant.outputs()
-    xs, us = [o["x"]], [0.0]
-    u_prev = 0.0
-    for k in range(round(stop / h)):
-        t = k * h
-        src = scen.sources(t)
-        u = law.compute(src["reference.x_ref"], src["reference.x_ref_dot"],
-                        src["reference.x_ref_ddot"], o["x"], o["v"], o["a"])
-        law.adapt(h)
-        plant.step(u_prev if delay else u, src["disturbance.F"], h)
-        u_prev = u
-        o = plant.outputs()
-        xs.append(o["x"])
-        us.append(u)
+    xs, us = [], []
+
+    def record(t, out):
+        xs.append(out["x"])
+        us.append(law.out["u"])
+
+    closed_loop(scen, plant, law, round(stop / scen.step), scen.step, record, delay=delay)
     return np.array(xs), np.array(us)
 
 

@@ -7,8 +7,10 @@ import re
 import pandas as pd
 import pytest
 
-from cosim import cli, metrics, scenario
-from cosim.report import PRESETS
+from cosim import cli
+from cosim.analysis import metrics
+from cosim.setup import scenario
+from cosim.analysis.report import PRESETS
 
 
 def _table(path):
@@ -74,7 +76,7 @@ def test_report_is_one_self_contained_page(tmp_path):
 
 
 def test_claim_verdict_rules():
-    from cosim import report
+    from cosim.analysis import report
     assert report._times_claim(0.16, 0.31, 0.15, 0.3)[0] == "reproduced"
     assert report._times_claim(0.08, 0.32, 0.15, 0.3)[0] == "partly"       # ratio holds only
     assert report._times_claim(0.30, 0.31, 0.15, 0.3)[0] == "not reproduced"

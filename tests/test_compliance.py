@@ -13,7 +13,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from _fmu_harness import Harness, fmu_path
-from cosim import fmus
+from cosim.setup import fmus
 
 NAMES = fmus.available()
 HARNESS = Path(__file__).with_name("_fmu_harness.py")

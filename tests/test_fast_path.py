@@ -5,16 +5,14 @@ import math
 import pytest
 
 from cosim import cli
-from cosim.bench import Setup
-from cosim.fmu_instance import FmuError
+from cosim.setup.experiment import prepare
+from cosim.engine.instance import FmuError
 
 
 @pytest.fixture()
 def sim():
-    setup = Setup(0.01)
-    s = setup.simulation()
-    for inst, fi in s.instances.items():
-        fi.initialize(0.0, 1.0, s.parameters[inst])
+    s = prepare("bench", stop_time=0.01).simulation()
+    s.initialize(0.0, 1.0)
     yield s
     s.close()
 
@@ -69,7 +67,7 @@ def test_a_repeated_input_keeps_the_last_value(sim):
 
 
 def test_a_component_without_connected_inputs_steps(tmp_path):
-    from cosim.runner import run_scenario
+    from cosim.analysis.runs import run_scenario
     system = tmp_path / "open_loop.toml"
     system.write_text('connections = [["controller.u", "plant.u"]]\n'
                       '[components.controller]\nfmu = "{controller}"\n'

@@ -8,7 +8,7 @@ from html.parser import HTMLParser
 import pytest
 from fmpy import read_model_description
 
-from cosim import fmu_docs, fmus
+from cosim.setup import fmu_docs, fmus
 
 SECTIONS = ["models", "interface", "equations", "reference", "deviations", "hosts"]
 
@@ -95,6 +95,7 @@ def test_import_walk_sees_a_third_party_import(tmp_path, monkeypatch):
     """The stdlib-only check above could fail: a slave importing numpy is reported."""
     (tmp_path / "Probe.py").write_text("import numpy as np\nfrom shiftact import plant\n")
     monkeypatch.setattr(fmu_docs, "SOURCES", tmp_path)
+    monkeypatch.setattr(fmu_docs, "PACKAGE", tmp_path / "shiftact")
     (tmp_path / "shiftact").mkdir()
     (tmp_path / "shiftact" / "__init__.py").write_text("")
     (tmp_path / "shiftact" / "plant.py").write_text("import scipy.integrate\nfrom . import util\n")

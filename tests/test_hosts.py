@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from cosim import fmus, hosts
+from cosim.setup import fmus, hosts
 
 HOST_SOURCE = os.path.join(os.path.dirname(__file__), "c_host", "host.c")
 STOP, STEP = 1.0, 0.001

@@ -6,17 +6,19 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cosim import fmu_instance, libcosim_run, scenario as scenario_mod, system as system_mod  # noqa: E402
-from cosim.runner import resolve_fmus, run_scenario  # noqa: E402
+from cosim.engine import libcosim  # noqa: E402
+from cosim.setup import scenario as scenario_mod  # noqa: E402
+from cosim.setup.experiment import prepare  # noqa: E402
+from cosim.analysis.runs import run_scenario  # noqa: E402
 
 
 def _traces(scenario, stop, step):
     scen = scenario_mod.load(scenario)
     result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi")
     assert result.status == "ok"
-    system = system_mod.load(None, "ftac")
-    cols, theirs = libcosim_run.run(system, resolve_fmus(system), scen, result.parameters,
-                                    stop, step)
+    exp = prepare(scen)
+    cols, theirs = libcosim.trace(exp.fmu_files(), scen.components(), exp.system.connections,
+                                  result.parameters, stop, step)
     ours = frame[cols].to_numpy()[1:]       # libcosim cannot show t_0
     assert ours.shape == theirs.shape and np.array_equal(ours[:, 0], theirs[:, 0])
     return cols, ours, theirs

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from _fmu_harness import DISCARD, OK, Harness
-from cosim import fmus
-from cosim.fmu_instance import FmuError
+from cosim.setup import fmus
+from cosim.engine.instance import FmuError
 
 NAMES = fmus.available()
 HARNESS = Path(__file__).with_name("_fmu_harness.py")

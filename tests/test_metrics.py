@@ -1,4 +1,4 @@
-"""cosim.metrics on synthetic signals with closed-form answers."""
+"""cosim.analysis.metrics on synthetic signals with closed-form answers."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from cosim import metrics
+from cosim.analysis import metrics
 
 H = 1e-4
 

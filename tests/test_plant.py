@@ -68,7 +68,7 @@ def test_core_matches_solve_ivp(reference):
 
 
 def test_fmu_matches_solve_ivp(reference, fmu_paths):
-    from cosim.fmu_instance import FmuInstance
+    from cosim.engine.instance import FmuInstance
     duty, xs = reference
     fi = FmuInstance("plant", fmu_paths["ShiftActuatorPlant"])
     try:

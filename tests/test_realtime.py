@@ -2,8 +2,8 @@
 
 import pytest
 
-from cosim.realtime import Pacer
-from cosim.runner import run_scenario
+from cosim.engine.pacing import Pacer
+from cosim.analysis.runs import run_scenario
 
 
 class FakeTime:

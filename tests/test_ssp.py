@@ -13,9 +13,9 @@ import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
-from cosim import fmus, scenario as scenario_mod, ssp
-from cosim.runner import run_scenario
-from cosim.system import CONTROLLERS
+from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
+from cosim.analysis.runs import run_scenario
+from cosim.setup.system import CONTROLLERS
 from shiftact import ftac, plant, reference
 
 SHORT = """
@@ -56,7 +56,7 @@ def short(tmp_path_factory):
     d = tmp_path_factory.mktemp("ssp")
     (d / "short.toml").write_text(SHORT)
     scen = scenario_mod.load(d / "short.toml")
-    ssp.export(d / "short.ssp", scen, controller="ftac-paper")
+    ssp_export.export(d / "short.ssp", scen, controller="ftac-paper")
     return scen, d / "short.ssp"
 
 
@@ -146,10 +146,11 @@ def test_round_trip_reproduces_the_toml_run(short, algorithm):
 def test_ramp_scenario_round_trip(tmp_path):
     (tmp_path / "ramp.toml").write_text(RAMP)
     scen = scenario_mod.load(tmp_path / "ramp.toml")
-    ssp.export(tmp_path / "ramp.ssp", scen)
+    ssp_export.export(tmp_path / "ramp.ssp", scen)
     back = ssp.SspSystem(tmp_path / "ramp.ssp").scenario()
     t = np.linspace(0.0, 0.2, 201)
-    assert [back.sources(x) for x in t] == [scen.sources(x) for x in t]
+    assert [(back.reference(x), back.disturbance(x)) for x in t] == \
+        [(scen.reference(x), scen.disturbance(x)) for x in t]
     _, a, _, _ = run_scenario(scen)
     _, b, _, _ = run_scenario(str(tmp_path / "ramp.ssp"))
     np.testing.assert_array_equal(a.to_numpy(), b.to_numpy())

@@ -13,11 +13,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim import sampling, scenario as scenario_mod, study_report
+from cosim.setup import scenario as scenario_mod
+from cosim.studies import report as study_report, sampling
 from cosim.errors import UsageError
-from cosim.runner import parse_set, run_scenario
-from cosim.study import Study, execute, local_cluster, nominal_values
-from cosim.study_worker import run_metrics
+from cosim.analysis.runs import run_scenario
+from cosim.setup.parameters import parse_set
+from cosim.studies.study import Study, execute, local_cluster, nominal_values
+from cosim.studies.worker import run_metrics
 
 pytest.importorskip("distributed")
 
@@ -51,7 +53,7 @@ def client():
 
 def extractions_on_worker():
     """Runs on a worker (shipped by value): how many FMUs this process unzipped."""
-    from cosim import fmu_instance
+    from cosim.engine import instance as fmu_instance
     return len(fmu_instance._EXTRACTED)
 
 

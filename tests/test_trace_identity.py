@@ -13,7 +13,7 @@
    enter the trace, so the checksum holds for this platform's libm; a mismatch
    elsewhere should first be checked against test 2.
 2. The master's trace equals, bit for bit, the same model code stepped in
-   plain Python with the same Gauss-Seidel data flow (cosim.bench.run_bare):
+   plain Python with the same Gauss-Seidel data flow (cosim.analysis.bench.run_bare over cosim.analysis.oracle):
    the FMI layer transports values, it never alters them.
 """
 
@@ -22,8 +22,9 @@ import hashlib
 import numpy as np
 import pytest
 
-from cosim import bench
-from cosim.runner import run_scenario
+from cosim.analysis import bench
+from cosim.analysis.runs import run_scenario
+from cosim.setup.experiment import prepare
 
 COLUMNS = ["time", "plant.x", "plant.v", "plant.a", "plant.i", "plant.omega", "plant.F_fork",
            "controller.u"]
@@ -46,7 +47,7 @@ def test_bench_trace_matches_the_frozen_checksum():
 
 @pytest.mark.parametrize("stop", [5.6])   # covers the first shift (edge at 5 s)
 def test_master_equals_bare_model_loop(stop):
-    setup = bench.Setup(stop)
+    setup = prepare("bench", stop_time=stop)
     _, frame, _, params = bench.run_master(setup)
     _, xs = bench.run_bare(setup, params)
     x = frame["plant.x"].tolist()

@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import reference, scenario as scenario_mod
+from cosim.analysis import reference
+from cosim.setup import scenario as scenario_mod
 from cosim.commands.validate import validate
-from cosim.runner import run_scenario
+from cosim.analysis.runs import run_scenario
 
 COSIM = str(Path(sys.executable).with_name("cosim"))
 

@@ -3,9 +3,9 @@
 import sys
 from pathlib import Path
 
-from .. import study as study_mod, study_report
-from ..master import ALGORITHMS
-from ..system import CONTROLLERS
+from ..engine.master import ALGORITHMS
+from ..setup.system import CONTROLLERS
+from ..studies import report as study_report, study as study_mod
 
 
 def add_arguments(p):

@@ -1,11 +1,10 @@
 """cosim bench: stepping cost of our master vs libcosim vs the bare model code."""
 
-from .. import bench
+from ..analysis import bench
 
 
 def add_parser(sub):
-    p = sub.add_parser("bench", help="benchmark the master against libcosim and the bare model",
-                       description=bench.__doc__.split("\n\n")[1])
+    p = sub.add_parser("bench", description=bench.__doc__.split("\n\n")[1])
     bench.add_arguments(p)
 
 

@@ -2,15 +2,15 @@
 
 from pathlib import Path
 
-from .. import comparison, figures, scenario as scenario_mod
+from ..analysis import comparison, figures
+from ..setup import scenario as scenario_mod
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
          "saturated_fraction", "u_tv_per_s", "hold_at_limit_share")
 
 
 def add_parser(sub):
-    p = sub.add_parser("compare", help="run every controller on a scenario; metrics + figures",
-                       description="Run each controller on the same scenario and write a "
+    p = sub.add_parser("compare", description="Run each controller on the same scenario and write a "
                        "metrics table (metrics.csv, metrics.md) and overlaid figures (PNG + SVG).")
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--controllers", default=",".join(comparison.DEFAULT_CONTROLLERS),
@@ -18,15 +18,6 @@ def add_parser(sub):
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
-
-
-def zoom_windows(scen, stop):
-    """A zoom on the first reference edge after t = 0 (the end of a ramp that
-    starts at 0), where the controllers differ most."""
-    edges = [e for e in scen.reference.edges(stop) if e + 0.05 < stop]
-    later = [e for e in edges if e > 0.0]
-    edge = later[0] if later else (edges[0] if edges else None)
-    return [] if edge is None else [(max(0.0, edge - 0.05), min(stop, edge + 0.6))]
 
 
 def write(runs, scen, out, stop):
@@ -37,7 +28,7 @@ def write(runs, scen, out, stop):
     md = comparison.markdown(rows)
     (out / "metrics.md").write_text(f"# {scen.name}: {scen.description}\n\n{md}\n\n"
                                     f"{comparison.legend()}\n")
-    win = zoom_windows(scen, stop)
+    win = figures.zoom_windows(scen, stop)
     figs = [
         (figures.tracking(runs, f"{scen.name}: tracking", win), "tracking"),
         (figures.tracking_error(runs, f"{scen.name}: tracking error", win), "error"),

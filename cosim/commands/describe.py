@@ -5,8 +5,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .. import fmus
-from ..fmu_instance import FmuError
+from ..engine.instance import FmuError
+from ..setup import fmus
 
 
 def markdown(md):
@@ -23,7 +23,8 @@ def markdown(md):
 
 
 def add_parser(sub):
-    p = sub.add_parser("describe", help="print an FMU's interface table (Markdown)")
+    p = sub.add_parser("describe", description="Print an FMU's interface table (Markdown), "
+                       "read from its modelDescription.")
     p.add_argument("fmu", help=f"one of {', '.join(fmus.available())}, or an .fmu file")
 
 

@@ -2,13 +2,12 @@
 
 from pathlib import Path
 
-from .. import scenario as scenario_mod, ssp
-from ..system import CONTROLLERS
+from ..setup import scenario as scenario_mod, ssp_export
+from ..setup.system import CONTROLLERS
 
 
 def add_parser(sub):
-    p = sub.add_parser("export-ssp", help="write the system as an SSP 1.0 package (.ssp)",
-                       description="Write OUT.ssp: SystemStructure.ssd (controller, plant and a "
+    p = sub.add_parser("export-ssp", description="Write OUT.ssp: SystemStructure.ssd (controller, plant and a "
                        "ReferenceSource FMU carrying the scenario's reference and disturbance, "
                        "their connections and every parameter value, the default experiment) "
                        "and the FMUs under resources/. Loads in SSP tools such as OSP libcosim; "
@@ -24,7 +23,7 @@ def add_parser(sub):
 
 def run(args):
     scen = scenario_mod.load(args.scenario)
-    names = ssp.export(args.out, scen, controller=args.controller, system_file=args.system)
+    names = ssp_export.export(args.out, scen, controller=args.controller, system_file=args.system)
     size = Path(args.out).stat().st_size
     print(f"wrote {args.out} ({size / 1e6:.1f} MB): {', '.join(names)}; "
           f"scenario {scen.name}, stop {scen.stop_time:g} s, step {scen.step:g} s")

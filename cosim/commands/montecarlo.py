@@ -1,16 +1,16 @@
 """cosim montecarlo: robustness over random plant parameters, on Dask."""
 
-from .. import sampling, scenario as scenario_mod
 from ..errors import UsageError
-from ..runner import parse_set
-from ..study import Study, nominal_values
+from ..setup import scenario as scenario_mod
+from ..setup.parameters import parse_set
+from ..studies import sampling
+from ..studies.study import Study, nominal_values
 from . import _study
 
 
 def add_parser(sub):
     p = sub.add_parser(
-        "montecarlo", help="run N random plant variants per controller on Dask",
-        description="Draw N samples of the uncertain parameters (default: plant R_a, L_a, K_t, "
+        "montecarlo", description="Draw N samples of the uncertain parameters (default: plant R_a, L_a, K_t, "
         "K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the scenario's disturbance force, "
         "uniform +-20 %; see --uncertainty) and co-simulate each with every controller.")
     _study.add_arguments(p)

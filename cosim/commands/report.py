@@ -3,12 +3,11 @@
 import shlex
 import sys
 
-from .. import report
+from ..analysis import report
 
 
 def add_parser(sub):
-    p = sub.add_parser("report", help="run all scenarios and sweeps; write an HTML results report",
-                       description="Run every controller on slope, square and bench, the beta "
+    p = sub.add_parser("report", description="Run every controller on slope, square and bench, the beta "
                        "and s1 sweeps, and write OUT/report.html (figures embedded; PNG and SVG "
                        "copies in OUT/figures) with metrics and the paper's claims vs measured.")
     p.add_argument("--out", default="results/report", help="output folder (default: %(default)s)")

@@ -3,18 +3,18 @@
 import sys
 from pathlib import Path
 
-from .. import scenario as scenario_mod
+from ..analysis.runs import run_scenario
+from ..engine.master import ALGORITHMS
+from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
-from ..realtime import Pacer, describe
-from ..master import ALGORITHMS
-from ..runner import parse_set, run_scenario
-from ..ssp import is_ssp
-from ..system import CONTROLLERS
+from ..setup import scenario as scenario_mod
+from ..setup.parameters import parse_set
+from ..setup.ssp import is_ssp
+from ..setup.system import CONTROLLERS
 
 
 def add_parser(sub):
-    p = sub.add_parser("run", help="co-simulate a scenario and write CSV + JSON",
-                       description="Co-simulate plant and controller FMUs on a scenario "
+    p = sub.add_parser("run", description="Co-simulate plant and controller FMUs on a scenario "
                        f"(built-in: {', '.join(scenario_mod.builtin())}, or a .toml file).")
     p.add_argument("scenario", help="scenario name, .toml file, or .ssp package (its system, "
                    "parameters, reference and default experiment)")

@@ -1,16 +1,16 @@
 """cosim sweep: full-factorial parameter sweep, on Dask."""
 
-from .. import sampling, scenario as scenario_mod
 from ..errors import UsageError
-from ..runner import parse_set
-from ..study import Study, nominal_values
+from ..setup import scenario as scenario_mod
+from ..setup.parameters import parse_set
+from ..studies import sampling
+from ..studies.study import Study, nominal_values
 from . import _study
 
 
 def add_parser(sub):
     p = sub.add_parser(
-        "sweep", help="run every combination of parameter values on Dask",
-        description="Co-simulate every combination (full factorial) of the --grid values, "
+        "sweep", description="Co-simulate every combination (full factorial) of the --grid values, "
         "e.g. --grid controller.beta=0.85,0.9,0.95 --grid controller.s1=1,3,5. Grid "
         "parameters are FMU parameters (instance.name) or fields of the scenario's "
         "[reference]/[disturbance] tables (reference.period, disturbance.force).")

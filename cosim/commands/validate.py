@@ -3,9 +3,11 @@
 import sys
 import time
 
-from .. import reference, scenario as scenario_mod, system as system_mod
+from ..analysis import reference
+from ..analysis.runs import run_scenario
 from ..errors import UsageError
-from ..runner import parse_set, run_scenario
+from ..setup import scenario as scenario_mod, system as system_mod
+from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
 
@@ -14,8 +16,7 @@ def add_parser(sub):
     ftac_presets = sorted(n for n, (fmu, _) in system_mod.CONTROLLERS.items()
                           if fmu == reference.CONTROLLER_FMU)
     p = sub.add_parser(
-        "validate", help="compare the co-simulation with a monolithic solve_ivp reference",
-        description="Run the Gauss-Seidel co-simulation and a monolithic reference of the "
+        "validate", description="Run the Gauss-Seidel co-simulation and a monolithic reference of the "
         "same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
         "over each step; the same FTAC law, sampled the same way), print the max and RMS "
         "difference of every signal, and exit 1 if max |dx| exceeds --tol.")

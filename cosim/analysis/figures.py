@@ -12,6 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 MM = 1e3
 
 
+def zoom_windows(scen, stop):
+    """A zoom on the first reference edge after t = 0 (the end of a ramp that
+    starts at 0), where the controllers differ most."""
+    edges = [e for e in scen.reference.edges(stop) if e + 0.05 < stop]
+    later = [e for e in edges if e > 0.0]
+    edge = later[0] if later else (edges[0] if edges else None)
+    return [] if edge is None else [(max(0.0, edge - 0.05), min(stop, edge + 0.6))]
+
+
 def _axes(windows, nrows=1, height=2.6):
     """A figure with one column for the whole run and one per zoom window."""
     ncols = 1 + len(windows)

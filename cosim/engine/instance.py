@@ -23,12 +23,14 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from ..errors import CosimError
+
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _WARNING = 1  # statuses above fmi2Warning are failures
 _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once per process
 
 
-class FmuError(RuntimeError):
+class FmuError(CosimError, RuntimeError):
     """An FMU could not be loaded, or one of its calls failed."""
 
 
@@ -86,7 +88,44 @@ def load(path):
     return md, unzipdir
 
 
-class FmuInstance:
+def lookup(inst, md, name, causalities=None):
+    """The variable ``name`` of instance ``inst`` (model description ``md``), or
+    FmuError saying it does not exist or has another causality."""
+    v = next((v for v in md.modelVariables if v.name == name), None)
+    if v is None:
+        raise FmuError(f"{inst} ({md.modelName}) has no variable {name!r}")
+    if causalities and v.causality not in causalities:
+        raise FmuError(f"{inst}.{name} has causality '{v.causality}', expected "
+                       f"{' or '.join(causalities)}")
+    return v
+
+
+def start_values(md, causality="parameter"):
+    """{name: start} of the Real variables of a causality that declare one."""
+    return {v.name: float(v.start) for v in md.modelVariables
+            if v.causality == causality and v.type == "Real" and v.start is not None}
+
+
+class Component:
+    """What the master steps: an FMU instance or an in-process source.
+
+    Subclasses set ``name``, ``md`` (modelName, guid, modelVariables, as fmpy's
+    ModelDescription) and implement initialize(start, stop, parameters),
+    port(names) (an object with get(), set(values) and n), do_step(t, h) and
+    close().
+    """
+
+    def vr(self, name, causalities=None):
+        return lookup(self.name, self.md, name, causalities).valueReference
+
+    def names(self, causality):
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def start_values(self, causality="parameter"):
+        return start_values(self.md, causality)
+
+
+class FmuInstance(Component):
     """An instantiated FMU with name-based access and a log of its messages."""
 
     def __init__(self, name, path):
@@ -94,7 +133,6 @@ class FmuInstance:
         self.path = Path(path)
         self.md, unzipdir = load(path)
         self.guid = self.md.guid
-        self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages = []
         self._callbacks = fmi2CallbackFunctions()
         # fmpy's logger proxy keeps ONE target logger per process, so every
@@ -152,31 +190,16 @@ class FmuInstance:
         reason = self.last_error()
         return FmuError(f"{self.name}: {what} failed ({exc})" + (f": {reason}" if reason else ""))
 
-    def vr(self, name, causalities=None):
-        v = self.variables.get(name)
-        if v is None:
-            raise FmuError(f"{self.name} ({self.md.modelName}) has no variable {name!r}")
-        if causalities and v.causality not in causalities:
-            raise FmuError(f"{self.name}.{name} has causality '{v.causality}', expected "
-                           f"{' or '.join(causalities)}")
-        return v.valueReference
-
-    def names(self, causality):
-        return [v.name for v in self.md.modelVariables if v.causality == causality]
-
-    def start_values(self, causality="parameter"):
-        return {v.name: float(v.start) for v in self.md.modelVariables
-                if v.causality == causality and v.type == "Real" and v.start is not None}
-
     def initialize(self, start_time, stop_time, parameters):
         """Instantiate, set parameters, and run the initialization mode.
 
-        Logging is switched on (pythonfmu forwards no message otherwise), and an
-        error the FMU logged during initialization fails it even though
-        pythonfmu FMUs can only return fmi2OK from exitInitializationMode.
+        The parameter names were checked against the model description before
+        anything was instantiated (cosim.setup.experiment); here they are only
+        applied. Logging is switched on (pythonfmu forwards no message
+        otherwise), and an error the FMU logged during initialization fails it
+        even though pythonfmu FMUs can only return fmi2OK from
+        exitInitializationMode.
         """
-        for name in parameters:
-            self.vr(name, ("parameter", "input"))
         first = len(self.messages)
         self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
         self._instantiated = True

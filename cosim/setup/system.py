@@ -5,9 +5,10 @@ from pathlib import Path
 from shiftact import adaptive
 from shiftact.ftac import PAPER_GAINS
 
+from ..errors import CosimError
 from .scenario import SOURCE_SIGNALS, read_toml
 
-SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
+SYSTEM_DIR = Path(__file__).resolve().parents[1] / "systems"
 
 # --controller NAME -> (FMU name, parameter overrides on the controller instance)
 CONTROLLERS = {
@@ -19,11 +20,14 @@ CONTROLLERS = {
 }
 
 
-class SystemDescriptionError(ValueError):
+class SystemDescriptionError(CosimError, ValueError):
     """A system description names something that does not exist."""
 
 
 class System:
+    """The FMU components and the connections (which may start at the scenario's
+    sources, cosim.setup.scenario.SOURCES)."""
+
     def __init__(self, components, connections, source):
         self.components = components      # instance -> FMU name, in execution order
         self.connections = connections    # [(from "inst.var", to "inst.var")]

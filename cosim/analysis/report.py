@@ -8,7 +8,8 @@ import math
 import sys
 from pathlib import Path
 
-from . import comparison, figures, metrics, scenario as scenario_mod
+from ..setup import scenario as scenario_mod
+from . import comparison, figures, metrics
 
 SCENARIOS = ("slope", "square", "bench")
 SWEEP_SCENARIO = "square"
@@ -230,7 +231,6 @@ def _pick(data, scenario, labels):
 
 def make_figures(data, fig_dir):
     """[(section, caption, png)] for the paper's Figs. 3-15 and the chatter views."""
-    from .commands.compare import zoom_windows
     out = []
 
     def add(section, caption, fig, stem):

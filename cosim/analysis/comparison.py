@@ -5,10 +5,10 @@ import csv
 import math
 import sys
 
-from . import scenario as scenario_mod
-from .errors import UsageError
-from .runner import run_scenario
-from .system import CONTROLLERS
+from ..errors import UsageError
+from ..setup import scenario as scenario_mod
+from ..setup.system import CONTROLLERS
+from .runs import run_scenario
 
 # Every registered controller, the paper's presets last.
 DEFAULT_CONTROLLERS = ("ftac", "adaptive", "pid", "ftac-paper", "adaptive-paper")

@@ -12,7 +12,8 @@ import time
 
 
 class Pacer:
-    """Holds each communication point back until its deadline (see module doc)."""
+    """Holds each communication point back until its deadline (see module doc).
+    An observer of the master's loop (cosim.engine.master)."""
 
     def __init__(self, rtf=1.0, clock=time.perf_counter, sleep=time.sleep):
         if not (isinstance(rtf, (int, float)) and math.isfinite(rtf) and rtf > 0):
@@ -46,6 +47,15 @@ class Pacer:
             now = self.clock()
         self.lag = now - due
         self.max_lag = max(self.max_lag, self.lag)
+
+    def begin(self, t0, step, steps, values):
+        self.start(t0, step)
+
+    def observe(self, t, values):
+        self.wait(t)
+
+    def end(self):
+        pass
 
     def report(self):
         return {"rtf": self.rtf, "step_s": self.step, "steps": self.steps,

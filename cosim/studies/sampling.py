@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import UsageError
-from .scenario import read_toml
+from ..errors import UsageError
+from ..setup.scenario import read_toml
 
-UNCERTAINTY_DIR = Path(__file__).resolve().parent / "uncertainty"
+UNCERTAINTY_DIR = Path(__file__).resolve().parents[1] / "uncertainty"
 DEFAULT_UNCERTAINTY = UNCERTAINTY_DIR / "default.toml"
 SCENARIO_SECTIONS = ("reference", "disturbance")  # sampled in the scenario, not an FMU
 DISTRIBUTIONS = ("uniform", "normal")

@@ -9,7 +9,9 @@ import numpy as np
 
 
 class Recorder:
-    """Collects rows; writes ``csv_path`` in chunks of ``chunk`` rows."""
+    """Collects rows; writes ``csv_path`` in chunks of ``chunk`` rows. An
+    observer of the master's loop (cosim.engine.master): the first row at
+    begin, one row per step."""
 
     def __init__(self, columns, csv_path=None, keep=True, chunk=5000):
         self.columns = ["time"] + list(columns)
@@ -31,6 +33,14 @@ class Recorder:
         self.rows += 1
         if len(self._pending) >= self.chunk:
             self.flush()
+
+    observe = add
+
+    def begin(self, t0, step, steps, values):
+        self.add(t0, values)
+
+    def end(self):
+        self.flush()
 
     def flush(self):
         if not self._pending:

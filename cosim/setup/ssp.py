@@ -1,15 +1,9 @@
-"""SSP 1.0 system packages: export a system + scenario, import one back.
+"""SSP 1.0 system packages: reading one (cosim.setup.ssp_export writes them).
 
-An exported ``.ssp`` is self-contained for any SSP tool: SystemStructure.ssd
-with the controller, plant and a ReferenceSource component (the scenario's
-reference and disturbance as an FMU), their connectors and connections, every
-parameter value inline, the default experiment (start, stop, and the step as
-the OSP FixedStepAlgorithm annotation that libcosim reads), and the FMUs under
-resources/.
-
-On import, a ReferenceSource component becomes the run's scenario signals
-again (same shiftact.reference code as the FMU), so the master's summary knows
-the reference; every other component runs from the FMU in the archive.
+On import, a ReferenceSource component becomes the run's scenario source
+components again (same shiftact.reference code as the FMU, SOURCE_OUTPUTS
+maps its outputs to theirs), so the summary knows the reference; every other
+component runs from the FMU in the archive.
 """
 
 import atexit
@@ -22,7 +16,7 @@ from xml.etree import ElementTree as ET
 from fmpy import read_model_description
 from shiftact import reference as reference_mod
 
-from . import fmus, system as system_mod
+from . import system as system_mod
 from .scenario import SOURCE_SIGNALS, Scenario
 
 NS = {
@@ -41,7 +35,6 @@ SOURCE_INSTANCE = "reference"
 SOURCE_OUTPUTS = {"x_ref": "reference.x_ref", "x_ref_dot": "reference.x_ref_dot",
                   "x_ref_ddot": "reference.x_ref_ddot", "F_dist": "disturbance.F"}
 assert sorted(SOURCE_OUTPUTS.values()) == sorted(SOURCE_SIGNALS)
-_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _EXTRACTED = []
 
 
@@ -49,124 +42,8 @@ class SspError(system_mod.SystemDescriptionError):
     """An .ssp file is missing, malformed or names something that does not exist."""
 
 
-def _q(tag):
-    prefix, name = tag.split(":")
-    return f"{{{NS[prefix]}}}{name}"
-
-
-def _num(x):
-    return repr(float(x))
-
-
 def is_ssp(path):
     return path is not None and str(path).lower().endswith(".ssp")
-
-
-# ---------------------------------------------------------------- export
-def _variables(md, causalities):
-    return [v for v in md.modelVariables if v.causality in causalities and v.type == "Real"]
-
-
-def _component(elements, inst, fmu_name, md, params):
-    comp = ET.SubElement(elements, _q("ssd:Component"), {
-        "name": inst, "type": "application/x-fmu-sharedlibrary",
-        "source": f"resources/{fmu_name}.fmu"})
-    conns = ET.SubElement(comp, _q("ssd:Connectors"))
-    for v in _variables(md, ("input", "output")):
-        c = ET.SubElement(conns, _q("ssd:Connector"), {"name": v.name, "kind": v.causality})
-        ET.SubElement(c, _q("ssc:Real"), {"unit": v.unit} if v.unit else {})
-    bindings = ET.SubElement(comp, _q("ssd:ParameterBindings"))
-    binding = ET.SubElement(bindings, _q("ssd:ParameterBinding"))
-    values = ET.SubElement(binding, _q("ssd:ParameterValues"))
-    pset = ET.SubElement(values, _q("ssv:ParameterSet"), {"version": "1.0", "name": inst})
-    plist = ET.SubElement(pset, _q("ssv:Parameters"))
-    for v in _variables(md, ("parameter",)):
-        p = ET.SubElement(plist, _q("ssv:Parameter"), {"name": v.name})
-        ET.SubElement(p, _q("ssv:Real"), dict(value=_num(params.get(v.name, v.start)),
-                                              **({"unit": v.unit} if v.unit else {})))
-
-
-def _units(root, mds):
-    units = {u.name: u for md in mds for u in md.unitDefinitions}
-    if not units:
-        return
-    node = ET.SubElement(root, _q("ssd:Units"))
-    for name in sorted(units):
-        b = units[name].baseUnit
-        u = ET.SubElement(node, _q("ssc:Unit"), {"name": name})
-        attrs = {k: str(getattr(b, k)) for k in _UNIT_EXPONENTS if b and getattr(b, k)}
-        if b and b.factor != 1.0:
-            attrs["factor"] = _num(b.factor)
-        if b and b.offset != 0.0:
-            attrs["offset"] = _num(b.offset)
-        ET.SubElement(u, _q("ssc:BaseUnit"), attrs)
-
-
-def build_ssd(system, scenario, parameters, mds):
-    """The SystemStructureDescription element for ``system`` plus a ReferenceSource.
-
-    ``mds`` maps FMU name -> model description; ``parameters`` instance -> values.
-    """
-    root = ET.Element(_q("ssd:SystemStructureDescription"), {
-        "version": "1.0", "name": f"shift_actuator_{scenario.name}",
-        "generationTool": "cosim export-ssp"})
-    sysnode = ET.SubElement(root, _q("ssd:System"), {
-        "name": "shift_actuator", "description": scenario.description or scenario.name})
-    elements = ET.SubElement(sysnode, _q("ssd:Elements"))
-    components = dict(system.components)
-    components[SOURCE_INSTANCE] = SOURCE_FMU  # last: in Gauss-Seidel order it samples at t_k
-    source_params = reference_mod.to_parameters(scenario.reference, scenario.disturbance)
-    for inst, fmu_name in components.items():
-        params = source_params if inst == SOURCE_INSTANCE else parameters.get(inst, {})
-        _component(elements, inst, fmu_name, mds[fmu_name], params)
-    connections = ET.SubElement(sysnode, _q("ssd:Connections"))
-    from_source = {sig: f"{SOURCE_INSTANCE}.{out}" for out, sig in SOURCE_OUTPUTS.items()}
-    for src, dst in system.connections:
-        (se, sc), (ee, ec) = from_source.get(src, src).split(".", 1), dst.split(".", 1)
-        ET.SubElement(connections, _q("ssd:Connection"), {
-            "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
-    _units(root, [mds[f] for f in set(components.values())])
-    exp = ET.SubElement(root, _q("ssd:DefaultExperiment"),
-                        {"startTime": "0.0", "stopTime": _num(scenario.stop_time)})
-    ann = ET.SubElement(ET.SubElement(exp, _q("ssd:Annotations")), _q("ssc:Annotation"),
-                        {"type": "com.opensimulationplatform"})
-    algo = ET.SubElement(ann, _q("osp:Algorithm"))
-    ET.SubElement(algo, _q("osp:FixedStepAlgorithm"), {"baseStepSize": _num(scenario.step)})
-    return root
-
-
-def export(out_path, scenario, controller="ftac", system_file=None, build_dir=None):
-    """Write ``out_path`` (.ssp) for the scenario and controller; returns the FMU names."""
-    from .runner import merge
-    out_path = Path(out_path)
-    if out_path.suffix.lower() != ".ssp":
-        raise SspError(f"output file must end in .ssp, got {out_path.name}")
-    system = system_mod.load(system_file, controller)
-    preset = {"controller": system_mod.CONTROLLERS[controller][1]} \
-        if "controller" in system.components else {}
-    parameters = merge(preset, scenario.parameters)
-    unknown = set(parameters) - set(system.components)
-    if unknown:
-        raise SspError(f"parameters for unknown instance(s): {', '.join(sorted(unknown))}")
-    names = sorted(set(system.components.values()) | {SOURCE_FMU})
-    paths = fmus.ensure(names, build_dir=build_dir)
-    mds = {n: read_model_description(str(p), validate=False) for n, p in paths.items()}
-    for inst, given in parameters.items():
-        known = {v.name for v in _variables(mds[system.components[inst]], ("parameter",))}
-        bad = sorted(set(given) - known)
-        if bad:
-            raise SspError(f"{inst} ({system.components[inst]}) has no parameter(s) "
-                           f"{', '.join(bad)}")
-    root = build_ssd(system, scenario, parameters, mds)
-    ET.indent(root)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-        for name, path in paths.items():
-            zf.write(path, f"resources/{name}.fmu")
-    tmp.replace(out_path)
-    return names
 
 
 # ---------------------------------------------------------------- import

@@ -1,10 +1,11 @@
 """Build the project's FMUs with pythonfmu, and find them.
 
 Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
-with the ``shiftact`` package in its resources and ``documentation/index.html``
-generated from its Interface (cosim.fmu_docs). A build is redone only when
-the hash of its inputs (script, package, docs sources, pythonfmu and Python
-versions) changes.
+(see cosim.setup.paths for where an installed package builds) with the
+``shiftact`` package in its resources and ``documentation/index.html``
+generated from its Interface (cosim.setup.fmu_docs). A build is redone only
+when the hash of its inputs (script, package, docs sources, pythonfmu and
+Python versions) changes.
 """
 
 import hashlib
@@ -14,21 +15,23 @@ import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-SOURCES = REPO / "fmu_sources"
-PACKAGE = SOURCES / "shiftact"
-LOADER = SOURCES / "_isolated_import.py"
+from ..errors import CosimError
+from .paths import LOADER, PACKAGE, PACKAGE_ROOT, REPO, SOURCES, default_build_dir
+
 DOC_GENERATOR = Path(__file__).resolve().parent / "fmu_docs.py"
-BUILD_DIR = Path(os.environ.get("COSIM_FMU_DIR", REPO / "build" / "fmus"))
+BUILD_DIR = default_build_dir()
 
 
-class BuildError(RuntimeError):
+class BuildError(CosimError, RuntimeError):
     pass
 
 
 def available():
     """Names of the FMUs that have a slave script."""
     return sorted(p.stem for p in SOURCES.glob("*.py") if not p.stem.startswith("_"))
+
+
+ROOT = REPO or PACKAGE_ROOT.parent   # paths enter the build hash relative to this
 
 
 def _inputs_hash(name):
@@ -40,7 +43,7 @@ def _inputs_hash(name):
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
         p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs
     for path in files:
-        digest.update(str(path.relative_to(REPO) if path.is_relative_to(REPO) else path.name).encode())
+        digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -62,7 +65,7 @@ def build(name, force=False, build_dir=None, quiet=False):
         return target, False
     if not quiet:
         print(f"building {target.name} ...", file=sys.stderr, flush=True)
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim import fmu_docs; "
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim.setup import fmu_docs; "
             "from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU(sys.argv[2], "
             "dest=sys.argv[3], documentation_folder=fmu_docs.write(sys.argv[5], sys.argv[4]), "
             "project_files=sys.argv[6:])")
@@ -70,7 +73,8 @@ def build(name, force=False, build_dir=None, quiet=False):
     # write the model description, and a stale module must not leak in.
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         built = Path(tmp) / target.name
-        proc = subprocess.run([sys.executable, "-c", code, str(REPO), str(SOURCES / f"{name}.py"),
+        proc = subprocess.run([sys.executable, "-c", code, str(PACKAGE_ROOT.parent),
+                               str(SOURCES / f"{name}.py"),
                                str(built), str(Path(tmp) / "documentation"), name, str(PACKAGE),
                                str(LOADER)], capture_output=True, text=True, cwd=SOURCES)
         if proc.returncode != 0 or not built.is_file():
@@ -85,17 +89,26 @@ def ensure(names, build_dir=None):
     return {n: build(n, build_dir=build_dir)[0] for n in names}
 
 
+def add_arguments(p):
+    """The build command line, shared by ``cosim build`` and ``python build_fmus.py``."""
+    p.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available())})")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
+
+
+def build_all(args):
+    """Build what ``args`` (of add_arguments) names; one line per FMU."""
+    for name in args.names or available():
+        path, rebuilt = build(name, force=args.force, build_dir=args.out)
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
+
+
 def main(argv=None):
     import argparse
     ap = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
-    ap.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {available()})")
-    ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    ap.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
-    args = ap.parse_args(argv)
+    add_arguments(ap)
     try:
-        for name in args.names or available():
-            path, rebuilt = build(name, force=args.force, build_dir=args.out)
-            print(f"{'built' if rebuilt else 'up to date'}: {path}")
+        build_all(ap.parse_args(argv))
     except BuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -16,9 +16,7 @@ import types
 from pathlib import Path
 
 from . import hosts
-
-SOURCES = Path(__file__).resolve().parents[1] / "fmu_sources"
-DOCS = SOURCES / "docs"
+from .paths import DOCS, PACKAGE, SOURCES
 PAPER = ("An improved adaptive position tracking strategy for automatic shift actuator "
          "with uncertain parameters")
 
@@ -51,7 +49,7 @@ def _module_file(dotted, name):
         import pythonfmu
         base = Path(pythonfmu.__file__).parent.parent
     elif parts[0] == "shiftact":
-        base = SOURCES
+        base = PACKAGE.parent
     else:
         return None
     path = base.joinpath(*parts)

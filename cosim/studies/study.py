@@ -23,8 +23,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import fmu_instance, fmus, sampling, system as system_mod
-from .errors import UsageError
+from ..errors import UsageError
+from ..setup import fmus, system as system_mod
+from ..setup.experiment import prepare
+from . import sampling
 
 RETRIES = 2
 
@@ -88,14 +90,10 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
     Unknown instances or FMU parameters raise; a scenario field the scenario does
     not have is left out (the caller decides whether that is an error).
     """
-    from .runner import merge
     out = {}
     for c in controllers:
-        system = system_mod.load(system_file, c)
-        paths = fmus.ensure(sorted(set(system.components.values())))
-        preset = {"controller": system_mod.CONTROLLERS[c][1]} \
-            if "controller" in system.components else {}
-        given = merge(preset, scenario.parameters, overrides or {})
+        exp = prepare(scenario, c, system_file, overrides)
+        components = exp.system.components
         for name in names:
             inst, param = name.split(".", 1)
             if inst in sampling.SCENARIO_SECTIONS:
@@ -103,16 +101,13 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
                 if isinstance(value, (int, float)) and not isinstance(value, bool):
                     out.setdefault(name, float(value))
                 continue
-            if inst not in system.components:
+            if inst not in components:
                 raise UsageError(f"{name}: no instance {inst!r} (have: "
-                                 f"{', '.join(list(system.components) + list(sampling.SCENARIO_SECTIONS))})")
-            md = fmu_instance.load(paths[system.components[inst]])[0]
-            starts = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
-            if param not in starts:
-                raise UsageError(f"{name}: {system.components[inst]} (controller {c!r}) has no "
+                                 f"{', '.join(list(components) + list(sampling.SCENARIO_SECTIONS))})")
+            if param not in exp.parameters[inst]:
+                raise UsageError(f"{name}: {components[inst]} (controller {c!r}) has no "
                                  f"parameter {param!r}")
-            value = given.get(inst, {}).get(param, starts[param].start)
-            out.setdefault(name, float(value))
+            out.setdefault(name, exp.parameters[inst][param])
     return out
 
 
@@ -152,7 +147,7 @@ class ResultStore:
         """Rows of this study's samples and controllers that have finished."""
         rows = [json.loads(self._path(s, c).read_text())
                 for s in study.samples.index for c in study.controllers if self.done(s, c)]
-        from .study_worker import METRICS
+        from .worker import METRICS
         cols = ["sample", "controller"] + study.parameters + list(METRICS) + \
             ["status", "error", "wall_time"]
         table = pd.DataFrame(rows, columns=cols)
@@ -229,7 +224,7 @@ def _submit_and_collect(client, study, jobs, store, progress, on_row):
     from distributed import as_completed
     from tqdm import tqdm
 
-    from .study_worker import FmuShipment, empty_row, run_sample
+    from .worker import FmuShipment, empty_row, run_sample
     blobs = {_sha256(p): (name, Path(p).read_bytes()) for name, p in study.fmu_files.items()}
     client.register_plugin(FmuShipment(blobs), name="cosim-fmus-" + "-".join(
         sorted(d[:12] for d in blobs)))

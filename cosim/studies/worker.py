@@ -11,10 +11,12 @@ from pathlib import Path
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import fmu_instance, sampling
-from .errors import is_user_error
-from .runner import merge, run_scenario
-from .scenario import Scenario
+from ..analysis.runs import run_scenario
+from ..engine import instance
+from ..errors import CosimError
+from ..setup.parameters import merge
+from ..setup.scenario import Scenario
+from . import sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "n_shifts", "n_unsettled", "hold_at_limit_max", "hold_u_tv_mean")
@@ -55,7 +57,7 @@ _WORKER_FMUS = {}  # sha256 of an FMU file -> its path on this worker
 
 class FmuShipment(WorkerPlugin):
     """Writes the study's FMUs into the worker's local directory and extracts
-    each once (fmu_instance.load caches per process). The scheduler keeps the
+    each once (cosim.engine.instance.load caches per process). The scheduler keeps the
     plugin, so workers that join or restart later get the FMUs too."""
 
     idempotent = True
@@ -72,7 +74,7 @@ class FmuShipment(WorkerPlugin):
                 tmp = path.with_suffix(".tmp")
                 tmp.write_bytes(data)
                 os.replace(tmp, path)
-            fmu_instance.load(path)
+            instance.load(path)
             _WORKER_FMUS[digest] = path
 
 
@@ -110,9 +112,7 @@ def run_sample(job):
                 row["status"], row["error"] = "diverged", f"non-finite values in {', '.join(bad)}"
             else:
                 row.update(run_metrics(frame, summary))
-    except Exception as exc:
-        if not is_user_error(exc):
-            raise
+    except CosimError as exc:
         row["status"], row["error"] = "failed", str(exc)
     row["wall_time"] = time.perf_counter() - t0
     return row

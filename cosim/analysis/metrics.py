@@ -161,3 +161,24 @@ def run_metrics(t, x, xr, edges, u=None, i=None, V_bat=None, u_max=1.0, delay=HO
         i = np.asarray(i, float)
         out["electrical_energy"] = float(V_bat * np.sum(held * 0.5 * (i[1:] + i[:-1]) * dt))
     return out
+
+
+def summarise(frame, scen, parameters):
+    """Per-step, hold-phase and whole-run metrics of a trace (a DataFrame with the
+    master's columns) of scenario ``scen`` run with ``parameters``."""
+    t = frame["time"].to_numpy()
+    x = frame["plant.x"].to_numpy()
+    xr = frame["reference.x_ref"].to_numpy()
+    # an edge exactly at the last sample still ends the segment before it
+    edges = scen.reference.edges(t[-1] + 0.5 * (t[1] - t[0]))
+    plant = parameters.get("plant", {})
+    u_max = parameters.get("controller", {}).get("u_max", 1.0)
+    summary = {"steps": step_metrics(t, x, xr, edges, x_initial=plant.get("x0", x[0]))}
+    if "controller.u" in frame:
+        u = frame["controller.u"].to_numpy()
+        summary["hold"] = hold_metrics(t, u, edges, u_max=u_max)
+        summary["run"] = run_metrics(
+            t, x, xr, edges, u=u, i=frame["plant.i"].to_numpy() if "plant.i" in frame else None,
+            V_bat=plant.get("V_bat"), u_max=u_max)
+    return summary
+

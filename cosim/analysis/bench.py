@@ -3,11 +3,11 @@
 Measured side by side in one process, repetitions interleaved so a change in
 machine load hits every contender alike:
 
-- (a) master:   our fmpy-based master with the two FMUs (cosim.master);
+- (a) master:   our fmpy-based master with the two FMUs (cosim.engine.master);
 - (b) libcosim: OSP libcosim (libcosimpy) running the same FMUs and
-                connections at the same step;
+                connections at the same step (cosim.engine.libcosim);
 - (c) bare:     the same model code (shiftact) stepped directly in Python, no
-                FMI in between: the floor for Python FMUs.
+                FMI in between (cosim.analysis.oracle): the floor for Python FMUs.
 
 Times exclude start-up (loading, instantiation, initialization). Each is
 measured as wall-clock time (what the targets are about) and as this process's
@@ -15,8 +15,7 @@ CPU time, which a busy shared machine disturbs far less. The bare loop
 reproduces the master's Gauss-Seidel data flow exactly, so its trajectory is
 bit-identical to (a)'s, which is checked on every run.
 
-Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--json]``
-(or ``python -m cosim.bench ...``).
+Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--json]``.
 """
 
 import importlib.util
@@ -30,10 +29,11 @@ import time
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
-from . import fmus, scenario as scenario_mod, system as system_mod
-from .master import CoSimulation, steps_for
-from .results import Recorder
-from .runner import merge
+from ..engine import libcosim
+from ..engine.recording import Recorder
+from ..errors import UsageError
+from ..setup.experiment import prepare
+from .oracle import closed_loop
 
 SCENARIO = "bench"
 CONTROLLER = "ftac"
@@ -43,104 +43,65 @@ TARGET_RTF = 50.0
 TARGET_RATIO_BARE = 1.5
 
 
-class Setup:
-    """The bench scenario, system, parameters and built FMUs, resolved once."""
+def _timed(obj, names, acc, key):
+    """Wrap the methods ``names`` of ``obj`` with a timer summing into acc[key]."""
+    clock = time.perf_counter
+    for name in names:
+        fn = getattr(obj, name)
 
-    def __init__(self, stop_time=None):
-        self.scenario = scenario_mod.load(SCENARIO)
-        self.system = system_mod.load(None, CONTROLLER)
-        preset = {"controller": system_mod.CONTROLLERS[CONTROLLER][1]}
-        self.params = merge(preset, self.scenario.parameters)
-        self.stop = self.scenario.stop_time if stop_time is None else float(stop_time)
-        self.step = self.scenario.step
-        self.n = steps_for(0.0, self.stop, self.step)
-        self.paths = fmus.ensure(sorted(set(self.system.components.values())))
-
-    def simulation(self):
-        return CoSimulation(self.system, self.paths, self.scenario, self.params)
+        def call(*args, fn=fn):
+            t0 = clock()
+            out = fn(*args)
+            acc[key] += clock() - t0
+            return out
+        setattr(obj, name, call)
 
 
 # ---- (a) our master --------------------------------------------------------
 def run_master(setup, instrument=False):
-    """((wall, CPU) stepping seconds, trace rows, FMI-call seconds or None, parameters)."""
+    """((wall, CPU) stepping seconds, trace rows, FMI-call seconds or None, parameters).
+
+    ``setup`` is the bench's Experiment (cosim.setup.experiment)."""
     sim = setup.simulation()
-    fmi = [0.0] if instrument else None
+    fmi = {"fmi": 0.0}
     try:
-        if instrument:
-            _instrument(sim, fmi)
+        if instrument:  # every FMU call: doStep and each port's get/set
+            for comp, iport, _, oport, _ in sim.stages:
+                if comp.guid is not None:
+                    _timed(comp, ["do_step"], fmi, "fmi")
+                    _timed(oport, ["get"], fmi, "fmi")
+                    if iport:
+                        _timed(iport, ["set"], fmi, "fmi")
         rec = Recorder(sim.columns, None, keep=True)
-        res = sim.run(setup.stop, setup.step, rec)
+        res = sim.run(setup.stop_time, setup.step, [rec])
         if res.status != "ok":
             raise RuntimeError(f"master run {res.status}: {res.reason}")
         return ((res.stepping_time, res.stepping_cpu_time), rec.frame(),
-                (fmi[0] if fmi else None), res.parameters)
+                (fmi["fmi"] if instrument else None), res.parameters)
     finally:
         sim.close()
 
 
-def _instrument(sim, acc):
-    """Wrap each instance's doStep and each port's get/set with a timer summing into acc[0]."""
-    clock = time.perf_counter
-
-    def timed(fn):
-        def call(*args):
-            t0 = clock()
-            out = fn(*args)
-            acc[0] += clock() - t0
-            return out
-        return call
-
-    for fi in sim.instances.values():
-        fi.do_step = timed(fi.do_step)
-    for _, port, _ in sim.out_ports:
-        port.get = timed(port.get)
-    for _, port, _ in sim.in_ports:
-        if port:
-            port.set = timed(port.set)
-
-
 # ---- (c) the model code, no FMI ---------------------------------------------
 def run_bare(setup, parameters, timers=None):
-    """(wall, CPU) stepping seconds and the plant's x trace of the Gauss-Seidel loop
-    without FMI.
+    """(wall, CPU) stepping seconds and the plant's x trace of the plain closed
+    loop (cosim.analysis.oracle), the master's Gauss-Seidel data flow without FMI.
 
-    Same data flow as the master: the controller samples the plant outputs and
-    the sources at t_k, the plant then holds the duty over [t_k, t_k+1]. With
-    ``timers`` (a dict), time spent in the plant and the controller is summed
-    into timers["plant"] and timers["controller"].
+    With ``timers`` (a dict), time spent in the plant and the controller is
+    summed into timers["plant"] and timers["controller"].
     """
-    scen, h, n = setup.scenario, setup.step, setup.n
     plant = ActuatorPlant(parameters["plant"])
     law = FTACLaw(parameters["controller"])
-    reference, disturbance = scen.reference, scen.disturbance
-    out = plant.outputs()
-    xs = [out["x"]]
+    if timers is not None:
+        timers.update(plant=0.0, controller=0.0)
+        _timed(plant, ["step", "outputs"], timers, "plant")
+        _timed(law, ["compute", "adapt"], timers, "controller")
+    xs = []
+    record = xs.append
     clock = time.perf_counter
     t0, cpu0 = clock(), time.process_time()
-    if timers is None:
-        for k in range(n):
-            t = k * h
-            xr, xr1, xr2 = reference(t)
-            u = law.compute(xr, xr1, xr2, out["x"], out["v"], out["a"])
-            law.adapt(h)
-            plant.step(u, disturbance(t), h)
-            out = plant.outputs()
-            xs.append(out["x"])
-    else:
-        tp = tc = 0.0
-        for k in range(n):
-            t = k * h
-            xr, xr1, xr2 = reference(t)
-            c0 = clock()
-            u = law.compute(xr, xr1, xr2, out["x"], out["v"], out["a"])
-            law.adapt(h)
-            c1 = clock()
-            plant.step(u, disturbance(t), h)
-            out = plant.outputs()
-            tp += clock() - c1
-            tc += c1 - c0
-            xs.append(out["x"])
-        timers["plant"], timers["controller"] = tp, tc
+    closed_loop(setup.scenario, plant, law, setup.steps, setup.step,
+                lambda t, out: record(out["x"]))
     return (clock() - t0, time.process_time() - cpu0), xs
 
 
@@ -149,68 +110,36 @@ def run_libcosim(setup, parameters):
     """(wall, CPU) stepping seconds (first step, which initializes, excluded), the
     number of steps timed, and the final plant.x.
 
-    The master's sources enter as libcosim overrides, re-applied only when
-    they change (the bench reference is piecewise constant). libcosim's fixed-step
+    The sources enter as libcosim overrides, re-applied only when they change
+    (the bench reference is piecewise constant). libcosim's fixed-step
     algorithm is Jacobi-type (all components step from the same values), so its
     trajectory is close to, not identical with, the Gauss-Seidel one of (a).
     """
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
-    h_ns = round(setup.step * 1e9)
-    ex = CosimExecution.from_step_size(h_ns)
-    index, vrs = {}, {}
-    for inst, fmu in setup.system.components.items():
-        index[inst] = ex.add_local_slave(CosimLocalSlave(str(setup.paths[fmu]), inst))
-        vrs[inst] = {v.name.decode(): v.reference for v in ex.slave_variables(index[inst])}
-    for inst, values in parameters.items():
-        for name, value in values.items():
-            ex.real_initial_value(index[inst], vrs[inst][name], float(value))
-    feeds = []   # (source signal, slave index, value reference)
-    for src, dst in setup.system.connections:
-        d_inst, d_var = dst.split(".", 1)
-        if src in scenario_mod.SOURCE_SIGNALS:
-            feeds.append((src, index[d_inst], vrs[d_inst][d_var]))
-        else:
-            s_inst, s_var = src.split(".", 1)
-            ex.connect_real_variables(index[s_inst], vrs[s_inst][s_var], index[d_inst],
-                                      vrs[d_inst][d_var])
-    manipulator = CosimManipulator.create_override()
-    observer = CosimObserver.create_last_value()
-    ex.add_manipulator(manipulator)
-    ex.add_observer(observer)
-
-    def apply_sources(t):
-        values = setup.scenario.sources(t)
-        for src, slave, vr in feeds:
-            manipulator.slave_real_values(slave, [vr], [values[src]])
-
-    # Runs of steps with unchanged sources: one override and one multi-step call each.
-    runs, last = [], None
-    for k in range(setup.n):
-        cur = tuple(setup.scenario.sources(k * setup.step).values())
-        if cur != last:
-            runs.append([k, 0])
-            last = cur
-        runs[-1][1] += 1
-    apply_sources(0.0)
-    if not ex.step(1):
-        raise RuntimeError("libcosim: the first step failed")
-    runs[0][0] += 1
-    runs[0][1] -= 1
-    t0, cpu0 = time.perf_counter(), time.process_time()
-    for k, count in runs:
-        if count:
-            apply_sources(k * setup.step)
-            if not ex.step(count):
-                raise RuntimeError(f"libcosim: stepping failed after t = {k * setup.step} s")
-    elapsed = (time.perf_counter() - t0, time.process_time() - cpu0)
-    x_final = observer.last_real_values(index["plant"], [vrs["plant"]["x"]])[0]
-    return elapsed, (setup.n - 1), x_final
+    run = libcosim.Execution(setup.fmu_files(), setup.scenario.components(),
+                             setup.system.connections, parameters, setup.step)
+    try:
+        h, n = setup.step, setup.steps
+        # Runs of steps with unchanged sources: one override and one multi-step call each.
+        runs, last = [], None
+        for k in range(n):
+            cur = run.source_values(k * h)
+            if cur != last:
+                runs.append([k, 0])
+                last = cur
+            runs[-1][1] += 1
+        run.apply_sources(0.0)
+        run.step(1, 0.0)
+        runs[0][0] += 1
+        runs[0][1] -= 1
+        t0, cpu0 = time.perf_counter(), time.process_time()
+        for k, count in runs:
+            if count:
+                run.apply_sources(k * h)
+                run.step(count, k * h)
+        elapsed = (time.perf_counter() - t0, time.process_time() - cpu0)
+        return elapsed, (n - 1), run.outputs("plant", ["x"])[0]
+    finally:
+        run.close()
 
 
 # ---- the FMI call floor -----------------------------------------------------------
@@ -220,8 +149,7 @@ def call_floor(setup, calls=20000):
     included): the floor under each of the master's 6 FMI calls per step."""
     sim = setup.simulation()
     try:
-        for inst, fi in sim.instances.items():
-            fi.initialize(0.0, setup.stop, sim.parameters[inst])
+        sim.initialize(0.0, setup.stop_time)
         fi = sim.instances["controller"]
         out = {}
         for label, names in (("get_1", fi.names("output")[:1]), ("get_all", fi.names("output"))):
@@ -255,11 +183,10 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
     """Run (a), (b), (c) interleaved ``reps`` times; returns the report dict."""
     say = progress or (lambda msg: None)
     if with_libcosim and importlib.util.find_spec("libcosimpy") is None:
-        from .errors import UsageError
         raise UsageError("libcosimpy is not installed (the test extra has it): "
                          "pip install libcosimpy, or run with --no-libcosim")
-    setup = Setup(stop_time)
-    sim_time, n = setup.stop, setup.n
+    setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time)
+    sim_time, n = setup.stop_time, setup.steps
     times = {"master": [], "libcosim": [], "bare": []}
     x_lib = None
     for r in range(reps):
@@ -372,7 +299,6 @@ def add_arguments(p):
 
 def run(args):
     if args.reps < 1:
-        from .errors import UsageError
         raise UsageError(f"--reps must be at least 1, got {args.reps}")
     reps, stop = (1, SHORT_STOP) if args.short else (args.reps, args.stop_time)
     tty = sys.stderr.isatty()
@@ -383,13 +309,3 @@ def run(args):
         print("\r" + " " * 54 + "\r", end="", file=sys.stderr, flush=True)
     print(json.dumps(report, indent=2) if args.json else format_report(report))
     return 0
-
-
-def main(argv=None):
-    """``python -m cosim.bench ARGS`` is ``cosim bench ARGS`` (same errors and exit codes)."""
-    from .cli import main as cli_main
-    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,19 +1,24 @@
 """Scenarios: the reference trajectory, the disturbance and parameter overrides,
-read from TOML files a user can copy and edit."""
+read from TOML files a user can copy and edit. A scenario enters a run as two
+in-process source components, ``reference`` and ``disturbance``, wired by the
+system's connections like any FMU."""
 
 from pathlib import Path
 
 from shiftact.reference import Ramp, Square, StepForce, no_force
+
+from ..engine.source import Source
+from ..errors import CosimError
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 
-class ScenarioError(ValueError):
+class ScenarioError(CosimError, ValueError):
     pass
 
 
@@ -53,15 +58,18 @@ class Scenario:
         self.parameters = {k: dict(v) for k, v in data.get("parameters", {}).items()}
         self.data = data
 
-    def sources(self, t):
-        """Master-side signals at time t, keyed 'instance.variable'."""
-        xr, xr1, xr2 = self.reference(t)
-        return {"reference.x_ref": xr, "reference.x_ref_dot": xr1,
-                "reference.x_ref_ddot": xr2, "disturbance.F": self.disturbance(t)}
+    def components(self):
+        """{instance: Source} of the scenario's signals (SOURCES' names and outputs)."""
+        disturbance = self.disturbance
+        return {"reference": Source("reference", "scenario reference", SOURCES["reference"],
+                                    self.reference),
+                "disturbance": Source("disturbance", "scenario disturbance",
+                                      SOURCES["disturbance"], lambda t: (disturbance(t),))}
 
 
-SOURCE_SIGNALS = ("reference.x_ref", "reference.x_ref_dot", "reference.x_ref_ddot",
-                  "disturbance.F")
+# The scenario's source components and their outputs.
+SOURCES = {"reference": ("x_ref", "x_ref_dot", "x_ref_ddot"), "disturbance": ("F",)}
+SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCES.items() for out in outs)
 
 
 def read_toml(path, error, what):

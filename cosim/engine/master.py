@@ -1,0 +1,179 @@
+"""Fixed-step co-simulation master over components with the FMI 2.0 CS
+interface: FMU instances (fmpy) and in-process sources.
+
+Row k of the trace holds, at t_k = t_0 + k h, every component output readable
+at t_k (after the doStep that ended there), which is the usual FMI master
+convention: a sampled controller's ``u`` in row k is the duty the plant held
+over [t_{k-1}, t_k]. A source's outputs after the step that ended at t_k are
+its signals at t_k.
+
+One loop over stages serves both orders; they differ only in which values a
+stage reads:
+- gauss-seidel: the values as they are now, so each component reads the
+  outputs its predecessors in the execution order just produced (controller
+  then plant: the duty computed from the samples at t_k drives the plant over
+  [t_k, t_{k+1}]; sources step last, so everyone reads their values at t_k);
+- jacobi: the values of t_k, copied before the first stage.
+
+Recording, pacing and progress are observers of the loop: each gets
+begin(t_0, h, n, values) once, observe(t_k, values) after every step and end()
+when the loop stops, however it stops.
+"""
+
+import math
+import operator
+import time
+
+from ..errors import CosimError
+from .instance import FmuError
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class MasterError(CosimError, ValueError):
+    """The run cannot start: bad step, time, algorithm or connection."""
+
+
+class RunResult:
+    def __init__(self):
+        self.status = "not started"
+        self.reason = None
+        self.steps_done = 0
+        self.wall_time = 0.0       # s, initialization included
+        self.stepping_time = 0.0   # s, the stepping loop only
+        self.stepping_cpu_time = 0.0   # s of this process's CPU in the loop (load-robust)
+        self.guids = {}
+        self.parameters = {}
+        self.realtime = None   # pacing report of a --realtime run
+
+
+def _gather(idx):
+    """vals -> the values at the indices idx, as a tuple (itemgetter of one index
+    would return a bare value)."""
+    if len(idx) == 1:
+        i = idx[0]
+        return lambda vals: (vals[i],)
+    return operator.itemgetter(*idx)
+
+
+def steps_for(start, stop, h):
+    if not (h > 0 and math.isfinite(h)):
+        raise MasterError(f"step must be a positive number of seconds, got {h!r}")
+    if not stop > start:
+        raise MasterError(f"stop time {stop!r} must be after the start time {start!r}")
+    n = round((stop - start) / h)
+    if abs(n * h - (stop - start)) > 1e-9 * max(1.0, stop):
+        raise MasterError(f"stop time {stop!r} is not a whole number of steps of {h!r} s")
+    return n
+
+
+class CoSimulation:
+    """Components wired by connections, ready to step.
+
+    ``components`` ({instance: Component}) gives the trace's column order and
+    is owned from here on (closed by close(), or at once if wiring fails);
+    ``order`` the execution order (default: the same); ``parameters``
+    ({instance: {name: value}}) are applied as they are: they were merged and
+    checked against the model descriptions before (cosim.setup.experiment).
+    """
+
+    def __init__(self, components, connections, parameters, algorithm="gauss-seidel",
+                 order=None):
+        self.instances = dict(components)
+        try:
+            if algorithm not in ALGORITHMS:
+                raise MasterError(f"unknown algorithm {algorithm!r} (have: {', '.join(ALGORITHMS)})")
+            self.algorithm = algorithm
+            self.parameters = parameters
+            self._wire(connections, list(order or self.instances))
+        except Exception:
+            self.close()
+            raise
+
+    def _wire(self, connections, order):
+        # Every output gets a slot in one flat list, in column order; inputs are
+        # read from slots by index.
+        self.columns, out_ports = [], {}
+        for inst, comp in self.instances.items():
+            outs = comp.names("output")
+            out_ports[inst] = (comp.port(outs), len(self.columns))
+            self.columns += [f"{inst}.{n}" for n in outs]
+        slot = {c: i for i, c in enumerate(self.columns)}
+        wiring = {inst: ([], []) for inst in self.instances}
+        for src, dst in connections:
+            if src not in slot:
+                raise MasterError(f"{src} is not an output")
+            inst, var = dst.split(".", 1)
+            if inst not in self.instances:
+                raise MasterError(f"connection target {dst!r} is not a component input")
+            wiring[inst][0].append(var)
+            wiring[inst][1].append(slot[src])
+        # (component, input port or None, input slots, output port, first output slot)
+        self.stages = []
+        for inst in order:
+            comp, (names, idx) = self.instances[inst], wiring[inst]
+            oport, base = out_ports[inst]
+            self.stages.append((comp, comp.port(names) if names else None, idx, oport, base))
+
+    def close(self):
+        for comp in self.instances.values():
+            comp.close()
+
+    def initialize(self, start_time, stop_time):
+        for inst, comp in self.instances.items():
+            comp.initialize(start_time, stop_time, self.parameters.get(inst, {}))
+
+    def run(self, stop_time, step, observers=(), start_time=0.0):
+        """Step from start to stop. Never raises on an FMU failure: the result
+        says where and why it stopped."""
+        n = steps_for(start_time, stop_time, step)
+        res = RunResult()
+        res.guids = {inst: c.guid for inst, c in self.instances.items() if c.guid is not None}
+        res.parameters = self.parameters
+        t_wall = time.perf_counter()
+        try:
+            self.initialize(start_time, stop_time)
+        except FmuError as exc:
+            res.status, res.reason = "failed", f"initialization: {exc}"
+            res.wall_time = time.perf_counter() - t_wall
+            return res
+        vals = [0.0] * len(self.columns)
+        for _, _, _, oport, base in self.stages:
+            vals[base:base + oport.n] = oport.get()
+        # stages bound once: (set inputs, gather them, step, get outputs, output slots)
+        stages = [(iport.set if iport else None, _gather(idx) if idx else None, comp.do_step,
+                   oport.get, base, base + oport.n)
+                  for comp, iport, idx, oport, base in self.stages]
+        jacobi = self.algorithm == "jacobi"
+        for obs in observers:
+            obs.begin(start_time, step, n, vals)
+        observe = [obs.observe for obs in observers]
+        res.status = "running"
+        done = 0
+        t_loop, cpu_loop = time.perf_counter(), time.process_time()
+        try:
+            for k in range(n):
+                t = start_time + k * step
+                read = list(vals) if jacobi else vals
+                for set_in, gather, do_step, get_out, lo, hi in stages:
+                    if set_in:
+                        set_in(gather(read))
+                    do_step(t, step)
+                    vals[lo:hi] = get_out()
+                t_next = start_time + (k + 1) * step
+                for f in observe:
+                    f(t_next, vals)
+                done = k + 1
+            res.status = "ok"
+        except FmuError as exc:
+            res.status, res.reason = "failed", str(exc)
+        except KeyboardInterrupt:
+            res.status, res.reason = "interrupted", "interrupted by the user"
+        finally:
+            res.steps_done = done
+            for obs in observers:
+                obs.end()
+            res.stepping_time = time.perf_counter() - t_loop
+            res.stepping_cpu_time = time.process_time() - cpu_loop
+            res.wall_time = time.perf_counter() - t_wall
+        return res

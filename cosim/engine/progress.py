@@ -1,0 +1,22 @@
+"""A progress line on stderr, as an observer of the master's loop: about 50
+updates per run, cleared when the loop stops."""
+
+import sys
+
+
+class Progress:
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.n = self.every = self.k = 0
+
+    def begin(self, t0, step, steps, values):
+        self.n, self.every, self.k = steps, max(1, steps // 50), 0
+
+    def observe(self, t, values):
+        self.k += 1
+        if self.k % self.every == 0:
+            print(f"\r  {100 * self.k // self.n:3d}%  t = {t:8.3f} s", end="",
+                  file=self.stream, flush=True)
+
+    def end(self):
+        print("\r" + " " * 40 + "\r", end="", file=self.stream, flush=True)

@@ -1,0 +1,111 @@
+"""One run, resolved and checked before anything is instantiated: the
+scenario and its source components, the system, the FMU files, every
+connection and the full parameter set (cosim.setup.parameters).
+
+``prepare`` is the only way from user input (scenario, --controller,
+--system, --set, --stop-time, --step, --algorithm) to something the master
+can run; every command that simulates goes through it.
+"""
+
+from pathlib import Path
+
+from ..engine import instance
+from ..engine.master import CoSimulation, steps_for
+from ..errors import UsageError
+from . import fmus, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
+
+
+class Experiment:
+    """A checked run: ``components()`` instantiates, ``simulation()`` wires."""
+
+    def __init__(self, scenario, system, fmu_paths, descriptions, parameters, stop_time, step,
+                 algorithm, controller):
+        self.scenario, self.system, self.fmu_paths = scenario, system, fmu_paths
+        self.descriptions = descriptions   # instance -> model description (sources too)
+        self.parameters = parameters       # FMU instance -> full parameter set
+        self.stop_time, self.step, self.algorithm = stop_time, step, algorithm
+        self.controller = controller
+        self.steps = steps_for(0.0, stop_time, step)
+
+    def components(self):
+        """{instance: Component}: the scenario's sources, then the FMU instances."""
+        comps = self.scenario.components()
+        try:
+            for inst, path in self.fmu_files().items():
+                comps[inst] = instance.FmuInstance(inst, path)
+        except Exception:
+            for comp in comps.values():
+                comp.close()
+            raise
+        return comps
+
+    def fmu_files(self):
+        """{FMU instance: .fmu path}."""
+        return {inst: self.fmu_paths[fmu] for inst, fmu in self.system.components.items()}
+
+    def order(self):
+        """Execution order: the system's, then the sources, so that in Gauss-Seidel
+        every component reads the sources' values of t_k during step k."""
+        return list(self.system.components) + list(scenario_mod.SOURCES)
+
+    def simulation(self):
+        return CoSimulation(self.components(), self.system.connections, self.parameters,
+                            self.algorithm, self.order())
+
+
+def resolve_fmus(system):
+    """FMU name -> file: a value ending in .fmu is a file (relative to the system
+    file's folder), used as it is; any other is one of ours, built if needed."""
+    names = sorted(set(system.components.values()))
+    ours = [n for n in names if not n.endswith(".fmu")]
+    paths = fmus.ensure(ours)
+    base = Path(system.source).parent
+    paths.update({n: base / n for n in names if n.endswith(".fmu")})
+    return paths
+
+
+def check_connections(connections, descriptions, fmu_instances):
+    """Every connection from an output to an FMU instance's input."""
+    for src, dst in connections:
+        inst, var = src.split(".", 1)
+        instance.lookup(inst, descriptions[inst], var, ("output",))
+        inst, var = dst.split(".", 1)
+        if inst not in fmu_instances:
+            raise params_mod.ParameterError(f"connection target {dst!r} is not a component input")
+        instance.lookup(inst, descriptions[inst], var, ("input",))
+
+
+def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_time=None,
+            step=None, algorithm="gauss-seidel", fmu_paths=None):
+    """The Experiment of a scenario (name, .toml, Scenario or .ssp package).
+
+    ``system_file`` may be a TOML or an .ssp (its system and parameter values,
+    with the scenario's signals, timing and parameters on top). With a package,
+    ``controller`` is not used: the package names its controller. ``fmu_paths``
+    ({FMU name: path}) skips the build check (study workers).
+    """
+    if ssp.is_ssp(scenario) and system_file:
+        raise UsageError("an .ssp package is the whole experiment: give no --system with it")
+    package_file = scenario if ssp.is_ssp(scenario) else system_file
+    package = ssp.SspSystem(package_file) if ssp.is_ssp(package_file) else None
+    if isinstance(scenario, scenario_mod.Scenario):
+        scen = scenario
+    else:
+        scen = package.scenario() if ssp.is_ssp(scenario) else scenario_mod.load(scenario)
+    if package:  # the package's FMUs and parameter values, no controller preset
+        system, paths = package.system()
+        first = package.component_parameters()
+        controller = None
+    else:
+        system = system_mod.load(system_file, controller)
+        first = params_mod.preset(system, controller)
+        paths = fmu_paths or resolve_fmus(system)
+    descriptions = {inst: comp.md for inst, comp in scen.components().items()}
+    descriptions.update({inst: instance.load(paths[fmu])[0]
+                         for inst, fmu in system.components.items()})
+    check_connections(system.connections, descriptions, system.components)
+    given = params_mod.merge(first, scen.parameters, overrides or {})
+    full = params_mod.full_set(given, descriptions, system.components)
+    return Experiment(scen, system, paths, descriptions, full,
+                      scen.stop_time if stop_time is None else float(stop_time),
+                      scen.step if step is None else float(step), algorithm, controller)

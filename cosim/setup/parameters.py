@@ -1,0 +1,59 @@
+"""The parameter pipeline: the layers of a run's parameter values merged once,
+then checked once against the model descriptions, before anything is
+instantiated. What comes out is the full set the master applies as it is.
+
+Layers, later ones win: the controller preset (--controller), the system's
+values (an SSP package), the scenario's [parameters], --set overrides.
+"""
+
+from ..engine.instance import lookup, start_values
+from ..errors import CosimError, UsageError
+from .system import CONTROLLERS
+
+
+class ParameterError(CosimError, ValueError):
+    """Parameter values for an instance the system does not have."""
+
+
+def parse_set(items):
+    """['controller.k2=150', ...] -> {'controller': {'k2': 150.0}}."""
+    out = {}
+    for item in items or []:
+        target, sep, value = item.partition("=")
+        inst, dot, name = target.partition(".")
+        if not sep or not dot or not inst or not name:
+            raise UsageError(f"--set expects instance.parameter=VALUE, got {item!r}")
+        try:
+            out.setdefault(inst, {})[name] = float(value)
+        except ValueError:
+            raise UsageError(f"--set {target}: {value!r} is not a number") from None
+    return out
+
+
+def merge(*layers):
+    out = {}
+    for layer in layers:
+        for inst, params in layer.items():
+            out.setdefault(inst, {}).update(params)
+    return out
+
+
+def preset(system, controller):
+    """The --controller preset's values, on the system's controller instance."""
+    if controller is None or "controller" not in system.components:
+        return {}
+    return {"controller": dict(CONTROLLERS[controller][1])}
+
+
+def full_set(given, descriptions, instances):
+    """{instance: {name: value}} for each of ``instances``: its start values
+    overridden by ``given``, every given name checked against
+    ``descriptions`` ({instance: model description}) to be a parameter."""
+    unknown = set(given) - set(descriptions)
+    if unknown:
+        raise ParameterError(f"parameters for unknown instance(s): {', '.join(sorted(unknown))}")
+    for inst, values in given.items():
+        for name in values:
+            lookup(inst, descriptions[inst], name, ("parameter",))
+    return {inst: dict(start_values(descriptions[inst]), **given.get(inst, {}))
+            for inst in instances}

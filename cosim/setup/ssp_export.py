@@ -1,0 +1,124 @@
+"""SSP 1.0 export: a system and a scenario as one self-contained ``.ssp``.
+
+The package holds SystemStructure.ssd with the controller, plant and a
+ReferenceSource component (the scenario's reference and disturbance as an
+FMU), their connectors and connections, every parameter value inline, the
+default experiment (start, stop, and the step as the OSP FixedStepAlgorithm
+annotation that libcosim reads), and the FMUs under resources/.
+"""
+
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from shiftact import reference as reference_mod
+
+from ..engine.instance import load
+from . import experiment as experiment_mod, fmus
+from .ssp import NS, SOURCE_FMU, SOURCE_INSTANCE, SOURCE_OUTPUTS, SSD_NAME, SspError
+
+_UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _q(tag):
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+def _num(x):
+    return repr(float(x))
+
+
+def _variables(md, causalities):
+    return [v for v in md.modelVariables if v.causality in causalities and v.type == "Real"]
+
+
+def _component(elements, inst, fmu_name, md, params):
+    comp = ET.SubElement(elements, _q("ssd:Component"), {
+        "name": inst, "type": "application/x-fmu-sharedlibrary",
+        "source": f"resources/{fmu_name}.fmu"})
+    conns = ET.SubElement(comp, _q("ssd:Connectors"))
+    for v in _variables(md, ("input", "output")):
+        c = ET.SubElement(conns, _q("ssd:Connector"), {"name": v.name, "kind": v.causality})
+        ET.SubElement(c, _q("ssc:Real"), {"unit": v.unit} if v.unit else {})
+    bindings = ET.SubElement(comp, _q("ssd:ParameterBindings"))
+    binding = ET.SubElement(bindings, _q("ssd:ParameterBinding"))
+    values = ET.SubElement(binding, _q("ssd:ParameterValues"))
+    pset = ET.SubElement(values, _q("ssv:ParameterSet"), {"version": "1.0", "name": inst})
+    plist = ET.SubElement(pset, _q("ssv:Parameters"))
+    for v in _variables(md, ("parameter",)):
+        p = ET.SubElement(plist, _q("ssv:Parameter"), {"name": v.name})
+        ET.SubElement(p, _q("ssv:Real"), dict(value=_num(params.get(v.name, v.start)),
+                                              **({"unit": v.unit} if v.unit else {})))
+
+
+def _units(root, mds):
+    units = {u.name: u for md in mds for u in md.unitDefinitions}
+    if not units:
+        return
+    node = ET.SubElement(root, _q("ssd:Units"))
+    for name in sorted(units):
+        b = units[name].baseUnit
+        u = ET.SubElement(node, _q("ssc:Unit"), {"name": name})
+        attrs = {k: str(getattr(b, k)) for k in _UNIT_EXPONENTS if b and getattr(b, k)}
+        if b and b.factor != 1.0:
+            attrs["factor"] = _num(b.factor)
+        if b and b.offset != 0.0:
+            attrs["offset"] = _num(b.offset)
+        ET.SubElement(u, _q("ssc:BaseUnit"), attrs)
+
+
+def build_ssd(system, scenario, parameters, mds):
+    """The SystemStructureDescription element for ``system`` plus a ReferenceSource.
+
+    ``mds`` maps FMU name -> model description; ``parameters`` instance -> values.
+    """
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {
+        "version": "1.0", "name": f"shift_actuator_{scenario.name}",
+        "generationTool": "cosim export-ssp"})
+    sysnode = ET.SubElement(root, _q("ssd:System"), {
+        "name": "shift_actuator", "description": scenario.description or scenario.name})
+    elements = ET.SubElement(sysnode, _q("ssd:Elements"))
+    components = dict(system.components)
+    components[SOURCE_INSTANCE] = SOURCE_FMU  # last: in Gauss-Seidel order it samples at t_k
+    source_params = reference_mod.to_parameters(scenario.reference, scenario.disturbance)
+    for inst, fmu_name in components.items():
+        params = source_params if inst == SOURCE_INSTANCE else parameters.get(inst, {})
+        _component(elements, inst, fmu_name, mds[fmu_name], params)
+    connections = ET.SubElement(sysnode, _q("ssd:Connections"))
+    from_source = {sig: f"{SOURCE_INSTANCE}.{out}" for out, sig in SOURCE_OUTPUTS.items()}
+    for src, dst in system.connections:
+        (se, sc), (ee, ec) = from_source.get(src, src).split(".", 1), dst.split(".", 1)
+        ET.SubElement(connections, _q("ssd:Connection"), {
+            "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+    _units(root, [mds[f] for f in set(components.values())])
+    exp = ET.SubElement(root, _q("ssd:DefaultExperiment"),
+                        {"startTime": "0.0", "stopTime": _num(scenario.stop_time)})
+    ann = ET.SubElement(ET.SubElement(exp, _q("ssd:Annotations")), _q("ssc:Annotation"),
+                        {"type": "com.opensimulationplatform"})
+    algo = ET.SubElement(ann, _q("osp:Algorithm"))
+    ET.SubElement(algo, _q("osp:FixedStepAlgorithm"), {"baseStepSize": _num(scenario.step)})
+    return root
+
+
+def export(out_path, scenario, controller="ftac", system_file=None):
+    """Write ``out_path`` (.ssp) for the scenario and controller; returns the FMU names."""
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".ssp":
+        raise SspError(f"output file must end in .ssp, got {out_path.name}")
+    exp = experiment_mod.prepare(scenario, controller, system_file)
+    system = exp.system
+    found = dict(exp.fmu_paths, **fmus.ensure([SOURCE_FMU]))
+    names = sorted(found)
+    paths = {n: found[n] for n in names}
+    mds = {n: load(p)[0] for n, p in paths.items()}
+    root = build_ssd(system, exp.scenario, exp.parameters, mds)
+    ET.indent(root)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(out_path.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+        for name, path in paths.items():
+            zf.write(path, f"resources/{name}.fmu")
+    tmp.replace(out_path)
+    return names

@@ -1,0 +1,1 @@
+"""Studies: sweeps and Monte Carlo over many runs, on Dask."""
