@@ -90,15 +90,16 @@ def test_errors_is_a_leaf():
 
 
 def _heavy_after(code):
-    probe = (f"import sys, json\n{code}\n"
-             f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & {set(HEAVY)!r})))")
+    loaded = f"{{m.split('.')[0] for m in sys.modules}} & {set(HEAVY)!r}"
+    probe = f"import sys, json\n{code}\nprint(json.dumps(sorted({loaded})))"
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["describe", "ShiftActuatorPlant"]])
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"],
+                                  ["describe", "ShiftActuatorPlant"]])
 def test_light_commands_import_no_heavy_library(argv, fmu_paths):
     code = ("from cosim.cli import main\n"
             f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass")

@@ -18,7 +18,8 @@ def expected_files():
     for path in (REPO / "fmu_sources").rglob("*"):
         if path.is_file() and "__pycache__" not in path.parts:
             rel = path.relative_to(REPO / "fmu_sources")
-            out.add(rel.as_posix() if rel.parts[0] == "shiftact" else f"cosim/fmu_sources/{rel.as_posix()}")
+            wheel_dir = "" if rel.parts[0] == "shiftact" else "cosim/fmu_sources/"
+            out.add(wheel_dir + rel.as_posix())
     return out
 
 

@@ -13,7 +13,8 @@
    enter the trace, so the checksum holds for this platform's libm; a mismatch
    elsewhere should first be checked against test 2.
 2. The master's trace equals, bit for bit, the same model code stepped in
-   plain Python with the same Gauss-Seidel data flow (cosim.analysis.bench.run_bare over cosim.analysis.oracle):
+   plain Python with the same Gauss-Seidel data flow (cosim.analysis.bench.run_bare,
+   the oracle of cosim.analysis.oracle):
    the FMI layer transports values, it never alters them.
 """
 

@@ -240,7 +240,7 @@ def make_figures(data, fig_dir):
         return _stop(scenario_mod.load(name), data.stop_time)
 
     sl = _pick(data, "slope", MAIN)
-    win = zoom_windows(scenario_mod.load("slope"), stop("slope"))
+    win = figures.zoom_windows(scenario_mod.load("slope"), stop("slope"))
     add("slope", "Fig. 3: tracking of the slope signal (shipped defaults)",
         figures.tracking(sl, "Fig. 3: slope, tracking", win), "fig03_slope_tracking")
     add("slope", "Fig. 4: tracking error", figures.tracking_error(sl, "Fig. 4: slope, error", win),
@@ -252,14 +252,14 @@ def make_figures(data, fig_dir):
         figures.estimates(ad, "Fig. 6: slope, estimates"), "fig06_slope_estimates")
     sq = _pick(data, "square", MAIN)
     s_stop = stop("square")
-    win = [w for w in (zoom_windows(scenario_mod.load("square"), s_stop) + [(5.9, 6.5)])
+    win = [w for w in (figures.zoom_windows(scenario_mod.load("square"), s_stop) + [(5.9, 6.5)])
            if w[0] < s_stop]
     add("square", "Fig. 7: square wave with the disturbance at 6 s, tracking",
         figures.tracking(sq, "Fig. 7: square, tracking", win), "fig07_square_tracking")
     add("square", "Fig. 8: square wave, tracking error",
         figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
-    win = zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
+    win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
     for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
         tag = "" if preset == PRESETS[0][0] else "_paperset"
         add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
@@ -273,7 +273,7 @@ def make_figures(data, fig_dir):
             figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win), f"fig12_s1_error{tag}")
     be = _pick(data, "bench", MAIN)
     b_stop = stop("bench")
-    win = zoom_windows(scenario_mod.load("bench"), b_stop)
+    win = figures.zoom_windows(scenario_mod.load("bench"), b_stop)
     add("bench", "Fig. 14: bench, fork displacement over four shifts",
         figures.tracking(be, "Fig. 14: bench, fork displacement", win), "fig14_bench_tracking")
     add("bench", "Fig. 15: bench, fork force and motor torque",

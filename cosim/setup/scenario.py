@@ -3,6 +3,7 @@ read from TOML files a user can copy and edit. A scenario enters a run as two
 in-process source components, ``reference`` and ``disturbance``, wired by the
 system's connections like any FMU."""
 
+import inspect
 from pathlib import Path
 
 from shiftact.reference import Ramp, Square, StepForce, no_force
@@ -39,6 +40,15 @@ def _build(kind, table, registry, section):
         return registry[name](**table)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"bad [{section}] of type {name!r}: {exc}") from None
+
+
+def signal_table(signal):
+    """The scenario table ([reference] or [disturbance]) that builds ``signal``."""
+    if signal is no_force:
+        return {"type": "none"}
+    name, cls = next((n, c) for n, c in {**_REFERENCES, **_DISTURBANCES}.items()
+                     if type(signal) is c)
+    return {"type": name, **{a: getattr(signal, a) for a in inspect.signature(cls).parameters}}
 
 
 class Scenario:

@@ -17,7 +17,7 @@ from fmpy import read_model_description
 from shiftact import reference as reference_mod
 
 from . import system as system_mod
-from .scenario import SOURCE_SIGNALS, Scenario
+from .scenario import SOURCE_SIGNALS, Scenario, signal_table
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -193,13 +193,9 @@ class SspSystem:
         problems = reference_mod.INTERFACE.check_parameters(p) + reference_mod.check_parameters(p)
         if problems:
             raise self._error(f"component {src!r}: {problems[0]}")
-        shape = reference_mod.SHAPES[p["shape"]]
-        keys = {"square": ("low", "high", "period", "first_edge"),
-                "ramp": ("start", "end", "t_start", "t_end")}[shape]
+        reference, disturbance = reference_mod.from_parameters(p)
         data = {"name": self.path.stem, "description": f"SSP package {self.path.name}",
                 "stop_time": self.stop_time, "step": self.step or 0.001,
-                "reference": dict({"type": shape}, **{k: p[k] for k in keys}),
-                "disturbance": {"type": "step", "time": p["t_F"], "force": p["F_step"]}
-                if p["F_step"] != 0.0 else {"type": "none"},
+                "reference": signal_table(reference), "disturbance": signal_table(disturbance),
                 "parameters": self.component_parameters()}
         return Scenario(data, self.path)

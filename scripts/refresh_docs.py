@@ -1,0 +1,108 @@
+"""Regenerate the command output that README.md and docs/*.md quote.
+
+A quoted block is marked in the Markdown, and everything between the marks
+is what the command prints (stdout), fenced:
+
+    <!-- output: cosim run bench -->
+    ```
+    ...
+    ```
+    <!-- /output -->
+
+``<!-- table: ... -->`` quotes only the Markdown table lines of the output,
+unfenced. Each command runs in a scratch folder (so its default output paths
+read ``results/...``). Timing figures differ from run to run: TIMING masks
+them for the comparison in tests/test_docs.py, and the commands that print
+nothing else (TIMED, the benchmark) are rerun only with ``--timing``.
+
+    python scripts/refresh_docs.py [--timing] [--check]
+"""
+
+import argparse
+import re
+import shlex
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+BLOCK = re.compile(r"(<!-- (output|table): (cosim [^>]*?) -->\n)(.*?)(<!-- /\2 -->)", re.S)
+TIMED = ("cosim bench",)
+TIMING = [re.compile(p) for p in (
+    r"(?<= in )\d+\.\d+(?= s wall)",                      # cosim run
+    r"(?<=co-simulation )\d+\.\d+(?= s, reference )",     # cosim validate
+    r"(?<=reference )\d+\.\d+(?= s wall)",
+)]
+
+
+def blocks(text):
+    """(kind, command, quoted text) of every marked block."""
+    return [(m.group(2), m.group(3), m.group(4)) for m in BLOCK.finditer(text)]
+
+
+def timed(command):
+    return command.startswith(TIMED)
+
+
+def run(command):
+    """What ``command`` (``cosim ...``) prints, run from a scratch folder."""
+    argv = shlex.split(command)
+    with tempfile.TemporaryDirectory() as scratch:
+        proc = subprocess.run([sys.executable, "-m", "cosim", *argv[1:]], capture_output=True,
+                              text=True, cwd=scratch, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{command} exited {proc.returncode}: {proc.stderr.strip()}")
+    return proc.stdout
+
+
+def quote(kind, output):
+    if kind == "table":
+        return "".join(line + "\n" for line in output.splitlines() if line.startswith("|"))
+    return "```\n" + output.rstrip("\n") + "\n```\n"
+
+
+def masked(text):
+    for pattern in TIMING:
+        text = pattern.sub("<t>", text)
+    return text
+
+
+def refresh(text, outputs):
+    """``text`` with every block whose command is in ``outputs`` requoted."""
+    def requote(m):
+        kind, command = m.group(2), m.group(3)
+        if command not in outputs:
+            return m.group(0)
+        return m.group(1) + quote(kind, outputs[command]) + m.group(5)
+    return BLOCK.sub(requote, text)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timing", action="store_true", help=f"also rerun {', '.join(TIMED)}")
+    ap.add_argument("--check", action="store_true",
+                    help="change nothing; exit 1 if a block differs (timing masked)")
+    args = ap.parse_args(argv)
+    texts = {path: path.read_text() for path in FILES}
+    commands = sorted({c for t in texts.values() for _, c, _ in blocks(t)
+                       if args.timing or not timed(c)})
+    outputs = {}
+    for command in commands:
+        print(f"running {command} ...", file=sys.stderr, flush=True)
+        outputs[command] = run(command)
+    stale = []
+    for path, text in texts.items():
+        new = refresh(text, outputs)
+        if masked(new) != masked(text):
+            stale.append(path)
+            if not args.check:
+                path.write_text(new)
+    for path in stale:
+        print(f"{'stale' if args.check else 'refreshed'}: {path.relative_to(REPO)}")
+    return 1 if args.check and stale else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

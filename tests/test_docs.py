@@ -1,0 +1,43 @@
+"""The command output quoted in README.md and docs/ is what the commands print
+today (scripts/refresh_docs.py regenerates it; timing figures excepted)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "refresh_docs.py"
+_spec = importlib.util.spec_from_file_location("refresh_docs", SCRIPT)
+refresh_docs = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(refresh_docs)
+
+QUOTED = [(path, kind, command, text) for path in refresh_docs.FILES
+          for kind, command, text in refresh_docs.blocks(path.read_text())]
+
+
+def test_the_figures_the_issue_names_are_quoted():
+    commands = {c for _, _, c, _ in QUOTED}
+    assert {"cosim run bench", "cosim validate bench", "cosim compare bench",
+            "cosim bench"} <= commands
+
+
+@pytest.fixture(scope="module")
+def outputs():
+    return {}
+
+
+@pytest.mark.parametrize("path,kind,command,text", [q for q in QUOTED
+                                                    if not refresh_docs.timed(q[2])],
+                         ids=lambda v: v.name if isinstance(v, Path) else str(v))
+def test_quoted_output_equals_the_command_output(path, kind, command, text, fmu_paths, outputs):
+    if command not in outputs:
+        outputs[command] = refresh_docs.run(command)
+    fresh = refresh_docs.quote(kind, outputs[command])
+    assert refresh_docs.masked(text) == refresh_docs.masked(fresh), (
+        f"{path.name}: the output of `{command}` changed: run python scripts/refresh_docs.py")
+
+
+def test_masking_hides_only_the_timing():
+    line = "status: ok; 25000 steps in 2.43 s wall"
+    assert refresh_docs.masked(line) == refresh_docs.masked(line.replace("2.43", "9.99"))
+    assert refresh_docs.masked(line) != refresh_docs.masked(line.replace("25000", "25001"))
