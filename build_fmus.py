@@ -2,7 +2,7 @@
 
 import sys
 
-from cosim.fmus import main
+from cosim.setup.fmus import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,6 +1,9 @@
 """Building: valid FMUs, complete model descriptions, rebuild only on change."""
 
+import subprocess
+import sys
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
@@ -48,3 +51,21 @@ def test_guid_is_deterministic(tmp_path):
     b, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "b")
     read = lambda p: ElementTree.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")
     assert read(a) == read(b)
+
+
+def test_build_fmus_py_and_cosim_build_are_one_command_line(fmu_paths):
+    """Same options, same output: both parse with cosim.setup.fmus.add_arguments."""
+    repo = Path(__file__).resolve().parents[1]
+
+    def run(*argv):
+        proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True,
+                              cwd=repo, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout
+
+    script = run("build_fmus.py", "ShiftActuatorPlant")
+    assert script == f"up to date: {fmu_paths['ShiftActuatorPlant']}\n"
+    assert run("-m", "cosim", "build", "ShiftActuatorPlant") == script
+    options = [run("build_fmus.py", "--help"), run("-m", "cosim", "build", "--help")]
+    tail = [text.split("positional arguments:")[1] for text in options]
+    assert tail[0] == tail[1]
