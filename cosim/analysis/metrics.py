@@ -1,7 +1,7 @@
 """Tracking, effort and chatter metrics of a recorded trace (SI units).
 
 Conventions: the error is e = x - x_ref; a trace row k holds the duty u_k
-that the plant held over [t_{k-1}, t_k] (cosim.master), so integrals of u
+that the plant held over [t_{k-1}, t_k] (cosim.engine.master), so integrals of u
 are exact sums over those intervals; integrals of continuous signals (e, i)
 use the trapezoid rule.
 """

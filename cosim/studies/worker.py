@@ -23,7 +23,7 @@ METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
 
 
 def run_metrics(frame, summary):
-    """One row of study metrics from a trace and its runner summary.
+    """One row of study metrics from a trace and its summary (analysis.metrics.summarise).
 
     An unsettled shift counts as an infinite settling time, so it can never
     meet a settling spec and percentiles stay honest.
