@@ -46,7 +46,7 @@ class Experiment:
     def order(self):
         """Execution order: the system's, then the sources, so that in Gauss-Seidel
         every component reads the sources' values of t_k during step k."""
-        return list(self.system.components) + list(scenario_mod.SOURCES)
+        return list(self.system.components) + list(scenario_mod.SOURCE_COMPONENTS)
 
     def simulation(self):
         return CoSimulation(self.components(), self.system.connections, self.parameters,

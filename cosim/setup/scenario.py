@@ -69,17 +69,17 @@ class Scenario:
         self.data = data
 
     def components(self):
-        """{instance: Source} of the scenario's signals (SOURCES' names and outputs)."""
+        """{instance: Source} of the scenario's signals (names and outputs: SOURCE_COMPONENTS)."""
         disturbance = self.disturbance
-        return {"reference": Source("reference", "scenario reference", SOURCES["reference"],
-                                    self.reference),
-                "disturbance": Source("disturbance", "scenario disturbance",
-                                      SOURCES["disturbance"], lambda t: (disturbance(t),))}
+        signals = {"reference": self.reference, "disturbance": lambda t: (disturbance(t),)}
+        return {inst: Source(inst, f"scenario {inst}", SOURCE_COMPONENTS[inst], signals[inst])
+                for inst in SOURCE_COMPONENTS}
 
 
 # The scenario's source components and their outputs.
-SOURCES = {"reference": ("x_ref", "x_ref_dot", "x_ref_ddot"), "disturbance": ("F",)}
-SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCES.items() for out in outs)
+SOURCE_COMPONENTS = {"reference": ("x_ref", "x_ref_dot", "x_ref_ddot"), "disturbance": ("F",)}
+SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCE_COMPONENTS.items()
+                       for out in outs)
 
 
 def read_toml(path, error, what):

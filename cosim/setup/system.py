@@ -26,7 +26,7 @@ class SystemDescriptionError(CosimError, ValueError):
 
 class System:
     """The FMU components and the connections (which may start at the scenario's
-    sources, cosim.setup.scenario.SOURCES)."""
+    sources, cosim.setup.scenario.SOURCE_COMPONENTS)."""
 
     def __init__(self, components, connections, source):
         self.components = components      # instance -> FMU name, in execution order
