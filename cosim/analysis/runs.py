@@ -47,7 +47,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         summary = summarise(frame, scen, result.parameters)
     if out_dir:
         write_sidecar(files["json"], result, scenario=scen.name, scenario_file=scen.source,
-                      controller=controller, system_file=exp.system.source,
+                      controller=exp.controller, system_file=exp.system.source,
                       components=exp.system.components, connections=exp.system.connections,
                       algorithm=algorithm, step=exp.step, stop_time=exp.stop_time, rows=rec.rows,
                       columns=rec.columns, summary=summary,

@@ -18,10 +18,9 @@ from . import fmus, parameters as params_mod, scenario as scenario_mod, ssp, sys
 class Experiment:
     """A checked run: ``components()`` instantiates, ``simulation()`` wires."""
 
-    def __init__(self, scenario, system, fmu_paths, descriptions, parameters, stop_time, step,
-                 algorithm, controller):
+    def __init__(self, scenario, system, fmu_paths, parameters, stop_time, step, algorithm,
+                 controller):
         self.scenario, self.system, self.fmu_paths = scenario, system, fmu_paths
-        self.descriptions = descriptions   # instance -> model description (sources too)
         self.parameters = parameters       # FMU instance -> full parameter set
         self.stop_time, self.step, self.algorithm = stop_time, step, algorithm
         self.controller = controller
@@ -106,6 +105,6 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
     check_connections(system.connections, descriptions, system.components)
     given = params_mod.merge(first, scen.parameters, overrides or {})
     full = params_mod.full_set(given, descriptions, system.components)
-    return Experiment(scen, system, paths, descriptions, full,
+    return Experiment(scen, system, paths, full,
                       scen.stop_time if stop_time is None else float(stop_time),
                       scen.step if step is None else float(step), algorithm, controller)
