@@ -1,10 +1,11 @@
 """The scenario's in-process source components step exactly like the
 ReferenceSource FMU that stands for them in SSP packages."""
 
+import pytest
 from shiftact import reference
 
 from cosim.engine.instance import FmuInstance
-from cosim.setup import scenario as scenario_mod
+from cosim.setup import scenario as scenario_mod, system
 from cosim.setup.ssp import SOURCE_OUTPUTS
 
 
@@ -31,3 +32,10 @@ def test_scenario_sources_equal_the_reference_source_fmu(fmu_paths):
     finally:
         fmu.close()
     assert edges == 1                              # the force step was crossed
+
+
+def test_no_fmu_instance_takes_a_source_name(tmp_path):
+    path = tmp_path / "system.toml"
+    path.write_text('connections = []\n[components.disturbance]\nfmu = "ShiftActuatorPlant"\n')
+    with pytest.raises(system.SystemDescriptionError, match="disturbance are reserved"):
+        system.load(path)

@@ -157,10 +157,6 @@ class SspSystem:
         outputs become the master's source signals."""
         src = self.source_instance()
         comps = {i: m for i, (m, _) in self.instances.items() if i != src}
-        clash = set(comps) & {s.split(".")[0] for s in SOURCE_SIGNALS}
-        if clash:
-            raise self._error(f"instance name(s) {', '.join(sorted(clash))} are reserved for "
-                              "the master's source signals")
         paths = {}
         for inst, (model, path) in self.instances.items():
             if inst != src and paths.setdefault(model, path) != path:

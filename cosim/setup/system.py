@@ -6,7 +6,7 @@ from shiftact import adaptive
 from shiftact.ftac import PAPER_GAINS
 
 from ..errors import CosimError
-from .scenario import SOURCE_SIGNALS, read_toml
+from .scenario import SOURCE_COMPONENTS, SOURCE_SIGNALS, read_toml
 
 SYSTEM_DIR = Path(__file__).resolve().parents[1] / "systems"
 
@@ -29,6 +29,10 @@ class System:
     sources, cosim.setup.scenario.SOURCE_COMPONENTS)."""
 
     def __init__(self, components, connections, source):
+        clash = sorted(set(components) & set(SOURCE_COMPONENTS))
+        if clash:
+            raise SystemDescriptionError(f"{source}: instance name(s) {', '.join(clash)} are "
+                                         "reserved for the master's source signals")
         self.components = components      # instance -> FMU name, in execution order
         self.connections = connections    # [(from "inst.var", to "inst.var")]
         self.source = str(source)
