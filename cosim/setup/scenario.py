@@ -1,19 +1,25 @@
 """Scenarios: the reference trajectory, the disturbance and parameter overrides,
-read from TOML files a user can copy and edit."""
+read from TOML files a user can copy and edit. A scenario enters a run as two
+in-process source components, ``reference`` and ``disturbance``, wired by the
+system's connections like any FMU."""
 
+import inspect
 from pathlib import Path
 
 from shiftact.reference import Ramp, Square, StepForce, no_force
+
+from ..engine.source import Source
+from ..errors import CosimError
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 
-class ScenarioError(ValueError):
+class ScenarioError(CosimError, ValueError):
     pass
 
 
@@ -36,6 +42,15 @@ def _build(kind, table, registry, section):
         raise ScenarioError(f"bad [{section}] of type {name!r}: {exc}") from None
 
 
+def signal_table(signal):
+    """The scenario table ([reference] or [disturbance]) that builds ``signal``."""
+    if signal is no_force:
+        return {"type": "none"}
+    name, cls = next((n, c) for n, c in {**_REFERENCES, **_DISTURBANCES}.items()
+                     if type(signal) is c)
+    return {"type": name, **{a: getattr(signal, a) for a in inspect.signature(cls).parameters}}
+
+
 class Scenario:
     def __init__(self, data, source):
         self.source = str(source)
@@ -53,15 +68,18 @@ class Scenario:
         self.parameters = {k: dict(v) for k, v in data.get("parameters", {}).items()}
         self.data = data
 
-    def sources(self, t):
-        """Master-side signals at time t, keyed 'instance.variable'."""
-        xr, xr1, xr2 = self.reference(t)
-        return {"reference.x_ref": xr, "reference.x_ref_dot": xr1,
-                "reference.x_ref_ddot": xr2, "disturbance.F": self.disturbance(t)}
+    def components(self):
+        """{instance: Source} of the scenario's signals (names and outputs: SOURCE_COMPONENTS)."""
+        disturbance = self.disturbance
+        signals = {"reference": self.reference, "disturbance": lambda t: (disturbance(t),)}
+        return {inst: Source(inst, f"scenario {inst}", SOURCE_COMPONENTS[inst], signals[inst])
+                for inst in SOURCE_COMPONENTS}
 
 
-SOURCE_SIGNALS = ("reference.x_ref", "reference.x_ref_dot", "reference.x_ref_ddot",
-                  "disturbance.F")
+# The scenario's source components and their outputs.
+SOURCE_COMPONENTS = {"reference": ("x_ref", "x_ref_dot", "x_ref_ddot"), "disturbance": ("F",)}
+SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCE_COMPONENTS.items()
+                       for out in outs)
 
 
 def read_toml(path, error, what):

@@ -5,9 +5,10 @@ from pathlib import Path
 from shiftact import adaptive
 from shiftact.ftac import PAPER_GAINS
 
-from .scenario import SOURCE_SIGNALS, read_toml
+from ..errors import CosimError
+from .scenario import SOURCE_COMPONENTS, SOURCE_SIGNALS, read_toml
 
-SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
+SYSTEM_DIR = Path(__file__).resolve().parents[1] / "systems"
 
 # --controller NAME -> (FMU name, parameter overrides on the controller instance)
 CONTROLLERS = {
@@ -19,12 +20,19 @@ CONTROLLERS = {
 }
 
 
-class SystemDescriptionError(ValueError):
+class SystemDescriptionError(CosimError, ValueError):
     """A system description names something that does not exist."""
 
 
 class System:
+    """The FMU components and the connections (which may start at the scenario's
+    sources, cosim.setup.scenario.SOURCE_COMPONENTS)."""
+
     def __init__(self, components, connections, source):
+        clash = sorted(set(components) & set(SOURCE_COMPONENTS))
+        if clash:
+            raise SystemDescriptionError(f"{source}: instance name(s) {', '.join(clash)} are "
+                                         "reserved for the master's source signals")
         self.components = components      # instance -> FMU name, in execution order
         self.connections = connections    # [(from "inst.var", to "inst.var")]
         self.source = str(source)
