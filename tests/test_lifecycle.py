@@ -11,7 +11,7 @@ import pytest
 
 from _fmu_harness import DISCARD, OK, Harness
 from cosim import fmus
-from cosim.fmu_instance import FmuError
+from cosim.fmu_instance import FmuError, FmuInstance
 
 NAMES = fmus.available()
 HARNESS = Path(__file__).with_name("_fmu_harness.py")
@@ -116,4 +116,69 @@ def test_stop_time_is_not_visible_to_a_pythonfmu_fmu():
     dut = Harness("ShiftActuatorPlant", stop=0.005)
     dut.run(0.005)
     assert dut.do_step(0.005, 1e-3) == OK
+    dut.close()
+
+
+def _raw_instance(name):
+    """An instantiated FMU (not initialized) and its raw FMI entry points."""
+    fi = FmuInstance("dut", fmus.ensure([name])[name])
+    fi.fmu.instantiate(False, fi._callbacks, True)
+    fi._instantiated = True
+    return fi, fi.fmu.dll, fi.fmu.component
+
+
+def _errors(fi):
+    return [m for label, m in fi.messages if label in ("error", "fatal")]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_do_step_outside_step_mode_is_refused_without_computing(name):
+    """doStep before fmi2ExitInitializationMode or after fmi2Terminate: fmi2Discard
+    (pythonfmu has no fmi2Error), a logged reason, and the outputs untouched."""
+    fi, dll, c = _raw_instance(name)
+    outputs = fi.names("output")
+    vrs = [fi.vr(n) for n in outputs]
+    before = fi.fmu.getReal(vrs)
+    assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == DISCARD           # right after instantiate
+    assert _errors(fi)[-1].startswith("doStep refused: called in instantiated")
+    assert dll.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert dll.fmi2EnterInitializationMode(c) == OK
+    assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == DISCARD           # in initialization mode
+    assert _errors(fi)[-1].startswith("doStep refused: called in initialization mode")
+    assert fi.fmu.getReal(vrs) == before
+    assert dll.fmi2ExitInitializationMode(c) == OK
+    assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == OK                # the legal order steps
+    stepped = fi.fmu.getReal(vrs)
+    assert dll.fmi2Terminate(c) == OK
+    assert dll.fmi2DoStep(c, 1e-3, 1e-3, 1) == DISCARD          # after terminate
+    assert _errors(fi)[-1].startswith("doStep refused: called in terminated")
+    assert fi.fmu.getReal(vrs) == stepped
+    fi.close()
+
+
+def test_initialization_mode_entered_twice_is_an_error():
+    fi, dll, c = _raw_instance("ShiftActuatorPlant")
+    assert dll.fmi2EnterInitializationMode(c) == OK
+    assert dll.fmi2EnterInitializationMode(c) == OK             # pythonfmu cannot refuse it
+    assert "fmi2EnterInitializationMode called in initialization mode" in _errors(fi)[-1]
+    assert dll.fmi2ExitInitializationMode(c) == OK
+    assert dll.fmi2DoStep(c, 0.0, 1e-3, 1) == DISCARD            # and the instance stops
+    fi.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_get_real_of_an_unknown_value_reference_is_an_error_not_fatal(name):
+    dut = Harness(name)
+    dut.run(0.002)
+    n = len(dut.fi.md.modelVariables)
+    vrs = (ctypes.c_uint * 2)(0, n + 7)
+    vals = (ctypes.c_double * 2)()
+    assert dut.raw("fmi2GetReal", vrs, 2, vals) == OK            # not fmi2Fatal
+    assert vals[1] != vals[1]                                     # NaN for the unknown one
+    assert dut.errors()[-1] == f"fmi2GetReal: no variable has value reference {n + 7}"
+    assert dut.do_step(dut.t, 1e-3) == DISCARD                   # the instance stops
+    # ... and the process stays usable for new instances
+    again = Harness(name)
+    again.run(0.002)
+    again.close()
     dut.close()

@@ -22,6 +22,14 @@ range), and the next doStep returns fmi2Discard with the reason. Non-finite
 inputs only block the steps until a finite value is set; bad parameters, a
 fixed parameter set after initialization, a write to an output or a step that
 produced non-finite outputs make the instance refuse every further step.
+
+Call order (FMI 2.0 co-simulation state machine, as far as pythonfmu lets a
+slave see it): doStep is refused with fmi2Discard and a logged reason before
+fmi2ExitInitializationMode and after fmi2Terminate; nothing is computed then.
+A fmi2GetReal of an unknown value reference logs an error, returns NaN for it
+and makes the instance refuse every further step (raising would be fmi2Fatal).
+pythonfmu's own binary reports fmi2Terminated = true after any fmi2Discard of
+doStep; the FMU cannot change that (docs/validation.md).
 """
 
 import math
@@ -39,6 +47,9 @@ _CAUSALITY = {PARAMETER: Fmi2Causality.parameter, INPUT: Fmi2Causality.input,
 _VARIABILITY = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
                 "continuous": Fmi2Variability.continuous}
 _TIME_TOL = 1e-9  # relative tolerance when comparing communication points
+# FMI 2.0 co-simulation states this adapter distinguishes (fmi2Reset builds a new slave).
+INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = (
+    "instantiated", "initialization mode", "step mode", "terminated")
 
 
 class Fmi2Slave(_PythonFmuSlave):
@@ -69,6 +80,7 @@ class Fmi2Slave(_PythonFmuSlave):
         self.failed = None        # reason once the instance can no longer step
         self._bad_inputs = {}     # vr -> offending value, until the next doStep
         self._initialized = False
+        self._mode = INSTANTIATED
         self._refresh_outputs()
 
     # ---- hooks ---------------------------------------------------------
@@ -113,7 +125,14 @@ class Fmi2Slave(_PythonFmuSlave):
 
     def get_real(self, vrs):
         v = self.values
-        return [v[r] for r in vrs]
+        try:
+            return [v[r] for r in vrs]
+        except IndexError:
+            n = len(v)
+            for r in vrs:
+                if not 0 <= r < n:
+                    self._fail(f"fmi2GetReal: no variable has value reference {r}")
+            return [v[r] if 0 <= r < n else math.nan for r in vrs]
 
     def set_real(self, vrs, values):
         # Hot path: finite float inputs go straight in (x - x == 0 is False for
@@ -145,9 +164,24 @@ class Fmi2Slave(_PythonFmuSlave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
+    def enter_initialization_mode(self):
+        if self._mode != INSTANTIATED:
+            self._fail(f"fmi2EnterInitializationMode called in {self._mode}; it is allowed "
+                       "only once, right after instantiation (or fmi2Reset)")
+            return
+        self._mode = INITIALIZATION
+
+    def terminate(self):
+        self._mode = TERMINATED
+
     def exit_initialization_mode(self):
         # pythonfmu returns fmi2OK here whatever happens short of an exception;
         # a rejected parameter shows as the error message and a refused doStep.
+        if self._mode != INITIALIZATION:
+            self._fail(f"fmi2ExitInitializationMode called in {self._mode}; it is allowed "
+                       "only after fmi2EnterInitializationMode")
+            return
+        self._mode = STEPPING
         self._initialized = True
         params = self.parameters()
         problems = self.INTERFACE.check_parameters(params) + self.check_parameters(params)
@@ -166,6 +200,10 @@ class Fmi2Slave(_PythonFmuSlave):
         return []
 
     def do_step(self, current_time, step_size):
+        if self._mode != STEPPING:
+            self.log(f"doStep refused: called in {self._mode}; doStep is allowed only "
+                     "between fmi2ExitInitializationMode and fmi2Terminate", Fmi2Status.error)
+            return False
         if self.failed:
             self.log(f"doStep refused: {self.failed}", Fmi2Status.error)
             return False
@@ -204,13 +242,15 @@ class Fmi2Slave(_PythonFmuSlave):
     # ---- FMU state -----------------------------------------------------
     def _get_fmu_state(self):
         return {"values": list(self.values), "time": self.time, "failed": self.failed,
-                "initialized": self._initialized, "core": self.core.get_state()}
+                "initialized": self._initialized, "mode": self._mode,
+                "core": self.core.get_state()}
 
     def _set_fmu_state(self, state):
         self.values = list(state["values"])
         self.time = state["time"]
         self.failed = state["failed"]
         self._initialized = state["initialized"]
+        self._mode = state["mode"]
         self._bad_inputs = {}
         core = self._make_core(self.parameters())
         if core is not None:
