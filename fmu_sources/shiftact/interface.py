@@ -4,6 +4,8 @@ FMI variables, the modelDescription (units, ranges, structure) and the docs.
 Standard library only: this module ships inside every FMU's resources.
 """
 
+import math
+
 PARAMETER = "parameter"
 INPUT = "input"
 OUTPUT = "output"
@@ -14,8 +16,11 @@ class Var:
     """One FMI 2.0 Real variable.
 
     ``start`` is the default (parameters, inputs); ``lo``/``hi`` are the valid
-    range written as min/max and enforced at initialization for parameters
-    (``lo_open``/``hi_open`` make a bound exclusive, which FMI cannot express).
+    range, enforced at initialization for parameters; ``lo_open``/``hi_open``
+    make a bound exclusive. FMI 2.0 min/max are inclusive, so the
+    modelDescription carries ``closed()``: an exclusive bound becomes the
+    nearest double inside it (0 exclusive is min="5e-324"), which admits
+    exactly the values the FMU accepts.
     """
 
     __slots__ = ("name", "causality", "start", "unit", "description", "lo", "hi",
@@ -44,6 +49,12 @@ class Var:
         left = "(" if (self.lo is None or self.lo_open) else "["
         right = ")" if (self.hi is None or self.hi_open) else "]"
         return f"{left}{lo}, {hi}{right}"
+
+    def closed(self):
+        """(min, max) as inclusive bounds (None: unbounded) equal to the valid range."""
+        lo = math.nextafter(self.lo, math.inf) if self.lo is not None and self.lo_open else self.lo
+        hi = math.nextafter(self.hi, -math.inf) if self.hi is not None and self.hi_open else self.hi
+        return lo, hi
 
     def violates(self, value):
         """True when ``value`` lies outside the valid range (or is not finite)."""

@@ -80,10 +80,11 @@ def build(interface, guid):
         displays = UNITS[v.unit][1]
         if displays:
             real["displayUnit"] = displays[0][0]
-        if v.lo is not None:
-            real["min"] = _fmt(v.lo)
-        if v.hi is not None:
-            real["max"] = _fmt(v.hi)
+        lo, hi = v.closed()
+        if lo is not None:
+            real["min"] = _fmt(lo)
+        if hi is not None:
+            real["max"] = _fmt(hi)
         if v.causality in (PARAMETER, INPUT):
             attrs["initial"] = "exact" if v.causality == PARAMETER else None
             real["start"] = _fmt(v.start)
