@@ -61,10 +61,12 @@ def build(name, force=False, build_dir=None, quiet=False):
     target = fmu_path(name, out_dir)
     stamp = target.with_suffix(".fmu.sha256")
     digest = _inputs_hash(name)
-    if not force and target.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+    damage = None if force else damaged(name, target, stamp, digest)
+    if not force and damage is None:
         return target, False
     if not quiet:
-        print(f"building {target.name} ...", file=sys.stderr, flush=True)
+        why = f" ({damage})" if damage and damage.startswith("damaged") else ""
+        print(f"building {target.name}{why} ...", file=sys.stderr, flush=True)
     code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim.setup import fmu_docs; "
             "from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU(sys.argv[2], "
             "dest=sys.argv[3], documentation_folder=fmu_docs.write(sys.argv[5], sys.argv[4]), "
@@ -80,8 +82,34 @@ def build(name, force=False, build_dir=None, quiet=False):
         if proc.returncode != 0 or not built.is_file():
             raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, target)
-    stamp.write_text(digest + "\n")
+    stamp.write_text(f"{digest}\n{_file_hash(target)}\n")
     return target, True
+
+
+def _file_hash(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def damaged(name, target, stamp, digest):
+    """Why ``target`` must be (re)built, or None when it is sound: built from
+    the current inputs (stamp line 1), the very file recorded at build time
+    (stamp line 2: its sha256) and an FMU that opens with a modelDescription
+    of the model ``name``."""
+    if not target.exists() or not stamp.exists():
+        return "not built"
+    lines = stamp.read_text().split()
+    if len(lines) < 2 or lines[0] != digest:   # one line: a stamp of before the file digest
+        return "stale"
+    if lines[1] != _file_hash(target):
+        return "damaged: its digest differs from the one recorded at build time"
+    from ..engine.instance import FmuError, load
+    try:
+        md = load(target)[0]
+    except FmuError as exc:
+        return f"damaged: {exc}"
+    if md.modelName != name:
+        return f"damaged: its modelDescription names {md.modelName!r}"
+    return None
 
 
 def ensure(names, build_dir=None):
