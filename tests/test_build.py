@@ -46,6 +46,25 @@ def test_rebuild_only_on_change(tmp_path):
     assert fmus.build(name, build_dir=tmp_path)[1] is True
 
 
+def test_a_damaged_fmu_is_rebuilt_not_called_up_to_date(tmp_path, capfd):
+    """The stamp hashes the sources and the built file: a truncated or altered
+    FMU (sources unchanged) is rebuilt, and the new one opens."""
+    from cosim.engine.instance import load
+    name = "ReferenceSource"
+    path, _ = fmus.build(name, build_dir=tmp_path)
+    good = path.read_bytes()
+    path.write_bytes(good[: len(good) // 2])                       # truncated
+    assert fmus.build(name, build_dir=tmp_path)[1] is True
+    assert "damaged" in capfd.readouterr().err
+    assert load(path)[0].modelName == name
+    with zipfile.ZipFile(path, "a") as zf:                          # altered, still a ZIP
+        zf.writestr("extra.txt", "x")
+    assert fmus.damaged(name, path, path.with_suffix(".fmu.sha256"),
+                        fmus._inputs_hash(name)).startswith("damaged: its digest")
+    assert fmus.build(name, build_dir=tmp_path)[1] is True
+    assert fmus.build(name, build_dir=tmp_path)[1] is False
+
+
 def test_guid_is_deterministic(tmp_path):
     a, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "a")
     b, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "b")
