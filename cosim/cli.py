@@ -7,6 +7,7 @@ import os
 import sys
 
 from .commands import COMMANDS, module_name
+from .engine.interrupts import Interrupted, installed
 from .errors import CosimError
 
 
@@ -28,7 +29,14 @@ def main(argv=None):
             sub.add_parser(name, help=summary)
     args = ap.parse_args(argv)
     try:
-        return modules[args.command].run(args) or 0
+        with installed():
+            return modules[args.command].run(args) or 0
+    except Interrupted as exc:
+        print(f"cosim: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # output piped into e.g. head
         sys.stderr.close()
         return 0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cosim.engine.recording import Recorder, write_sidecar  # noqa: E402
+from cosim.engine.recording import Recorder, publish, write_sidecar  # noqa: E402
 from cosim.setup.experiment import prepare  # noqa: E402
 
 
@@ -82,6 +82,7 @@ def main(argv=None):
     finally:
         rec.close()
         sim.close()
+    publish(csv)
     warmup = 0.1 * args.stop_time
     after = [m for t, m in rec.samples if t >= warmup]
     growth = after[-1] - after[0] if after else float("nan")
@@ -94,6 +95,7 @@ def main(argv=None):
               "trend_mib_per_simulated_hour": round(trend(rec.samples, warmup), 3)}
     write_sidecar(args.out / f"{scen.name}.json", result, scenario=scen.name, soak=report,
                   rss_samples=[[t, round(m, 2)] for t, m in rec.samples])
+    publish(args.out / f"{scen.name}.json")
     print(json.dumps(report, indent=2))
     ok = result.status == "ok" and growth <= args.max_growth
     print(f"soak: {'PASS' if ok else 'FAIL'}: memory growth after warm-up {growth:.2f} MiB "

@@ -5,6 +5,7 @@ import csv
 import math
 import sys
 
+from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.system import CONTROLLERS
@@ -36,6 +37,7 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
         result, frame, summary, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
                                            step=step, overrides={"controller": params}
                                            if params else None)
+        interrupts.check()   # stopped by a signal: nothing half-done is written
         runs.append(Run(label, controller, scen, frame, result.parameters,
                         result.status if not result.reason else
                         f"{result.status}: {result.reason}", summary))

@@ -163,6 +163,10 @@ def run_metrics(t, x, xr, edges, u=None, i=None, V_bat=None, u_max=1.0, delay=HO
     return out
 
 
+# The trace columns summarise() reads: all a long run keeps in memory.
+SUMMARY_COLUMNS = ("time", "plant.x", "reference.x_ref", "controller.u", "plant.i")
+
+
 def summarise(frame, scen, parameters):
     """Per-step, hold-phase and whole-run metrics of a trace (a DataFrame with the
     master's columns) of scenario ``scen`` run with ``parameters``."""

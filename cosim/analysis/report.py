@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+from ..engine import interrupts
 from ..setup import scenario as scenario_mod
 from . import comparison, figures, metrics
 
@@ -366,9 +367,11 @@ def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr):
     """Run everything, write OUT/figures/*.png|svg and OUT/report.html; returns its path."""
     out_dir = Path(out_dir)
     data = collect(stop_time, log=log)
-    figs = make_figures(data, out_dir / "figures")
-    page = out_dir / "report.html"
-    page.write_text(render(data, figs, command, NOTES))
+    with interrupts.deferred():   # a signal now waits for the page to be complete
+        figs = make_figures(data, out_dir / "figures")
+        page = out_dir / "report.html"
+        page.write_text(render(data, figs, command, NOTES))
+    interrupts.check()
     return page
 
 

@@ -3,6 +3,8 @@
 from pathlib import Path
 
 from ..analysis import comparison, figures
+from ..analysis.runs import check_out_dir
+from ..engine import interrupts
 from ..setup import scenario as scenario_mod
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
@@ -42,16 +44,18 @@ def write(runs, scen, out, stop):
 
 def run(args):
     scen = scenario_mod.load(args.scenario)
+    out = check_out_dir(args.out or f"results/compare-{scen.name}")
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
                                 stop_time=args.stop_time, step=args.step)
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
-    out = args.out or f"results/compare-{scen.name}"
-    rows, files = write([r for r in runs if r.metrics], scen, out, stop)
+    with interrupts.deferred():   # a signal now waits for the files to be complete
+        rows, files = write([r for r in runs if r.metrics], scen, out, stop)
     print(comparison.markdown(rows, SHORT))
     for path in files:
         print(f"wrote {path}")
     for r in failed:
         print(f"cosim: error: {r.label}: run {r.status}")
+    interrupts.check()
     return 1 if failed else 0

@@ -4,6 +4,7 @@ import shlex
 import sys
 
 from ..analysis import report
+from ..analysis.runs import check_out_dir
 
 
 def add_parser(sub):
@@ -19,6 +20,7 @@ def add_parser(sub):
 def run(args):
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
         + (f" --out {shlex.quote(args.out)}")
+    check_out_dir(args.out)
     page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr)
     print(f"wrote {page}")
     return 0

@@ -3,7 +3,8 @@
 import sys
 from pathlib import Path
 
-from ..analysis.runs import run_scenario
+from ..analysis.runs import MAX_CSV_BYTES, MAX_STEPS, run_scenario
+from ..engine import interrupts
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
@@ -30,12 +31,44 @@ def add_parser(sub):
     p.add_argument("--system", default=None,
                    help="system description: TOML, or an .ssp package whose components, "
                    "connections and parameter values run with the scenario (default: built-in)")
-    p.add_argument("--out", default=None, help="output folder (default: results/SCENARIO-CONTROLLER)")
+    p.add_argument("--out", default=None, help="output folder (default: results/SCENARIO-CONTROLLER"
+                   ", plus what else makes the run different, e.g. "
+                   "results/bench-ftac-jacobi-plant.R_a=0.5)")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    add_size_arguments(p)
     p.add_argument("--realtime", action="store_true",
                    help="pace the run to the wall clock; overruns are counted and reported")
     p.add_argument("--rtf", type=float, default=None, metavar="R",
                    help="with --realtime: simulated seconds per wall-clock second (default: 1)")
+
+
+def add_size_arguments(p):
+    p.add_argument("--decimate", type=int, default=1, metavar="N",
+                   help="record every Nth row only (for very long runs; the summary is then "
+                   "computed on the recorded rows)")
+    p.add_argument("--force", action="store_true",
+                   help=f"run even above {MAX_STEPS:.0e} steps or an estimated CSV of "
+                   f"{MAX_CSV_BYTES / 1e9:g} GB")
+
+
+def default_out(name, controller, args):
+    """results/SCENARIO-CONTROLLER, then every setting that makes this run
+    differ from the default one, so that variants never overwrite each other."""
+    parts = [name, controller or "ssp"]
+    if args.algorithm != "gauss-seidel":
+        parts.append(args.algorithm)
+    if getattr(args, "fmus", "python") not in (None, "python"):
+        parts.append(args.fmus)
+    if args.system and not is_ssp(args.scenario):
+        parts.append(f"system={Path(args.system).stem}")
+    for flag, value in (("stop", args.stop_time), ("step", args.step)):
+        if value is not None:
+            parts.append(f"{flag}={value:g}")
+    for inst, values in sorted(parse_set(args.set).items()):
+        parts += [f"{inst}.{k}={v:g}" for k, v in sorted(values.items())]
+    if args.decimate != 1:
+        parts.append(f"every{args.decimate}")
+    return Path("results") / "-".join(parts)
 
 
 def print_summary(result, summary, files):
@@ -77,13 +110,15 @@ def run(args):
     controller = None if package else args.controller or "ftac"
     name = Path(args.scenario).stem if is_ssp(args.scenario) else \
         scenario_mod.load(args.scenario).name
-    out = args.out or f"results/{name}-{controller or 'ssp'}"
+    out = args.out or default_out(name, controller, args)
     result, _, summary, files = run_scenario(
         args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
-        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer)
+        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
+        keep=False, decimate=args.decimate, force=args.force)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
+    interrupts.check()   # interrupted: the files are in place; exit 130 or 143
     if result.status != "ok":
         print(f"cosim: error: run {result.status}: {result.reason}", file=sys.stderr)
         return 1

@@ -5,6 +5,7 @@ import time
 
 from ..analysis import reference
 from ..analysis.runs import run_scenario
+from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod, system as system_mod
 from ..setup.parameters import parse_set
@@ -41,6 +42,7 @@ def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=N
     t0 = time.perf_counter()
     result, frame, _, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
                                        step=step, overrides=overrides)
+    interrupts.check()
     t1 = time.perf_counter()
     if result.status != "ok":
         raise UsageError(f"the co-simulation did not finish: {result.status} ({result.reason})")

@@ -26,6 +26,7 @@ import time
 
 from ..errors import CosimError
 from .instance import FmuError
+from .interrupts import PENDING, reason
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -59,6 +60,8 @@ def _gather(idx):
 def steps_for(start, stop, h):
     if not (h > 0 and math.isfinite(h)):
         raise MasterError(f"step must be a positive number of seconds, got {h!r}")
+    if not math.isfinite(stop):
+        raise MasterError(f"stop time must be a finite number of seconds, got {stop!r}")
     if not stop > start:
         raise MasterError(f"stop time {stop!r} must be after the start time {start!r}")
     n = round((stop - start) / h)
@@ -124,8 +127,10 @@ class CoSimulation:
             comp.initialize(start_time, stop_time, self.parameters.get(inst, {}))
 
     def run(self, stop_time, step, observers=(), start_time=0.0):
-        """Step from start to stop. Never raises on an FMU failure: the result
-        says where and why it stopped."""
+        """Step from start to stop. A run that cannot start (an FMU refuses its
+        initialization) raises FmuError; once stepping, an FMU failure or a
+        signal (cosim.engine.interrupts) ends the loop at a step boundary and
+        the result says where and why."""
         n = steps_for(start_time, stop_time, step)
         res = RunResult()
         res.guids = {inst: c.guid for inst, c in self.instances.items() if c.guid is not None}
@@ -134,9 +139,7 @@ class CoSimulation:
         try:
             self.initialize(start_time, stop_time)
         except FmuError as exc:
-            res.status, res.reason = "failed", f"initialization: {exc}"
-            res.wall_time = time.perf_counter() - t_wall
-            return res
+            raise FmuError(f"the run cannot start: {exc}") from None
         vals = [0.0] * len(self.columns)
         for _, _, _, oport, base in self.stages:
             vals[base:base + oport.n] = oport.get()
@@ -150,9 +153,12 @@ class CoSimulation:
         observe = [obs.observe for obs in observers]
         res.status = "running"
         done = 0
+        pending = PENDING
         t_loop, cpu_loop = time.perf_counter(), time.process_time()
         try:
             for k in range(n):
+                if pending.signum:
+                    break
                 t = start_time + k * step
                 read = list(vals) if jacobi else vals
                 for set_in, gather, do_step, get_out, lo, hi in stages:
@@ -164,7 +170,10 @@ class CoSimulation:
                 for f in observe:
                     f(t_next, vals)
                 done = k + 1
-            res.status = "ok"
+            if pending.signum and done < n:
+                res.status, res.reason = "interrupted", reason(pending.signum)
+            else:
+                res.status = "ok"
         except FmuError as exc:
             res.status, res.reason = "failed", str(exc)
         except KeyboardInterrupt:

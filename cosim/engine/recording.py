@@ -1,34 +1,81 @@
-"""Trace recording: rows streamed to CSV in chunks (nothing lost if a run
-stops early), optionally kept in memory, plus the JSON sidecar."""
+"""Trace recording: rows streamed to CSV in chunks, the JSON sidecar, and the
+files put in place only when the run has ended.
+
+The CSV and JSON are written as hidden temporary files next to their final
+names and renamed into place by ``publish`` (CSV first, then the JSON that
+describes it), so a run that stops, fails or is interrupted leaves either the
+previous pair or the new complete one, and a run that cannot start leaves the
+previous results untouched.
+"""
 
 import json
+import os
 import platform
 from pathlib import Path
 
 import numpy as np
 
+# Bytes per value in the CSV (%.17g: up to 24 characters and a comma, about
+# 21 on average over a trace): the estimate the size check uses.
+CSV_BYTES_PER_VALUE = 22
+
+
+def temporary(path):
+    """The hidden temporary name a file is written under until publish()."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def publish(*paths):
+    """Rename each path's temporary file into place, in the order given."""
+    for path in paths:
+        os.replace(temporary(path), path)
+
+
+def discard(*paths):
+    for path in paths:
+        temporary(path).unlink(missing_ok=True)
+
 
 class Recorder:
-    """Collects rows; writes ``csv_path`` in chunks of ``chunk`` rows. An
-    observer of the master's loop (cosim.engine.master): the first row at
-    begin, one row per step."""
+    """An observer of the master's loop (cosim.engine.master): the first row at
+    begin, one row per step, every ``decimate``-th row kept; ``csv_path`` is
+    written (under its temporary name) in chunks of ``chunk`` rows.
 
-    def __init__(self, columns, csv_path=None, keep=True, chunk=5000):
+    ``keep``: True keeps every column in memory (``frame()``), a list of
+    column names keeps only those (what the summary needs), False none.
+    ``nonfinite`` lists the columns in which a NaN or inf was recorded.
+    """
+
+    def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1):
         self.columns = ["time"] + list(columns)
         self.csv_path = Path(csv_path) if csv_path else None
-        self.keep = keep
+        if keep is True:
+            self._keep_idx = None
+        else:
+            self._keep_idx = [self.columns.index(c) for c in (keep or ()) if c in self.columns]
+        self.kept_columns = self.columns if keep is True else \
+            [self.columns[i] for i in self._keep_idx]
+        self.keep = bool(self.kept_columns) and keep is not False
         self.chunk = chunk
+        self.decimate = int(decimate)
         self._pending = []
-        self._kept = []
+        self._kept = []              # blocks, when rows are added without begin()
+        self._store, self._filled = None, 0
+        self._finite = np.ones(len(self.columns), bool)
+        self._seen = 0
         self.rows = 0
         if self.csv_path:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.csv_path, "w", newline="")
+            self._fh = open(temporary(self.csv_path), "w", newline="")
             self._fh.write(",".join(self.columns) + "\n")
         else:
             self._fh = None
 
     def add(self, t, values):
+        self._seen += 1
+        if (self._seen - 1) % self.decimate:
+            return
         self._pending.append([t] + list(values))
         self.rows += 1
         if len(self._pending) >= self.chunk:
@@ -37,6 +84,8 @@ class Recorder:
     observe = add
 
     def begin(self, t0, step, steps, values):
+        if self.keep:   # the rows to come are known: one array, no copies at the end
+            self._store = np.empty((steps // self.decimate + 1, len(self.kept_columns)))
         self.add(t0, values)
 
     def end(self):
@@ -45,14 +94,24 @@ class Recorder:
     def flush(self):
         if not self._pending:
             return
-        block = np.array(self._pending, dtype=float)
+        block, self._pending = np.array(self._pending, dtype=float), []
+        self._finite &= np.isfinite(block).all(axis=0)
         if self._fh:
             # repr-exact doubles: identical runs give byte-identical files
             np.savetxt(self._fh, block, delimiter=",", fmt="%.17g")
             self._fh.flush()
         if self.keep:
-            self._kept.append(block)
-        self._pending = []
+            kept = block if self._keep_idx is None else block[:, self._keep_idx]
+            if self._store is not None:
+                self._store[self._filled:self._filled + len(kept)] = kept
+                self._filled += len(kept)
+            else:
+                self._kept.append(kept)
+
+    @property
+    def nonfinite(self):
+        self.flush()
+        return [c for c, ok in zip(self.columns, self._finite) if not ok]
 
     def close(self):
         self.flush()
@@ -61,15 +120,20 @@ class Recorder:
             self._fh = None
 
     def frame(self):
-        """The kept rows as a pandas DataFrame (columns as in the CSV)."""
+        """The kept rows as a pandas DataFrame (the kept columns, as in the CSV)."""
         import pandas as pd
         self.flush()
-        data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.columns)))
-        return pd.DataFrame(data, columns=self.columns)
+        if self._store is not None:
+            data = self._store[:self._filled]
+        else:
+            data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.kept_columns)))
+            self._kept = [data]
+        return pd.DataFrame(data, columns=self.kept_columns, copy=False)
 
 
 def write_sidecar(path, result, **info):
-    """JSON with everything needed to reproduce and audit the run."""
+    """JSON with everything needed to reproduce and audit the run, written
+    under the temporary name (publish() puts it in place)."""
     import fmpy
     doc = {
         "status": result.status,
@@ -82,5 +146,5 @@ def write_sidecar(path, result, **info):
                         "platform": platform.platform()},
     }
     doc.update(info)
-    Path(path).write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
+    temporary(path).write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
     return doc

@@ -25,6 +25,11 @@ class Experiment:
         self.stop_time, self.step, self.algorithm = stop_time, step, algorithm
         self.controller = controller
         self.steps = steps_for(0.0, stop_time, step)
+        period = getattr(scenario.reference, "period", None)
+        if period is not None and period < 2 * step:
+            raise UsageError(f"scenario {scenario.name}: reference.period = {period!r} s is "
+                             f"shorter than two steps of {step!r} s: the square wave cannot be "
+                             "sampled")
 
     def components(self):
         """{instance: Component}: the scenario's sources, then the FMU instances."""

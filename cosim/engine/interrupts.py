@@ -1,0 +1,84 @@
+"""SIGINT and SIGTERM that stop a run at a step boundary.
+
+An exception raised by a signal handler lands wherever Python happens to be;
+inside a pythonfmu callback it turns into fmi2Fatal, and between writing a
+chunk of the trace and forgetting it, it writes the chunk twice. So while a
+run is in ``deferred()``, a signal only records its number; the master's loop
+reads ``PENDING.signum`` after every step and stops there, and the caller
+writes the trace and calls ``check()``, which raises ``Interrupted``. Outside
+``deferred()`` (Python-only work: a solve_ivp reference, a study's collection
+loop) the handler raises ``Interrupted`` at once.
+
+``install()`` is for the command line (cosim.cli); a library user keeps
+Python's own handlers, and the loop's check is then always false.
+"""
+
+import signal
+import threading
+from contextlib import contextmanager
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(BaseException):
+    """A run or command stopped by a signal; exit code 128 + the signal number.
+    A BaseException, like KeyboardInterrupt: ``except Exception`` must not eat it."""
+
+    def __init__(self, signum):
+        self.signum = signum
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+    @property
+    def exit_code(self):
+        return 128 + self.signum
+
+
+class _Pending:
+    signum = None     # the first signal received while deferring
+    depth = 0         # nesting of deferred()
+
+
+PENDING = _Pending()
+
+
+def reason(signum):
+    return f"interrupted by {signal.Signals(signum).name}"
+
+
+def _handler(signum, frame):
+    if PENDING.depth:
+        PENDING.signum = PENDING.signum or signum
+        return
+    raise Interrupted(signum)
+
+
+@contextmanager
+def installed():
+    """The deferring handlers for the duration (main thread only), then the old ones."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _handler) for s in SIGNALS}
+    PENDING.signum = None
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextmanager
+def deferred():
+    """Signals only set PENDING.signum inside this block."""
+    PENDING.depth += 1
+    try:
+        yield
+    finally:
+        PENDING.depth -= 1
+
+
+def check():
+    """Raise Interrupted if a signal arrived while deferring."""
+    if PENDING.signum and not PENDING.depth:
+        signum, PENDING.signum = PENDING.signum, None
+        raise Interrupted(signum)
