@@ -101,7 +101,7 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
     row = t1[(t1["sample"] == 1) & (t1["controller"] == "ftac-paper")].iloc[0]
     sets = [f"{p}={float(row[p])!r}" for p in study.parameters]
     _, frame, summary, _ = run_scenario(short_bench(), "ftac-paper", overrides=parse_set(sets))
-    local = run_metrics(frame, summary)
+    local = run_metrics(summary)
     for k, v in local.items():
         assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-15, nan_ok=True), k
     assert not math.isnan(row["hold_at_limit_max"])

@@ -3,7 +3,10 @@
 import sys
 from pathlib import Path
 
+from ..engine import interrupts
+from ..engine.interrupts import Interrupted
 from ..engine.master import ALGORITHMS
+from ..errors import UsageError
 from ..setup.system import CONTROLLERS
 from ..studies import report as study_report, study as study_mod
 
@@ -31,24 +34,40 @@ def add_arguments(p):
     p.add_argument("--out", default=None, help="study folder, rerun to resume (default: "
                    "results/COMMAND-SCENARIO)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--force", action="store_true", help="start over: discard the runs of an "
+                   "earlier study in --out (also: run past 1e8 steps)")
 
 
 def execute_and_report(study, args, title, best=0):
     out = Path(args.out or f"results/{study.kind}-{study.scenario.name}")
-    for name in study.skipped:
-        print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
-              file=sys.stderr)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.scheduler:
+        from distributed.comm.addressing import parse_address, parse_host_port
+        try:
+            parse_host_port(parse_address(args.scheduler)[1])
+        except ValueError as exc:
+            raise UsageError(f"--scheduler {args.scheduler}: not a Dask scheduler address "
+                             f"such as tcp://HOST:8786 ({exc})") from None
+    study.preflight(force=args.force)
     try:
         table = study_mod.execute(study, out, workers=args.workers, scheduler=args.scheduler,
-                                  progress=not args.quiet)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted; finished runs are kept in {out}: rerun the same command to "
-              "resume", file=sys.stderr)
-        return 130
-    md = study_report.write(table, out, study.parameters, title, args.spec_settle,
-                            args.spec_overshoot, best=best)
+                                  progress=not args.quiet, force=args.force)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        print(f"\ncosim: {exc or 'interrupted'}; finished runs are kept in {out}: rerun the "
+              "same command to resume", file=sys.stderr)
+        return getattr(exc, "exit_code", 130)
+    with interrupts.deferred():   # the report files are written whole
+        md = study_report.write(table, out, study.parameters, title, args.spec_settle,
+                                args.spec_overshoot, best=best)
+    interrupts.check()
     if not args.quiet:
         print(md)
         print(f"results: {out / 'results.parquet'} (+ .csv), summary: {out / 'summary.md'}, "
               f"plots: {out / 'histograms.png'}, {out / 'sensitivity.png'}")
+    ok = int((table["status"] == "ok").sum())
+    if ok == 0:
+        print(f"cosim: error: every run of the {study.kind} failed (first: "
+              f"{table['status'].iloc[0]}: {table['error'].iloc[0]})", file=sys.stderr)
+        return 1
     return 0

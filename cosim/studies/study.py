@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..engine import interrupts
+from ..engine.instance import FmuError
 from ..errors import UsageError
 from ..setup import fmus, system as system_mod
 from ..setup.experiment import prepare
@@ -52,6 +54,7 @@ class Study:
             "system": str(Path(system_file).resolve()) if system_file else None,
             "overrides": overrides or {}}
         self.fmu_files = study_fmus(self.controllers, system_file)
+        self.digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
 
     @property
     def parameters(self):
@@ -59,10 +62,31 @@ class Study:
 
     def identity(self):
         return {"kind": self.kind, "scenario": self.scenario.data, "design": self.design,
-                "settings": self.settings}
+                "settings": self.settings, "fmus": self.digests}
+
+    def preflight(self, force=False):
+        """Check every setting as ``cosim run`` does, on the nominal run of each
+        controller (prepared, instantiated and initialized, not stepped), before
+        any sample is submitted: a bad --set, stop time or parameter is one
+        UsageError here, not N failed samples."""
+        from ..analysis.runs import check_size
+        s = self.settings
+        for c in self.controllers:
+            exp = prepare(self.scenario, c, s["system"], s["overrides"], s["stop_time"],
+                          s["step"], s["algorithm"], self.fmu_files)
+            with interrupts.deferred():
+                sim = exp.simulation()
+                try:
+                    check_size(exp, len(sim.columns) + 1, force=force, writes_csv=False)
+                    sim.initialize(0.0, exp.stop_time)
+                except FmuError as exc:
+                    raise UsageError(f"the nominal run ({c}) cannot start: {exc}") from None
+                finally:
+                    sim.close()
+            interrupts.check()
 
     def jobs(self):
-        digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
+        digests = self.digests
         for sample, values in zip(self.samples.index, self.samples.to_dict("records")):
             for c in self.controllers:
                 yield {"sample": int(sample), "controller": c, "values": values,
@@ -117,25 +141,67 @@ class ResultStore:
     """DIR/study.json (what the study is) + DIR/runs/<sample>-<controller>.json,
     one file per finished run, written atomically."""
 
-    def __init__(self, out_dir, identity):
+    def __init__(self, out_dir, identity, force=False):
         self.dir = Path(out_dir)
         self.runs = self.dir / "runs"
         manifest = self.dir / "study.json"
-        if manifest.exists():
-            old = json.loads(manifest.read_text())
+        if self.dir.exists() and not self.dir.is_dir():
+            raise UsageError(f"--out {self.dir}: exists and is not a folder")
+        if manifest.exists() and not force:
+            try:
+                old = json.loads(manifest.read_text())
+            except ValueError:
+                raise UsageError(f"{manifest} is not a study manifest (not JSON); use another "
+                                 "--out, or --force to start over") from None
+            changed = [n for n in sorted(set(old.get("fmus") or {}) | set(identity["fmus"]))
+                       if (old.get("fmus") or {}).get(n) != identity["fmus"].get(n)]
+            if changed:
+                raise UsageError(f"{self.dir} holds a study run with other FMUs ("
+                                 f"{', '.join(changed)} changed since); resuming would mix two "
+                                 "models: use another --out, or --force to start over")
             for key in identity:
                 if _canonical(old.get(key)) != _canonical(identity[key]):
                     raise UsageError(f"{self.dir} holds a different study ({key} differs); "
-                                     "use another --out or delete it")
-        self.runs.mkdir(parents=True, exist_ok=True)
-        if not manifest.exists():
-            manifest.write_text(json.dumps(identity, indent=1, sort_keys=True) + "\n")
+                                     "use another --out, or --force to start over")
+        self.identity, self.force = identity, force
+
+    def open(self):
+        """Create the folder and manifest (clearing an earlier study with force)."""
+        manifest = self.dir / "study.json"
+        try:
+            if self.force and manifest.exists():
+                self._clear()
+            self.runs.mkdir(parents=True, exist_ok=True)
+            if not manifest.exists():
+                tmp = manifest.with_suffix(".tmp")
+                tmp.write_text(json.dumps(self.identity, indent=1, sort_keys=True) + "\n")
+                os.replace(tmp, manifest)
+        except OSError as exc:
+            raise UsageError(f"--out {self.dir}: cannot write there ({exc.strerror or exc})") \
+                from None
+
+    def _clear(self):
+        for path in self.runs.glob("*.json"):
+            path.unlink()
+        for name in ("study.json", "state.json"):
+            (self.dir / name).unlink(missing_ok=True)
+        self.force = False
+
+    def record_state(self, status, total, reason=None):
+        """DIR/state.json: how the last execution ended and how far it got."""
+        if not (self.dir / "study.json").exists():
+            return   # stopped before it began: nothing to resume
+        done = sum(1 for _ in self.runs.glob("*.json"))
+        doc = {"status": status, "finished_runs": done, "total_runs": total, "reason": reason}
+        tmp = self.dir / "state.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+        os.replace(tmp, self.dir / "state.json")
 
     def _path(self, sample, controller):
         return self.runs / f"{sample:06d}-{controller}.json"
 
     def done(self, sample, controller):
-        return self._path(sample, controller).exists()
+        return not self.force and self._path(sample, controller).exists()
 
     def add(self, row):
         path = self._path(row["sample"], row["controller"])
@@ -173,14 +239,12 @@ def dask_client(workers=None, scheduler=None):
     if scheduler:
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise UsageError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         with client:
             yield client
         return
     n = workers or default_workers()
-    if n < 1:
-        raise UsageError(f"--workers must be >= 1, got {n}")
     with local_cluster(n) as cluster, Client(cluster) as client:
         yield client
 
@@ -198,25 +262,42 @@ def local_cluster(n_workers):
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
-            on_row=None):
+            on_row=None, force=False):
     """Run every (sample, controller) not yet in ``out_dir``; returns the table.
 
     ``client``: an existing distributed Client (tests share one); otherwise
-    ``dask_client(workers, scheduler)`` is opened for the duration.
+    ``dask_client(workers, scheduler)`` is opened for the duration, with at
+    most one worker per run to do. ``force`` starts the study over. On a
+    signal (cosim.engine.interrupts.Interrupted) the pending runs are
+    cancelled, the finished ones stay, state.json says so and a rerun resumes.
     """
-    store = ResultStore(out_dir, study.identity())
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {workers}")
+    store = ResultStore(out_dir, study.identity(), force=force)
+    for name in study.skipped:
+        print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
+              file=sys.stderr)
     jobs = [j for j in study.jobs() if not store.done(j["sample"], j["controller"])]
     total = len(study.samples) * len(study.controllers)
     if progress:
         print(f"{study.kind}: {total} runs ({len(study.samples)} samples x "
               f"{len(study.controllers)} controller(s)); {total - len(jobs)} already in "
               f"{store.dir}", file=sys.stderr)
-    if jobs:
-        if client is None:
-            with dask_client(workers, scheduler) as own:
+    try:
+        if jobs and client is None:
+            n = min(workers or default_workers(), len(jobs))
+            with dask_client(n, scheduler) as own:
+                store.open()
                 _submit_and_collect(own, study, jobs, store, progress, on_row)
-        else:
+        elif jobs:
+            store.open()
             _submit_and_collect(client, study, jobs, store, progress, on_row)
+        else:
+            store.open()
+    except interrupts.Interrupted as exc:
+        store.record_state("interrupted", total, str(exc))
+        raise
+    store.record_state("complete", total)
     return store.table(study)
 
 
@@ -250,7 +331,8 @@ def _submit_and_collect(client, study, jobs, store, progress, on_row):
             if on_row:
                 on_row(row)
     except BaseException:
-        client.cancel(futures)
+        with interrupts.deferred():   # a second Ctrl-C must not break the clean-up
+            client.cancel(futures)
         raise
     finally:
         bar.close()

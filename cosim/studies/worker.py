@@ -22,8 +22,8 @@ METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "n_shifts", "n_unsettled", "hold_at_limit_max", "hold_u_tv_mean")
 
 
-def run_metrics(frame, summary):
-    """One row of study metrics from a trace and its summary (analysis.metrics.summarise).
+def run_metrics(summary):
+    """One row of study metrics from a run's summary (analysis.metrics.summarise).
 
     An unsettled shift counts as an infinite settling time, so it can never
     meet a settling spec and percentiles stay honest.
@@ -100,18 +100,18 @@ def run_sample(job):
         for section, fields in scen_changes.items():
             data[section] = dict(data.get(section, {}), **fields)
         s = job["settings"]
-        result, frame, summary, _ = run_scenario(
+        result, _, summary, _ = run_scenario(
             Scenario(data, job["source"]), controller=job["controller"],
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
-            keep=True, fmu_paths=_worker_paths(job["fmus"]))
+            keep=False, fmu_paths=_worker_paths(job["fmus"]), force=True)
         row["status"], row["error"] = result.status, result.reason
         if result.status == "ok":
-            bad = [c for c in frame if not np.all(np.isfinite(frame[c].to_numpy()))]
-            if bad:
-                row["status"], row["error"] = "diverged", f"non-finite values in {', '.join(bad)}"
+            if result.nonfinite:
+                row["status"] = "diverged"
+                row["error"] = f"non-finite values in {', '.join(result.nonfinite)}"
             else:
-                row.update(run_metrics(frame, summary))
+                row.update(run_metrics(summary))
     except CosimError as exc:
         row["status"], row["error"] = "failed", str(exc)
     row["wall_time"] = time.perf_counter() - t0
