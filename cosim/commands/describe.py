@@ -3,9 +3,7 @@ modelDescription, so it shows exactly what an importer sees."""
 
 from pathlib import Path
 
-from fmpy import read_model_description
-
-from ..engine.instance import FmuError
+from ..engine.instance import FmuError, load
 from ..setup import fmus
 
 
@@ -34,4 +32,4 @@ def run(args):
         path = fmus.ensure([args.fmu])[args.fmu]
     elif not path.is_file():
         raise FmuError(f"FMU file not found: {path}")
-    print(markdown(read_model_description(str(path), validate=False)))
+    print(markdown(load(path)[0]))

@@ -93,7 +93,10 @@ def lookup(inst, md, name, causalities=None):
     FmuError saying it does not exist or has another causality."""
     v = next((v for v in md.modelVariables if v.name == name), None)
     if v is None:
-        raise FmuError(f"{inst} ({md.modelName}) has no variable {name!r}")
+        import difflib
+        near = difflib.get_close_matches(name, [v.name for v in md.modelVariables], n=1)
+        raise FmuError(f"{inst} ({md.modelName}) has no variable {name!r}"
+                       + (f" (did you mean {near[0]!r}?)" if near else ""))
     if causalities and v.causality not in causalities:
         raise FmuError(f"{inst}.{name} has causality '{v.causality}', expected "
                        f"{' or '.join(causalities)}")
@@ -148,9 +151,15 @@ class FmuInstance(Component):
             addLoggerProxy(ctypes.byref(self._callbacks))
         except Exception:  # without the proxy, messages still arrive unformatted
             pass
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier,
-                             instanceName=name)
+        try:
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                 instanceName=name)
+        except Exception as exc:  # OSError from dlopen; fmpy raises bare Exceptions
+            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise FmuError(f"{self.path}: cannot load the FMU's shared library for "
+                           f"{self.md.coSimulation.modelIdentifier} "
+                           f"({text.replace(unzipdir + '/', '').rsplit(': ', 1)[-1]})") from None
         self._doStep, self._getReal, self._setReal = (
             self._raw(f) for f in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal"))
         self._component = None                 # c_void_p once instantiated

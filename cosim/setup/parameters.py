@@ -8,6 +8,7 @@ values (an SSP package), the scenario's [parameters], --set overrides.
 
 from ..engine.instance import lookup, start_values
 from ..errors import CosimError, UsageError
+from .schema import nearest
 from .system import CONTROLLERS
 
 
@@ -49,9 +50,11 @@ def full_set(given, descriptions, instances):
     """{instance: {name: value}} for each of ``instances``: its start values
     overridden by ``given``, every given name checked against
     ``descriptions`` ({instance: model description}) to be a parameter."""
-    unknown = set(given) - set(descriptions)
+    unknown = sorted(set(given) - set(descriptions))
     if unknown:
-        raise ParameterError(f"parameters for unknown instance(s): {', '.join(sorted(unknown))}")
+        raise ParameterError(f"parameters for unknown instance {unknown[0]!r}"
+                             f"{nearest(unknown[0], descriptions)} (have: "
+                             f"{', '.join(descriptions)})")
     for inst, values in given.items():
         for name in values:
             lookup(inst, descriptions[inst], name, ("parameter",))

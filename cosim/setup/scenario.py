@@ -10,6 +10,7 @@ from shiftact.reference import Ramp, Square, StepForce, no_force
 
 from ..engine.source import Source
 from ..errors import CosimError
+from .schema import NUMBER, STRING, Table, check, nearest
 
 try:
     import tomllib
@@ -31,15 +32,39 @@ _REFERENCES = {"square": Square, "ramp": Ramp}
 _DISTURBANCES = {"step": StepForce}
 
 
-def _build(kind, table, registry, section):
-    table = dict(table)
-    name = table.pop("type", None)
+def _signal_schema(cls):
+    """The table that builds ``cls``: its type and its constructor's arguments, all numbers."""
+    args = inspect.signature(cls).parameters
+    return Table({"type": STRING, **{a: NUMBER for a in args}},
+                 required=[a for a, p in args.items() if p.default is p.empty])
+
+
+def _build(table, registry, section, source):
+    name = table.get("type")
     if name not in registry:
-        raise ScenarioError(f"{section}.type must be one of {sorted(registry)}, got {name!r}")
+        raise ScenarioError(f"{source}: [{section}] type must be one of {sorted(registry)}, "
+                            f"got {name!r}{nearest(name, registry) if name else ''}")
+    check(table, _signal_schema(registry[name]), source, ScenarioError, section)
     try:
-        return registry[name](**table)
+        return registry[name](**{k: v for k, v in table.items() if k != "type"})
     except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"bad [{section}] of type {name!r}: {exc}") from None
+        raise ScenarioError(f"{source}: bad [{section}] of type {name!r}: {exc}") from None
+
+
+# The scenario file's schema; [reference] and [disturbance] are checked against
+# their type's fields once the type is known.
+SCHEMA = Table({"name": STRING, "description": STRING, "stop_time": NUMBER, "step": NUMBER,
+                "reference": Table(values=None), "disturbance": Table(values=None),
+                "parameters": Table(values=Table(values=NUMBER))}, required=["stop_time"])
+
+
+def check_name(name, source):
+    """A scenario name names files (NAME.csv, NAME.json): one safe path component."""
+    if (not name or name in (".", "..") or any(c in name for c in "/\\\0")
+            or name.startswith(".")):
+        raise ScenarioError(f"{source}: scenario name {name!r} must be usable as a file name "
+                            "(no path separators, not starting with a dot)")
+    return name
 
 
 def signal_table(signal):
@@ -54,17 +79,18 @@ def signal_table(signal):
 class Scenario:
     def __init__(self, data, source):
         self.source = str(source)
-        try:
-            self.name = data.get("name", Path(source).stem)
-            self.description = data.get("description", "")
-            self.stop_time = float(data["stop_time"])
-            self.step = float(data.get("step", 0.001))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ScenarioError(f"{source}: missing or bad stop_time/step ({exc})") from None
-        self.reference = _build("reference", data.get("reference", {}), _REFERENCES, "reference")
+        check(data, SCHEMA, source, ScenarioError)
+        self.name = check_name(data.get("name", Path(source).stem), source)
+        self.description = data.get("description", "")
+        self.stop_time = float(data["stop_time"])
+        self.step = float(data.get("step", 0.001))
+        self.reference = _build(data.get("reference", {}), _REFERENCES, "reference", source)
         dist = data.get("disturbance", {"type": "none"})
-        self.disturbance = no_force if dist.get("type") == "none" else _build(
-            "disturbance", dist, _DISTURBANCES, "disturbance")
+        if dist.get("type") == "none":
+            check(dist, Table({"type": STRING}), source, ScenarioError, "disturbance")
+            self.disturbance = no_force
+        else:
+            self.disturbance = _build(dist, _DISTURBANCES, "disturbance", source)
         self.parameters = {k: dict(v) for k, v in data.get("parameters", {}).items()}
         self.data = data
 

@@ -13,8 +13,9 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmpy import read_model_description
 from shiftact import reference as reference_mod
+
+from ..engine import instance
 
 from . import system as system_mod
 from .scenario import SOURCE_SIGNALS, Scenario, signal_table
@@ -84,12 +85,18 @@ class SspSystem:
             raise SspError(f"{self.path} is not an SSP archive (not a ZIP file)")
         self.dir = Path(tempfile.mkdtemp(prefix=f"cosim_ssp_{self.path.stem}_"))
         _EXTRACTED.append(self.dir)
-        with zipfile.ZipFile(self.path) as zf:
-            zf.extractall(self.dir)
+        try:
+            with zipfile.ZipFile(self.path) as zf:
+                zf.extractall(self.dir)
+        except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise SspError(f"{self.path}: unreadable archive ({exc})") from None
         ssd = self.dir / SSD_NAME
         if not ssd.is_file():
             raise SspError(f"{self.path}: no {SSD_NAME} in the archive")
-        errors = schema_errors(ssd.read_bytes())
+        try:
+            errors = schema_errors(ssd.read_bytes())
+        except SyntaxError as exc:  # lxml's XMLSyntaxError: not XML at all
+            raise SspError(f"{self.path}: {SSD_NAME} is not XML ({exc})") from None
         if errors:
             raise SspError(f"{self.path}: {SSD_NAME} is not valid SSP 1.0: {errors[0]}")
         self._parse(ET.parse(ssd).getroot())
@@ -107,7 +114,11 @@ class SspSystem:
             path = (self.dir / source).resolve()
             if self.dir.resolve() not in path.parents or not path.is_file():
                 raise self._error(f"component {inst!r}: source {source!r} is not in the archive")
-            md = read_model_description(str(path), validate=False)
+            try:
+                md = instance.load(path)[0]
+            except instance.FmuError as exc:
+                raise self._error(f"component {inst!r}: {str(exc).replace(str(path), source)}") \
+                    from None
             self.instances[inst] = (md.modelName, path)
             connectors[inst] = {c.get("name"): c.get("kind")
                                 for c in comp.iterfind("ssd:Connectors/ssd:Connector", NS)}

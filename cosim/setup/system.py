@@ -7,6 +7,7 @@ from shiftact.ftac import PAPER_GAINS
 
 from ..errors import CosimError
 from .scenario import SOURCE_COMPONENTS, SOURCE_SIGNALS, read_toml
+from .schema import STRING, Pairs, Table, check
 
 SYSTEM_DIR = Path(__file__).resolve().parents[1] / "systems"
 
@@ -22,6 +23,12 @@ CONTROLLERS = {
 
 class SystemDescriptionError(CosimError, ValueError):
     """A system description names something that does not exist."""
+
+
+# The system file's schema.
+SCHEMA = Table({"description": STRING,
+                "components": Table(values=Table({"fmu": STRING}, required=["fmu"])),
+                "connections": Pairs()})
 
 
 class System:
@@ -44,16 +51,12 @@ def load(path=None, controller="ftac"):
         raise SystemDescriptionError(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
     path = Path(path) if path else SYSTEM_DIR / "default.toml"
     data = read_toml(path, SystemDescriptionError, "system")
+    check(data, SCHEMA, path, SystemDescriptionError)
     fmu_name = CONTROLLERS[controller][0]
-    comps = {}
-    for inst, table in data.get("components", {}).items():
-        if "fmu" not in table:
-            raise SystemDescriptionError(f"{path}: component {inst!r} has no 'fmu'")
-        comps[inst] = table["fmu"].replace("{controller}", fmu_name)
+    comps = {inst: table["fmu"].replace("{controller}", fmu_name)
+             for inst, table in data.get("components", {}).items()}
     conns = []
     for pair in data.get("connections", []):
-        if len(pair) != 2:
-            raise SystemDescriptionError(f"{path}: a connection must be [from, to], got {pair!r}")
         for end in pair:
             inst = end.split(".", 1)[0]
             if "." not in end or (inst not in comps and end not in SOURCE_SIGNALS):

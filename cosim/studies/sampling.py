@@ -12,6 +12,7 @@ import pandas as pd
 
 from ..errors import UsageError
 from ..setup.scenario import read_toml
+from ..setup.schema import NUMBER, STRING, Table, check
 
 UNCERTAINTY_DIR = Path(__file__).resolve().parents[1] / "uncertainty"
 DEFAULT_UNCERTAINTY = UNCERTAINTY_DIR / "default.toml"
@@ -42,10 +43,17 @@ class Dist:
                 "sigma": self.sigma, "truncate": self.truncate}
 
 
+_ENTRY = Table({"distribution": STRING, "spread": NUMBER, "low": NUMBER, "high": NUMBER,
+                "truncate": NUMBER})
+# The uncertainty file's schema: [defaults] and one entry per "instance.parameter".
+SCHEMA = Table({"description": STRING, "defaults": _ENTRY, "parameters": Table(values=_ENTRY)})
+
+
 def load_uncertainty(path=None):
     """{name: entry table} with [defaults] filled in, from an uncertainty TOML."""
     path = Path(path) if path else DEFAULT_UNCERTAINTY
     data = read_toml(path, UsageError, "uncertainty")
+    check(data, SCHEMA, path, UsageError)
     defaults = data.get("defaults", {})
     entries = data.get("parameters", {})
     if not entries:
