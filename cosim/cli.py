@@ -13,6 +13,20 @@ from .errors import CosimError
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
+    # The handlers go in first: a signal while the command's modules import
+    # is a clean interruption too (cosim.engine.interrupts).
+    try:
+        with installed():
+            return _main(argv)
+    except Interrupted as exc:
+        print(f"cosim: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv):
     ap = argparse.ArgumentParser(
         prog="cosim", description="Co-simulate the AMT shift actuator and its controllers "
         "(FMI 2.0 co-simulation FMUs, fmpy master).")
@@ -29,14 +43,7 @@ def main(argv=None):
             sub.add_parser(name, help=summary)
     args = ap.parse_args(argv)
     try:
-        with installed():
-            return modules[args.command].run(args) or 0
-    except Interrupted as exc:
-        print(f"cosim: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("cosim: interrupted", file=sys.stderr)
-        return 130
+        return modules[args.command].run(args) or 0
     except BrokenPipeError:  # output piped into e.g. head
         sys.stderr.close()
         return 0
@@ -49,4 +56,3 @@ def main(argv=None):
         print(f"cosim: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
               "for the traceback)", file=sys.stderr)
         return 1
-

@@ -1,0 +1,134 @@
+"""Ctrl-C and SIGTERM stop every command cleanly (cosim.engine.interrupts).
+
+A run interrupted at a random time exits 130 (SIGINT) or 143 (SIGTERM) and
+leaves either nothing (the signal came before the run began) or a complete
+trace (every row whole, time strictly k * h, as many rows as the JSON says)
+with a JSON saying ``interrupted``, and no temporary file. Commands that write
+results only when complete leave none; a study keeps its finished runs and
+resumes.
+"""
+
+import json
+import random
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.setup import scenario as scenario_mod
+
+COSIM = [sys.executable, "-m", "cosim"]
+REPEATS = 20          # per signal
+PARALLEL = 4
+
+
+def _interrupt(argv, delay, signum, cwd=None):
+    proc = subprocess.Popen([*COSIM, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=cwd)
+    time.sleep(delay)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=120)
+    return proc.returncode, out, err
+
+
+def _check_run(out_dir, signum, rc, err):
+    """What an interrupted `cosim run` left; True when it left a trace."""
+    assert rc == 128 + signum, err
+    name = signal.Signals(signum).name
+    assert err.strip().splitlines()[-1] == f"cosim: interrupted by {name}", err
+    assert not list(out_dir.glob(".*")) if out_dir.exists() else True   # no temporary files
+    csv, side = out_dir / "bench.csv", out_dir / "bench.json"
+    if not side.exists():
+        assert not csv.exists()
+        return False
+    doc = json.loads(side.read_text())
+    assert doc["status"] == "interrupted" and doc["reason"] == f"interrupted by {name}"
+    lines = csv.read_text().splitlines()
+    width = len(lines[0].split(","))
+    data = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    assert data.shape == (doc["steps_done"] + 1, width) and len(data) == doc["rows"]
+    t = data[:, 0]
+    assert np.all(np.diff(t) > 0)
+    assert np.array_equal(t, np.arange(len(t)) * 0.001)
+    return True
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_run_interrupted_at_random_times_leaves_a_complete_trace(tmp_path, fmu_paths, signum):
+    rng = random.Random(signum)
+    delays = [rng.uniform(0.3, 1.6) for _ in range(REPEATS)]
+
+    def one(i):
+        out = tmp_path / f"run{i}"
+        rc, _, err = _interrupt(["run", "bench", "--stop-time", "1000", "--quiet", "--out",
+                                 str(out)], delays[i], signum)
+        return _check_run(out, signum, rc, err)
+
+    with ThreadPoolExecutor(PARALLEL) as pool:
+        traces = list(pool.map(one, range(REPEATS)))
+    assert sum(traces) >= REPEATS // 2, "too few signals landed in the stepping loop"
+
+
+@pytest.mark.parametrize("command, signum", [
+    (["compare", "bench"], signal.SIGINT),
+    (["validate", "bench"], signal.SIGTERM),
+    (["report", "--stop-time", "3"], signal.SIGINT),
+])
+def test_commands_writing_whole_results_leave_none_when_interrupted(tmp_path, fmu_paths,
+                                                                     command, signum):
+    out = tmp_path / "out"
+    argv = command + (["--out", str(out)] if command[0] != "validate" else [])
+    rc, _, err = _interrupt(argv, 2.0, signum, cwd=tmp_path)
+    assert rc == 128 + signum, err
+    assert err.strip().splitlines()[-1] == f"cosim: interrupted by {signal.Signals(signum).name}"
+    assert "Traceback" not in err
+    written = [p for p in out.rglob("*") if p.is_file()] if out.exists() else []
+    assert written == []
+
+
+def _wait_for(predicate, timeout=120):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError("timed out")
+
+
+def test_study_interrupted_keeps_finished_runs_and_resumes(tmp_path, fmu_paths):
+    text = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
+    scen = tmp_path / "short.toml"
+    scen.write_text(text.replace("stop_time = 25.0", "stop_time = 0.4"))
+    out = tmp_path / "mc"
+    argv = [*COSIM, "montecarlo", str(scen), "--samples", "60", "--workers", "2", "--quiet",
+            "--out", str(out)]
+    runs = out / "runs"
+    count = lambda: len(list(runs.glob("*.json"))) if runs.exists() else 0
+    seen = 0
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+        before = seen
+        _wait_for(lambda: count() > before)
+        proc.send_signal(signum)
+        err = proc.communicate(timeout=120)[1]
+        assert proc.returncode == 128 + signum, err
+        assert f"interrupted by {signal.Signals(signum).name}" in err
+        assert "rerun the same command to resume" in err
+        state = json.loads((out / "state.json").read_text())
+        assert state["status"] == "interrupted" and state["total_runs"] == 60
+        assert before < state["finished_runs"] == count() < 60
+        seen = count()
+    stamps = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.json")}
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((out / "state.json").read_text())["status"] == "complete"
+    assert count() == 60
+    assert {n: (runs / n).stat().st_mtime_ns for n in stamps} == stamps   # not redone
+    for path in runs.glob("*.json"):
+        assert json.loads(path.read_text())["status"] == "ok"
+    assert Path(out / "results.parquet").exists()
