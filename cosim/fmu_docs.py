@@ -104,8 +104,9 @@ def _paragraphs(text):
     return "\n".join(out)
 
 
-def render(name):
-    """The HTML page of FMU ``name``."""
+def render(name, hosts=None):
+    """The HTML page of FMU ``name``; ``hosts`` replaces the section on loading
+    the pythonfmu FMU outside Python (the native twin has its own)."""
     cls, core = load_slave(name)
     itf = cls.INTERFACE
     e = html.escape
@@ -118,8 +119,8 @@ def render(name):
         default = "" if v.start is None else repr(v.start)
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in (
             v.name, v.causality, v.unit, default, v.range_text(), vr, v.description)) + "</tr>")
-    version, lib = host_requirements()
-    mods = ", ".join(f"<code>{m}</code>" for m in imported_modules(name))
+    if hosts is None:
+        hosts = _python_hosts(name)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(name)}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}table{{border-collapse:collapse}}
@@ -142,7 +143,16 @@ initialization; a value outside its range is rejected by fmi2ExitInitializationM
 backstepping law.</p>
 <h2 id="deviations">Assumptions and deviations</h2>
 {deviations}
-<h2 id="hosts">Loading this FMU outside Python</h2>
+{hosts}</body></html>
+"""
+
+
+def _python_hosts(name):
+    """What a non-Python host needs for the pythonfmu FMU ``name`` (HTML)."""
+    e = html.escape
+    version, lib = host_requirements()
+    mods = ", ".join(f"<code>{m}</code>" for m in imported_modules(name))
+    return f"""<h2 id="hosts">Loading this FMU outside Python</h2>
 <p>The FMU is a pythonfmu 0.7 co-simulation FMU: its binary embeds a CPython interpreter and
 runs the model code in <code>resources/</code>. It was built with CPython {version}; the binary
 calls only long-stable C-API functions (the libpython of CPython 3.8 to 3.13 gave identical
@@ -164,13 +174,12 @@ LD_PRELOAD=$LIB PYTHONHOME=$(python3 -c 'import sys; print(sys.base_prefix)') my
 <p>The model code needs only the Python standard library plus what ships in
 <code>resources/</code> (<code>shiftact</code>, <code>pythonfmu</code>): no numpy, scipy or pandas.
 Modules it imports from outside the FMU: {mods}.</p>
-</body></html>
 """
 
 
-def write(name, folder):
+def write(name, folder, hosts=None):
     """Write documentation/index.html content for ``name`` into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "index.html").write_text(render(name))
+    (folder / "index.html").write_text(render(name, hosts))
     return folder

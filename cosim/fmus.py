@@ -4,7 +4,8 @@ Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
 with the ``shiftact`` package in its resources and ``documentation/index.html``
 generated from its Interface (cosim.fmu_docs). A build is redone only when
 the hash of its inputs (script, package, docs sources, pythonfmu and Python
-versions) changes.
+versions) changes. Their native C twins go to ``build/fmus/native/``
+(cosim.native_fmus).
 """
 
 import hashlib
@@ -92,9 +93,15 @@ def main(argv=None):
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
     ap.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
     args = ap.parse_args(argv)
+    from . import native_fmus
     try:
         for name in args.names or available():
             path, rebuilt = build(name, force=args.force, build_dir=args.out)
+            print(f"{'built' if rebuilt else 'up to date'}: {path}")
+        toolchain = native_fmus.Toolchain()
+        for name in [n for n in args.names or available() if n in native_fmus.available()]:
+            path, rebuilt = native_fmus.build(name, force=args.force, base=args.out,
+                                              toolchain=toolchain)
             print(f"{'built' if rebuilt else 'up to date'}: {path}")
     except BuildError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -2,6 +2,8 @@
 
 pythonfmu's own writer leaves out units, ranges and InitialUnknowns; the slave
 base class returns this instead, so the XML and the code share one table.
+The native C twin of an FMU (cosim.native_fmus) gets the same description
+with the capabilities of its flavour and its <SourceFiles>.
 """
 
 import hashlib
@@ -30,6 +32,10 @@ CAPABILITIES = {
     "canSerializeFMUstate": "true",
     "providesDirectionalDerivative": "false",
 }
+# The compiled twin: no execution tool, the host's memory functions, C sources.
+NATIVE_CAPABILITIES = dict(CAPABILITIES, needsExecutionTool="false",
+                           canNotUseMemoryManagementFunctions="false")
+GENERATION_TOOL = {"python": "shiftact (pythonfmu)", "native": "shiftact (native C)"}
 
 
 def content_guid(interface, sources):
@@ -45,16 +51,23 @@ def _fmt(value):
     return repr(float(value))
 
 
-def build(interface, guid):
-    """The fmiModelDescription element for ``interface``."""
+def build(interface, guid, flavour="python", source_files=()):
+    """The fmiModelDescription element for ``interface``; ``flavour`` "native"
+    describes the C twin, whose ``source_files`` (.c, compiled one by one) are
+    listed for hosts that build the FMU themselves."""
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": interface.model_name, "guid": guid,
         "description": interface.description, "author": AUTHOR, "version": VERSION,
-        "license": LICENSE, "generationTool": "shiftact (pythonfmu)",
+        "license": LICENSE, "generationTool": GENERATION_TOOL[flavour],
         "variableNamingConvention": "structured",
         "numberOfEventIndicators": "0",
     })
-    SubElement(root, "CoSimulation", dict(modelIdentifier=interface.model_name, **CAPABILITIES))
+    caps = NATIVE_CAPABILITIES if flavour == "native" else CAPABILITIES
+    cs = SubElement(root, "CoSimulation", dict(modelIdentifier=interface.model_name, **caps))
+    if source_files:
+        files = SubElement(cs, "SourceFiles")
+        for name in source_files:
+            SubElement(files, "File", {"name": name})
 
     units = SubElement(root, "UnitDefinitions")
     for name in sorted({v.unit for v in interface.variables}):

@@ -2,7 +2,8 @@
  *
  *   host UNZIPDIR MODEL_IDENTIFIER GUID STOP STEP OUT_VRS [VR=VALUE ...]
  *
- * dlopen()s UNZIPDIR/binaries/linux64/MODEL_IDENTIFIER.so, instantiates it,
+ * dlopen()s UNZIPDIR/binaries/linux64/MODEL_IDENTIFIER.so (built for Windows:
+ * LoadLibrary()s binaries/win64/MODEL_IDENTIFIER.dll), instantiates it,
  * sets the given start values (parameters and inputs) in initialization mode,
  * steps from 0 to STOP (communication points k*STEP) and prints one CSV row
  * per communication point: the time and the Reals of OUT_VRS (comma-separated
@@ -13,11 +14,34 @@
  * The few FMI 2.0 types and prototypes are declared here from the standard's
  * function signatures.
  */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#ifdef _WIN32
+#include <windows.h>
+#define BINARY_FORMAT "%s/binaries/win64/%s.dll"
+static void *open_library(const char *path) { return (void *)LoadLibraryA(path); }
+static void *library_symbol(void *lib, const char *name)
+{
+    return (void *)GetProcAddress((HMODULE)lib, name);
+}
+static const char *library_error(void)
+{
+    static char text[64];
+    snprintf(text, sizeof text, "Windows error %lu", (unsigned long)GetLastError());
+    return text;
+}
+static void close_library(void *lib) { FreeLibrary((HMODULE)lib); }
+#else
+#include <dlfcn.h>
+#define BINARY_FORMAT "%s/binaries/linux64/%s.so"
+static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *library_symbol(void *lib, const char *name) { return dlsym(lib, name); }
+static const char *library_error(void) { return dlerror(); }
+static void close_library(void *lib) { dlclose(lib); }
+#endif
 
 typedef void *Component;
 typedef unsigned int ValueRef;
@@ -56,9 +80,9 @@ static void logger(void *env, const char *instance, Status status, const char *c
 
 static void *symbol(void *lib, const char *name)
 {
-    void *f = dlsym(lib, name);
+    void *f = library_symbol(lib, name);
     if (!f) {
-        fprintf(stderr, "host: missing %s: %s\n", name, dlerror());
+        fprintf(stderr, "host: missing %s: %s\n", name, library_error());
         exit(3);
     }
     return f;
@@ -89,11 +113,12 @@ int main(int argc, char **argv)
         out[n_out++] = (ValueRef)strtoul(tok, NULL, 10);
 
     char path[4096], resources[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    snprintf(resources, sizeof resources, "file://%s/resources", dir);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    snprintf(path, sizeof path, BINARY_FORMAT, dir, model);
+    /* file:///C:/dir on Windows, file:///dir elsewhere */
+    snprintf(resources, sizeof resources, "file://%s%s/resources", dir[0] == '/' ? "" : "/", dir);
+    void *lib = open_library(path);
     if (!lib) {
-        fprintf(stderr, "host: dlopen failed: %s\n", dlerror());
+        fprintf(stderr, "host: loading %s failed: %s\n", path, library_error());
         return 3;
     }
     InstantiateFn instantiate = (InstantiateFn)symbol(lib, "fmi2Instantiate");
@@ -136,6 +161,6 @@ int main(int argc, char **argv)
     }
     CHECK(terminate(c), "fmi2Terminate");
     free_instance(c);
-    dlclose(lib);
+    close_library(lib);
     return 0;
 }

@@ -1,0 +1,240 @@
+"""Build the native C twins of the FMUs into build/fmus/native/<Name>.fmu.
+
+Each FMU is the shared FMI glue (fmu_sources/native/fmi2_glue.c), the model's
+core (fmu_sources/native/<module>.c, where shiftact.<module> holds the
+model's Interface) and the header generated from that Interface
+(cosim.native_header), cross-compiled with zig cc (PyPI ``ziglang``) for
+linux64 (glibc 2.17: only libc and libm), win64 (no runtime DLLs) and darwin64
+(x86_64, plus arm64 in one universal file when an llvm-lipo is installed).
+Without ziglang the system ``cc`` builds linux64 only. The sources travel in
+``sources/`` (listed in <SourceFiles>) for hosts that compile FMUs
+themselves. A build is redone only when the hash of everything that goes into
+the FMU (sources, modelDescription, documentation, toolchain) changes.
+"""
+
+import glob
+import hashlib
+import html
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from xml.etree.ElementTree import ElementTree, indent
+
+from shiftact import model_description
+
+from . import fmu_docs, native_header
+from .fmus import BUILD_DIR, REPO, BuildError
+
+NATIVE = REPO / "fmu_sources" / "native"
+GLUE = "fmi2_glue.c"
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
+# FMI 2.0 platform folder -> (zig targets, file suffix, extra link flags)
+PLATFORMS = {
+    "linux64": (["x86_64-linux-gnu.2.17"], ".so", ["-lm"]),
+    "win64": (["x86_64-windows-gnu"], ".dll", []),
+    "darwin64": (["x86_64-macos", "aarch64-macos"], ".dylib", []),
+}
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
+
+
+def build_dir(base=None):
+    return Path(base or BUILD_DIR) / "native"
+
+
+def fmu_path(name, base=None):
+    return build_dir(base) / f"{name}.fmu"
+
+
+def available():
+    """Names of the FMUs that have a C core."""
+    return sorted(name for name, (module, _) in native_header.interfaces().items()
+                  if (NATIVE / f"{module}.c").is_file())
+
+
+def lipo():
+    """An llvm-lipo (or lipo) command, or None."""
+    for name in ("llvm-lipo", "lipo"):
+        if shutil.which(name):
+            return shutil.which(name)
+    found = sorted(glob.glob("/usr/bin/llvm-lipo-*"))
+    return found[-1] if found else None
+
+
+class Toolchain:
+    """zig cc from the ziglang package, else the system cc (linux64 only)."""
+
+    def __init__(self):
+        if importlib.util.find_spec("ziglang") is not None:
+            self.cc = [sys.executable, "-m", "ziglang", "cc"]
+            version = subprocess.run([sys.executable, "-m", "ziglang", "version"],
+                                     capture_output=True, text=True, check=True).stdout.strip()
+            self.zig = True
+            self.platforms = dict(PLATFORMS)
+            self.lipo = lipo()
+            if self.lipo is None:  # x86_64 only
+                self.platforms["darwin64"] = (["x86_64-macos"],) + PLATFORMS["darwin64"][1:]
+            self.notice = None
+        else:
+            cc = shutil.which("cc") or shutil.which("gcc")
+            if cc is None:
+                raise BuildError("no C compiler: pip install ziglang (or install cc)")
+            self.cc, self.zig, self.lipo = [cc], False, None
+            version = subprocess.run([cc, "--version"], capture_output=True,
+                                     text=True).stdout.splitlines()[:1]
+            self.platforms = {"linux64": (["native"], ".so", ["-lm"])}
+            self.notice = ("ziglang is not installed: native FMUs get a linux64 binary from "
+                           f"{cc} only (pip install ziglang for win64 and darwin64)")
+        self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo)))
+
+    def compile(self, target, sources, include, out, link):
+        cmd = list(self.cc) + (["-target", target] if self.zig else ["-fPIC"])
+        cmd += CFLAGS + ["-shared", "-I", str(include), "-o", str(out)]
+        cmd += [str(s) for s in sources] + link
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent)
+        if proc.returncode != 0 or not out.is_file():
+            raise BuildError(f"compiling {out.name} for {target} failed:\n{proc.stderr.strip()}")
+        if proc.stderr.strip():  # warnings
+            print(f"{out.name} ({target}):\n{proc.stderr.strip()}", file=sys.stderr)
+
+    def binary(self, platform, name, sources, include, scratch):
+        """Compile one platform's binary into ``scratch``; returns its path."""
+        targets, suffix, link = self.platforms[platform]
+        parts = []
+        for target in targets:
+            out = Path(scratch) / target / f"{name}{suffix}"
+            out.parent.mkdir(parents=True)
+            self.compile(target, sources, include, out, link)
+            parts.append(out)
+        if len(parts) == 1:
+            return parts[0]
+        fat = Path(scratch) / f"{name}{suffix}"
+        proc = subprocess.run([self.lipo, "-create", "-output", str(fat)] + [str(p) for p in parts],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"{self.lipo} failed for {name}: {proc.stderr.strip()}")
+        return fat
+
+
+def _local_includes(text, known):
+    return [n for n in _INCLUDE.findall(text) if n in known]
+
+
+def source_files(name):
+    """{file name: bytes} of everything in the FMU's sources/, and the .c files to compile."""
+    module, itf = native_header.interfaces()[name]
+    core = f"{module}.c"
+    if not (NATIVE / core).is_file():
+        raise BuildError(f"no C core for {name}: {NATIVE / core} is missing")
+    generated = {f"{name}_vars.h": None, "model_vars.h": f'#include "{name}_vars.h"\n'.encode()}
+    on_disk = {p.name: p for p in NATIVE.iterdir() if p.suffix in (".c", ".h")}
+    files, todo = {}, [GLUE, core]
+    while todo:
+        fname = todo.pop()
+        if fname in files:
+            continue
+        if fname in generated:
+            files[fname] = generated[fname]
+            continue
+        files[fname] = on_disk[fname].read_bytes()
+        todo += _local_includes(files[fname].decode(), set(on_disk) | set(generated))
+    # The token is the hash of every other byte, so equal sources give one GUID.
+    files[f"{name}_vars.h"] = b""
+    fixed = [files[f] for f in sorted(files)] + [native_header.render(itf, "").encode()]
+    guid = model_description.content_guid(itf, fixed)
+    files[f"{name}_vars.h"] = native_header.render(itf, guid).encode()
+    return files, [GLUE, core], guid, itf
+
+
+def hosts_section(platforms):
+    """The documentation's section on hosts, for the native flavour (HTML)."""
+    e = html.escape
+    items = {
+        "linux64": "<code>binaries/linux64</code>: x86_64, needs only libc and libm of glibc "
+                   "2.17 or newer (every Linux distribution still in service)",
+        "win64": "<code>binaries/win64</code>: x86_64 Windows, needs only system DLLs (no MSVC or "
+                 "MinGW runtime)",
+        "darwin64": "<code>binaries/darwin64</code>: macOS " + e(platforms.get("darwin64", "")),
+    }
+    listed = "".join(f"<li>{items[p]}</li>" for p in platforms)
+    return f"""<h2 id="hosts">Loading this FMU</h2>
+<p>This is the native C twin of the pythonfmu FMU of the same name: same variables, value
+references, units, ranges and results (bit for bit on the same machine). It needs no Python
+and nothing in the host's environment (no <code>LD_PRELOAD</code>, no <code>PYTHONHOME</code>):
+any FMI 2.0 co-simulation host loads it.</p>
+<ul>{listed}</ul>
+<p>Other platforms: <code>sources/</code> holds the C99 sources (the shared FMI glue, the model core
+and the generated <code>*_vars.h</code>); compile the files listed in the modelDescription's
+<code>&lt;SourceFiles&gt;</code> with <code>-I sources</code> into a shared library (link libm on
+Unix), e.g. with fmpy's <code>fmpy.build.build_platform_binary</code>.</p>
+<p>Errors are reported the FMI way: fmi2Error with a logged message naming the variable and its
+valid range; resource locations of every FMI 2.0 form are accepted (the model needs no
+resources); FMU states can be saved, restored and serialized.</p>
+"""
+
+
+def _describe(name, itf, guid, cfiles):
+    root = model_description.build(itf, guid, flavour="native", source_files=cfiles)
+    indent(root)
+    tree = ElementTree(root)
+    with tempfile.TemporaryFile() as fh:
+        tree.write(fh, encoding="UTF-8", xml_declaration=True)
+        fh.seek(0)
+        return fh.read()
+
+
+def build(name, force=False, base=None, quiet=False, toolchain=None):
+    """Build one native FMU unless it is up to date; returns (path, rebuilt)."""
+    tc = toolchain or Toolchain()
+    files, cfiles, guid, itf = source_files(name)
+    xml = _describe(name, itf, guid, cfiles)
+    darwin = "x86_64 and arm64 (universal)" if tc.lipo else "x86_64 only"
+    labels = {p: darwin if p == "darwin64" else "" for p in tc.platforms}
+    docs = fmu_docs.render(name, hosts_section(labels)).encode()
+    digest = hashlib.sha256(tc.identity.encode())
+    for part in [xml, docs] + [files[f] for f in sorted(files)] + sorted(files):
+        digest.update(part if isinstance(part, bytes) else part.encode())
+    digest = digest.hexdigest()
+    target = fmu_path(name, base)
+    stamp = target.with_suffix(".fmu.sha256")
+    if not force and target.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+        return target, False
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if not quiet:
+        print(f"building native/{target.name} ...", file=sys.stderr, flush=True)
+        if tc.notice:
+            print(f"notice: {tc.notice}", file=sys.stderr)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        for fname, data in files.items():
+            (src / fname).write_bytes(data)
+        sources = [src / f for f in cfiles]
+        with ThreadPoolExecutor(max_workers=max(1, min(len(tc.platforms), os.cpu_count() or 1))) \
+                as pool:
+            jobs = {p: pool.submit(tc.binary, p, name, sources, src, Path(tmp) / p)
+                    for p in tc.platforms}
+            binaries = {p: job.result() for p, job in jobs.items()}
+        built = Path(tmp) / target.name
+        with zipfile.ZipFile(built, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            for platform, path in binaries.items():
+                zf.write(path, f"binaries/{platform}/{name}{PLATFORMS[platform][1]}")
+            for fname in sorted(files):
+                zf.writestr(f"sources/{fname}", files[fname])
+            zf.writestr("documentation/index.html", docs)
+        os.replace(built, target)
+    stamp.write_text(digest + "\n")
+    return target, True
+
+
+def ensure(names=None, base=None):
+    """Paths of the named native FMUs (default: all), building any missing or stale."""
+    tc = Toolchain()
+    return {n: build(n, base=base, toolchain=tc)[0] for n in (names or available())}

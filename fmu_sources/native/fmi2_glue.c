@@ -1,0 +1,922 @@
+/* FMI 2.0 co-simulation glue shared by every native FMU of this project.
+ *
+ * The model is a core (model.h: model_check, model_init, model_step over one
+ * POD ModelData) and a generated table of its Real variables (<Name>_vars.h,
+ * from the same Python Interface table as the modelDescription). This file
+ * holds everything FMI: the call-order state machine, value access, argument
+ * checks with messages naming the variable and its valid range, resource URIs
+ * and FMU states.
+ *
+ * Error semantics. A call that is refused (wrong state for the call, unknown
+ * value reference, a non-finite input, a parameter outside its range, a bad
+ * communication point or step size) returns fmi2Error, logs why and changes
+ * nothing: the instance stays as it was. A failure of the model itself
+ * (parameters rejected at fmi2ExitInitializationMode, a failed step or
+ * non-finite outputs) puts the instance into the error state, where only
+ * fmi2Get*, fmi2SetFMUstate, fmi2Reset and fmi2FreeInstance are allowed.
+ *
+ * Reentrant: no mutable globals; all memory comes from the host's
+ * allocateMemory at fmi2Instantiate (and fmi2GetFMUstate), none on the step
+ * path. */
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "model.h"
+#include "model_vars.h"
+#include "pyfloat.h"
+
+#define MSG_SIZE 1024
+#define TIME_TOL 1e-9 /* relative tolerance of communication points (as the Python glue) */
+
+enum {
+    ST_INSTANTIATED = 1,
+    ST_INIT = 2,
+    ST_STEP_COMPLETE = 4,
+    ST_TERMINATED = 8,
+    ST_ERROR = 16
+};
+#define ST_ANY (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define ST_READABLE (ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define ST_WRITABLE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE)
+
+/* What an FMU state holds besides ModelData: plain values only. */
+typedef struct {
+    int32_t state;
+    int32_t stop_defined;
+    int32_t dirty;       /* parameters or inputs changed since the last model_init */
+    int32_t pad;
+    double time;
+    double stop_time;
+    double v[NVARS];
+} GlueState;
+
+typedef struct {
+    GlueState g;
+    ModelData *model;
+    fmi2CallbackFunctions cb;
+    char *name;
+    char *resources;     /* local path of the resource folder, or NULL */
+    int logging_on;
+    double saved[NOUTPUTS > 0 ? NOUTPUTS : 1];
+    char failure[MSG_SIZE]; /* why the instance is in the error state */
+    char msg[MSG_SIZE];
+} Instance;
+
+/* ---- logging --------------------------------------------------------- */
+
+static void *alloc_zero(const fmi2CallbackFunctions *cb, size_t n)
+{
+    return cb->allocateMemory ? cb->allocateMemory(1, n) : calloc(1, n);
+}
+
+static void release(const fmi2CallbackFunctions *cb, void *p)
+{
+    if (cb->freeMemory)
+        cb->freeMemory(p);
+    else
+        free(p);
+}
+
+/* The logger's message is a printf format: pass the text with '%' doubled, so
+ * that a host formatting it and one printing it raw both show the text. */
+static void emit(const fmi2CallbackFunctions *cb, const char *name, fmi2Status status,
+                 const char *category, const char *text)
+{
+    char esc[2 * MSG_SIZE];
+    size_t j = 0;
+    if (!cb || !cb->logger)
+        return;
+    for (; *text && j + 2 < sizeof esc; text++) {
+        if (*text == '%')
+            esc[j++] = '%';
+        esc[j++] = *text;
+    }
+    esc[j] = '\0';
+    cb->logger(cb->componentEnvironment, name ? name : "", status, category, esc);
+}
+
+static void vlog(Instance *s, fmi2Status status, const char *fmt, va_list ap)
+{
+    static const char *const category[] = {"logAll", "logStatusWarning", "logStatusDiscard",
+                                           "logStatusError", "logStatusFatal", "logAll"};
+    vsnprintf(s->msg, sizeof s->msg, fmt, ap);
+    if (status == fmi2OK && !s->logging_on)
+        return;
+    emit(&s->cb, s->name, status, category[status], s->msg);
+}
+
+static void log_info(Instance *s, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(s, fmi2OK, fmt, ap);
+    va_end(ap);
+}
+
+static void log_warning(Instance *s, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(s, fmi2Warning, fmt, ap);
+    va_end(ap);
+}
+
+/* Log an error and return fmi2Error: the refused call changes nothing. */
+static fmi2Status refuse(Instance *s, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(s, fmi2Error, fmt, ap);
+    va_end(ap);
+    return fmi2Error;
+}
+
+/* Log an error and put the instance into the error state. */
+static fmi2Status fail(Instance *s, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(s, fmi2Error, fmt, ap);
+    va_end(ap);
+    memcpy(s->failure, s->msg, sizeof s->failure);
+    s->g.state = ST_ERROR;
+    return fmi2Error;
+}
+
+static const char *state_name(int state)
+{
+    switch (state) {
+    case ST_INSTANTIATED: return "instantiated";
+    case ST_INIT: return "initialization mode";
+    case ST_STEP_COMPLETE: return "step complete";
+    case ST_TERMINATED: return "terminated";
+    default: return "error";
+    }
+}
+
+/* NULL component: nothing to log with. Wrong state: log why and refuse. */
+#define ENTER(fn, allowed)                                                              \
+    Instance *s = (Instance *)c;                                                        \
+    if (!s)                                                                             \
+        return fmi2Error;                                                               \
+    if (!(s->g.state & (allowed)))                                                      \
+        return s->g.state == ST_ERROR                                                   \
+                   ? refuse(s, fn ": not allowed in the error state (%s); call "       \
+                               "fmi2Reset or fmi2SetFMUstate", s->failure)              \
+                   : refuse(s, fn ": not allowed in state %s", state_name(s->g.state))
+
+#define REPR(x, buf) (py_repr((x), (buf), sizeof(buf)), (buf))
+
+/* ---- resource location ----------------------------------------------- */
+
+static int lower_eq(const char *a, const char *b, size_t n)
+{
+    size_t k;
+    for (k = 0; k < n; k++) {
+        char x = a[k] >= 'A' && a[k] <= 'Z' ? (char)(a[k] - 'A' + 'a') : a[k];
+        if (x != b[k])
+            return 0;
+    }
+    return 1;
+}
+
+static int hex_value(char ch)
+{
+    if (ch >= '0' && ch <= '9')
+        return ch - '0';
+    if (ch >= 'a' && ch <= 'f')
+        return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F')
+        return ch - 'A' + 10;
+    return -1;
+}
+
+/* The local path of a file URI in every form FMI 2.0 allows: file:///p,
+ * file:/p, file://localhost/p, file://host/share/p (a UNC path on Windows),
+ * with %XX escapes; "/C:/p" becomes "C:/p". Writes at most n bytes into out;
+ * returns NULL on success, else why the URI is not usable. */
+static const char *uri_to_path(const char *uri, char *out, size_t n)
+{
+    const char *p;
+    size_t j = 0;
+    if (strlen(uri) < 5 || !lower_eq(uri, "file:", 5))
+        return "not a file: URI";
+    p = uri + 5;
+    if (p[0] == '/' && p[1] == '/') {
+        const char *host = p + 2, *end = strchr(host, '/');
+        size_t len = end ? (size_t)(end - host) : strlen(host);
+        if (!end)
+            return "no path after the host";
+        if (len != 0 && !(len == 9 && lower_eq(host, "localhost", 9))) {
+#ifdef _WIN32
+            if (len + 3 > n)
+                return "too long";
+            out[j++] = '/';
+            out[j++] = '/';
+            memcpy(out + j, host, len);
+            j += len;
+#else
+            return "names a remote host";
+#endif
+        }
+        p = end;
+    }
+    if (p[0] != '/')
+        return "not an absolute path";
+    if (j == 0 && ((p[1] >= 'A' && p[1] <= 'Z') || (p[1] >= 'a' && p[1] <= 'z')) &&
+        (p[2] == ':' || (p[2] == '%' && p[3] == '3' && (p[4] == 'A' || p[4] == 'a'))))
+        p++; /* a Windows drive letter */
+    for (; *p; p++) {
+        char ch = *p;
+        if (ch == '%') {
+            int hi = hex_value(p[1]), lo = hi < 0 ? -1 : hex_value(p[2]);
+            if (lo < 0)
+                return "has a malformed %-escape";
+            ch = (char)(hi * 16 + lo);
+            if (ch == '\0')
+                return "has an escaped NUL";
+            p += 2;
+        }
+        if (j + 1 >= n)
+            return "too long";
+        out[j++] = ch;
+    }
+    out[j] = '\0';
+    return NULL;
+}
+
+static void set_resources(Instance *s, const char *uri)
+{
+    char path[4096];
+    const char *why;
+    if (!uri || !*uri) {
+        log_info(s, "fmi2Instantiate: no resource location given (this FMU needs none)");
+        return;
+    }
+    why = uri_to_path(uri, path, sizeof path);
+    if (why) {
+        log_warning(s, "fmi2Instantiate: resource location \"%s\" %s; ignored (this FMU "
+                    "needs no resources)", uri, why);
+        return;
+    }
+    s->resources = (char *)alloc_zero(&s->cb, strlen(path) + 1);
+    if (s->resources)
+        memcpy(s->resources, path, strlen(path) + 1);
+    log_info(s, "fmi2Instantiate: resource folder %s", path);
+}
+
+/* ---- instance lifecycle ---------------------------------------------- */
+
+static void load_defaults(Instance *s)
+{
+    memset(&s->g, 0, sizeof s->g);
+    memcpy(s->g.v, VAR_START, sizeof s->g.v);
+    s->g.state = ST_INSTANTIATED;
+    s->g.dirty = 1;
+    s->failure[0] = '\0';
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    Instance *s;
+    const char *name = instanceName ? instanceName : "";
+    char why[MSG_SIZE];
+    (void)visible;
+    if (!functions)
+        return NULL;
+    why[0] = '\0';
+    if (fmuType != fmi2CoSimulation)
+        snprintf(why, sizeof why, "fmi2Instantiate: %s is a co-simulation FMU; "
+                 "Model Exchange is not provided", MODEL_NAME);
+    else if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0)
+        snprintf(why, sizeof why, "fmi2Instantiate: GUID %s does not match this binary's %s "
+                 "(modelDescription.xml and binary of different builds?)",
+                 fmuGUID ? fmuGUID : "(null)", INSTANTIATION_TOKEN);
+    if (why[0]) {
+        emit(functions, name, fmi2Error, "logStatusError", why);
+        return NULL;
+    }
+    s = (Instance *)alloc_zero(functions, sizeof *s);
+    if (!s)
+        return NULL;
+    s->cb = *functions;
+    s->logging_on = loggingOn != fmi2False;
+    s->name = (char *)alloc_zero(functions, strlen(name) + 1);
+    s->model = (ModelData *)alloc_zero(functions, MODEL_DATA_SIZE ? MODEL_DATA_SIZE : 1);
+    if (!s->name || !s->model) {
+        emit(functions, name, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        if (s->name)
+            release(functions, s->name);
+        if (s->model)
+            release(functions, s->model);
+        release(functions, s);
+        return NULL;
+    }
+    memcpy(s->name, name, strlen(name) + 1);
+    load_defaults(s);
+    set_resources(s, fmuResourceLocation);
+    return (fmi2Component)s;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *s = (Instance *)c;
+    fmi2CallbackFunctions cb;
+    if (!s)
+        return;
+    cb = s->cb;
+    if (s->resources)
+        release(&cb, s->resources);
+    release(&cb, s->model);
+    release(&cb, s->name);
+    release(&cb, s);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    static const char *const known[] = {"logStatusWarning", "logStatusDiscard",
+                                        "logStatusError", "logStatusFatal", "logAll"};
+    size_t k, j;
+    ENTER("fmi2SetDebugLogging", ST_ANY);
+    for (k = 0; k < nCategories; k++) {
+        int found = 0;
+        for (j = 0; j < sizeof known / sizeof known[0]; j++)
+            found |= categories && categories[k] && strcmp(categories[k], known[j]) == 0;
+        if (!found)
+            return refuse(s, "fmi2SetDebugLogging: unknown log category \"%s\" (known: "
+                          "logStatusWarning, logStatusDiscard, logStatusError, "
+                          "logStatusFatal, logAll)",
+                          categories && categories[k] ? categories[k] : "(null)");
+    }
+    s->logging_on = loggingOn != fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    char a[32], b[32];
+    ENTER("fmi2SetupExperiment", ST_INSTANTIATED);
+    (void)toleranceDefined;
+    (void)tolerance;
+    if (!isfinite(startTime))
+        return refuse(s, "fmi2SetupExperiment: startTime = %s is not finite",
+                      REPR(startTime, a));
+    if (stopTimeDefined && !(stopTime >= startTime && isfinite(stopTime)))
+        return refuse(s, "fmi2SetupExperiment: stopTime = %s must be finite and not before "
+                      "startTime = %s", REPR(stopTime, a), REPR(startTime, b));
+    s->g.time = startTime;
+    s->g.stop_defined = stopTimeDefined != fmi2False;
+    s->g.stop_time = stopTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2EnterInitializationMode", ST_INSTANTIATED);
+    s->g.state = ST_INIT;
+    return fmi2OK;
+}
+
+/* Range problems of every parameter, then the model's own checks (each
+ * logged, as the Python glue does); 0 when all is well. */
+static int check_parameters(Instance *s)
+{
+    char buf[32], *line, *next;
+    int problems = 0, k;
+    for (k = 0; k < NPARAMS; k++) {
+        unsigned int vr = PARAM_VRS[k];
+        double x = s->g.v[vr];
+        if (!isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
+            (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr])) {
+            refuse(s, "parameter %s = %s is outside its valid range %s [%s]", VAR_NAME[vr],
+                   REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
+            problems++;
+        }
+    }
+    if (model_check(s->g.v, s->msg, sizeof s->msg) > 0) {
+        char text[MSG_SIZE];
+        memcpy(text, s->msg, sizeof text);
+        for (line = text; line; line = next) {
+            next = strchr(line, '\n');
+            if (next)
+                *next++ = '\0';
+            refuse(s, "%s", line);
+            problems++;
+        }
+    }
+    return problems;
+}
+
+/* Check the parameters and build the model from them; logs the reason and
+ * returns non-zero when that is not possible. */
+static int build_model(Instance *s)
+{
+    char reason[MSG_SIZE];
+    if (check_parameters(s) > 0) {
+        snprintf(s->failure, sizeof s->failure, "the parameters were rejected (see the "
+                 "messages above)");
+        return 1;
+    }
+    if (model_init(s->model, s->g.v, s->g.time, reason, sizeof reason) != 0) {
+        refuse(s, "cannot build the model from its parameters: %s", reason);
+        memcpy(s->failure, s->msg, sizeof s->failure);
+        return 1;
+    }
+    s->g.dirty = 0;
+    return 0;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2ExitInitializationMode", ST_INIT);
+    if (build_model(s) != 0) {
+        s->g.state = ST_ERROR;
+        return fmi2Error;
+    }
+    s->g.state = ST_STEP_COMPLETE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ENTER("fmi2Terminate", ST_STEP_COMPLETE);
+    s->g.state = ST_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    ENTER("fmi2Reset", ST_ANY);
+    load_defaults(s);
+    return fmi2OK;
+}
+
+/* ---- values ------------------------------------------------------------ */
+
+static fmi2Status unknown_vr(Instance *s, const char *fn, fmi2ValueReference vr)
+{
+    return refuse(s, "%s: no variable has value reference %u (valid: 0 to %d)", fn, vr,
+                  NVARS - 1);
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    size_t k;
+    ENTER("fmi2GetReal", ST_READABLE);
+    if (nvr && (!vr || !value))
+        return refuse(s, "fmi2GetReal: NULL array");
+    for (k = 0; k < nvr; k++)
+        if (vr[k] >= NVARS)
+            return unknown_vr(s, "fmi2GetReal", vr[k]);
+    /* In initialization mode the outputs follow the parameters set so far. */
+    if (s->g.state == ST_INIT && s->g.dirty)
+        for (k = 0; k < nvr; k++)
+            if (VAR_CAUSALITY[vr[k]] == CAUS_OUTPUT) {
+                if (build_model(s) != 0)
+                    return refuse(s, "fmi2GetReal: the outputs cannot be computed: %s",
+                                  s->failure);
+                break;
+            }
+    for (k = 0; k < nvr; k++)
+        value[k] = s->g.v[vr[k]];
+    return fmi2OK;
+}
+
+/* Why variable vr cannot take x now, or NULL if it can (message in s->msg). */
+static const char *bad_value(Instance *s, fmi2ValueReference vr, double x)
+{
+    char buf[32];
+    const char *name = VAR_NAME[vr];
+    switch (VAR_CAUSALITY[vr]) {
+    case CAUS_OUTPUT:
+        snprintf(s->msg, sizeof s->msg, "%s is an output and cannot be set", name);
+        return s->msg;
+    case CAUS_PARAMETER:
+        if (s->g.state == ST_STEP_COMPLETE) {
+            snprintf(s->msg, sizeof s->msg, "parameter %s is fixed and cannot be set after "
+                     "initialization", name);
+            return s->msg;
+        }
+        if (!isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
+            (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr])) {
+            snprintf(s->msg, sizeof s->msg, "parameter %s = %s is outside its valid range "
+                     "%s [%s]", name, REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
+            return s->msg;
+        }
+        return NULL;
+    case CAUS_INPUT:
+        if (!isfinite(x)) {
+            snprintf(s->msg, sizeof s->msg, "input %s = %s is not finite (declared range "
+                     "%s [%s])", name, REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
+            return s->msg;
+        }
+        return NULL;
+    default:
+        snprintf(s->msg, sizeof s->msg, "%s is a local variable and cannot be set", name);
+        return s->msg;
+    }
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    size_t k;
+    ENTER("fmi2SetReal", ST_WRITABLE);
+    if (nvr && (!vr || !value))
+        return refuse(s, "fmi2SetReal: NULL array");
+    /* all or nothing: check every value before the first is stored */
+    for (k = 0; k < nvr; k++) {
+        const char *why;
+        if (vr[k] >= NVARS)
+            return unknown_vr(s, "fmi2SetReal", vr[k]);
+        why = bad_value(s, vr[k], value[k]);
+        if (why) {
+            char text[MSG_SIZE];
+            memcpy(text, why, sizeof text);
+            return refuse(s, "fmi2SetReal: %s; nothing was set", text);
+        }
+    }
+    for (k = 0; k < nvr; k++)
+        s->g.v[vr[k]] = value[k];
+    if (s->g.state != ST_STEP_COMPLETE && nvr)
+        s->g.dirty = 1;
+    return fmi2OK;
+}
+
+/* This FMU has Real variables only: any value reference of another type is unknown. */
+#define NO_VARIABLES_OF_TYPE(fn, allowed)                                                  \
+    ENTER(fn, allowed);                                                                   \
+    if (nvr && (!vr || !value))                                                           \
+        return refuse(s, fn ": NULL array");                                              \
+    if (nvr)                                                                              \
+        return refuse(s, fn ": no variable has value reference %u (this FMU has Real "    \
+                      "variables only)", vr[0]);                                          \
+    return fmi2OK
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2GetInteger", ST_READABLE);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2GetBoolean", ST_READABLE);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2GetString", ST_READABLE);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2SetInteger", ST_WRITABLE);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2SetBoolean", ST_WRITABLE);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    NO_VARIABLES_OF_TYPE("fmi2SetString", ST_WRITABLE);
+}
+
+/* ---- stepping ---------------------------------------------------------- */
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    char a[32], b[32];
+    double scale;
+    int k;
+    ENTER("fmi2DoStep", ST_STEP_COMPLETE);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!(h > 0.0) || !isfinite(h))
+        return refuse(s, "doStep refused: communication step size %s must be > 0 and finite",
+                      REPR(h, a));
+    scale = fabs(s->g.time);
+    if (!(fabs(t - s->g.time) <= TIME_TOL * (scale > 1.0 ? scale : 1.0)))
+        return refuse(s, "doStep refused: currentCommunicationPoint %s does not match the "
+                      "FMU time %s", REPR(t, a), REPR(s->g.time, b));
+    if (s->g.stop_defined) {
+        scale = fabs(s->g.stop_time);
+        if (t + h - s->g.stop_time > TIME_TOL * (scale > 1.0 ? scale : 1.0))
+            return refuse(s, "doStep refused: the step to %s ends past the stop time %s "
+                          "given to fmi2SetupExperiment", REPR(t + h, a),
+                          REPR(s->g.stop_time, b));
+    }
+    for (k = 0; k < NOUTPUTS; k++)
+        s->saved[k] = s->g.v[OUTPUT_VRS[k]];
+    if (model_step(s->model, s->g.v, t, h, s->msg, sizeof s->msg) != 0) {
+        char reason[MSG_SIZE];
+        memcpy(reason, s->msg, sizeof reason);
+        for (k = 0; k < NOUTPUTS; k++)
+            s->g.v[OUTPUT_VRS[k]] = s->saved[k];
+        return fail(s, "step at t = %s failed: %s", REPR(t, a), reason);
+    }
+    for (k = 0; k < NOUTPUTS; k++)
+        if (!isfinite(s->g.v[OUTPUT_VRS[k]])) {
+            char names[MSG_SIZE];
+            size_t len = 0;
+            int j;
+            names[0] = '\0';
+            for (j = 0; j < NOUTPUTS; j++)
+                if (!isfinite(s->g.v[OUTPUT_VRS[j]]) && len + 64 < sizeof names)
+                    len += (size_t)snprintf(names + len, sizeof names - len, "%s%s",
+                                            len ? ", " : "", VAR_NAME[OUTPUT_VRS[j]]);
+            for (j = 0; j < NOUTPUTS; j++)
+                s->g.v[OUTPUT_VRS[j]] = s->saved[j];
+            return fail(s, "outputs %s became non-finite in the step from t = %s", names,
+                        REPR(t, a));
+        }
+    s->g.time = t + h;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ENTER("fmi2CancelStep", ST_STEP_COMPLETE);
+    return refuse(s, "fmi2CancelStep: no asynchronous step in progress (doStep never "
+                  "returns fmi2Pending)");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[])
+{
+    ENTER("fmi2SetRealInputDerivatives", ST_ANY);
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return refuse(s, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs "
+                  "is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[])
+{
+    ENTER("fmi2GetRealOutputDerivatives", ST_ANY);
+    (void)vr;
+    (void)nvr;
+    (void)order;
+    (void)value;
+    return refuse(s, "fmi2GetRealOutputDerivatives: not supported "
+                  "(maxOutputDerivativeOrder is 0)");
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[])
+{
+    ENTER("fmi2GetDirectionalDerivative", ST_ANY);
+    (void)vUnknown;
+    (void)nUnknown;
+    (void)vKnown;
+    (void)nKnown;
+    (void)dvKnown;
+    (void)dvUnknown;
+    return refuse(s, "fmi2GetDirectionalDerivative: not supported "
+                  "(providesDirectionalDerivative is false)");
+}
+
+/* ---- status queries ---------------------------------------------------- */
+
+#define ST_QUERY (ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Status *value)
+{
+    ENTER("fmi2GetStatus", ST_QUERY);
+    if (!value)
+        return refuse(s, "fmi2GetStatus: NULL value");
+    if (kind != fmi2DoStepStatus)
+        return refuse(s, "fmi2GetStatus: status kind %d is not an fmi2Status", (int)kind);
+    return fmi2Discard; /* only defined after fmi2Pending, which doStep never returns */
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind, fmi2Real *value)
+{
+    ENTER("fmi2GetRealStatus", ST_QUERY);
+    if (!value)
+        return refuse(s, "fmi2GetRealStatus: NULL value");
+    if (kind != fmi2LastSuccessfulTime)
+        return refuse(s, "fmi2GetRealStatus: status kind %d is not a Real", (int)kind);
+    *value = s->g.time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind,
+                                fmi2Integer *value)
+{
+    ENTER("fmi2GetIntegerStatus", ST_QUERY);
+    (void)value;
+    return refuse(s, "fmi2GetIntegerStatus: status kind %d is not an Integer (FMI 2.0 "
+                  "defines none)", (int)kind);
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind,
+                                fmi2Boolean *value)
+{
+    ENTER("fmi2GetBooleanStatus", ST_QUERY);
+    if (!value)
+        return refuse(s, "fmi2GetBooleanStatus: NULL value");
+    if (kind != fmi2Terminated)
+        return refuse(s, "fmi2GetBooleanStatus: status kind %d is not a Boolean", (int)kind);
+    *value = fmi2False; /* the slave never asks to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind, fmi2String *value)
+{
+    ENTER("fmi2GetStringStatus", ST_QUERY);
+    if (!value)
+        return refuse(s, "fmi2GetStringStatus: NULL value");
+    if (kind != fmi2PendingStatus)
+        return refuse(s, "fmi2GetStringStatus: status kind %d is not a String", (int)kind);
+    return fmi2Discard; /* no asynchronous step is ever pending */
+}
+
+/* ---- FMU state ----------------------------------------------------------
+ * An FMU state is one block: this header, the glue state, the ModelData
+ * bytes. Serializing it is a copy; deserializing checks the header. */
+
+#define STATE_MAGIC 0x53464d55u /* "UMFS" little-endian: a swapped byte order fails */
+#define STATE_VERSION 1u
+#define TOKEN_SIZE 40
+#define ALIGN16(n) (((n) + 15u) & ~(size_t)15u)
+
+typedef struct {
+    uint32_t magic;
+    uint32_t version;
+    uint64_t size;        /* of the whole block */
+    uint64_t model_size;  /* MODEL_DATA_SIZE */
+    uint32_t nvars;
+    uint32_t glue_size;   /* sizeof(GlueState) */
+    char token[TOKEN_SIZE];
+} StateHeader;
+
+#define GLUE_OFFSET ALIGN16(sizeof(StateHeader))
+#define MODEL_OFFSET ALIGN16(GLUE_OFFSET + sizeof(GlueState))
+#define STATE_SIZE (MODEL_OFFSET + MODEL_DATA_SIZE)
+#define ST_SAVABLE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED)
+
+static void state_header(StateHeader *h)
+{
+    memset(h, 0, sizeof *h);
+    h->magic = STATE_MAGIC;
+    h->version = STATE_VERSION;
+    h->size = STATE_SIZE;
+    h->model_size = MODEL_DATA_SIZE;
+    h->nvars = NVARS;
+    h->glue_size = (uint32_t)sizeof(GlueState);
+    strncpy(h->token, INSTANTIATION_TOKEN, TOKEN_SIZE - 1);
+}
+
+/* NULL if the block of `size` bytes is a state of this FMU, else why not. */
+static const char *state_problem(const void *block, size_t size)
+{
+    StateHeader mine, theirs;
+    GlueState g;
+    if (!block)
+        return "NULL state";
+    if (size < sizeof theirs)
+        return "shorter than a state header";
+    memcpy(&theirs, block, sizeof theirs);
+    state_header(&mine);
+    if (theirs.magic != STATE_MAGIC)
+        return "not an FMU state of this FMU (bad magic number or byte order)";
+    if (theirs.version != STATE_VERSION)
+        return "saved by another version of the state layout";
+    if (memcmp(theirs.token, mine.token, TOKEN_SIZE) != 0)
+        return "saved by another build of this FMU (GUID differs)";
+    if (theirs.size != mine.size || theirs.model_size != mine.model_size ||
+        theirs.nvars != mine.nvars || theirs.glue_size != mine.glue_size || size < mine.size)
+        return "its sizes do not match this FMU";
+    memcpy(&g, (const char *)block + GLUE_OFFSET, sizeof g);
+    if (!(g.state & ST_SAVABLE) || (g.state & (g.state - 1)))
+        return "it holds an invalid instance state";
+    return NULL;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    StateHeader h;
+    char *block;
+    ENTER("fmi2GetFMUstate", ST_SAVABLE);
+    if (!FMUstate)
+        return refuse(s, "fmi2GetFMUstate: NULL FMUstate pointer");
+    block = (char *)*FMUstate;
+    if (block && state_problem(block, STATE_SIZE))
+        return refuse(s, "fmi2GetFMUstate: *FMUstate is not NULL and not a state of this FMU");
+    if (!block) {
+        block = (char *)alloc_zero(&s->cb, STATE_SIZE);
+        if (!block)
+            return refuse(s, "fmi2GetFMUstate: out of memory");
+    }
+    state_header(&h);
+    memcpy(block, &h, sizeof h);
+    memcpy(block + GLUE_OFFSET, &s->g, sizeof s->g);
+    memcpy(block + MODEL_OFFSET, s->model, MODEL_DATA_SIZE);
+    *FMUstate = block;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    const char *why;
+    ENTER("fmi2SetFMUstate", ST_ANY);
+    why = state_problem(FMUstate, STATE_SIZE);
+    if (why)
+        return refuse(s, "fmi2SetFMUstate: the state is not usable: %s", why);
+    memcpy(&s->g, (const char *)FMUstate + GLUE_OFFSET, sizeof s->g);
+    memcpy(s->model, (const char *)FMUstate + MODEL_OFFSET, MODEL_DATA_SIZE);
+    s->failure[0] = '\0';
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ENTER("fmi2FreeFMUstate", ST_ANY);
+    if (!FMUstate || !*FMUstate)
+        return fmi2OK;
+    if (state_problem(*FMUstate, STATE_SIZE))
+        return refuse(s, "fmi2FreeFMUstate: not a state of this FMU");
+    release(&s->cb, *FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    const char *why;
+    ENTER("fmi2SerializedFMUstateSize", ST_ANY);
+    if (!size)
+        return refuse(s, "fmi2SerializedFMUstateSize: NULL size");
+    why = state_problem(FMUstate, STATE_SIZE);
+    if (why)
+        return refuse(s, "fmi2SerializedFMUstateSize: %s", why);
+    *size = STATE_SIZE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size)
+{
+    const char *why;
+    ENTER("fmi2SerializeFMUstate", ST_ANY);
+    why = state_problem(FMUstate, STATE_SIZE);
+    if (why)
+        return refuse(s, "fmi2SerializeFMUstate: %s", why);
+    if (!serializedState || size < STATE_SIZE)
+        return refuse(s, "fmi2SerializeFMUstate: the buffer holds %lu bytes, the state "
+                      "needs %lu", (unsigned long)(serializedState ? size : 0),
+                      (unsigned long)STATE_SIZE);
+    memcpy(serializedState, FMUstate, STATE_SIZE);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate)
+{
+    const char *why;
+    void *block;
+    ENTER("fmi2DeSerializeFMUstate", ST_ANY);
+    if (!FMUstate)
+        return refuse(s, "fmi2DeSerializeFMUstate: NULL FMUstate pointer");
+    why = state_problem(serializedState, size);
+    if (why)
+        return refuse(s, "fmi2DeSerializeFMUstate: the %lu bytes are not usable: %s",
+                      (unsigned long)size, why);
+    block = *FMUstate && !state_problem(*FMUstate, STATE_SIZE)
+                ? *FMUstate : alloc_zero(&s->cb, STATE_SIZE);
+    if (!block)
+        return refuse(s, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(block, serializedState, STATE_SIZE);
+    *FMUstate = block;
+    return fmi2OK;
+}
