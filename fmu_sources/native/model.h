@@ -1,0 +1,53 @@
+/* The contract between the shared FMI 2.0 glue (fmi2_glue.c) and a model core
+ * (plant.c, ftac.c, adaptive.c, pid.c, reference.c): the C twin of what a
+ * Python slave's hooks do (shiftact.fmi_glue: make_core, core_step,
+ * core_outputs, check_parameters).
+ *
+ * model_vars.h is generated per FMU by cosim/native_header.py from the model's
+ * Interface table (the build puts the model's one on the include path): VR_<name>
+ * is the value reference of a variable, i.e. its index in v.
+ *
+ * v[NVARS] is the glue's array of every variable value (parameters, inputs,
+ * outputs), as the Python glue's self.values. A core reads parameters and inputs
+ * from it and writes its outputs into it; it keeps everything else in its
+ * ModelData: plain data, no pointers, so an FMU state is a memcpy. No function
+ * here allocates, touches a global or keeps a pointer: any number of instances,
+ * from any threads.
+ *
+ * Twins: every core performs the floating-point operations of its Python core
+ * in the same order (docs/validation.md, "Native twins"), so that with the same
+ * libm the outputs are bit-identical; tests/test_native_b2b.py proves it.
+ * Compile with -std=c99 -O2 -ffp-contract=off.
+ *
+ * Messages (msg, capacity n, always NUL-terminated) carry the text of the
+ * Python twin: for an error, "<ExceptionName>: <text>", which the glue prefixes
+ * as shiftact.fmi_glue does ("cannot build the model from its parameters: ",
+ * "step at t = <t> failed: ").
+ */
+#ifndef MODEL_H
+#define MODEL_H
+
+#include <stddef.h>
+#include "model_vars.h"
+
+typedef struct ModelData ModelData;   /* defined by each core */
+extern const size_t MODEL_DATA_SIZE;  /* sizeof(ModelData) */
+
+/* Cross-parameter checks beyond the per-variable ranges (Python: a slave's
+ * check_parameters, plant.check_geometry). Returns the number of problems and
+ * writes them into msg separated by '\n'; 0 and "" when the parameters are
+ * consistent. Safe on any doubles (NaN included): Python runs it even when a
+ * range check failed. */
+int model_check(const double *v, char *msg, size_t n);
+
+/* Build the core from the parameters in v (Python: make_core(params)) at FMU
+ * time t0, then write the initial outputs into v (Python: _refresh_outputs).
+ * Builds everything from v. Returns 0, or 1 with the exception message. */
+int model_init(ModelData *m, double *v, double t0, char *msg, size_t n);
+
+/* One communication step [t, t + h]: read the inputs from v, advance, write all
+ * outputs into v. Returns 0, or 1 with the exception message, leaving the
+ * outputs in v untouched. The glue checks the outputs for finiteness. */
+int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n);
+
+#endif /* MODEL_H */

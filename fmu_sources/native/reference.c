@@ -1,0 +1,118 @@
+/* ReferenceSource: the C twin of shiftact/reference.py (Square, Ramp,
+ * StepForce, ReferenceSignals, check_parameters). Outputs after doStep(t, h)
+ * are the signals at t + h; after initialization, at the FMU time. */
+#include <math.h>
+#include <stdio.h>
+
+#include "model.h"
+#include "pyfloat.h"
+
+#define EDGE_TOL 1e-9
+
+struct ModelData {
+    int ramp;            /* SHAPES[shape] == "ramp", else the square wave */
+    double low, high, period, first_edge;    /* Square */
+    double start, end, t_start, t_end, slope; /* Ramp */
+    int force;           /* F_step != 0: StepForce, else no_force */
+    double F_step, t_F;
+    /* state */
+    double t;
+};
+
+const size_t MODEL_DATA_SIZE = sizeof(ModelData);
+
+int model_check(const double *v, char *msg, size_t n)
+{
+    double shape = v[VR_shape];
+    char a[32], b[32];
+    if (n)
+        msg[0] = '\0';
+    if (!(shape == 1.0 || shape == 2.0)) {
+        py_repr(shape, a, sizeof a);
+        snprintf(msg, n, "parameter shape = %s must be 1 (square wave) or 2 (ramp)", a);
+        return 1;
+    }
+    if (shape == 2.0 && !(v[VR_t_end] > v[VR_t_start])) {
+        py_repr(v[VR_t_end], a, sizeof a);
+        py_repr(v[VR_t_start], b, sizeof b);
+        snprintf(msg, n, "parameter t_end = %s must be greater than t_start = %s", a, b);
+        return 1;
+    }
+    return 0;
+}
+
+/* ReferenceSignals.outputs at m->t; 1 where Python's math.fmod raises */
+static int write_outputs(const ModelData *m, double *v, char *msg, size_t n)
+{
+    double t = m->t, xr, xr1 = 0.0, xr2 = 0.0;
+    if (m->ramp) {
+        if (t < m->t_start) {
+            xr = m->start;
+        } else if (t < m->t_end - EDGE_TOL) {
+            xr = m->start + m->slope * (t - m->t_start);
+            xr1 = m->slope;
+        } else {
+            xr = m->end;
+        }
+    } else if (t < m->first_edge - EDGE_TOL) {
+        xr = m->low;
+    } else {
+        double x = t - m->first_edge + EDGE_TOL;
+        if (isinf(x)) {
+            snprintf(msg, n, "ValueError: math domain error");
+            return 1;
+        }
+        xr = fmod(x, m->period) < 0.5 * m->period ? m->high : m->low;
+    }
+    v[VR_x_ref] = xr;
+    v[VR_x_ref_dot] = xr1;
+    v[VR_x_ref_ddot] = xr2;
+    v[VR_F_dist] = m->force && t >= m->t_F - EDGE_TOL ? m->F_step : 0.0;
+    if (n)
+        msg[0] = '\0';
+    return 0;
+}
+
+/* from_parameters, then ReferenceSignals(params, t0) and its outputs */
+int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
+{
+    m->ramp = v[VR_shape] == 2.0;
+    m->low = v[VR_low];
+    m->high = v[VR_high];
+    m->period = v[VR_period];
+    m->first_edge = v[VR_first_edge];
+    m->start = v[VR_start];
+    m->end = v[VR_end];
+    m->t_start = v[VR_t_start];
+    m->t_end = v[VR_t_end];
+    m->slope = 0.0;
+    if (m->ramp) {
+        if (!(m->t_end > m->t_start)) {
+            snprintf(msg, n, "ValueError: reference.t_end must be greater than reference.t_start");
+            return 1;
+        }
+        m->slope = (m->end - m->start) / (m->t_end - m->t_start);
+    } else if (!(m->period > 0)) {
+        char r[32];
+        py_repr(m->period, r, sizeof r);
+        snprintf(msg, n, "ValueError: reference.period must be > 0, got %s", r);
+        return 1;
+    }
+    m->F_step = v[VR_F_step];
+    m->t_F = v[VR_t_F];
+    m->force = m->F_step != 0.0;
+    m->t = t0;
+    return write_outputs(m, v, msg, n);
+}
+
+/* ReferenceSignals.advance(t + h), then its outputs */
+int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
+{
+    double saved = m->t;
+    m->t = t + h;
+    if (write_outputs(m, v, msg, n)) {
+        m->t = saved;
+        return 1;
+    }
+    return 0;
+}
