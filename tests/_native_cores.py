@@ -1,0 +1,169 @@
+"""The native model cores (fmu_sources/native/<core>.c) as shared libraries driven
+with ctypes, beside their Python twins, for the back-to-back suite.
+
+Each core is compiled alone with the system C compiler (the flags of the FMU
+build: -std=c99 -O2 -ffp-contract=off) against the model_vars.h that the FMU
+build generates from the same Interface table (cosim.native_header), and
+called through model.h's three functions, exactly as the FMI glue calls them.
+"""
+
+import ctypes
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from cosim import native_header
+from shiftact import adaptive, ftac, pid, plant, reference
+
+NATIVE = Path(__file__).resolve().parents[1] / "fmu_sources" / "native"
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-fPIC",
+          "-shared"]
+MSG = 512
+
+
+def compiler():
+    return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+
+
+def _compile(sources, lib, includes):
+    cmd = [compiler(), *CFLAGS, *(f"-I{d}" for d in includes), *map(str, sources),
+           "-o", str(lib), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+
+
+def build_pyfloat(out_dir):
+    """pyfloat.h's py_repr and py_pow, exported as shim_repr and shim_pow."""
+    lib = Path(out_dir) / "pyfloat_shim.so"
+    _compile([Path(__file__).with_name("native_shim") / "pyfloat_shim.c"], lib, [NATIVE])
+    return ctypes.CDLL(str(lib))
+
+
+def build(name, out_dir):
+    """Shared library of the core of FMU ``name`` in out_dir."""
+    module, itf = native_header.interfaces()[name]
+    inc = Path(out_dir) / name
+    inc.mkdir(parents=True, exist_ok=True)
+    (inc / f"{name}_vars.h").write_text(native_header.render(itf, "{b2b}"))
+    (inc / "model_vars.h").write_text(f'#include "{name}_vars.h"\n')
+    lib = inc / f"{module}.so"
+    _compile([NATIVE / f"{module}.c"], lib, [inc, NATIVE])
+    return NativeCore(lib, itf)
+
+
+class NativeCore:
+    """One loaded core library; instances are independent ModelData buffers."""
+
+    def __init__(self, lib, interface):
+        self.lib = ctypes.CDLL(str(lib))
+        self.interface = interface
+        self.size = ctypes.c_size_t.in_dll(self.lib, "MODEL_DATA_SIZE").value
+        dbl_p = ctypes.POINTER(ctypes.c_double)
+        self.lib.model_check.argtypes = [dbl_p, ctypes.c_char_p, ctypes.c_size_t]
+        self.lib.model_init.argtypes = [ctypes.c_void_p, dbl_p, ctypes.c_double,
+                                        ctypes.c_char_p, ctypes.c_size_t]
+        self.lib.model_step.argtypes = [ctypes.c_void_p, dbl_p, ctypes.c_double,
+                                        ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
+        for f in (self.lib.model_check, self.lib.model_init, self.lib.model_step):
+            f.restype = ctypes.c_int
+
+    def instance(self, params=None, t0=0.0):
+        return Instance(self, params, t0)
+
+    def check(self, params):
+        """(number of problems, their messages) of model_check."""
+        v = values(self.interface, params)
+        msg = ctypes.create_string_buffer(MSG)
+        k = self.lib.model_check(v.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), msg, MSG)
+        text = msg.value.decode()
+        return k, (text.split("\n") if text else [])
+
+
+def values(interface, params=None):
+    """The glue's v[]: start values (0.0 where none), parameters overridden."""
+    v = np.array([0.0 if var.start is None else float(var.start) for var in interface.variables])
+    for name, x in (params or {}).items():
+        v[interface.vr(name)] = x
+    return v
+
+
+class CoreError(RuntimeError):
+    """A core failed; the message is the Python exception's "Name: text"."""
+
+
+class Instance:
+    """A native core instance: model_init at creation, model_step per step."""
+
+    def __init__(self, core, params, t0):
+        itf = core.interface
+        self.core = core
+        self.v = values(itf, params)
+        self._p = self.v.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.data = ctypes.create_string_buffer(core.size)
+        self.msg = ctypes.create_string_buffer(MSG)
+        self.in_vrs = [itf.vr(n) for n in itf.names("input")]
+        self.out_vrs = [itf.vr(n) for n in itf.names("output")]
+        if core.lib.model_init(self.data, self._p, t0, self.msg, MSG):
+            raise CoreError(self.msg.value.decode())
+
+    def set_inputs(self, x):
+        self.v[self.in_vrs] = x
+
+    def step(self, t, h):
+        if self.core.lib.model_step(self.data, self._p, t, h, self.msg, MSG):
+            raise CoreError(self.msg.value.decode())
+
+    def outputs(self):
+        return self.v[self.out_vrs]
+
+
+# ---- the Python twins, driven as their slaves (fmu_sources/<Name>.py) drive them ----
+def _law_step(law, x, t, h):          # shiftact.law_slave.SampledLawHooks.core_step
+    law.compute(*x)
+    law.adapt(h)
+
+
+PY_CORES = {   # FMU -> (make_core(params, t0), core_step(core, inputs, t, h), outputs(core))
+    "ShiftActuatorPlant": (lambda p, t0: plant.ActuatorPlant(p),
+                           lambda c, x, t, h: c.step(x[0], x[1], h), lambda c: c.outputs()),
+    "FiniteTimeAdaptiveController": (lambda p, t0: ftac.FTACLaw(p), _law_step, lambda c: c.out),
+    "AdaptiveController": (lambda p, t0: adaptive.make_law(p), _law_step, lambda c: c.out),
+    "PIDController": (lambda p, t0: pid.PIDLaw(p), lambda c, x, t, h: c.step(x[0], x[3], h),
+                      lambda c: c.out),
+    "ReferenceSource": (lambda p, t0: reference.ReferenceSignals(p, t0),
+                        lambda c, x, t, h: c.advance(t + h), lambda c: c.outputs()),
+}
+
+
+def _exception_text(exc):
+    return f"{type(exc).__name__}: {exc}"   # as shiftact.fmi_glue reports it
+
+
+class PyTwin:
+    """The Python core of FMU ``name`` with the Instance API."""
+
+    def __init__(self, name, params=None, t0=0.0):
+        make, self._step, self._outputs = PY_CORES[name]
+        itf = native_header.interfaces()[name][1]
+        self.names = itf.names("output")
+        self.x = [itf.by_name[n].start for n in itf.names("input")]
+        try:   # build, then the initial outputs (the glue's _refresh_outputs)
+            self.core = make(dict(params or {}), t0)
+            self._outputs(self.core)
+        except Exception as exc:
+            raise CoreError(_exception_text(exc)) from None
+
+    def set_inputs(self, x):
+        self.x = [float(a) for a in x]
+
+    def step(self, t, h):
+        try:   # the step, then its outputs (the glue's do_step)
+            self._step(self.core, self.x, t, h)
+            self._outputs(self.core)
+        except Exception as exc:
+            raise CoreError(_exception_text(exc)) from None
+
+    def outputs(self):
+        out = self._outputs(self.core)
+        return np.array([out[n] for n in self.names])

@@ -1,0 +1,432 @@
+"""Back-to-back: every native core (fmu_sources/native/<core>.c) gives the outputs
+of its Python twin (shiftact) bit for bit, at every step.
+
+Compared as float64 bit patterns (-0.0 is not 0.0), never with a tolerance:
+- the bench, square and slope scenarios in closed loop (plant + controller, for
+  each of ftac, adaptive, pid), over their whole length, with the data flow of
+  the Gauss-Seidel master; the ReferenceSource over the same scenarios;
+- 20 seeded random input/parameter sequences per FMU, single FMU: random duties
+  beyond saturation, disturbances, parameter sets across their ranges, step
+  sizes that are not a round 1 ms, end-stop and synchroniser contact, errors
+  inside the C1 patch of sig(z)^p, saturated and free duty, active leakage;
+  each set asserts that it reached those branches;
+- the messages: the cross-parameter checks, the exceptions a Python core can
+  raise on in-range parameters, and Python's float repr they are written with.
+
+The Python cores are driven as their slaves drive them (tests/_native_cores.py);
+test_trace_identity shows that the Python FMUs step exactly these cores.
+"""
+
+import ctypes
+import math
+import struct
+
+import numpy as np
+import pytest
+
+import _native_cores as nc
+from cosim import scenario as scenario_mod, system as system_mod
+from cosim.master import steps_for
+from cosim.runner import merge
+from shiftact import adaptive, ftac, pid, plant, reference
+
+SEEDS = range(20)
+RANDOM_STEPS = 300
+FMUS = ("ShiftActuatorPlant", "FiniteTimeAdaptiveController", "AdaptiveController",
+        "PIDController", "ReferenceSource")
+LAW_FMUS = {"FiniteTimeAdaptiveController": ftac, "AdaptiveController": adaptive}
+
+
+@pytest.fixture(scope="module")
+def cores(tmp_path_factory):
+    out = tmp_path_factory.mktemp("native_cores")
+    return {name: nc.build(name, out) for name in FMUS}
+
+
+def bits(rows):
+    return np.ascontiguousarray(rows, dtype="<f8").view(np.uint64)
+
+
+def assert_bit_identical(py_rows, c_rows, names, label):
+    a, b = bits(py_rows), bits(c_rows)
+    assert a.shape == b.shape, f"{label}: {a.shape} rows vs {b.shape}"
+    diff = np.argwhere(a != b)
+    if len(diff):
+        k, j = diff[0]
+        x, y = np.asarray(py_rows)[k, j], np.asarray(c_rows)[k, j]
+        pytest.fail(f"{label}: {len(diff)} values differ, first at row {k}, {names[j]}: "
+                    f"Python {x!r} ({x.hex()}) vs C {y!r} ({y.hex()})")
+
+
+def run(twin, inputs, hs, t0=0.0):
+    """Output rows (initial + one per completed step) and the error that stopped it.
+    Stops, as the glue does, at a failed step or one with a non-finite output."""
+    rows, t = [twin.outputs().copy()], t0
+    for x, h in zip(inputs, hs):
+        twin.set_inputs(x)
+        try:
+            twin.step(t, h)
+        except nc.CoreError as exc:
+            return np.array(rows), str(exc)
+        rows.append(twin.outputs().copy())
+        if not np.isfinite(rows[-1]).all():
+            return np.array(rows), "non-finite"
+        t = t + h
+    return np.array(rows), None
+
+
+def back_to_back(cores, name, params, inputs, hs, t0=0.0, label=""):
+    """Python and native traces of one FMU; asserts them bit-identical; the Python rows."""
+    try:
+        py = nc.PyTwin(name, params, t0)
+    except nc.CoreError as exc:
+        with pytest.raises(nc.CoreError) as c_exc:
+            cores[name].instance(params, t0)
+        assert str(c_exc.value) == str(exc)
+        return None, str(exc)
+    py_rows, py_err = run(py, inputs, hs, t0)
+    c_rows, c_err = run(cores[name].instance(params, t0), inputs, hs, t0)
+    assert_bit_identical(py_rows, c_rows, py.names, f"{name} {label}")
+    assert c_err == py_err, f"{name} {label}: C stopped with {c_err!r}, Python with {py_err!r}"
+    return py_rows, py_err
+
+
+# ---- closed loops --------------------------------------------------------------
+def closed_loop(scenario_name, controller, twin_factory):
+    """Rows of (controller outputs, plant outputs) of the Gauss-Seidel loop: the
+    controller samples the sources and the plant at t_k, the plant holds its duty."""
+    scen = scenario_mod.load(scenario_name)
+    fmu, preset = system_mod.CONTROLLERS[controller]
+    params = merge({"controller": preset}, scen.parameters)
+    ctrl = twin_factory(fmu, params.get("controller", {}))
+    plnt = twin_factory("ShiftActuatorPlant", params.get("plant", {}))
+    h = scen.step
+    rows = [np.concatenate([ctrl.outputs(), plnt.outputs()])]
+    for k in range(steps_for(0.0, scen.stop_time, h)):
+        t = k * h
+        src = scen.sources(t)
+        x, v, a = plnt.outputs()[:3]   # plant outputs x, v, a come first
+        ctrl.set_inputs([src["reference.x_ref"], src["reference.x_ref_dot"],
+                         src["reference.x_ref_ddot"], x, v, a])
+        ctrl.step(t, h)
+        plnt.set_inputs([ctrl.outputs()[0], src["disturbance.F"]])   # u comes first
+        plnt.step(t, h)
+        rows.append(np.concatenate([ctrl.outputs(), plnt.outputs()]))
+    return np.array(rows)
+
+
+def test_output_layout_used_by_the_closed_loop():
+    assert plant.INTERFACE.names("output")[:3] == ["x", "v", "a"]
+    assert plant.INTERFACE.names("input") == ["u", "F_dist"]
+    for fmu in ("FiniteTimeAdaptiveController", "AdaptiveController", "PIDController"):
+        itf = nc.native_header.interfaces()[fmu][1]
+        assert itf.names("output")[0] == "u"
+        assert itf.names("input") == ["x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a"]
+
+
+@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid"])
+@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+def test_closed_loop_bit_identical(cores, scenario_name, controller):
+    py = closed_loop(scenario_name, controller, nc.PyTwin)
+    c = closed_loop(scenario_name, controller,
+                    lambda fmu, params: cores[fmu].instance(params))
+    fmu = system_mod.CONTROLLERS[controller][0]
+    names = ([f"controller.{n}" for n in nc.native_header.interfaces()[fmu][1].names("output")]
+             + [f"plant.{n}" for n in plant.INTERFACE.names("output")])
+    x = py[:, names.index("plant.x")]
+    assert x.max() - x.min() > 0.004          # the fork moved: not a trace at rest
+    assert_bit_identical(py, c, names, f"{scenario_name}/{controller}")
+
+
+@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+def test_reference_source_over_the_scenarios(cores, scenario_name):
+    scen = scenario_mod.load(scenario_name)
+    params = reference.to_parameters(scen.reference, scen.disturbance)
+    n = steps_for(0.0, scen.stop_time, scen.step)
+    rows, err = back_to_back(cores, "ReferenceSource", params, [[]] * n, [scen.step] * n,
+                             label=scenario_name)
+    assert err is None and len(rows) == n + 1
+    assert len(set(rows[:, 0])) == 2 or scenario_name == "slope"
+
+
+# ---- random sequences ----------------------------------------------------------
+def _scale(rng, x, spread):
+    return float(x * math.exp(rng.uniform(-spread, spread)))
+
+
+def _steps(rng, n=RANDOM_STEPS):
+    """Step sizes: a round one, or jittered in the last bits (libcosim's ns clock)."""
+    h = float(rng.choice([1e-3, 1e-3, 5e-4, 2e-3, 1e-4]))
+    if rng.random() < 0.5:
+        return [h] * n
+    return [h * (1.0 + 1e-12 * float(j)) for j in rng.integers(-50, 50, n)]
+
+
+def _piecewise(rng, n, draw, longest=40):
+    out = []
+    while len(out) < n:
+        out += [draw()] * int(rng.integers(1, longest))
+    return out[:n]
+
+
+def random_plant(rng):
+    d = plant.INTERFACE.defaults()
+    p = {k: _scale(rng, d[k], 0.7) for k in ("R_a", "L_a", "K_e", "K_t", "J_equ", "h", "V_bat",
+                                              "F_c", "c_v", "v_eps", "k_stop", "c_stop")}
+    for k in ("B_equ", "J_s", "m", "F_sync"):   # may be 0
+        p[k] = 0.0 if rng.random() < 0.15 else _scale(rng, d[k], 0.7)
+    p["eta"] = float(rng.uniform(0.5, 1.0))
+    g1 = float(rng.uniform(0.01, 0.02))
+    g2 = g1 + float(rng.uniform(0.02, 0.04))
+    start = float(rng.uniform(0.003, 0.008))
+    p.update(x_gear1=g1, x_gear2=g2, sync_start=start, sync_end=float(rng.uniform(0, 0.8 * start)),
+             x_min=g1 - float(rng.uniform(0, 0.004)), x_max=g2 + float(rng.uniform(0, 0.004)),
+             max_substep=float(10 ** rng.uniform(-4, -2.5)))
+    p["x0"] = float(rng.uniform(p["x_min"] - 3e-4, p["x_max"] + 3e-4))   # may start in contact
+    n = RANDOM_STEPS
+    u = _piecewise(rng, n, lambda: float(rng.uniform(-1.5, 1.5)))
+    F = _piecewise(rng, n, lambda: 0.0 if rng.random() < 0.3 else float(rng.uniform(-400, 400)))
+    return p, list(zip(u, F)), _steps(rng)
+
+
+def plant_branches(p, rows):
+    """Counts of the rows in end-stop contact, in a synchroniser window, saturated duty."""
+    x = rows[:, 0]
+    stop = int(np.sum((x < p["x_min"]) | (x > p["x_max"])))
+    sync = 0
+    if p["F_sync"] > 0:
+        for g, direc in ((p["x_gear1"], -1.0), (p["x_gear2"], 1.0)):
+            dist = direc * (g - x)
+            sync += int(np.sum((p["sync_end"] < dist) & (dist < p["sync_start"])))
+    return {"stop contact": stop, "synchroniser": sync}
+
+
+def random_law(rng, module):
+    """Parameters and inputs of a backstepping law; the inputs put z1, z2, z3 inside
+    the C1 patch of sig(z)^p now and then, and drive the duty into saturation."""
+    names = set(module.INTERFACE.names("parameter"))
+    d = module.INTERFACE.defaults()
+    p = {}
+    for j in (1, 2, 3):
+        p[f"k{j}"], p[f"s{j}"] = _scale(rng, d[f"k{j}"], 1.0), _scale(rng, d[f"s{j}"], 1.0)
+    for j in (4, 5, 6, 7):
+        p[f"k{j}"] = 0.0 if rng.random() < 0.5 else float(10 ** rng.uniform(0, 3))
+        p[f"s{j}"] = float(rng.uniform(0, 2))
+    for j in (1, 2, 3, 4):
+        p[f"gamma{j}"] = 0.0 if rng.random() < 0.1 else float(rng.uniform(0, 2))
+    p.update(epsilon=float(10 ** rng.uniform(-1, 1)),
+             u_max=1.0 if rng.random() < 0.3 else float(rng.uniform(0.2, 1.0)),
+             theta_max=float(rng.uniform(0.1, 0.95)), kappa_min_ratio=float(rng.uniform(0.1, 0.9)),
+             kappa_max_ratio=float(rng.uniform(1.0, 5.0)), D_max=float(10 ** rng.uniform(1, 4)))
+    if "beta" in names:
+        p["beta"] = 1.0 if rng.random() < 0.15 else float(rng.uniform(0.55, 1.0))
+        p["delta"] = float(10 ** rng.uniform(-6, -2))
+    for k in ("R_a", "L_a", "K_e", "K_t", "J_equ", "B_equ", "h", "V_bat", "J_s", "m"):
+        p[k] = _scale(rng, d[k], 0.3)
+    law = ftac.FTACLaw(dict(ftac.INTERFACE.parameters(), **p, **getattr(module, "FIXED", {})))
+    delta = law.phi.delta
+    n = RANDOM_STEPS
+    xd = _piecewise(rng, n, lambda: float(rng.uniform(0.0, 0.05)))
+    inputs = []
+    for k in range(n):
+        xd1 = 0.0 if rng.random() < 0.5 else float(rng.uniform(-0.05, 0.05))
+        xd2 = 0.0 if rng.random() < 0.7 else float(rng.uniform(-1, 1))
+        near = lambda: float(rng.uniform(-0.9, 0.9)) * delta * float(rng.choice([1.0, 1e-3]))
+        e = rng.random()
+        x1 = xd[k] + (0.0 if e < 0.1 else near() if e < 0.4 else float(rng.uniform(-0.02, 0.02)))
+        x2 = float(rng.uniform(-0.2, 0.2))
+        if rng.random() < 0.3:   # z2 (and then z3) near 0: aim at the virtual controls
+            _, _, alpha1, _, _, _ = ftac.virtual_controls(law.params, law.phi, x1, 0.0, 0.0,
+                                                          xd[k], xd1, xd2)
+            x2 = alpha1 + near()
+        x3 = float(rng.uniform(-30, 30))
+        if rng.random() < 0.3:
+            _, _, _, alpha2, _, _ = ftac.virtual_controls(law.params, law.phi, x1, x2, 0.0,
+                                                          xd[k], xd1, xd2)
+            x3 = alpha2 + near()
+        inputs.append((xd[k], xd1, xd2, x1, x2, x3))
+    return p, inputs, _steps(rng), delta
+
+
+def law_branches(p, rows, delta):
+    u, z = rows[:, 0], rows[:, 1:4]
+    u_max = p["u_max"]
+    return {f"|z{j + 1}| < delta": int(np.sum(np.abs(z[:, j]) < delta)) for j in range(3)} | {
+        "saturated": int(np.sum(np.abs(u[1:]) == u_max)),
+        "free": int(np.sum(np.abs(u[1:]) < u_max))}
+
+
+def random_pid(rng):
+    d = pid.INTERFACE.defaults()
+    p = {k: _scale(rng, d[k], 1.0) for k in ("Kp", "Ti", "N", "Tt")}
+    p["Td"] = 0.0 if rng.random() < 0.2 else _scale(rng, d["Td"], 1.0)
+    p["u_max"] = 1.0 if rng.random() < 0.3 else float(rng.uniform(0.2, 1.0))
+    n = RANDOM_STEPS
+    xd = _piecewise(rng, n, lambda: float(rng.uniform(0.0, 0.05)))
+    x = np.cumsum(rng.normal(0, 2e-4, n)) + 0.02
+    inputs = [(xd[k], 0.0, 0.0, float(x[k]), float(rng.normal()), float(rng.normal()))
+              for k in range(n)]
+    return p, inputs, _steps(rng)
+
+
+def random_reference(rng):
+    hs = _steps(rng)
+    on_grid = lambda lo, hi: hs[0] * int(rng.integers(round(lo / hs[0]), round(hi / hs[0])))
+    span = RANDOM_STEPS * hs[0]
+    p = {"shape": float(rng.choice([1.0, 2.0])), "low": float(rng.uniform(0, 0.02)),
+         "high": float(rng.uniform(0.02, 0.05)), "period": float(rng.uniform(0.1, 1.0) * span),
+         "first_edge": on_grid(-0.2 * span, 0.5 * span), "start": float(rng.uniform(0, 0.05)),
+         "end": float(rng.uniform(0, 0.05)), "t_start": on_grid(-0.1 * span, 0.4 * span)}
+    p["t_end"] = p["t_start"] + (on_grid(0.1 * span, 0.6 * span) if rng.random() < 0.5
+                                 else float(rng.uniform(0.01, 0.6) * span))
+    if rng.random() < 0.7:
+        p.update(F_step=float(rng.uniform(-300, 300)), t_F=on_grid(-0.1 * span, 0.8 * span))
+    t0 = 0.0 if rng.random() < 0.5 else on_grid(-0.1 * span, 0.1 * span)
+    return p, [[]] * RANDOM_STEPS, hs, t0
+
+
+def _accumulate(total, counts):
+    for k, x in counts.items():
+        total[k] = total.get(k, 0) + x
+
+
+def test_random_plant_sequences(cores):
+    reached, steps = {}, 0
+    for seed in SEEDS:
+        p, inputs, hs = random_plant(np.random.default_rng(seed))
+        rows, err = back_to_back(cores, "ShiftActuatorPlant", p, inputs, hs, label=f"seed {seed}")
+        assert err is None, f"seed {seed}: {err}"
+        _accumulate(reached, plant_branches(p, rows))
+        steps += len(rows) - 1
+    assert steps == len(SEEDS) * RANDOM_STEPS
+    assert min(reached.values()) > 50, reached
+
+
+@pytest.mark.parametrize("name", sorted(LAW_FMUS))
+def test_random_law_sequences(cores, name):
+    reached = {}
+    for seed in SEEDS:
+        p, inputs, hs, delta = random_law(np.random.default_rng(seed), LAW_FMUS[name])
+        rows, err = back_to_back(cores, name, p, inputs, hs, label=f"seed {seed}")
+        assert err is None, f"seed {seed}: {err}"
+        _accumulate(reached, law_branches(p, rows, delta))
+    assert min(reached.values()) > 50, reached
+
+
+def test_random_pid_sequences(cores):
+    saturated = 0
+    for seed in SEEDS:
+        p, inputs, hs = random_pid(np.random.default_rng(seed))
+        rows, err = back_to_back(cores, "PIDController", p, inputs, hs, label=f"seed {seed}")
+        assert err is None, f"seed {seed}: {err}"
+        saturated += int(np.sum(np.abs(rows[1:, 0]) == p["u_max"]))
+    assert saturated > 50
+
+
+def test_random_reference_sequences(cores):
+    shapes, switches = set(), 0
+    for seed in SEEDS:
+        p, inputs, hs, t0 = random_reference(np.random.default_rng(seed))
+        rows, err = back_to_back(cores, "ReferenceSource", p, inputs, hs, t0, f"seed {seed}")
+        assert err is None, f"seed {seed}: {err}"
+        shapes.add(p["shape"])
+        switches += int(np.sum(np.diff(rows[:, 0]) != 0) + np.sum(np.diff(rows[:, 3]) != 0))
+    assert shapes == {1.0, 2.0} and switches > 50
+
+
+# ---- messages ------------------------------------------------------------------
+def test_plant_step_budget_message(cores):
+    """A stiff plant (tiny inductance) exhausts MAX_STEPS: same exception text."""
+    p = {"L_a": 1e-12}
+    _, err = back_to_back(cores, "ShiftActuatorPlant", p, [(1.0, 0.0)], [1e-3], label="stiff")
+    assert err.startswith("StepBudgetExceeded: the plant needed more than 20000 internal steps")
+
+
+@pytest.mark.parametrize("name, params", [
+    ("FiniteTimeAdaptiveController", {"delta": 1e-200}),          # delta ** (p - 3) overflows
+    ("FiniteTimeAdaptiveController", {"delta": 5e-324, "beta": 0.5001}),   # delta ** (p - 1)
+    ("FiniteTimeAdaptiveController", {"J_equ": 1e-200, "J_s": 0.0, "m": 0.0, "L_a": 1e-200}),
+    ("AdaptiveController", {"h": 5e-324}),                         # b_0 = 0: kappa_0 = 1 / 0
+    ("ShiftActuatorPlant", {"h": 1e300}),                          # lead ** 2 overflows
+])
+def test_build_errors(cores, name, params):
+    _, err = back_to_back(cores, name, params, [], [], label=str(params))
+    assert err.split(":")[0] in ("OverflowError", "ZeroDivisionError")
+
+
+def test_step_errors(cores):
+    _, err = back_to_back(cores, "PIDController", {"Td": 0.0, "N": 5e-324},
+                          [(0.02, 0, 0, 0.01, 0, 0)], [1e-3], label="Td = 0, N h = 0")
+    assert err == "ZeroDivisionError: float division by zero"
+    # math.fmod(inf, period), in a step and when building at t0
+    _, err = back_to_back(cores, "ReferenceSource", {"first_edge": -1.7e308}, [[]], [1.7e308],
+                          label="fmod(inf) in a step")
+    assert err == "ValueError: math domain error"
+    _, err = back_to_back(cores, "ReferenceSource", {"first_edge": -1e308}, [], [], t0=1e308,
+                          label="fmod(inf) at t0")
+    assert err == "ValueError: math domain error"
+
+
+def _full(itf, p):
+    return dict(itf.parameters(), **p)
+
+
+def test_check_messages(cores):
+    rng = np.random.default_rng(7)
+    special = [math.nan, math.inf, -0.0, 0.0, 1e-5, 1e16, 0.1 + 0.2]
+    for _ in range(200):
+        pick = lambda: float(rng.choice(special)) if rng.random() < 0.2 else float(
+            rng.uniform(-0.05, 0.05))
+        p = {k: pick() for k in ("sync_start", "sync_end", "x_min", "x_max", "x_gear1", "x_gear2")}
+        expected = plant.check_geometry(_full(plant.INTERFACE, p))
+        assert cores["ShiftActuatorPlant"].check(p) == (len(expected), expected)
+        q = {"shape": float(rng.choice([1.0, 2.0, 2.0, 0.0, 3.0, 1.5, math.nan, -0.0])),
+             "t_start": pick(), "t_end": pick()}
+        expected = reference.check_parameters(_full(reference.INTERFACE, q))
+        assert cores["ReferenceSource"].check(q) == (len(expected), expected)
+    for name in ("FiniteTimeAdaptiveController", "AdaptiveController", "PIDController"):
+        assert cores[name].check({}) == (0, [])
+
+
+@pytest.fixture(scope="module")
+def pyfloat(tmp_path_factory):
+    lib = nc.build_pyfloat(tmp_path_factory.mktemp("pyfloat"))
+    lib.shim_repr.argtypes = [ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t]
+    lib.shim_repr.restype = ctypes.c_size_t
+    lib.shim_pow.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_int)]
+    lib.shim_pow.restype = ctypes.c_double
+    return lib
+
+
+def test_py_repr_is_pythons_repr(pyfloat):
+    rng = np.random.default_rng(3)
+    doubles = [struct.unpack("<d", struct.pack("<Q", int(b)))[0]
+               for b in rng.integers(0, 2 ** 63, 20000, dtype=np.uint64)]
+    doubles += [2.0 ** e for e in range(-1074, 1024)] + [-(2.0 ** e) for e in range(-30, 30)]
+    doubles += [float(k) * 10.0 ** e for k in (1, 3, 9, 123456789) for e in range(-12, 24)]
+    doubles += [0.1 + 0.2, 1e16, 1e15 + 0.5, 9999999999999998.0, 5e-324, 1.7976931348623157e308,
+                0.0001, 0.00011, 1e-05, 123.0, -0.0, 0.0, math.inf, -math.inf, math.nan]
+    buf = ctypes.create_string_buffer(64)
+    bad = []
+    for x in doubles:
+        n = pyfloat.shim_repr(x, buf, 64)
+        if buf.value.decode() != repr(x) or n != len(repr(x)):
+            bad.append((repr(x), buf.value.decode()))
+    assert not bad, bad[:10]
+
+
+def test_py_pow_is_pythons_pow(pyfloat):
+    """libm pow for every exponent (also 2.0, which compilers turn into x * x), and
+    Python's OverflowError."""
+    rng = np.random.default_rng(5)
+    flag = ctypes.c_int(0)
+    for x in list(rng.uniform(0, 3, 2000)) + list(10 ** rng.uniform(-300, 300, 2000)):
+        for y in (2.0, -0.2, 5.0, float(rng.uniform(-3, 1))):
+            flag.value = 0
+            r = pyfloat.shim_pow(float(x), y, ctypes.byref(flag))
+            try:
+                expected = float(x) ** y
+            except OverflowError:
+                assert flag.value == 1 and math.isinf(r)
+                continue
+            assert flag.value == 0 and struct.pack("<d", r) == struct.pack("<d", expected), (x, y)
