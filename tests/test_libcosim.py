@@ -6,17 +6,20 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cosim import fmu_instance, libcosim_run, scenario as scenario_mod, system as system_mod  # noqa: E402
+from cosim import fmu_instance, libcosim_run, native_fmus, scenario as scenario_mod, system as system_mod  # noqa: E402
 from cosim.runner import resolve_fmus, run_scenario  # noqa: E402
 
 
-def _traces(scenario, stop, step):
+def _traces(scenario, stop, step, flavour="python"):
+    """Our Jacobi trace and libcosim's, both over the Python or both over the native FMUs."""
     scen = scenario_mod.load(scenario)
-    result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi")
-    assert result.status == "ok"
     system = system_mod.load(None, "ftac")
-    cols, theirs = libcosim_run.run(system, resolve_fmus(system), scen, result.parameters,
-                                    stop, step)
+    paths = resolve_fmus(system) if flavour == "python" else \
+        native_fmus.ensure(sorted(set(system.components.values())))
+    result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi",
+                                       fmu_paths=paths)
+    assert result.status == "ok"
+    cols, theirs = libcosim_run.run(system, paths, scen, result.parameters, stop, step)
     ours = frame[cols].to_numpy()[1:]       # libcosim cannot show t_0
     assert ours.shape == theirs.shape and np.array_equal(ours[:, 0], theirs[:, 0])
     return cols, ours, theirs
@@ -28,10 +31,11 @@ def _worst_relative(ours, theirs):
     return float(np.max(np.max(np.abs(ours[:, 1:] - theirs[:, 1:]), axis=0) / scale))
 
 
-def test_libcosim_equals_our_jacobi_trace():
+@pytest.mark.parametrize("flavour", ["python", "native"])
+def test_libcosim_equals_our_jacobi_trace(flavour):
     # 2^-9 s = 1953125 ns is exact both in binary and on libcosim's integer-ns
     # clock, so both masters hand the FMUs the very same (t, h) doubles.
-    cols, ours, theirs = _traces("slope", 1.0, 2.0 ** -9)
+    cols, ours, theirs = _traces("slope", 1.0, 2.0 ** -9, flavour)
     assert _worst_relative(ours, theirs) <= 1e-12
     assert np.array_equal(ours, theirs)     # in fact bit for bit
 
