@@ -15,46 +15,42 @@
  * exponent e of the first digit (x = d[0].d[1]... * 10^e). printf rounds the
  * exact binary value correctly, so the first precision whose nearest decimal
  * reads back is the shortest one; at a power of two the interval of doubles
- * is wider above x, so the next decimal up is tried too. */
+ * is wider above x, so the next decimal up is tried too. printf and strtod
+ * agree on the locale's decimal point, which is never taken for a digit. */
 static inline int py_shortest_digits(double x, char d[20])
 {
-    char buf[40];
-    int p;
+    char buf[40], up[40];
+    int p, k, j = 0;
     x = fabs(x);
     for (p = 1; p <= 17; p++) {
-        char *e;
-        int k, j = 0, exp10;
+        char *e = NULL, *end;
         snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-        exp10 = atoi(strchr(buf, 'e') + 1);
-        for (k = 0; buf[k] != 'e'; k++)
-            if (buf[k] != '.')
-                d[j++] = buf[k];
-        d[j] = '\0';
-        if (strtod(buf, &e) == x)
+        if (strtod(buf, &end) == x)
             break;
-        if (p < 17) {  /* the neighbour above: d + 1 in the last place */
-            char up[40];
-            char t[20];
-            int c = j - 1;
-            memcpy(t, d, (size_t)j + 1);
-            while (c >= 0 && t[c] == '9')
-                t[c--] = '0';
-            if (c >= 0) {
-                t[c]++;
-                snprintf(up, sizeof up, "%c.%se%d", t[0], t + 1, exp10);
-                if (strtod(up, &e) == x) {
-                    memcpy(d, t, (size_t)j + 1);
-                    return exp10;
-                }
+        if (p == 17)
+            break;
+        memcpy(up, buf, sizeof up);   /* the neighbour above: +1 in the last digit */
+        e = strchr(up, 'e');
+        for (k = (int)(e - up) - 1; k >= 0; k--) {
+            if (up[k] < '0' || up[k] > '9')
+                continue;
+            if (up[k] < '9') {
+                up[k]++;
+                break;
             }
+            up[k] = '0';
+        }
+        if (k >= 0 && strtod(up, &end) == x) {   /* k < 0: carried past the first digit */
+            memcpy(buf, up, sizeof buf);
+            break;
         }
     }
-    /* strip trailing zeros (17 digits always read back) */
-    {
-        size_t j = strlen(d);
-        while (j > 1 && d[j - 1] == '0')
-            d[--j] = '\0';
-    }
+    for (k = 0; buf[k] != 'e'; k++)
+        if (buf[k] >= '0' && buf[k] <= '9')
+            d[j++] = buf[k];
+    while (j > 1 && d[j - 1] == '0')   /* 17 digits always read back, maybe with zeros */
+        j--;
+    d[j] = '\0';
     return atoi(strchr(buf, 'e') + 1);
 }
 
