@@ -167,3 +167,35 @@ class PyTwin:
     def outputs(self):
         out = self._outputs(self.core)
         return np.array([out[n] for n in self.names])
+
+
+class FmuTwin:
+    """An FMU (either flavour) with the Instance API, initialized at t0 with params."""
+
+    def __init__(self, path, params=None, t0=0.0):
+        from cosim.fmu_instance import FmuError, FmuInstance
+        self._error = FmuError
+        self.fmu = FmuInstance(Path(path).stem, path)
+        try:
+            self.fmu.initialize(t0, None, dict(params or {}))
+        except FmuError as exc:
+            self.close()
+            raise CoreError(str(exc)) from None
+        self._in = self.fmu.port(self.fmu.names("input"))
+        self._out = self.fmu.port(self.fmu.names("output"))
+
+    def set_inputs(self, x):
+        if len(x):
+            self._in.set(x)
+
+    def step(self, t, h):
+        try:
+            self.fmu.do_step(t, h)
+        except self._error:
+            raise CoreError(self.fmu.last_error()) from None
+
+    def outputs(self):
+        return np.array(self._out.get())
+
+    def close(self):
+        self.fmu.close()

@@ -26,7 +26,8 @@ import pytest
 
 import _native_cores as nc
 from cosim import scenario as scenario_mod, system as system_mod
-from cosim.master import steps_for
+from cosim.master import CoSimulation, steps_for
+from cosim.results import Recorder
 from cosim.runner import merge
 from shiftact import adaptive, ftac, pid, plant, reference
 
@@ -430,3 +431,111 @@ def test_py_pow_is_pythons_pow(pyfloat):
                 assert flag.value == 1 and math.isinf(r)
                 continue
             assert flag.value == 0 and struct.pack("<d", r) == struct.pack("<d", expected), (x, y)
+
+
+# ---- the FMUs themselves: native (build/fmus/native) against Python (build/fmus) ----
+FMU_STOP = 7.0     # s: the bench's first shift, the square's edges and disturbance, the ramp
+FMU_SEEDS = range(3)
+FMU_STEPS = 150
+
+
+@pytest.fixture(scope="module")
+def both_flavours(fmu_paths):
+    from cosim import native_fmus
+    return {"python": fmu_paths, "native": native_fmus.ensure()}
+
+
+def master_trace(paths, scenario_name, controller):
+    scen = scenario_mod.load(scenario_name)
+    params = merge({"controller": system_mod.CONTROLLERS[controller][1]}, scen.parameters)
+    sim = CoSimulation(system_mod.load(None, controller), paths, scen, params)
+    try:
+        rec = Recorder(sim.columns, None, keep=True)
+        res = sim.run(FMU_STOP, scen.step, rec)
+    finally:
+        sim.close()
+    assert res.status == "ok", res.reason
+    return rec.frame()
+
+
+@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid"])
+@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+def test_fmus_closed_loop_bit_identical(both_flavours, scenario_name, controller):
+    """The master over the native pair gives the trace of the Python pair, every column."""
+    py = master_trace(both_flavours["python"], scenario_name, controller)
+    c = master_trace(both_flavours["native"], scenario_name, controller)
+    assert list(c.columns) == list(py.columns)
+    assert len(py) == round(FMU_STOP / 1e-3) + 1
+    assert_bit_identical(py.to_numpy(), c.to_numpy(), list(py.columns),
+                         f"FMUs {scenario_name}/{controller}")
+
+
+RANDOM = {"ShiftActuatorPlant": lambda rng: random_plant(rng) + (0.0,),
+          "FiniteTimeAdaptiveController": lambda rng: random_law(rng, ftac)[:3] + (0.0,),
+          "AdaptiveController": lambda rng: random_law(rng, adaptive)[:3] + (0.0,),
+          "PIDController": lambda rng: random_pid(rng) + (0.0,),
+          "ReferenceSource": random_reference}
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_fmus_random_sequences(both_flavours, name):
+    for seed in FMU_SEEDS:
+        p, inputs, hs, t0 = RANDOM[name](np.random.default_rng(seed))
+        traces = {}
+        for flavour, paths in both_flavours.items():
+            twin = nc.FmuTwin(paths[name], p, t0)
+            try:
+                traces[flavour] = run(twin, inputs[:FMU_STEPS], hs[:FMU_STEPS], t0)
+            finally:
+                twin.close()
+        (py_rows, py_err), (c_rows, c_err) = traces["python"], traces["native"]
+        assert py_err is None and c_err is None, (py_err, c_err)
+        names = nc.native_header.interfaces()[name][1].names("output")
+        assert_bit_identical(py_rows, c_rows, names, f"FMU {name} seed {seed}")
+
+
+@pytest.mark.parametrize("name, params, steps", [
+    ("ShiftActuatorPlant", {"L_a": 1e-12}, 1),
+    ("ShiftActuatorPlant", {"x_min": 0.05, "sync_end": 0.01, "x_gear2": 0.0}, 0),
+    ("FiniteTimeAdaptiveController", {"delta": 1e-200}, 0),
+    ("ReferenceSource", {"shape": 2.0, "t_end": 0.5}, 0),
+])
+def test_fmus_log_the_same_errors(both_flavours, name, params, steps):
+    """A failed check, build or step logs the Python FMU's messages."""
+    from cosim.fmu_instance import FmuError, FmuInstance
+    logged = {}
+    for flavour, paths in both_flavours.items():
+        fi = FmuInstance(name, paths[name])
+        try:
+            fi.initialize(0.0, None, params)
+            fi.port(fi.names("input")).set([1.0] * len(fi.names("input")))
+            for k in range(steps):
+                fi.do_step(k * 1e-3, 1e-3)
+        except FmuError:
+            pass
+        finally:   # what the model's failure logged, before the teardown calls
+            logged[flavour] = [text for label, text in fi.messages if label == "error"]
+            fi.close()
+    assert logged["python"] and logged["native"] == logged["python"]
+
+
+def _leads_where_pow_is_not_a_product(count=3):
+    """Screw leads h for which libm's (h/2pi) ** 2 is not (h/2pi) * (h/2pi): there a
+    compiler that rewrites pow(x, 2.0) into x * x (GCC and clang do) would differ."""
+    rng, found = np.random.default_rng(11), []
+    while len(found) < count:
+        h = float(rng.uniform(0.002, 0.008))
+        lead = h / plant.TWO_PI
+        if lead ** 2 != lead * lead:
+            found.append(h)
+    return found
+
+
+@pytest.mark.parametrize("h", _leads_where_pow_is_not_a_product())
+def test_lead_squared_is_libms_pow(cores, h):
+    """With J_equ tiny and J_s = 0 the inertia is m (h/2pi) ** 2 itself, so its last bit
+    shows in the plant's acceleration and in the FTAC priors a1_0, a2_0, kappa_0."""
+    p = {"h": h, "J_equ": 1e-300, "J_s": 0.0, "m": 1.0}
+    back_to_back(cores, "ShiftActuatorPlant", p, [(0.5, 0.0)] * 3, [1e-3] * 3, label=f"h {h}")
+    for name in LAW_FMUS:
+        back_to_back(cores, name, p, [(0.02, 0, 0, 0.01, 0, 0)] * 3, [1e-3] * 3, label=f"h {h}")
