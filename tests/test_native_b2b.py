@@ -477,21 +477,37 @@ RANDOM = {"ShiftActuatorPlant": lambda rng: random_plant(rng) + (0.0,),
           "ReferenceSource": random_reference}
 
 
+def fmus_back_to_back(both_flavours, name, p, inputs, hs, t0, label):
+    traces = {}
+    for flavour, paths in both_flavours.items():
+        twin = nc.FmuTwin(paths[name], p, t0)
+        try:
+            traces[flavour] = run(twin, inputs, hs, t0)
+        finally:
+            twin.close()
+    (py_rows, py_err), (c_rows, c_err) = traces["python"], traces["native"]
+    assert py_err is None and c_err is None, (py_err, c_err)
+    names = nc.native_header.interfaces()[name][1].names("output")
+    assert_bit_identical(py_rows, c_rows, names, f"FMU {name} {label}")
+
+
 @pytest.mark.parametrize("name", FMUS)
 def test_fmus_random_sequences(both_flavours, name):
     for seed in FMU_SEEDS:
         p, inputs, hs, t0 = RANDOM[name](np.random.default_rng(seed))
-        traces = {}
-        for flavour, paths in both_flavours.items():
-            twin = nc.FmuTwin(paths[name], p, t0)
-            try:
-                traces[flavour] = run(twin, inputs[:FMU_STEPS], hs[:FMU_STEPS], t0)
-            finally:
-                twin.close()
-        (py_rows, py_err), (c_rows, c_err) = traces["python"], traces["native"]
-        assert py_err is None and c_err is None, (py_err, c_err)
-        names = nc.native_header.interfaces()[name][1].names("output")
-        assert_bit_identical(py_rows, c_rows, names, f"FMU {name} seed {seed}")
+        fmus_back_to_back(both_flavours, name, p, inputs[:FMU_STEPS], hs[:FMU_STEPS], t0,
+                          f"seed {seed}")
+
+
+def test_fmus_lead_squared_is_libms_pow(both_flavours):
+    """As test_lead_squared_is_libms_pow, for the zig-built binaries."""
+    for h in _leads_where_pow_is_not_a_product():
+        p = {"h": h, "J_equ": 1e-300, "J_s": 0.0, "m": 1.0}
+        fmus_back_to_back(both_flavours, "ShiftActuatorPlant", p, [(0.5, 0.0)] * 3, [1e-3] * 3,
+                          0.0, f"h {h}")
+        for name in LAW_FMUS:
+            fmus_back_to_back(both_flavours, name, p, [(0.02, 0, 0, 0.01, 0, 0)] * 3,
+                              [1e-3] * 3, 0.0, f"h {h}")
 
 
 @pytest.mark.parametrize("name, params, steps", [
