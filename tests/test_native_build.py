@@ -1,0 +1,119 @@
+"""The native FMUs' build: the generated header says what the Interface table
+and the modelDescription say (read back by a C compiler), the package holds
+what docs/hosts.md promises, rebuilds happen only on change, and without
+ziglang the system compiler still gives a linux64 FMU."""
+
+import importlib.util
+import shutil
+import subprocess
+import zipfile
+
+import pytest
+from fmpy import read_model_description
+
+from cosim import native_fmus, native_header
+from shiftact.interface import OUTPUT
+
+NAMES = native_fmus.available()
+CAUSALITY = {0: "parameter", 1: "input", 2: "output", 3: "local"}
+
+DUMP = r"""
+#include <stdio.h>
+#include "model_vars.h"
+int main(void)
+{
+    int k;
+    printf("%s %s %d %d %d %d\n", MODEL_NAME, INSTANTIATION_TOKEN, NVARS, NPARAMS, NINPUTS,
+           NOUTPUTS);
+    for (k = 0; k < NVARS; k++)
+        printf("%s %d %.17g %.17g %.17g %d %d %s|%s\n", VAR_NAME[k], VAR_CAUSALITY[k],
+               VAR_START[k], VAR_LO[k], VAR_HI[k], VAR_LO_OPEN[k], VAR_HI_OPEN[k], VAR_UNIT[k],
+               VAR_RANGE[k]);
+    for (k = 0; k < NOUTPUTS; k++)
+        printf("%u ", OUTPUT_VRS[k]);
+    printf("\n%d\n", VR_%(last)s);
+    return 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def paths():
+    return native_fmus.ensure()
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to read the header back")
+@pytest.mark.parametrize("name", NAMES)
+def test_generated_header_reads_back_as_the_interface_and_the_model_description(
+        paths, name, tmp_path):
+    itf = native_header.interfaces()[name][1]
+    with zipfile.ZipFile(paths[name]) as zf:
+        zf.extractall(tmp_path, [n for n in zf.namelist() if n.startswith("sources/")])
+    md = read_model_description(str(paths[name]))
+    src = tmp_path / "dump.c"
+    src.write_text(DUMP.replace("%(last)s", itf.variables[-1].name))
+    exe = tmp_path / "dump"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path / "sources"),
+                    "-o", str(exe), str(src)], check=True)
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
+    model, token, nvars, npar, nin, nout = lines[0].split()
+    assert (model, token) == (name, md.guid)
+    assert int(nvars) == len(itf.variables) == len(md.modelVariables)
+    assert [int(npar), int(nin), int(nout)] == [len(itf.names(c)) for c in
+                                               ("parameter", "input", "output")]
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    for vr, (v, line) in enumerate(zip(itf.variables, lines[1:-2])):
+        fields, rng = line.split("|")
+        cname, caus, start, lo, hi, lo_open, hi_open, unit = fields.split()
+        assert cname == v.name == by_vr[vr].name
+        assert CAUSALITY[int(caus)] == v.causality == by_vr[vr].causality
+        assert float(start) == (v.start or 0.0)              # %.17g: the very same double
+        assert float(lo) == (-float("inf") if v.lo is None else v.lo)
+        assert float(hi) == (float("inf") if v.hi is None else v.hi)
+        assert (bool(int(lo_open)), bool(int(hi_open))) == (v.lo_open, v.hi_open)
+        assert unit == v.unit == by_vr[vr].unit and rng == v.range_text()
+        if v.start is not None:
+            assert float(by_vr[vr].start) == v.start
+    assert [int(x) for x in lines[-2].split()] == [itf.vr(n) for n in itf.names(OUTPUT)]
+    assert int(lines[-1]) == len(itf.variables) - 1
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_package_contents(paths, name):
+    module = native_header.interfaces()[name][0]
+    with zipfile.ZipFile(paths[name]) as zf:
+        names = set(zf.namelist())
+        doc = zf.read("documentation/index.html").decode()
+    platforms = ["linux64"] + (["win64", "darwin64"]
+                               if importlib.util.find_spec("ziglang") else [])
+    suffix = {"linux64": "so", "win64": "dll", "darwin64": "dylib"}
+    assert {f"binaries/{p}/{name}.{suffix[p]}" for p in platforms} <= names
+    assert {"modelDescription.xml", "documentation/index.html", "sources/fmi2_glue.c",
+            f"sources/{module}.c", f"sources/{name}_vars.h", "sources/model_vars.h",
+            "sources/model.h", "sources/fmi2Functions.h", "sources/fmi2FunctionTypes.h",
+            "sources/fmi2TypesPlatform.h"} <= names
+    assert "native C twin" in doc and 'id="interface"' in doc and "pythonfmu 0.7" not in doc
+
+
+def test_rebuild_only_on_change_and_the_guid_follows_the_sources(tmp_path):
+    name = "ReferenceSource"
+    first = native_fmus.build(name, base=tmp_path, quiet=True)
+    assert first[1] and native_fmus.build(name, base=tmp_path, quiet=True) == (first[0], False)
+    guid = read_model_description(str(first[0])).guid
+    assert native_fmus.source_files(name)[2] == guid      # deterministic from the sources
+    assert native_fmus.source_files("PIDController")[2] != guid
+
+
+def test_without_ziglang_the_system_cc_builds_linux64_with_a_notice(tmp_path, monkeypatch,
+                                                                   capsys):
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no system C compiler")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda n, *a: None if n == "ziglang" else real(n, *a))
+    path, rebuilt = native_fmus.build("PIDController", base=tmp_path)
+    assert rebuilt
+    assert "ziglang is not installed" in capsys.readouterr().err
+    with zipfile.ZipFile(path) as zf:
+        assert [n for n in zf.namelist() if n.startswith("binaries/")] == \
+            ["binaries/linux64/PIDController.so"]
