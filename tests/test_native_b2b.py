@@ -3,8 +3,9 @@ of its Python twin (shiftact) bit for bit, at every step.
 
 Compared as float64 bit patterns (-0.0 is not 0.0), never with a tolerance:
 - the bench, square and slope scenarios in closed loop (plant + controller, for
-  each of ftac, adaptive, pid), over their whole length, with the data flow of
-  the Gauss-Seidel master; the ReferenceSource over the same scenarios;
+  each of ftac, adaptive, pid and the paper's gains), over their whole length,
+  with the data flow of the Gauss-Seidel master; the ReferenceSource over the
+  same scenarios; overflowing inputs (the same inf and NaN bits);
 - 20 seeded random input/parameter sequences per FMU, single FMU: random duties
   beyond saturation, disturbances, parameter sets across their ranges, step
   sizes that are not a round 1 ms, end-stop and synchroniser contact, errors
@@ -125,7 +126,10 @@ def test_output_layout_used_by_the_closed_loop():
         assert itf.names("input") == ["x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a"]
 
 
-@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid"])
+# the paper's gains chatter at 1 ms (docs/deviations.md): a bang-bang loop that would
+# amplify any last-bit difference, with the leakage k4..k7 = 1000 active
+@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid", "ftac-paper",
+                                        "adaptive-paper"])
 @pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
 def test_closed_loop_bit_identical(cores, scenario_name, controller):
     py = closed_loop(scenario_name, controller, nc.PyTwin)
@@ -336,6 +340,18 @@ def test_random_reference_sequences(cores):
 
 
 # ---- messages ------------------------------------------------------------------
+@pytest.mark.parametrize("name, inputs", [
+    ("ShiftActuatorPlant", (0.5, 1e308)),                      # F_fork overflows: NaN state
+    ("FiniteTimeAdaptiveController", (0.02, 0, 0, 1e308, 1e308, 1e308)),
+    ("AdaptiveController", (0.02, 0, 0, -1e308, 1e308, -1e308)),
+    ("PIDController", (1e308, 0, 0, -1e308, 0, 0)),
+])
+def test_overflow_to_non_finite_outputs(cores, name, inputs):
+    """Finite inputs that overflow: the same inf and NaN bits at the same step."""
+    rows, err = back_to_back(cores, name, {}, [inputs] * 3, [1e-3] * 3, label="overflow")
+    assert err == "non-finite" and not np.isfinite(rows[-1]).all()
+
+
 def test_plant_step_budget_message(cores):
     """A stiff plant (tiny inductance) exhausts MAX_STEPS: same exception text."""
     p = {"L_a": 1e-12}
