@@ -34,7 +34,7 @@ from .fmus import BUILD_DIR, REPO, BuildError
 
 NATIVE = REPO / "fmu_sources" / "native"
 GLUE = "fmi2_glue.c"
-CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra"]
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden", "-s", "-Wall", "-Wextra"]
 # FMI 2.0 platform folder -> (zig targets, file suffix, extra link flags)
 PLATFORMS = {
     "linux64": (["x86_64-linux-gnu.2.17"], ".so", ["-lm"]),
