@@ -30,6 +30,16 @@
 #include <stddef.h>
 #include "model_vars.h"
 
+/* No fused multiply-add in the cores, whatever flags a host compiles the FMU's
+ * sources/ with (fmpy, or clang on arm64, would fuse a * b + c by default). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 typedef struct ModelData ModelData;   /* defined by each core */
 extern const size_t MODEL_DATA_SIZE;  /* sizeof(ModelData) */
 
