@@ -27,6 +27,16 @@ def compiler():
     return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 
 
+def _headers(name, out_dir):
+    """(core module, folder with the generated <name>_vars.h and model_vars.h)."""
+    module, itf = native_header.interfaces()[name]
+    inc = Path(out_dir) / name
+    inc.mkdir(parents=True, exist_ok=True)
+    (inc / f"{name}_vars.h").write_text(native_header.render(itf, "{b2b}"))
+    (inc / "model_vars.h").write_text(f'#include "{name}_vars.h"\n')
+    return module, inc
+
+
 def _compile(sources, lib, includes):
     cmd = [compiler(), *CFLAGS, *(f"-I{d}" for d in includes), *map(str, sources),
            "-o", str(lib), "-lm"]
@@ -42,14 +52,10 @@ def build_pyfloat(out_dir):
 
 def build(name, out_dir):
     """Shared library of the core of FMU ``name`` in out_dir."""
-    module, itf = native_header.interfaces()[name]
-    inc = Path(out_dir) / name
-    inc.mkdir(parents=True, exist_ok=True)
-    (inc / f"{name}_vars.h").write_text(native_header.render(itf, "{b2b}"))
-    (inc / "model_vars.h").write_text(f'#include "{name}_vars.h"\n')
+    module, inc = _headers(name, out_dir)
     lib = inc / f"{module}.so"
     _compile([NATIVE / f"{module}.c"], lib, [inc, NATIVE])
-    return NativeCore(lib, itf)
+    return NativeCore(lib, native_header.interfaces()[name][1])
 
 
 class NativeCore:
@@ -199,3 +205,17 @@ class FmuTwin:
 
     def close(self):
         self.fmu.close()
+
+
+FMA = ("vfmadd", "vfmsub", "vfnmadd", "vfnmsub", "fmadd", "fmsub", "fnmadd", "fnmsub")
+
+
+def fused_multiply_adds(name, out_dir, command):
+    """Number of fused multiply-add instructions in the assembly ``command`` (a
+    compiler and its flags, without -ffp-contract) makes of the core of ``name``."""
+    module, inc = _headers(name, out_dir)
+    asm = inc / f"{module}.s"
+    subprocess.run([*command, "-S", f"-I{inc}", f"-I{NATIVE}", str(NATIVE / f"{module}.c"),
+                    "-o", str(asm)], check=True, capture_output=True, text=True)
+    words = asm.read_text(errors="replace").lower().split()
+    return sum(w.startswith(FMA) for w in words)

@@ -21,6 +21,7 @@ test_trace_identity shows that the Python FMUs step exactly these cores.
 import ctypes
 import math
 import struct
+import subprocess
 
 import numpy as np
 import pytest
@@ -571,3 +572,33 @@ def test_lead_squared_is_libms_pow(cores, h):
     back_to_back(cores, "ShiftActuatorPlant", p, [(0.5, 0.0)] * 3, [1e-3] * 3, label=f"h {h}")
     for name in LAW_FMUS:
         back_to_back(cores, name, p, [(0.02, 0, 0, 0.01, 0, 0)] * 3, [1e-3] * 3, label=f"h {h}")
+
+
+def _fma_compilers():
+    """Compilers that fuse a * b + c unless told not to: clang for arm64 (zig), and
+    GCC in its GNU mode for an x86-64 with FMA."""
+    import importlib.util
+    import platform
+    import sys
+    out = []
+    if importlib.util.find_spec("ziglang"):
+        out.append(("zig cc arm64", [sys.executable, "-m", "ziglang", "cc", "-target",
+                                     "aarch64-macos", "-O2"]))
+    if platform.machine() == "x86_64" and nc.compiler():
+        out.append(("cc haswell", [nc.compiler(), "-O2", "-march=haswell"]))
+    return out
+
+
+@pytest.mark.parametrize("label, command", _fma_compilers())
+def test_sources_fuse_no_multiply_add(tmp_path, label, command):
+    """model.h turns contraction off in the source, so the FMU's sources/ keep the
+    operation order even when a host compiles them without -ffp-contract=off.
+    The probe shows the compiler would fuse: a * b + c outside the cores."""
+    probe = tmp_path / "probe.c"
+    probe.write_text("double f(double a, double b, double c) { return a * b + c; }\n")
+    subprocess.run([*command, "-S", str(probe), "-o", str(tmp_path / "probe.s")], check=True,
+                   capture_output=True)
+    asm = (tmp_path / "probe.s").read_text(errors="replace").lower().split()
+    assert any(w.startswith(nc.FMA) for w in asm)
+    for name in FMUS:
+        assert nc.fused_multiply_adds(name, tmp_path, command) == 0, f"{label}: {name}"
