@@ -1,8 +1,9 @@
 /* The finite-time adaptive backstepping law: the C twin of shiftact/ftac.py
  * (SigPower, nominal_model, virtual_controls, _leak, FTACLaw; its docstrings
- * explain the law). Shared by ftac.c and adaptive.c (= this law with beta = 1),
- * which include it after model.h: the VR_ macros of the including model name
- * the variables, which both interfaces share except beta and delta.
+ * explain the law). The core of ftac.c and adaptive.c (= this law with beta = 1):
+ * it defines ModelData, model_check and model_step for both, each of them adds
+ * the model_init that passes its beta and delta (the one pair of parameters the
+ * two interfaces do not share); the VR_ macros are those of the including model.
  * Every expression follows the Python one operation by operation. */
 #ifndef FTAC_LAW_H
 #define FTAC_LAW_H
