@@ -602,3 +602,16 @@ def test_sources_fuse_no_multiply_add(tmp_path, label, command):
     assert any(w.startswith(nc.FMA) for w in asm)
     for name in FMUS:
         assert nc.fused_multiply_adds(name, tmp_path, command) == 0, f"{label}: {name}"
+
+
+def test_adaptive_law_ignores_delta():
+    """adaptive.c fixes delta at 1e-4 (its interface has none, the Python law takes
+    the FTAC default): at beta = 1 the C1 patch is the identity, so any delta gives
+    the same bits, and a changed FTAC default cannot split the twins."""
+    assert ftac.INTERFACE.by_name["delta"].start == 1e-4
+    p, inputs, hs, _ = random_law(np.random.default_rng(0), adaptive)
+    traces = []
+    for delta in (1e-4, 1e-2, 1e-150, 10.0):
+        twin = nc.PyTwin("FiniteTimeAdaptiveController", dict(p, beta=1.0, delta=delta))
+        traces.append(bits(run(twin, inputs, hs)[0]))
+    assert all(np.array_equal(traces[0], t) for t in traces[1:])
