@@ -8,11 +8,16 @@ Compared as float64 bit patterns (-0.0 is not 0.0), never with a tolerance:
   same scenarios; overflowing inputs (the same inf and NaN bits);
 - 20 seeded random input/parameter sequences per FMU, single FMU: random duties
   beyond saturation, disturbances, parameter sets across their ranges, step
-  sizes that are not a round 1 ms, end-stop and synchroniser contact, errors
-  inside the C1 patch of sig(z)^p, saturated and free duty, active leakage;
-  each set asserts that it reached those branches;
+  sizes that are not a round 1 ms, leakage on and off; each set asserts that
+  it reached end-stop contact, synchroniser windows, errors inside the C1
+  patch of sig(z)^p, saturated and free duty;
 - the messages: the cross-parameter checks, the exceptions a Python core can
-  raise on in-range parameters, and Python's float repr they are written with.
+  raise on in-range parameters, and Python's float repr they are written with;
+- the FMUs themselves: the master over the native pair (build/fmus/native) and
+  over the Python pair (build/fmus), random sequences through both flavours,
+  the errors both log;
+- the traps of the compiled code: libm's pow where Python writes ``**`` (also
+  for ``** 2``), no fused multiply-add whatever the host's compiler flags.
 
 The Python cores are driven as their slaves drive them (tests/_native_cores.py);
 test_trace_identity shows that the Python FMUs step exactly these cores.
@@ -79,7 +84,8 @@ def run(twin, inputs, hs, t0=0.0):
 
 
 def back_to_back(cores, name, params, inputs, hs, t0=0.0, label=""):
-    """Python and native traces of one FMU; asserts them bit-identical; the Python rows."""
+    """Python and native traces of one FMU, asserted bit-identical, and their error:
+    (Python rows, error text or None); (None, text) when neither could be built."""
     try:
         py = nc.PyTwin(name, params, t0)
     except nc.CoreError as exc:
@@ -196,7 +202,7 @@ def random_plant(rng):
 
 
 def plant_branches(p, rows):
-    """Counts of the rows in end-stop contact, in a synchroniser window, saturated duty."""
+    """Counts of the rows in end-stop contact and in a synchroniser window."""
     x = rows[:, 0]
     stop = int(np.sum((x < p["x_min"]) | (x > p["x_max"])))
     sync = 0
@@ -303,6 +309,7 @@ def test_random_plant_sequences(cores):
         rows, err = back_to_back(cores, "ShiftActuatorPlant", p, inputs, hs, label=f"seed {seed}")
         assert err is None, f"seed {seed}: {err}"
         _accumulate(reached, plant_branches(p, rows))
+        _accumulate(reached, {"duty beyond +-1": sum(abs(u) > 1.0 for u, _ in inputs)})
         steps += len(rows) - 1
     assert steps == len(SEEDS) * RANDOM_STEPS
     assert min(reached.values()) > 50, reached
