@@ -274,7 +274,7 @@ def test_inconsistent_geometry_fails_initialization_with_pythons_message(make):
     assert dut.raw("fmi2ExitInitializationMode") == ERROR
     assert all(msg in dut.cb.errors() for msg in expected)
     _refused(dut, dut.step(0.0, 1e-3), "fmi2DoStep: not allowed in the error state",
-             "the parameters were rejected")
+             "; ".join(expected))
     assert dut.raw("fmi2Reset") == OK            # back to the defaults
     fresh = make("ShiftActuatorPlant").initialize()
     assert dut.initialize().run(0.02) == fresh.run(0.02)
@@ -324,6 +324,16 @@ def test_status_queries(make):
     assert dut.raw("fmi2GetStatus", DO_STEP_STATUS, ctypes.byref(status)) == DISCARD
     _refused(dut, dut.raw("fmi2GetRealStatus", TERMINATED, ctypes.byref(real)), "not a Real")
     _refused(dut, dut.raw("fmi2CancelStep"), "no asynchronous step in progress")
+
+
+def test_debug_logging_switch_and_categories(make):
+    dut = make("ReferenceSource", logging=False)
+    assert not dut.cb.messages                    # the resource folder is debug logging
+    cats = (ctypes.c_char_p * 2)(b"logAll", b"logNoSuchThing")
+    _refused(dut, dut.raw("fmi2SetDebugLogging", 1, 2, cats), 'unknown log category "logNoSuchThing"')
+    assert dut.raw("fmi2SetDebugLogging", 1, 1, cats) == OK
+    dut.initialize()
+    assert dut.set({"period": 1.0}) == ERROR and dut.cb.errors()   # errors are always logged
 
 
 # ---- instantiation and resource locations -----------------------------------
@@ -430,6 +440,21 @@ def test_serialized_state_layout_is_checked(make):
         _refused(dut, status, "fmi2DeSerializeFMUstate", why)
     other = make("PIDController").initialize()              # another FMU's state
     _refused(other, _deserialize(other, bytes(data))[0], "another build")
+    assert dut.raw("fmi2FreeFMUstate", ctypes.byref(state)) == OK
+
+
+def test_get_state_into_an_existing_state_overwrites_it(make):
+    dut = make("ShiftActuatorPlant").initialize()
+    state = ctypes.c_void_p()
+    assert dut.raw("fmi2GetFMUstate", ctypes.byref(state)) == OK
+    address = state.value
+    dut.run(0.1)
+    assert dut.raw("fmi2GetFMUstate", ctypes.byref(state)) == OK
+    assert state.value == address                      # reused, not a second allocation
+    expected = dut.run(0.2)
+    assert dut.raw("fmi2SetFMUstate", state) == OK
+    dut.t = 0.1
+    assert dut.run(0.2) == expected
     assert dut.raw("fmi2FreeFMUstate", ctypes.byref(state)) == OK
 
 

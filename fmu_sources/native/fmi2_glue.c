@@ -391,19 +391,33 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     return fmi2OK;
 }
 
+/* Log a parameter problem and add it to s->failure ("; "-separated, as the
+ * Python glue's reason). */
+static void parameter_problem(Instance *s, const char *fmt, ...)
+{
+    size_t used = strlen(s->failure);
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(s, fmi2Error, fmt, ap);
+    va_end(ap);
+    if (used + 3 < sizeof s->failure)
+        snprintf(s->failure + used, sizeof s->failure - used, "%s%s", used ? "; " : "", s->msg);
+}
+
 /* Range problems of every parameter, then the model's own checks (each
  * logged, as the Python glue does); 0 when all is well. */
 static int check_parameters(Instance *s)
 {
     char buf[32], *line, *next;
     int problems = 0, k;
+    s->failure[0] = '\0';
     for (k = 0; k < NPARAMS; k++) {
         unsigned int vr = PARAM_VRS[k];
         double x = s->g.v[vr];
         if (!isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
             (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr])) {
-            refuse(s, "parameter %s = %s is outside its valid range %s [%s]", VAR_NAME[vr],
-                   REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
+            parameter_problem(s, "parameter %s = %s is outside its valid range %s [%s]",
+                              VAR_NAME[vr], REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
             problems++;
         }
     }
@@ -414,7 +428,7 @@ static int check_parameters(Instance *s)
             next = strchr(line, '\n');
             if (next)
                 *next++ = '\0';
-            refuse(s, "%s", line);
+            parameter_problem(s, "%s", line);
             problems++;
         }
     }
@@ -426,11 +440,8 @@ static int check_parameters(Instance *s)
 static int build_model(Instance *s)
 {
     char reason[MSG_SIZE];
-    if (check_parameters(s) > 0) {
-        snprintf(s->failure, sizeof s->failure, "the parameters were rejected (see the "
-                 "messages above)");
+    if (check_parameters(s) > 0)
         return 1;
-    }
     if (model_init(s->model, s->g.v, s->g.time, reason, sizeof reason) != 0) {
         refuse(s, "cannot build the model from its parameters: %s", reason);
         memcpy(s->failure, s->msg, sizeof s->failure);
