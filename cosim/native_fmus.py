@@ -158,8 +158,8 @@ def hosts_section(platforms):
     items = {
         "linux64": "<code>binaries/linux64</code>: x86_64, needs only libc and libm of glibc "
                    "2.17 or newer (every Linux distribution still in service)",
-        "win64": "<code>binaries/win64</code>: x86_64 Windows, needs only system DLLs (no MSVC or "
-                 "MinGW runtime)",
+        "win64": "<code>binaries/win64</code>: x86_64 Windows, needs only KERNEL32 and the "
+                 "Universal CRT (part of Windows 10 and later; no MSVC or MinGW runtime)",
         "darwin64": "<code>binaries/darwin64</code>: macOS " + e(platforms.get("darwin64", "")),
     }
     listed = "".join(f"<li>{items[p]}</li>" for p in platforms)
