@@ -178,9 +178,10 @@ def _worst_relative(a, b):
 
 # Measured exception to the 1e-12: the FTAC duty differs by 1.30e-12 (of its
 # largest value, 1) for a few steps after the shift at t = 15.13 s, where the
-# finite-time law amplifies last-bit differences of the two libms (wine's
-# tanh/pow/cos against glibc's); it falls back below 1e-27 within 0.1 s and the
-# plant outputs stay within 1e-13 throughout.
+# finite-time law amplifies last-bit differences of the two libms (wine's tanh,
+# pow, cos and exp differ from glibc's in the last bit for 6 to 16 % of random
+# arguments); it falls back below 1e-27 within 0.1 s and the plant outputs stay
+# within 1e-12 throughout (2.3e-13 at most).
 WINE_TOLERANCE = {("FiniteTimeAdaptiveController", "u"): 2e-12}
 
 
