@@ -41,7 +41,8 @@ int model_check(const double *v, char *msg, size_t n)
     return 0;
 }
 
-/* ReferenceSignals.outputs at m->t; 1 where Python's math.fmod raises */
+/* ReferenceSignals.outputs at m->t into v; 1 (v untouched) where Python's
+ * math.fmod raises */
 static int write_outputs(const ModelData *m, double *v, char *msg, size_t n)
 {
     double t = m->t, xr, xr1 = 0.0, xr2 = 0.0;
@@ -108,11 +109,6 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 /* ReferenceSignals.advance(t + h), then its outputs */
 int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
 {
-    double saved = m->t;
     m->t = t + h;
-    if (write_outputs(m, v, msg, n)) {
-        m->t = saved;
-        return 1;
-    }
-    return 0;
+    return write_outputs(m, v, msg, n);
 }
