@@ -1,8 +1,8 @@
-"""Build every FMU into build/fmus/ (only what changed; --force for all)."""
+"""Build every FMU, pythonfmu and native, into build/fmus/ (only what changed; --force for all)."""
 
 import sys
 
-from cosim.setup.fmus import main
+from cosim.setup.build import main
 
 if __name__ == "__main__":
     sys.exit(main())

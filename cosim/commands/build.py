@@ -1,11 +1,11 @@
 """cosim build: build (or rebuild) the FMUs; the command line of build_fmus.py."""
 
-from ..setup import fmus
+from ..setup import build
 
 
 def add_parser(sub):
-    fmus.add_arguments(sub.add_parser("build", description=fmus.__doc__.splitlines()[0]))
+    build.add_arguments(sub.add_parser("build", description=build.__doc__.splitlines()[0]))
 
 
 def run(args):
-    fmus.build_all(args)
+    build.build_all(args)

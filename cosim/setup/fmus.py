@@ -5,7 +5,8 @@ Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
 ``shiftact`` package in its resources and ``documentation/index.html``
 generated from its Interface (cosim.setup.fmu_docs). A build is redone only
 when the hash of its inputs (script, package, docs sources, pythonfmu and
-Python versions) changes.
+Python versions) changes. Their native C twins go to ``build/fmus/native/``
+(cosim.setup.native_fmus).
 """
 
 import hashlib
@@ -87,29 +88,3 @@ def build(name, force=False, build_dir=None, quiet=False):
 def ensure(names, build_dir=None):
     """Paths of the named FMUs, building any that are missing or stale."""
     return {n: build(n, build_dir=build_dir)[0] for n in names}
-
-
-def add_arguments(p):
-    """The build command line, shared by ``cosim build`` and ``python build_fmus.py``."""
-    p.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available())})")
-    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
-
-
-def build_all(args):
-    """Build what ``args`` (of add_arguments) names; one line per FMU."""
-    for name in args.names or available():
-        path, rebuilt = build(name, force=args.force, build_dir=args.out)
-        print(f"{'built' if rebuilt else 'up to date'}: {path}")
-
-
-def main(argv=None):
-    import argparse
-    ap = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
-    add_arguments(ap)
-    try:
-        build_all(ap.parse_args(argv))
-    except BuildError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    return 0
