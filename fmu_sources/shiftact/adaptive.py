@@ -26,6 +26,11 @@ INTERFACE = Interface("AdaptiveController", (
 
 PAPER_GAINS = {k: v for k, v in ftac.PAPER_GAINS.items() if k not in FIXED}
 
+# Gains `cosim tune` searches (bounds as for the FTAC, shiftact.ftac.TUNABLE):
+# with beta = 1 each step's k_j z + s_j z is one linear gain k_j + s_j, so only
+# k1..k3 are searched and s1..s3 stay at the preset's values.
+TUNABLE = {k: ftac.TUNABLE[k] for k in ("k1", "k2", "k3")}
+
 
 def make_law(params=None):
     """The FTAC law with beta fixed at 1; ``params`` are names of INTERFACE."""

@@ -97,6 +97,17 @@ INTERFACE = Interface("PIDController", (
         Var("u_max", PARAMETER, 1.0, "1", "Duty limit", lo=0.0, hi=1.0, lo_open=True),
     ])
 
+# Gains `cosim tune` searches: name -> (low, high, scale). Log scales over the
+# decades around the linear-model defaults (Kp ~ 96/m, Ti ~ 0.18 s, Td ~ 9 ms):
+# Kp from 10/m (a 30 mm shift asks 0.3 duty) to 3000/m (full duty within 0.33 mm
+# of the target); Ti from 10 ms (integral as fast as the loop) to 10 s (next to
+# no integral action within a 5 s hold); Td from 0.5 ms (half a sample: no
+# derivative) to 100 ms (past the mechanical time constants). N and Tt stay at
+# the preset's values.
+TUNABLE = {
+    "Kp": (10.0, 3000.0, "log"), "Ti": (0.01, 10.0, "log"), "Td": (5e-4, 0.1, "log"),
+}
+
 
 class PIDLaw:
     """Sampled PID: step(x_ref, x, h) returns the duty held over the next h."""
