@@ -17,7 +17,8 @@ from .runner import merge, run_scenario
 from .scenario import Scenario
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
-           "n_shifts", "n_unsettled", "hold_at_limit_max", "hold_u_tv_mean")
+           "steady_error_max", "n_shifts", "n_unsettled", "hold_at_limit_max",
+           "hold_u_tv_mean")
 
 
 def run_metrics(frame, summary):
@@ -36,6 +37,8 @@ def run_metrics(frame, summary):
         "overshoot_max": max((s["overshoot"] for s in steps), default=nan),
         "rms_error": summary["run"]["rms_error"] if summary and "run" in summary else nan,
         "final_error_max": max((abs(s["final_error"]) for s in steps), default=nan),
+        "steady_error_max": max((abs(s["steady_state_error"]) for s in steps
+                                 if not math.isnan(s["steady_state_error"])), default=nan),
         "n_shifts": len(steps),
         "n_unsettled": unsettled,
         "hold_at_limit_max": max((h["at_limit_share"] for h in hold), default=nan),
