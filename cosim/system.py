@@ -1,5 +1,8 @@
-"""System descriptions: which FMUs, how they connect, which parameters apply."""
+"""System descriptions: which FMUs, how they connect, which parameters apply;
+and the controller presets that --controller selects."""
 
+import argparse
+import math
 from pathlib import Path
 
 from shiftact import adaptive
@@ -8,6 +11,7 @@ from shiftact.ftac import PAPER_GAINS
 from .scenario import SOURCE_SIGNALS, read_toml
 
 SYSTEM_DIR = Path(__file__).resolve().parent / "systems"
+PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
 # --controller NAME -> (FMU name, parameter overrides on the controller instance)
 CONTROLLERS = {
@@ -17,10 +21,58 @@ CONTROLLERS = {
     "adaptive-paper": ("AdaptiveController", dict(adaptive.PAPER_GAINS)),
     "pid": ("PIDController", {}),
 }
+_BUILTIN = tuple(CONTROLLERS)
 
 
 class SystemDescriptionError(ValueError):
     """A system description names something that does not exist."""
+
+
+def read_preset(path):
+    """(name, (FMU name, parameters)) of a preset TOML file: ``controller`` (a
+    built-in preset it starts from), ``[parameters]`` on top of that preset's,
+    ``name`` (default: the file's stem); other tables (e.g. [tuning]) are a record."""
+    data = read_toml(path, SystemDescriptionError, "preset")
+    base = data.get("controller")
+    if base not in _BUILTIN:
+        raise SystemDescriptionError(f"{path}: 'controller' must name one of {', '.join(_BUILTIN)}"
+                                     f", got {base!r}")
+    params = data.get("parameters", {})
+    bad = [k for k, v in params.items() if isinstance(v, bool) or not isinstance(v, (int, float))
+           or not math.isfinite(v)] if isinstance(params, dict) else ["(not a table)"]
+    if bad:
+        raise SystemDescriptionError(f"{path}: [parameters] must hold finite numbers "
+                                     f"(not: {', '.join(bad)})")
+    fmu, preset = CONTROLLERS[base]
+    entry = (fmu, dict(preset, **{k: float(v) for k, v in params.items()}))
+    return str(data.get("name", Path(path).stem)), entry
+
+
+def _register(name, entry, source):
+    if CONTROLLERS.get(name, entry) != entry:
+        raise SystemDescriptionError(f"preset file {source} is named {name!r}, which is already a "
+                                     "preset with other values: set another name = in the file")
+    CONTROLLERS[name] = entry
+    return name
+
+
+for _path in sorted(PRESET_DIR.glob("*.toml")):  # shipped presets, e.g. tuned ones
+    _register(*read_preset(_path), _path)
+
+
+def controller_arg(value):
+    """--controller: a preset name, or a preset TOML file (registered under its
+    name in this process; a study's Dask workers know only the presets in
+    PRESET_DIR)."""
+    if value in CONTROLLERS:
+        return value
+    if value.endswith(".toml"):
+        try:
+            return _register(*read_preset(value), value)
+        except SystemDescriptionError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    raise argparse.ArgumentTypeError(f"unknown controller {value!r} (have: "
+                                     f"{', '.join(sorted(CONTROLLERS))}; or a preset .toml file)")
 
 
 class System:

@@ -5,14 +5,15 @@ from pathlib import Path
 
 from .. import study as study_mod, study_report
 from ..master import ALGORITHMS
-from ..system import CONTROLLERS
+from ..system import controller_arg
 
 
 def add_arguments(p):
     p.add_argument("scenario", help="scenario name or .toml file")
-    p.add_argument("--controller", action="append", default=None, choices=sorted(CONTROLLERS),
-                   help="controller to run on every sample (repeatable: several controllers "
-                   "on the same samples give a paired comparison; default: ftac)")
+    p.add_argument("--controller", action="append", default=None, type=controller_arg,
+                   help="controller preset to run on every sample (repeatable: several "
+                   "controllers on the same samples give a paired comparison; default: ftac; "
+                   "Dask workers know the presets in cosim/presets/, not other .toml files)")
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)

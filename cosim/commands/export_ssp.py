@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from .. import scenario as scenario_mod, ssp
-from ..system import CONTROLLERS
+from ..system import CONTROLLERS, controller_arg
 
 
 def add_parser(sub):
@@ -14,8 +14,9 @@ def add_parser(sub):
                        "and the FMUs under resources/. Loads in SSP tools such as OSP libcosim; "
                        "`cosim run OUT.ssp` runs it again.")
     p.add_argument("out", help="output .ssp file")
-    p.add_argument("--controller", default="ftac", choices=sorted(CONTROLLERS),
-                   help="controller FMU and preset (default: ftac)")
+    p.add_argument("--controller", default="ftac", type=controller_arg,
+                   help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
+                   "preset .toml file (default: ftac)")
     p.add_argument("--scenario", default="bench",
                    help="scenario name or .toml file for the reference, disturbance, parameters, "
                    "stop time and step (default: bench)")

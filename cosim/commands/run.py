@@ -9,7 +9,7 @@ from ..realtime import Pacer, describe
 from ..master import ALGORITHMS
 from ..runner import parse_set, run_scenario
 from ..ssp import is_ssp
-from ..system import CONTROLLERS
+from ..system import CONTROLLERS, controller_arg
 
 
 def add_parser(sub):
@@ -18,9 +18,10 @@ def add_parser(sub):
                        f"(built-in: {', '.join(scenario_mod.builtin())}, or a .toml file).")
     p.add_argument("scenario", help="scenario name, .toml file, or .ssp package (its system, "
                    "parameters, reference and default experiment)")
-    p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
-                   help="controller FMU and preset (default: ftac; ftac-paper is the "
-                   "paper's parameter set; not with an .ssp, which names its own)")
+    p.add_argument("--controller", default=None, type=controller_arg,
+                   help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
+                   "preset .toml file (default: ftac; ftac-paper is the paper's parameter "
+                   "set; not with an .ssp, which names its own)")
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None,
                    help="communication step in s (default: scenario's, 0.001)")
