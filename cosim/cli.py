@@ -7,7 +7,7 @@ import sys
 
 # Subcommand modules (cosim/commands/<name>.py), each with add_parser(sub) and run(args).
 COMMANDS = ["run", "build", "describe", "export-ssp", "compare", "report", "sweep",
-            "montecarlo", "bench", "validate"]
+            "montecarlo", "bench", "validate", "tune"]
 
 
 def main(argv=None):

@@ -1,0 +1,189 @@
+"""cosim tune: equal-effort black-box tuning of a controller's gains on Dask."""
+
+import shlex
+import sys
+from pathlib import Path
+
+from .. import scenario as scenario_mod, study as study_mod
+from ..errors import UsageError
+from ..system import CONTROLLERS
+from ..tuning import engine, objective as objective_mod, outputs
+from ..tuning.space import controller_space
+
+SENSING = ("ideal", "position")
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "tune", help="tune a controller's gains: constrained black-box search on Dask",
+        description="Search the controller's declared gains (bounds and scales next to its "
+        "interface table) with Optuna's TPE sampler. Objective: mean 2 %% settling time over "
+        "M plant variants drawn from the uncertainty file (the same variants for every "
+        "controller with the same seed). Hard constraints on every variant, with and without "
+        "one sample of delay: overshoot <= 0.5 mm, < 1 %% of hold samples at the duty limit, "
+        "steady error under a 100 N load <= 0.1 mm, every run ok and every shift settled. "
+        "Rerunning the same command continues the run in --out (docs/tuning.md).")
+    p.add_argument("controller", help=f"controller preset to start from ({', '.join(CONTROLLERS)})")
+    p.add_argument("scenario", help="scenario name or .toml file")
+    p.add_argument("--budget", type=int, default=60,
+                   help="trials to finish, earlier runs in --out included (default %(default)s)")
+    p.add_argument("--samples", type=int, default=4,
+                   help="plant variants M per trial (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the variants and of the sampler (default %(default)s)")
+    p.add_argument("--batch", type=int, default=4,
+                   help="trials proposed and evaluated together (default %(default)s; part "
+                   "of the run's identity, not tied to --workers)")
+    p.add_argument("--workers", type=int, default=None,
+                   help=f"local worker processes (default: cores = {study_mod.default_workers()})")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--sensing", default="ideal", choices=SENSING,
+                   help="what the controller measures (default: ideal: x, v, a of the plant)")
+    p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
+    p.add_argument("--uncertainty", default=None, metavar="TOML",
+                   help="plant variant distributions (default: cosim/uncertainty/default.toml)")
+    p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    p.add_argument("--name", default=None,
+                   help="name of the preset written (default: CONTROLLER-tuned)")
+    p.add_argument("--out", default=None,
+                   help="tuning folder; rerun to continue (default: results/tune-CONTROLLER-SCENARIO)")
+    p.add_argument("--force", action="store_true",
+                   help="start over in --out even if it holds a run with other settings")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary")
+
+
+def _check(args):
+    for flag, value in (("--budget", args.budget), ("--samples", args.samples),
+                        ("--batch", args.batch), ("--workers", args.workers)):
+        if value is not None and value < 1:
+            raise UsageError(f"{flag} must be >= 1, got {value}")
+    if args.sensing != "ideal":
+        raise UsageError(f"--sensing {args.sensing} is not available yet: the plant has no "
+                         "position sensor model and there is no state estimator; use ideal")
+    if args.stop_time is not None and not args.stop_time > 0:
+        raise UsageError(f"--stop-time must be > 0, got {args.stop_time}")
+
+
+def _clear(out):
+    """--force: remove what an earlier run left (only the files a run writes)."""
+    import shutil
+    shutil.rmtree(out / "evals", ignore_errors=True)
+    for name in (outputs.TRIALS_FILE, outputs.PLOT_FILE):
+        (out / name).unlink(missing_ok=True)
+    for preset in out.glob("*.toml"):
+        preset.unlink()
+
+
+def run(args):
+    _check(args)
+    space, fmu, preset = controller_space(args.controller)
+    scen = scenario_mod.load(args.scenario)
+    stop = scen.stop_time if args.stop_time is None else args.stop_time
+    objective_mod.check_scenario(scen, stop)
+    variants, dists, skipped = objective_mod.draw_variants(
+        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system)
+    out = Path(args.out or f"results/tune-{args.controller}-{scen.name}")
+    from shiftact import adaptive, ftac, pid
+    defaults = {"FiniteTimeAdaptiveController": ftac, "AdaptiveController": adaptive,
+                "PIDController": pid}[fmu].INTERFACE.defaults()
+    start = {g: preset.get(g, defaults[g]) for g in space.names}
+    settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
+                "scenario": scen.data, "stop_time": stop, "samples": args.samples,
+                "variants": [d.describe() for d in dists], "sensing": args.sensing,
+                "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
+                "system": str(Path(args.system).resolve()) if args.system else None}
+    if args.force:
+        _clear(out)
+    tuner = engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
+                         seed=args.seed, batch=args.batch, settings=settings,
+                         start=start if space.contains(start) else None, force=args.force)
+    for name in skipped:
+        print(f"note: {name} not varied: scenario {scen.name} has no such field", file=sys.stderr)
+    records = tuner.records()
+    finished = sum(r["state"] in ("COMPLETE", "FAIL") for r in records)
+    per_trial = 2 * len(objective_mod.ALGORITHMS) * args.samples
+    if not args.quiet:
+        print(f"tune {args.controller} on {scen.name}: {len(space.names)} gains "
+              f"({', '.join(space.names)}), budget {args.budget} trials of {per_trial} runs "
+              f"({args.samples} variants x load off/on x delay off/on, {stop:g} s each); "
+              f"{finished} trials already in {out}", file=sys.stderr)
+    code = 0
+    if finished < args.budget:
+        code = _search(args, tuner, scen, variants, stop, out, per_trial, finished)
+        records = tuner.records()
+    report = _report(args, tuner, records, scen, out, stop)
+    return code or report
+
+
+def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
+    from tqdm import tqdm
+    bar = tqdm(total=(args.budget - finished) * per_trial, unit="run", file=sys.stderr,
+               dynamic_ncols=True, disable=True if args.quiet else None)
+
+    def on_trial(rec, best, n, budget):
+        if args.quiet:
+            return
+        bad = [c.name for c in objective_mod.CONSTRAINTS if rec[f"violation_{c.name}"] > 0]
+        best_text = f"{best['objective'] * 1e3:.1f} ms (trial {best['trial']})" if best else "none"
+        bar.write(f"trial {rec['trial']:4d} ({n}/{budget}): settle "
+                  f"{rec['objective'] * 1e3:7.1f} ms, "
+                  f"{'meets every constraint' if not bad else 'violates ' + ', '.join(bad)}; "
+                  f"best {best_text}", file=sys.stderr)
+
+    try:
+        with study_mod.dask_client(args.workers, args.scheduler) as client:
+            obj = objective_mod.CosimObjective(args.controller, scen, variants, out, client,
+                                               stop_time=stop, system_file=args.system,
+                                               on_row=lambda row: bar.update())
+            tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget, on_trial=on_trial)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; finished trials and runs are kept in {out}: rerun the same "
+              "command to continue", file=sys.stderr)
+        return 130
+    finally:
+        bar.close()
+    return 0
+
+
+def _report(args, tuner, records, scen, out, stop):
+    files = [outputs.write_trials(records, out)]
+    files.append(outputs.plot_convergence(
+        records, out, f"cosim tune {args.controller} {scen.name}: {args.samples} variants, "
+        f"seed {args.seed}"))
+    best = engine.best(records)
+    done = sum(r["state"] == "COMPLETE" for r in records)
+    if best is None:
+        print(f"cosim: error: none of the {done} trials meets every constraint; no preset "
+              f"written (trials: {files[0]})", file=sys.stderr)
+        return 1
+    name = args.name or f"{args.controller}-tuned"
+    gains = {g: best[g] for g in tuner.space.names}
+    record = {"scenario": scen.name, "stop_time": stop, "budget": args.budget,
+              "trials": done, "seed": args.seed, "samples": args.samples, "batch": args.batch,
+              "sensing": args.sensing, "best_trial": best["trial"]}
+    record.update({k: best[k] for k in ("settling_mean", "settling_max_ideal", "settling_mean_delay",
+                                        "overshoot_max", "hold_at_limit_max",
+                                        "steady_error_max")})
+    command = ["cosim", "tune", args.controller, args.scenario, "--budget", str(args.budget),
+               "--samples", str(args.samples), "--seed", str(args.seed), "--batch",
+               str(args.batch), "--sensing", args.sensing, "--out", str(out)]
+    command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
+    command += ["--uncertainty", args.uncertainty] if args.uncertainty else []
+    preset_path = outputs.write_preset(
+        out / f"{name}.toml", name, args.controller, gains, record,
+        [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",
+         "Reproduce: " + shlex.join(command),
+         "Use: --controller THIS_FILE, or copy it into cosim/presets/ for --controller "
+         f"{name}."])
+    files.append(preset_path)
+    if not args.quiet:
+        print(f"best: trial {best['trial']} of {done}: mean settling "
+              f"{best['settling_mean'] * 1e3:.1f} ms (worst variant {best['settling_max_ideal'] * 1e3:.1f}"
+              f" ms; with one sample of delay {best['settling_mean_delay'] * 1e3:.1f} ms), "
+              f"overshoot {best['overshoot_max'] * 1e3:.3f} mm, hold at limit "
+              f"{best['hold_at_limit_max'] * 100:.2f} %, steady error under "
+              f"{objective_mod.LOAD_FORCE:g} N {best['steady_error_max'] * 1e3:.4f} mm")
+        print("gains: " + ", ".join(f"{k} = {v:.6g}" for k, v in gains.items()))
+        print("files: " + ", ".join(str(f) for f in files))
+    return 0

@@ -1,0 +1,194 @@
+"""The tuning engine: a constrained black-box search over a Space with
+Optuna's TPE sampler, its state kept in a folder so that a rerun continues.
+
+Independent of the co-simulation: it calls ``evaluate(gains) -> metrics``
+(or ``evaluate_many([gains, ...]) -> [metrics, ...]`` to evaluate a batch in
+parallel), minimises one metric and holds every Constraint as a hard one:
+a trial that violates any is never the result.
+
+Reproducible: trials are proposed in batches of ``batch`` (asked together,
+evaluated together, then told), and trial n is sampled by a TPE sampler seeded
+from (seed, n). So the same seed and budget give the same trials whatever the
+number of workers, and a run interrupted anywhere (even between the asks of a
+batch) and rerun gives the trials the uninterrupted run would have given:
+the unfinished trials of the current batch are evaluated again with the gains
+they were given.
+"""
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+
+STATE_FILE = "tune.json"
+JOURNAL_FILE = "optuna.journal"
+STUDY_NAME = "tune"
+N_STARTUP = 10      # random trials before TPE models the history (Optuna's default)
+BIG = 1e6           # violation of a constraint whose metric is NaN or infinite
+
+
+class Constraint:
+    """metric <= bound (or < bound when ``strict``), reported to the sampler as
+    the violation (value - bound) / |bound|: <= 0 when met, and comparable
+    between constraints of different units when not."""
+
+    def __init__(self, name, metric, bound, strict=False):
+        self.name, self.metric, self.bound, self.strict = name, metric, float(bound), strict
+
+    def violation(self, metrics):
+        value = metrics.get(self.metric, float("nan"))
+        if not math.isfinite(value):
+            return BIG
+        v = (value - self.bound) / (abs(self.bound) or 1.0)
+        return max(v, 1e-12) if self.strict and value >= self.bound else v
+
+    def describe(self):
+        return {"name": self.name, "metric": self.metric, "bound": self.bound,
+                "strict": self.strict}
+
+
+class TuneStateError(UsageError):
+    """The output folder holds a tuning run with other settings."""
+
+
+def _canonical(value):
+    return json.dumps(value, sort_keys=True)
+
+
+def trial_seed(seed, number):
+    return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
+
+
+class Tuner:
+    """One tuning run in ``out_dir``: identity in tune.json, Optuna's journal
+    beside it. ``settings`` (JSON) joins the identity: whatever else decides
+    the metrics (scenario, variants, ...). ``start``: gains to try first."""
+
+    def __init__(self, out_dir, space, objective, constraints, seed=0, batch=4, settings=None,
+                 start=None, n_startup=N_STARTUP, force=False):
+        if batch < 1:
+            raise UsageError(f"--batch must be >= 1, got {batch}")
+        if start is not None and not space.contains(start):
+            raise UsageError(f"start gains {start} lie outside the search space")
+        self.dir = Path(out_dir)
+        self.space, self.objective, self.constraints = space, objective, list(constraints)
+        self.seed, self.batch, self.start, self.n_startup = int(seed), int(batch), start, n_startup
+        self.identity = {"space": space.describe(), "objective": objective,
+                         "constraints": [c.describe() for c in self.constraints],
+                         "seed": self.seed, "batch": self.batch, "n_startup": n_startup,
+                         "start": start, "settings": settings or {}}
+        state = self.dir / STATE_FILE
+        if state.exists() and not force:
+            old = json.loads(state.read_text())
+            for key, value in self.identity.items():
+                if _canonical(old.get(key)) != _canonical(value):
+                    raise TuneStateError(
+                        f"{self.dir} holds a tuning run with a different {key}: rerun with its "
+                        "settings to continue it, use another --out, or --force to start over")
+        if force:
+            for name in (STATE_FILE, JOURNAL_FILE, JOURNAL_FILE + ".lock"):
+                (self.dir / name).unlink(missing_ok=True)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        if not state.exists():
+            state.write_text(json.dumps(self.identity, indent=1, sort_keys=True) + "\n")
+        self.study = self._open()
+
+    def _open(self):
+        import optuna
+        from optuna.storages import JournalStorage
+        from optuna.storages.journal import JournalFileBackend
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        journal = self.dir / JOURNAL_FILE
+        exists = journal.exists()  # (create_study(load_if_exists) would append to it)
+        storage = JournalStorage(JournalFileBackend(str(journal)))
+        study = optuna.load_study(storage=storage, study_name=STUDY_NAME) if exists else \
+            optuna.create_study(storage=storage, study_name=STUDY_NAME, direction="minimize")
+        if self.start is not None and not study.get_trials(deepcopy=False):
+            study.enqueue_trial(dict(self.start))
+        return study
+
+    def _sampler(self, number):
+        import optuna
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.samplers.TPESampler(
+                seed=trial_seed(self.seed, number), n_startup_trials=self.n_startup,
+                multivariate=True, constant_liar=True)
+
+    def _distributions(self):
+        from optuna.distributions import FloatDistribution
+        return {g.name: FloatDistribution(g.low, g.high, log=g.log) for g in self.space.gains}
+
+    def _ask(self, n):
+        from optuna.trial import TrialState
+        dists = self._distributions()
+        for _ in range(n):
+            number = len([t for t in self.study.get_trials(deepcopy=False)
+                          if t.state != TrialState.WAITING])
+            self.study.sampler = self._sampler(number)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # enqueued start trial
+                self.study.ask(fixed_distributions=dists)
+
+    def _tell(self, frozen, metrics):
+        import optuna
+        trial = optuna.trial.Trial(self.study, frozen._trial_id)
+        for c in self.constraints:
+            trial.set_constraint(c.name, c.violation(metrics))
+        trial.set_user_attr("metrics", {k: float(v) for k, v in metrics.items()})
+        value = float(metrics.get(self.objective, float("nan")))
+        self.study.tell(trial, value if math.isfinite(value) else math.inf)
+
+    def run(self, evaluate=None, budget=1, evaluate_many=None, on_trial=None):
+        """Evaluate trials until ``budget`` have finished (those of earlier runs
+        count); ``on_trial(record, best, finished, budget)`` after each."""
+        from optuna.trial import TrialState
+        if budget < 1:
+            raise UsageError(f"--budget must be >= 1, got {budget}")
+        many = evaluate_many or (lambda batch: [evaluate(g) for g in batch])
+        while True:
+            trials = [t for t in self.study.get_trials(deepcopy=False)
+                      if t.state != TrialState.WAITING]
+            finished = sum(t.state.is_finished() for t in trials)
+            if finished >= budget:
+                break
+            end = min((finished // self.batch + 1) * self.batch, budget)
+            self._ask(end - len(trials))
+            pending = [t for t in self.study.get_trials(deepcopy=False)
+                       if t.state == TrialState.RUNNING]
+            results = many([dict(t.params) for t in pending])
+            for frozen, metrics in zip(pending, results):
+                self._tell(frozen, metrics)
+                if on_trial:
+                    recs = self.records()
+                    on_trial(recs[frozen.number], best(recs), frozen.number + 1, budget)
+        return self.records()
+
+    def records(self):
+        """One dict per trial, in trial order: gains, objective, feasibility,
+        violation per constraint, metrics, wall time."""
+        out = []
+        for t in self.study.get_trials(deepcopy=False):
+            rec = {"trial": t.number, "batch": t.number // self.batch, "state": t.state.name}
+            rec.update({g: t.params.get(g, float("nan")) for g in self.space.names})
+            rec["objective"] = float("nan") if t.value is None else t.value
+            done = t.state.name == "COMPLETE"
+            viol = {c.name: t.constraints.get(c.name, float("nan")) for c in self.constraints}
+            rec["feasible"] = done and all(v <= 0 for v in viol.values())
+            rec.update({f"violation_{k}": v for k, v in viol.items()})
+            rec.update(t.user_attrs.get("metrics", {}))
+            rec["wall_time_s"] = (t.datetime_complete - t.datetime_start).total_seconds() \
+                if t.datetime_complete and t.datetime_start else float("nan")
+            out.append(rec)
+        return out
+
+
+def best(records):
+    """The feasible finished trial with the lowest objective (the earliest of
+    equals), or None: a trial that violates a constraint is never returned."""
+    ok = [r for r in records if r["feasible"] and math.isfinite(r["objective"])]
+    return min(ok, key=lambda r: (r["objective"], r["trial"])) if ok else None

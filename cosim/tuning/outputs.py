@@ -1,0 +1,84 @@
+"""What a tuning run leaves in its folder besides its state: every trial in
+Parquet, the convergence plot, and the best gains as a preset file that
+``--controller FILE`` (or, copied into cosim/presets/, ``--controller NAME``) loads."""
+
+import math
+import os
+from pathlib import Path
+
+import pandas as pd
+
+TRIALS_FILE = "trials.parquet"
+PLOT_FILE = "convergence.png"
+
+
+def _atomic(path, write):
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def write_trials(records, out_dir):
+    path = Path(out_dir) / TRIALS_FILE
+    _atomic(path, lambda p: pd.DataFrame(records).to_parquet(p, index=False))
+    return path
+
+
+def plot_convergence(records, out_dir, title, objective="objective", scale=1e3,
+                     label="mean settling time [ms]"):
+    """Each finished trial's objective (feasible: filled, violating: hollow)
+    and the best feasible one so far."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    done = [r for r in records if r["state"] == "COMPLETE" and math.isfinite(r[objective])]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for feasible, style in ((True, dict(color="tab:blue", label="meets every constraint")),
+                            (False, dict(facecolors="none", edgecolors="tab:red",
+                                         label="violates a constraint"))):
+        pts = [r for r in done if r["feasible"] == feasible]
+        ax.scatter([r["trial"] for r in pts], [r[objective] * scale for r in pts], s=18, **style)
+    best, xs, ys = math.inf, [], []
+    for r in sorted(records, key=lambda r: r["trial"]):
+        if r["feasible"] and math.isfinite(r[objective]):
+            best = min(best, r[objective])
+        if math.isfinite(best):
+            xs.append(r["trial"])
+            ys.append(best * scale)
+    ax.step(xs, ys, where="post", color="k", label="best feasible so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel(label)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(out_dir) / PLOT_FILE
+    _atomic(path, lambda p: fig.savefig(p, format="png", dpi=110))
+    plt.close(fig)
+    return path
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and math.isnan(v):
+            return "nan"
+        if isinstance(v, float) and math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def write_preset(path, name, controller, gains, record, comment_lines=()):
+    """A preset TOML: name, base controller, [parameters] (the gains) and a
+    [tuning] record (read by nothing; says how the gains were found)."""
+    lines = [f"# {line}" for line in comment_lines]
+    lines += [f"name = {_toml_value(name)}", f"controller = {_toml_value(controller)}", "",
+              "[parameters]"]
+    lines += [f"{k} = {_toml_value(float(v))}" for k, v in gains.items()]
+    lines += ["", "[tuning]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in record.items()]
+    path = Path(path)
+    _atomic(path, lambda p: p.write_text("\n".join(lines) + "\n"))
+    return path

@@ -1,0 +1,283 @@
+"""cosim tune: the engine on cheap synthetic objectives whose optimum is known
+(found, constraints honoured, resume continues, seeds repeat), the declared
+search spaces, the co-simulation metrics, and one short end-to-end run
+through the CLI whose preset then runs with `cosim run --controller FILE`."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim import scenario as scenario_mod
+from cosim.cli import main
+from cosim.errors import UsageError
+from cosim.runner import run_scenario
+from cosim.scenario import tomllib
+from cosim.system import CONTROLLERS, read_preset
+from cosim.tuning import engine, objective, space
+from shiftact import adaptive, ftac, pid
+
+SPACE = space.from_table({"a": (0.1, 100.0, "log"), "b": (-1.0, 1.0, "linear")})
+
+
+def bowl(g):
+    """Minimum 0 at a = 10, b = 0.3 (a on a log scale)."""
+    return {"cost": (math.log10(g["a"]) - 1.0) ** 2 + (g["b"] - 0.3) ** 2, "b": g["b"]}
+
+
+def tuner(path, constraints=(), seed=1, batch=3, **kw):
+    return engine.Tuner(path, SPACE, "cost", constraints, seed=seed, batch=batch,
+                        n_startup=4, **kw)
+
+
+def params(records):
+    return [(r["a"], r["b"]) for r in records]
+
+
+# ---------------------------------------------------------------- engine
+
+def test_finds_the_known_optimum(tmp_path):
+    best = engine.best(tuner(tmp_path).run(bowl, budget=60))
+    assert SPACE.gains[0].unit_distance(best["a"], 10.0) < 0.05
+    assert SPACE.gains[1].unit_distance(best["b"], 0.3) < 0.05
+
+
+def test_a_violating_optimum_is_never_returned(tmp_path):
+    """b <= 0 cuts off the unconstrained optimum (b = 0.3): the result sits at
+    the boundary, and trials that scored better but violate are passed over."""
+    recs = tuner(tmp_path, [engine.Constraint("b_nonpositive", "b", 0.0)]).run(bowl, budget=60)
+    best = engine.best(recs)
+    assert best["b"] <= 0.0 and best["feasible"]
+    assert abs(best["b"]) < 0.1 and SPACE.gains[0].unit_distance(best["a"], 10.0) < 0.05
+    assert any(r["objective"] < best["objective"] and not r["feasible"] for r in recs)
+    # every trial with b > 0 is marked infeasible
+    assert all(not r["feasible"] for r in recs if r["b"] > 0)
+
+
+def test_strict_constraint_and_nan_metric():
+    c = engine.Constraint("x", "m", 0.01, strict=True)
+    assert c.violation({"m": 0.01}) > 0 and c.violation({"m": 0.0099}) < 0
+    assert c.violation({"m": float("nan")}) == engine.BIG
+    assert c.violation({}) == engine.BIG
+    assert engine.Constraint("y", "m", 0.0).violation({"m": 0.0}) == 0.0
+
+
+def test_best_ignores_infeasible_and_unfinished():
+    recs = [{"trial": 0, "feasible": False, "objective": 0.1},
+            {"trial": 1, "feasible": True, "objective": math.inf},
+            {"trial": 2, "feasible": True, "objective": 0.3},
+            {"trial": 3, "feasible": True, "objective": 0.3}]
+    assert engine.best(recs)["trial"] == 2
+    assert engine.best(recs[:2]) is None
+
+
+def test_same_seed_same_trials_other_seed_other_trials(tmp_path):
+    a = tuner(tmp_path / "a", seed=5).run(bowl, budget=9)
+    b = tuner(tmp_path / "b", seed=5, batch=3).run(bowl, budget=9)
+    c = tuner(tmp_path / "c", seed=6).run(bowl, budget=9)
+    assert params(a) == params(b)
+    assert params(a) != params(c)
+
+
+def test_resume_continues_where_it_stopped(tmp_path):
+    calls = []
+
+    def counted(g):
+        calls.append(g)
+        return bowl(g)
+
+    first = tuner(tmp_path / "r").run(counted, budget=6)
+    assert len(calls) == 6
+    again = tuner(tmp_path / "r").run(counted, budget=6)   # nothing left to do
+    assert len(calls) == 6 and params(again) == params(first)
+    more = tuner(tmp_path / "r").run(counted, budget=12)
+    assert len(calls) == 12 and params(more)[:6] == params(first)
+    # and it is the run that never stopped (TPE past its 4 random start trials)
+    assert params(more) == params(tuner(tmp_path / "whole").run(bowl, budget=12))
+
+
+def test_interrupted_batch_is_evaluated_again_with_its_gains(tmp_path):
+    calls = []
+
+    def dies_once(g):
+        calls.append(g)
+        if len(calls) == 8:   # second trial of the third batch
+            raise KeyboardInterrupt
+        return bowl(g)
+
+    with pytest.raises(KeyboardInterrupt):
+        tuner(tmp_path / "i").run(dies_once, budget=12)
+    resumed = tuner(tmp_path / "i").run(dies_once, budget=12)
+    assert params(resumed) == params(tuner(tmp_path / "whole").run(bowl, budget=12))
+    assert len(calls) == 8 + 6   # the interrupted batch (3 trials) again, then one more
+
+
+def test_start_gains_are_the_first_trial(tmp_path):
+    recs = tuner(tmp_path, start={"a": 2.0, "b": -0.5}).run(bowl, budget=3)
+    assert (recs[0]["a"], recs[0]["b"]) == (2.0, -0.5)
+    with pytest.raises(UsageError):
+        tuner(tmp_path / "x", start={"a": 1000.0, "b": 0.0})
+
+
+def test_other_settings_refused_unless_forced(tmp_path):
+    tuner(tmp_path, seed=1).run(bowl, budget=3)
+    with pytest.raises(engine.TuneStateError, match="different seed"):
+        tuner(tmp_path, seed=2)
+    with pytest.raises(engine.TuneStateError, match="different settings"):
+        tuner(tmp_path, seed=1, settings={"samples": 2})
+    fresh = tuner(tmp_path, seed=2, force=True)
+    assert fresh.records() == []
+
+
+# ---------------------------------------------------------------- spaces
+
+@pytest.mark.parametrize("module", [ftac, adaptive, pid])
+def test_declared_spaces_hold_the_shipped_gains(module):
+    sp = space.from_table(module.TUNABLE, module.INTERFACE)
+    assert sp.contains(module.INTERFACE.defaults())
+
+
+def test_ftac_space_contains_the_conventional_law():
+    sp = space.controller_space("ftac")[0]
+    beta = next(g for g in sp.gains if g.name == "beta")
+    assert beta.high == 1.0
+    assert set(space.controller_space("adaptive")[0].names) == {"k1", "k2", "k3"}
+    assert "beta" not in adaptive.INTERFACE.by_name
+
+
+def test_space_checks_bounds():
+    with pytest.raises(ValueError, match="log scale"):
+        space.Gain("k", 0.0, 1.0, "log")
+    with pytest.raises(ValueError, match="valid range"):
+        space.from_table({"beta": (0.4, 1.0, "linear")}, ftac.INTERFACE)
+    with pytest.raises(ValueError, match="no parameter"):
+        space.from_table({"nope": (1.0, 2.0, "log")}, ftac.INTERFACE)
+
+
+# ---------------------------------------------------------------- co-simulation metrics
+
+def rows(settle, over, hold, steady, status=("ok",) * 4, unsettled=(0,) * 4):
+    """Four runs of one gain set on two variants: samples 0..3 = (variant, load)."""
+    return pd.DataFrame({"sample": range(4), "status": list(status),
+                         "settling_time_max": settle, "overshoot_max": over,
+                         "hold_at_limit_max": hold, "steady_error_max": steady,
+                         "n_unsettled": list(unsettled), "wall_time": [1.0] * 4})
+
+
+def test_aggregate_takes_the_right_runs():
+    ideal = rows([0.1, 0.5, 0.2, 0.6], [1e-4, 9, 2e-4, 9], [0.0, 0.02, 0.0, 0.0],
+                 [9, 1e-5, 9, 3e-5])
+    delay = rows([0.3, 0.5, 0.4, 0.6], [3e-4, 9, 1e-4, 9], [0.0, 0.0, 0.0, 0.005],
+                 [9, 2e-5, 9, 5e-5])
+    m = objective.aggregate({"gauss-seidel": ideal, "jacobi": delay})
+    assert m["settling_mean"] == pytest.approx(0.15)      # no-load, no-delay runs only
+    assert m["settling_mean_delay"] == pytest.approx(0.35)
+    assert m["overshoot_max"] == 3e-4                     # no-load runs, both algorithms
+    assert m["steady_error_max"] == 5e-5                  # load runs, both algorithms
+    assert m["hold_at_limit_max"] == 0.02                 # every run
+    assert m["bad_runs"] == 0
+
+
+def test_aggregate_counts_failed_and_unsettled_runs():
+    ideal = rows([0.1, 0.5, math.nan, 0.6], [1e-4] * 4, [0.0] * 4, [1e-5] * 4,
+                 status=("ok", "ok", "failed", "ok"))
+    delay = rows([math.inf, 0.5, 0.4, 0.6], [1e-4] * 4, [0.0] * 4, [1e-5] * 4,
+                 unsettled=(1, 0, 0, 0))
+    m = objective.aggregate({"gauss-seidel": ideal, "jacobi": delay})
+    assert m["bad_runs"] == 2 and m["settling_mean"] == math.inf
+    assert engine.best([{"trial": 0, "objective": 0.1, "feasible": all(
+        c.violation(m) <= 0 for c in objective.CONSTRAINTS)}]) is None
+
+
+def test_scenario_too_short_to_measure_is_refused():
+    with pytest.raises(UsageError, match="longer --stop-time"):
+        objective.check_scenario(scenario_mod.load("bench"), 5.8)
+
+
+# ---------------------------------------------------------------- end to end
+
+SHORT = """name = "short"
+stop_time = 3.0
+step = 0.001
+[reference]
+type = "square"
+low = 0.0164
+high = 0.0466
+period = 3.0
+first_edge = 0.2
+[disturbance]
+type = "none"
+[parameters.plant]
+x0 = 0.0164
+"""
+
+
+def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    out = tmp_path / "tune"
+    cmd = ["tune", "ftac", str(scen), "--budget", "3", "--samples", "1", "--workers", "1",
+           "--seed", "3", "--out", str(out)]
+    assert main(cmd) == 0
+    trials = pd.read_parquet(out / "trials.parquet")
+    assert list(trials["trial"]) == [0, 1, 2] and (trials["state"] == "COMPLETE").all()
+    assert (out / "convergence.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "tune.json").exists() and (out / "optuna.journal").exists()
+    # trial 0 is the preset's gains: the shipped FTAC meets every constraint here
+    assert trials.loc[0, "k2"] == ftac.DEFAULT_GAINS["k2"] and trials.loc[0, "feasible"]
+
+    name, (fmu, params) = read_preset(out / "ftac-tuned.toml")
+    best = trials[trials["feasible"]].sort_values(["objective", "trial"]).iloc[0]
+    assert name == "ftac-tuned" and fmu == "FiniteTimeAdaptiveController"
+    assert {g: params[g] for g in ftac.TUNABLE} == {g: best[g] for g in ftac.TUNABLE}
+    record = tomllib.loads((out / "ftac-tuned.toml").read_text())["tuning"]
+    assert (record["budget"], record["seed"], record["samples"]) == (3, 3, 1)
+
+    # the load run's steady error, measured here from a trace of our own
+    variants = objective.draw_variants("ftac", scenario_mod.load(scen), 1, 3)[0]
+    values = variants.iloc[0].to_dict()
+    data = dict(scenario_mod.load(scen).data, disturbance={"type": "step", "time": 0.0,
+                                                           "force": objective.LOAD_FORCE})
+    overrides = {"controller": dict(params)}
+    for k, v in values.items():
+        overrides.setdefault(k.split(".")[0], {})[k.split(".")[1]] = v
+    _, frame, _, _ = run_scenario(scenario_mod.Scenario(data, scen), controller="ftac",
+                                  overrides=overrides)
+    t, e = frame["time"].to_numpy(), (frame["plant.x"] - frame["reference.x_ref"]).to_numpy()
+    # segments [0.2, 1.7) and [1.7, 3]: the 0.5 s up to each one's last sample
+    steady = max(abs(np.mean(e[(t > last - 0.5 - 1e-6) & (t < last + 1e-6)]))
+                 for last in (1.699, 3.0))
+    assert best["steady_error_max_ideal"] == pytest.approx(steady, rel=1e-9)
+    assert 0 < steady < 0.1e-3
+
+    # the preset runs by file
+    capsys.readouterr()
+    assert main(["run", str(scen), "--controller", str(out / "ftac-tuned.toml"), "--out",
+                 str(tmp_path / "run"), "--quiet"]) == 0
+    side = json.loads((tmp_path / "run" / "short.json").read_text())
+    assert side["parameters"]["controller"]["k1"] == best["k1"]
+    assert "ftac-tuned" in CONTROLLERS
+
+    # rerun: continues (nothing left), other settings: refused, exit 2
+    journal = (out / "optuna.journal").read_bytes()
+    assert main(cmd) == 0
+    assert (out / "optuna.journal").read_bytes() == journal
+    capsys.readouterr()
+    assert main(cmd[:-2] + ["--samples", "2", "--out", str(out)]) == 2
+    assert "different settings" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["tune", "nope", "bench"], "unknown controller"),
+    (["tune", "ftac", "bench", "--budget", "0"], "--budget must be >= 1"),
+    (["tune", "ftac", "bench", "--workers", "0"], "--workers must be >= 1"),
+    (["tune", "ftac", "bench", "--samples", "0"], "--samples must be >= 1"),
+    (["tune", "ftac", "bench", "--sensing", "position"], "not available yet"),
+    (["tune", "ftac", "nope"], "unknown scenario"),
+])
+def test_cli_tune_bad_input(argv, message, capsys, tmp_path):
+    assert main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
