@@ -108,15 +108,16 @@ INTERFACE = Interface("FiniteTimeAdaptiveController", (
 # Only the loop gains: the adaptation rates, leakages and projection bounds stay
 # at the preset's values. Each step j of the cascade acts like a first-order loop
 # of bandwidth ~ k_j phi'(z) + s_j [1/s]; log scales because what matters is the
-# ratio between the steps. k1 from 1/s (slower than any shift spec) to 300/s
-# (a 30 mm error asks ten times the top speed, ~0.8 m/s); k2, k3 from 5/s up to
-# the paper's 2000/s, which limit-cycles when sampled at 1 ms; s1..s3 two to
-# three decades around the paper's 1, 20, 12. beta over [0.6, 1]: 1 is the
-# conventional law (so this space holds the adaptive controller's); near zero
-# error the power terms have the slope k_j c1 (SigPower, delta = 1e-4), c1 = 6.9
-# at beta 0.9 but 2200 at beta 0.6, far past what a 1 ms sampled loop holds.
+# ratio between the steps. k1 from 1/s (slower than any shift spec) to 1000/s
+# (a time constant of one 1 ms sample: no faster loop can be sampled); k2, k3
+# from 5/s up to the paper's 2000/s, which limit-cycles when sampled at 1 ms;
+# s1..s3 two to three decades around the paper's 1, 20, 12. beta over [0.6, 1]:
+# 1 is the conventional law (so this space holds the adaptive controller's);
+# near zero error the power terms have the slope k_j c1 (SigPower, delta =
+# 1e-4), c1 = 6.9 at beta 0.9 but 2200 at beta 0.6, far past what a 1 ms
+# sampled loop holds.
 TUNABLE = {
-    "k1": (1.0, 300.0, "log"), "k2": (5.0, 2000.0, "log"), "k3": (5.0, 2000.0, "log"),
+    "k1": (1.0, 1000.0, "log"), "k2": (5.0, 2000.0, "log"), "k3": (5.0, 2000.0, "log"),
     "s1": (0.1, 100.0, "log"), "s2": (1.0, 1000.0, "log"), "s3": (1.0, 1000.0, "log"),
     "beta": (0.6, 1.0, "linear"),
 }
