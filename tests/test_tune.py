@@ -121,6 +121,14 @@ def test_start_gains_are_the_first_trial(tmp_path):
         tuner(tmp_path / "x", start={"a": 1000.0, "b": 0.0})
 
 
+def test_one_run_per_folder_at_a_time(tmp_path):
+    first = tuner(tmp_path)
+    with pytest.raises(engine.TuneStateError, match="in use"):
+        tuner(tmp_path)
+    del first
+    tuner(tmp_path)   # the lock went with the first run
+
+
 def test_other_settings_refused_unless_forced(tmp_path):
     tuner(tmp_path, seed=1).run(bowl, budget=3)
     with pytest.raises(engine.TuneStateError, match="different seed"):
@@ -267,6 +275,23 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     capsys.readouterr()
     assert main(cmd[:-2] + ["--samples", "2", "--out", str(out)]) == 2
     assert "different settings" in capsys.readouterr().err
+
+
+def test_preset_files_are_checked(tmp_path):
+    import argparse
+
+    from cosim.system import controller_arg
+    clash = tmp_path / "clash.toml"
+    clash.write_text('name = "ftac"\ncontroller = "ftac"\n[parameters]\nk1 = 5.0\n')
+    with pytest.raises(argparse.ArgumentTypeError, match="already a preset"):
+        controller_arg(str(clash))
+    bad = tmp_path / "bad.toml"
+    bad.write_text('controller = "nope"\n')
+    with pytest.raises(argparse.ArgumentTypeError, match="'controller' must name"):
+        controller_arg(str(bad))
+    same = tmp_path / "paper.toml"   # the paper's set again under its own name: accepted
+    same.write_text('name = "ftac-paper"\ncontroller = "ftac-paper"\n')
+    assert controller_arg(str(same)) == "ftac-paper"
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -66,53 +66,61 @@ def _check(args):
 
 
 def _clear(out):
-    """--force: remove what an earlier run left (only the files a run writes)."""
+    """--force: remove what an earlier tuning run left in ``out`` (only the
+    files a run writes, and only in a folder that holds one)."""
     import shutil
+    if not (out / engine.STATE_FILE).exists():
+        return
     shutil.rmtree(out / "evals", ignore_errors=True)
     for name in (outputs.TRIALS_FILE, outputs.PLOT_FILE):
         (out / name).unlink(missing_ok=True)
     for preset in out.glob("*.toml"):
-        preset.unlink()
+        if "\n[tuning]\n" in preset.read_text():
+            preset.unlink()
 
 
 def run(args):
     _check(args)
-    space, fmu, preset = controller_space(args.controller)
+    space, fmu, preset, start = controller_space(args.controller)
     scen = scenario_mod.load(args.scenario)
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     objective_mod.check_scenario(scen, stop)
     variants, dists, skipped = objective_mod.draw_variants(
         args.controller, scen, args.samples, args.seed, args.uncertainty, args.system)
     out = Path(args.out or f"results/tune-{args.controller}-{scen.name}")
-    from shiftact import adaptive, ftac, pid
-    defaults = {"FiniteTimeAdaptiveController": ftac, "AdaptiveController": adaptive,
-                "PIDController": pid}[fmu].INTERFACE.defaults()
-    start = {g: preset.get(g, defaults[g]) for g in space.names}
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
                 "scenario": scen.data, "stop_time": stop, "samples": args.samples,
                 "variants": [d.describe() for d in dists], "sensing": args.sensing,
                 "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
                 "system": str(Path(args.system).resolve()) if args.system else None}
-    if args.force:
-        _clear(out)
-    tuner = engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
-                         seed=args.seed, batch=args.batch, settings=settings,
-                         start=start if space.contains(start) else None, force=args.force)
+    with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
+                      seed=args.seed, batch=args.batch, settings=settings,
+                      start=start if space.contains(start) else None, force=args.force) as tuner:
+        if args.force:
+            _clear(out)
+        return _tune(args, tuner, scen, variants, skipped, stop, out)
+
+
+def _tune(args, tuner, scen, variants, skipped, stop, out):
+    space = tuner.space
     for name in skipped:
         print(f"note: {name} not varied: scenario {scen.name} has no such field", file=sys.stderr)
     records = tuner.records()
     finished = sum(r["state"] in ("COMPLETE", "FAIL") for r in records)
+    unfinished = sum(r["state"] == "RUNNING" for r in records)
     per_trial = 2 * len(objective_mod.ALGORITHMS) * args.samples
     if not args.quiet:
         print(f"tune {args.controller} on {scen.name}: {len(space.names)} gains "
               f"({', '.join(space.names)}), budget {args.budget} trials of {per_trial} runs "
               f"({args.samples} variants x load off/on x delay off/on, {stop:g} s each); "
-              f"{finished} trials already in {out}", file=sys.stderr)
+              f"{finished} trials already in {out}"
+              + (f", {unfinished} interrupted ones to evaluate again" if unfinished else ""),
+              file=sys.stderr)
     code = 0
     if finished < args.budget:
         code = _search(args, tuner, scen, variants, stop, out, per_trial, finished)
         records = tuner.records()
-    report = _report(args, tuner, records, scen, out, stop)
+    report = _report(args, tuner, records, scen, out, stop, interrupted=bool(code))
     return code or report
 
 
@@ -146,7 +154,7 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
     return 0
 
 
-def _report(args, tuner, records, scen, out, stop):
+def _report(args, tuner, records, scen, out, stop, interrupted=False):
     files = [outputs.write_trials(records, out)]
     files.append(outputs.plot_convergence(
         records, out, f"cosim tune {args.controller} {scen.name}: {args.samples} variants, "
@@ -154,8 +162,9 @@ def _report(args, tuner, records, scen, out, stop):
     best = engine.best(records)
     done = sum(r["state"] == "COMPLETE" for r in records)
     if best is None:
-        print(f"cosim: error: none of the {done} trials meets every constraint; no preset "
-              f"written (trials: {files[0]})", file=sys.stderr)
+        if not interrupted:
+            print(f"cosim: error: none of the {done} trials meets every constraint; no preset "
+                  f"written (trials: {files[0]})", file=sys.stderr)
         return 1
     name = args.name or f"{args.controller}-tuned"
     gains = {g: best[g] for g in tuner.space.names}

@@ -46,7 +46,8 @@ def plot_convergence(records, out_dir, title, objective="objective", scale=1e3,
             xs.append(r["trial"])
             ys.append(best * scale)
     ax.step(xs, ys, where="post", color="k", label="best feasible so far")
-    ax.set_yscale("log")  # one slow or chattering trial would flatten the rest
+    if done:  # log: one slow or chattering trial would flatten the rest
+        ax.set_yscale("log")
     ax.set_xlabel("trial")
     ax.set_ylabel(label)
     ax.set_title(title)

@@ -71,8 +71,9 @@ def from_table(table, interface=None):
 
 
 def controller_space(controller):
-    """(Space, FMU name, preset parameters) of a registered controller preset:
-    the gains its FMU's model module declares in TUNABLE."""
+    """(Space, FMU name, preset parameters, the preset's values of the gains)
+    of a registered controller preset: the gains its FMU's model module
+    declares in TUNABLE."""
     from shiftact import adaptive, ftac, pid
 
     from ..system import CONTROLLERS
@@ -84,4 +85,6 @@ def controller_space(controller):
     if fmu not in modules:
         raise UsageError(f"controller {controller!r} ({fmu}) declares no tunable gains")
     module = modules[fmu]
-    return from_table(module.TUNABLE, module.INTERFACE), fmu, dict(preset)
+    space = from_table(module.TUNABLE, module.INTERFACE)
+    values = module.INTERFACE.parameters(preset)
+    return space, fmu, dict(preset), {g: values[g] for g in space.names}
