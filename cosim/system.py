@@ -21,7 +21,6 @@ CONTROLLERS = {
     "adaptive-paper": ("AdaptiveController", dict(adaptive.PAPER_GAINS)),
     "pid": ("PIDController", {}),
 }
-_BUILTIN = tuple(CONTROLLERS)
 
 
 class SystemDescriptionError(ValueError):
@@ -30,13 +29,13 @@ class SystemDescriptionError(ValueError):
 
 def read_preset(path):
     """(name, (FMU name, parameters)) of a preset TOML file: ``controller`` (a
-    built-in preset it starts from), ``[parameters]`` on top of that preset's,
+    registered preset it starts from), ``[parameters]`` on top of that preset's,
     ``name`` (default: the file's stem); other tables (e.g. [tuning]) are a record."""
     data = read_toml(path, SystemDescriptionError, "preset")
     base = data.get("controller")
-    if base not in _BUILTIN:
-        raise SystemDescriptionError(f"{path}: 'controller' must name one of {', '.join(_BUILTIN)}"
-                                     f", got {base!r}")
+    if base not in CONTROLLERS:
+        raise SystemDescriptionError(f"{path}: 'controller' must name one of "
+                                     f"{', '.join(CONTROLLERS)}, got {base!r}")
     params = data.get("parameters", {})
     bad = [k for k, v in params.items() if isinstance(v, bool) or not isinstance(v, (int, float))
            or not math.isfinite(v)] if isinstance(params, dict) else ["(not a table)"]

@@ -47,7 +47,8 @@ def add_parser(sub):
     p.add_argument("--name", default=None,
                    help="name of the preset written (default: CONTROLLER-tuned)")
     p.add_argument("--out", default=None,
-                   help="tuning folder; rerun to continue (default: results/tune-CONTROLLER-SCENARIO)")
+                   help="tuning folder; rerun to continue "
+                   "(default: results/tune-CONTROLLER-SCENARIO)")
     p.add_argument("--force", action="store_true",
                    help="start over in --out even if it holds a run with other settings")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
@@ -171,14 +172,16 @@ def _report(args, tuner, records, scen, out, stop, interrupted=False):
     record = {"scenario": scen.name, "stop_time": stop, "budget": args.budget,
               "trials": done, "seed": args.seed, "samples": args.samples, "batch": args.batch,
               "sensing": args.sensing, "best_trial": best["trial"]}
-    record.update({k: best[k] for k in ("settling_mean", "settling_max_ideal", "settling_mean_delay",
-                                        "overshoot_max", "hold_at_limit_max",
-                                        "steady_error_max")})
+    record.update({k: best[k] for k in (
+        "settling_mean", "settling_max_ideal", "settling_mean_delay", "overshoot_max",
+        "hold_at_limit_max", "steady_error_max")})
     command = ["cosim", "tune", args.controller, args.scenario, "--budget", str(args.budget),
                "--samples", str(args.samples), "--seed", str(args.seed), "--batch",
                str(args.batch), "--sensing", args.sensing, "--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
-    command += ["--uncertainty", args.uncertainty] if args.uncertainty else []
+    for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
+                        ("--name", args.name)):
+        command += [flag, value] if value else []
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, args.controller, gains, record,
         [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",
@@ -188,8 +191,9 @@ def _report(args, tuner, records, scen, out, stop, interrupted=False):
     files.append(preset_path)
     if not args.quiet:
         print(f"best: trial {best['trial']} of {done}: mean settling "
-              f"{best['settling_mean'] * 1e3:.1f} ms (worst variant {best['settling_max_ideal'] * 1e3:.1f}"
-              f" ms; with one sample of delay {best['settling_mean_delay'] * 1e3:.1f} ms), "
+              f"{best['settling_mean'] * 1e3:.1f} ms (worst variant "
+              f"{best['settling_max_ideal'] * 1e3:.1f} ms; with one sample of delay "
+              f"{best['settling_mean_delay'] * 1e3:.1f} ms), "
               f"overshoot {best['overshoot_max'] * 1e3:.3f} mm, hold at limit "
               f"{best['hold_at_limit_max'] * 100:.2f} %, steady error under "
               f"{objective_mod.LOAD_FORCE:g} N {best['steady_error_max'] * 1e3:.4f} mm")
