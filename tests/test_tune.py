@@ -32,6 +32,12 @@ def tuner(path, constraints=(), seed=1, batch=3, **kw):
                         n_startup=4, **kw)
 
 
+def unit_distance(gain, a, b):
+    """|a - b| as a fraction of the gain's range, on its own scale."""
+    f = math.log if gain.log else float
+    return abs(f(a) - f(b)) / (f(gain.high) - f(gain.low))
+
+
 def params(records):
     return [(r["a"], r["b"]) for r in records]
 
@@ -40,8 +46,8 @@ def params(records):
 
 def test_finds_the_known_optimum(tmp_path):
     best = engine.best(tuner(tmp_path).run(bowl, budget=60))
-    assert SPACE.gains[0].unit_distance(best["a"], 10.0) < 0.05
-    assert SPACE.gains[1].unit_distance(best["b"], 0.3) < 0.05
+    assert unit_distance(SPACE.gains[0], best["a"], 10.0) < 0.05
+    assert unit_distance(SPACE.gains[1], best["b"], 0.3) < 0.05
 
 
 def test_a_violating_optimum_is_never_returned(tmp_path):
@@ -50,7 +56,7 @@ def test_a_violating_optimum_is_never_returned(tmp_path):
     recs = tuner(tmp_path, [engine.Constraint("b_nonpositive", "b", 0.0)]).run(bowl, budget=60)
     best = engine.best(recs)
     assert best["b"] <= 0.0 and best["feasible"]
-    assert abs(best["b"]) < 0.1 and SPACE.gains[0].unit_distance(best["a"], 10.0) < 0.05
+    assert abs(best["b"]) < 0.1 and unit_distance(SPACE.gains[0], best["a"], 10.0) < 0.05
     assert any(r["objective"] < best["objective"] and not r["feasible"] for r in recs)
     # every trial with b > 0 is marked infeasible
     assert all(not r["feasible"] for r in recs if r["b"] > 0)

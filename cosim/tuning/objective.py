@@ -105,9 +105,6 @@ class CosimObjective:
         return [aggregate({a: t[(t["sample"] // per) == i] for a, t in tables.items()})
                 for i in range(len(batch))]
 
-    def __call__(self, gains):
-        return self.evaluate_many([gains])[0]
-
 
 def _max(values):
     v = np.asarray(values, float)

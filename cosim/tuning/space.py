@@ -29,11 +29,6 @@ class Gain:
     def contains(self, value):
         return self.low <= value <= self.high
 
-    def unit_distance(self, a, b):
-        """|a - b| as a fraction of the range, on the gain's own scale."""
-        f = math.log if self.log else float
-        return abs(f(a) - f(b)) / (f(self.high) - f(self.low))
-
     def describe(self):
         return {"name": self.name, "low": self.low, "high": self.high, "scale": self.scale}
 
