@@ -307,6 +307,8 @@ def test_preset_files_are_checked(tmp_path):
     (["tune", "ftac", "bench", "--samples", "0"], "--samples must be >= 1"),
     (["tune", "ftac", "bench", "--sensing", "position"], "not available yet"),
     (["tune", "ftac", "nope"], "unknown scenario"),
+    (["tune", "ftac", "bench", "--seed", "-1"], "--seed must be >= 0"),
+    (["tune", "ftac", "bench", "--name", "../x"], "--name '../x'"),
 ])
 def test_cli_tune_bad_input(argv, message, capsys, tmp_path):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2

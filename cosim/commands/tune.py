@@ -1,5 +1,6 @@
 """cosim tune: equal-effort black-box tuning of a controller's gains on Dask."""
 
+import re
 import shlex
 import sys
 from pathlib import Path
@@ -64,6 +65,10 @@ def _check(args):
                          "position sensor model and there is no state estimator; use ideal")
     if args.stop_time is not None and not args.stop_time > 0:
         raise UsageError(f"--stop-time must be > 0, got {args.stop_time}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", args.name):
+        raise UsageError(f"--name {args.name!r}: use letters, digits, '.', '_' and '-'")
 
 
 def _clear(out):
