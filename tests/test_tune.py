@@ -205,6 +205,13 @@ def test_aggregate_counts_failed_and_unsettled_runs():
         c.violation(m) <= 0 for c in objective.CONSTRAINTS)}]) is None
 
 
+def test_every_controller_meets_the_same_plants(fmu_paths):
+    scen = scenario_mod.load("bench")
+    tables = [objective.draw_variants(c, scen, 3, 11)[0] for c in ("ftac", "adaptive", "pid")]
+    assert all(t.equals(tables[0]) for t in tables[1:])
+    assert "plant.J_equ" in tables[0] and tables[0]["plant.J_equ"].nunique() == 3
+
+
 def test_scenario_too_short_to_measure_is_refused():
     with pytest.raises(UsageError, match="longer --stop-time"):
         objective.check_scenario(scenario_mod.load("bench"), 5.8)
