@@ -17,6 +17,7 @@ COMMANDS = {
     "montecarlo": "run N random plant variants per controller on Dask",
     "bench": "benchmark the master against libcosim and the bare model",
     "validate": "compare the co-simulation with a monolithic solve_ivp reference",
+    "tune": "tune a controller's gains over plant variants (Optuna, on Dask)",
 }
 
 
