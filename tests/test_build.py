@@ -9,7 +9,7 @@ from xml.etree import ElementTree
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.setup import fmus
+from cosim.setup import fmus, native_fmus
 
 
 @pytest.mark.parametrize("name", fmus.available())
@@ -59,8 +59,7 @@ def test_a_damaged_fmu_is_rebuilt_not_called_up_to_date(tmp_path, capfd):
     assert load(path)[0].modelName == name
     with zipfile.ZipFile(path, "a") as zf:                          # altered, still a ZIP
         zf.writestr("extra.txt", "x")
-    assert fmus.damaged(name, path, path.with_suffix(".fmu.sha256"),
-                        fmus._inputs_hash(name)).startswith("damaged: its digest")
+    assert fmus.damaged(name, path, fmus._inputs_hash(name)).startswith("damaged: its digest")
     assert fmus.build(name, build_dir=tmp_path)[1] is True
     assert fmus.build(name, build_dir=tmp_path)[1] is False
 
@@ -73,7 +72,7 @@ def test_guid_is_deterministic(tmp_path):
 
 
 def test_build_fmus_py_and_cosim_build_are_one_command_line(fmu_paths):
-    """Same options, same output: both parse with cosim.setup.fmus.add_arguments."""
+    """Same options, same output: both parse with cosim.setup.build.add_arguments."""
     repo = Path(__file__).resolve().parents[1]
 
     def run(*argv):
@@ -82,8 +81,10 @@ def test_build_fmus_py_and_cosim_build_are_one_command_line(fmu_paths):
         assert proc.returncode == 0, proc.stderr
         return proc.stdout
 
+    run("build_fmus.py", "ShiftActuatorPlant")          # builds the native twin if needed
     script = run("build_fmus.py", "ShiftActuatorPlant")
-    assert script == f"up to date: {fmu_paths['ShiftActuatorPlant']}\n"
+    assert script == (f"up to date: {fmu_paths['ShiftActuatorPlant']}\n"
+                      f"up to date: {native_fmus.fmu_path('ShiftActuatorPlant')}\n")
     assert run("-m", "cosim", "build", "ShiftActuatorPlant") == script
     options = [run("build_fmus.py", "--help"), run("-m", "cosim", "build", "--help")]
     tail = [text.split("positional arguments:")[1] for text in options]

@@ -6,17 +6,21 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cosim.engine import libcosim  # noqa: E402
-from cosim.setup import scenario as scenario_mod  # noqa: E402
-from cosim.setup.experiment import prepare  # noqa: E402
 from cosim.analysis.runs import run_scenario  # noqa: E402
+from cosim.engine import libcosim  # noqa: E402
+from cosim.setup import native_fmus, scenario as scenario_mod, system as system_mod  # noqa: E402
+from cosim.setup.experiment import prepare  # noqa: E402
 
 
-def _traces(scenario, stop, step):
+def _traces(scenario, stop, step, flavour="python"):
+    """Our Jacobi trace and libcosim's, both over the Python or both over the native FMUs."""
     scen = scenario_mod.load(scenario)
-    result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi")
+    paths = None if flavour == "python" else native_fmus.ensure(
+        sorted(set(system_mod.load(None, "ftac").components.values())))
+    result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi",
+                                       fmu_paths=paths)
     assert result.status == "ok"
-    exp = prepare(scen)
+    exp = prepare(scen, fmu_paths=paths)
     cols, theirs = libcosim.trace(exp.fmu_files(), scen.components(), exp.system.connections,
                                   result.parameters, stop, step)
     ours = frame[cols].to_numpy()[1:]       # libcosim cannot show t_0
@@ -30,10 +34,11 @@ def _worst_relative(ours, theirs):
     return float(np.max(np.max(np.abs(ours[:, 1:] - theirs[:, 1:]), axis=0) / scale))
 
 
-def test_libcosim_equals_our_jacobi_trace():
+@pytest.mark.parametrize("flavour", ["python", "native"])
+def test_libcosim_equals_our_jacobi_trace(flavour):
     # 2^-9 s = 1953125 ns is exact both in binary and on libcosim's integer-ns
     # clock, so both masters hand the FMUs the very same (t, h) doubles.
-    cols, ours, theirs = _traces("slope", 1.0, 2.0 ** -9)
+    cols, ours, theirs = _traces("slope", 1.0, 2.0 ** -9, flavour)
     assert _worst_relative(ours, theirs) <= 1e-12
     assert np.array_equal(ours, theirs)     # in fact bit for bit
 

@@ -5,7 +5,8 @@ Each ``fmu_sources/<Name>.py`` slave script becomes ``build/fmus/<Name>.fmu``
 ``shiftact`` package in its resources and ``documentation/index.html``
 generated from its Interface (cosim.setup.fmu_docs). A build is redone only
 when the hash of its inputs (script, package, docs sources, pythonfmu and
-Python versions) changes.
+Python versions) changes. Their native C twins go to ``build/fmus/native/``
+(cosim.setup.native_fmus).
 """
 
 import hashlib
@@ -59,14 +60,12 @@ def build(name, force=False, build_dir=None, quiet=False):
     out_dir = Path(build_dir or BUILD_DIR)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = fmu_path(name, out_dir)
-    stamp = target.with_suffix(".fmu.sha256")
     digest = _inputs_hash(name)
-    damage = None if force else damaged(name, target, stamp, digest)
-    if not force and damage is None:
+    damage = "forced" if force else damaged(name, target, digest)
+    if damage is None:
         return target, False
     if not quiet:
-        why = f" ({damage})" if damage and damage.startswith("damaged") else ""
-        print(f"building {target.name}{why} ...", file=sys.stderr, flush=True)
+        print(f"building {target.name}{why(damage)} ...", file=sys.stderr, flush=True)
     code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim.setup import fmu_docs; "
             "from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU(sys.argv[2], "
             "dest=sys.argv[3], documentation_folder=fmu_docs.write(sys.argv[5], sys.argv[4]), "
@@ -82,7 +81,7 @@ def build(name, force=False, build_dir=None, quiet=False):
         if proc.returncode != 0 or not built.is_file():
             raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, target)
-    stamp.write_text(f"{digest}\n{_file_hash(target)}\n")
+    write_stamp(target, digest)
     return target, True
 
 
@@ -90,11 +89,26 @@ def _file_hash(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def damaged(name, target, stamp, digest):
+def _stamp(target):
+    return Path(target).with_suffix(".fmu.sha256")
+
+
+def write_stamp(target, digest):
+    """TARGET.sha256: the inputs' digest, then the built file's own sha256."""
+    _stamp(target).write_text(f"{digest}\n{_file_hash(target)}\n")
+
+
+def why(damage):
+    """' (reason)' for a rebuild the user would not expect, else ''."""
+    return f" ({damage})" if damage.startswith("damaged") else ""
+
+
+def damaged(name, target, digest):
     """Why ``target`` must be (re)built, or None when it is sound: built from
     the current inputs (stamp line 1), the very file recorded at build time
     (stamp line 2: its sha256) and an FMU that opens with a modelDescription
     of the model ``name``."""
+    stamp = _stamp(target)
     if not target.exists() or not stamp.exists():
         return "not built"
     lines = stamp.read_text().split()
@@ -115,29 +129,3 @@ def damaged(name, target, stamp, digest):
 def ensure(names, build_dir=None):
     """Paths of the named FMUs, building any that are missing or stale."""
     return {n: build(n, build_dir=build_dir)[0] for n in names}
-
-
-def add_arguments(p):
-    """The build command line, shared by ``cosim build`` and ``python build_fmus.py``."""
-    p.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available())})")
-    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
-
-
-def build_all(args):
-    """Build what ``args`` (of add_arguments) names; one line per FMU."""
-    for name in args.names or available():
-        path, rebuilt = build(name, force=args.force, build_dir=args.out)
-        print(f"{'built' if rebuilt else 'up to date'}: {path}")
-
-
-def main(argv=None):
-    import argparse
-    ap = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
-    add_arguments(ap)
-    try:
-        build_all(ap.parse_args(argv))
-    except BuildError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    return 0

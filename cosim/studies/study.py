@@ -245,6 +245,8 @@ def dask_client(workers=None, scheduler=None):
             yield client
         return
     n = workers or default_workers()
+    if n < 1:
+        raise UsageError(f"--workers must be >= 1, got {n}")
     with local_cluster(n) as cluster, Client(cluster) as client:
         yield client
 

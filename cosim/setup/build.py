@@ -1,0 +1,43 @@
+"""Build every FMU in both flavours (only what changed; --force for all).
+
+The pythonfmu FMUs (cosim.setup.fmus) go to build/fmus/, their native C twins
+(cosim.setup.native_fmus) to build/fmus/native/. The command line of
+``cosim build`` and ``python build_fmus.py``."""
+
+import sys
+from pathlib import Path
+
+from . import native_fmus
+from .fmus import BUILD_DIR, BuildError, available, build
+
+
+def add_arguments(p):
+    """The build command line, shared by ``cosim build`` and ``python build_fmus.py``."""
+    p.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available())})")
+    p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
+
+
+def build_all(args):
+    """Build what ``args`` (of add_arguments) names, both flavours; one line per FMU."""
+    names = args.names or available()
+    for name in names:
+        path, rebuilt = build(name, force=args.force, build_dir=args.out)
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
+    toolchain = native_fmus.Toolchain()
+    for name in [n for n in names if n in native_fmus.available()]:
+        path, rebuilt = native_fmus.build(name, force=args.force, base=args.out,
+                                          toolchain=toolchain)
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(prog="build_fmus.py", description=__doc__.splitlines()[0])
+    add_arguments(ap)
+    try:
+        build_all(ap.parse_args(argv))
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    return 0
