@@ -34,6 +34,9 @@ def _zip_edit(src, dst, edit):
 def _files(d, fmu_paths):
     """The input files the cases name, in folder ``d``."""
     (d / "a_file").write_text("not a folder\n")
+    (d / "folder.toml").mkdir()
+    (d / "folder.ssp").mkdir()
+    (d / "binary.toml").write_bytes(bytes(range(128, 256)))
     texts = {
         "low_string.toml": BENCH.replace("low = 0.0164", 'low = "gear1"'),
         "parameters_5.toml": "stop_time = 1.0\nparameters = 5\n" + SQUARE,
@@ -45,6 +48,7 @@ def _files(d, fmu_paths):
         "escape_name.toml": 'name = "../../x"\nstop_time = 1.0\n' + SQUARE,
         "fast_period.toml": "stop_time = 25.0\n" + SQUARE.replace("1.0", "1e-12"),
         "stop_string.toml": 'stop_time = "long"\n' + SQUARE,
+        "no_reference.toml": "stop_time = 1.0\n",
         "bad_toml.toml": "stop_time = = 1\n",
         "fmu_5.toml": CONNECTIONS + "[components.plant]\nfmu = 5\n",
         "system_typo.toml": CONNECTIONS + '[components.plant]\nfmu = "ShiftActuatorPlant"\nfmux = 1\n',
@@ -129,6 +133,18 @@ CASES = [
                           "{d}/uncertainty_type.toml"], "spread must be a number, got a string"),
     ("validate-stop-inf", ["validate", "bench", "--stop-time", "inf"], "must be a finite number"),
     ("compare-stop-inf", ["compare", "bench", "--stop-time", "inf"], "must be a finite number"),
+    ("scenario-is-a-folder", ["run", "{d}/folder.toml"], "folder.toml: cannot be read (Is a directory)"),
+    ("system-is-a-folder", ["run", "bench", "--system", "{d}/folder.toml"], "cannot be read"),
+    ("scenario-binary", ["run", "{d}/binary.toml"], "invalid TOML"),
+    ("no-reference", ["run", "{d}/no_reference.toml"], "needs a [reference] table with type"),
+    ("seed-negative", ["montecarlo", "bench", "--samples", "1", "--seed", "-1"],
+     "--seed must be >= 0"),
+    ("export-to-folder", ["export-ssp", "{d}/folder.ssp"], "is a folder"),
+    ("export-unwritable", ["export-ssp", "/proc/cosim-nope/x.ssp"], "cannot write"),
+    ("export-fast-period", ["export-ssp", "{d}/fast.ssp", "--scenario", "{d}/fast_period.toml"],
+     "shorter than two steps"),
+    ("build-unwritable", ["build", "ReferenceSource", "--out", "/proc/cosim-nope"],
+     "cannot create the build folder"),
 ]
 
 

@@ -25,6 +25,8 @@ def add_parser(sub):
 def run(args):
     if args.samples < 1:
         raise UsageError(f"--samples must be >= 1, got {args.samples}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
     scen = scenario_mod.load(args.scenario)
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)

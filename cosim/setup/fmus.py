@@ -49,6 +49,15 @@ def _inputs_hash(name):
     return digest.hexdigest()
 
 
+def make_dir(folder):
+    """Create the build folder, or BuildError saying why it cannot be."""
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"cannot create the build folder {folder} ({exc.strerror or exc})") \
+            from None
+
+
 def fmu_path(name, build_dir=None):
     return Path(build_dir or BUILD_DIR) / f"{name}.fmu"
 
@@ -58,7 +67,7 @@ def build(name, force=False, build_dir=None, quiet=False):
     if name not in available():
         raise BuildError(f"no FMU source named {name!r} (have: {', '.join(available())})")
     out_dir = Path(build_dir or BUILD_DIR)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(out_dir)
     target = fmu_path(name, out_dir)
     digest = _inputs_hash(name)
     damage = "forced" if force else damaged(name, target, digest)

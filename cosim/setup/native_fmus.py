@@ -30,7 +30,7 @@ from xml.etree.ElementTree import ElementTree, indent
 from shiftact import model_description
 
 from . import fmu_docs, native_header
-from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, why, write_stamp
+from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 
 NATIVE = SOURCES / "native"
 GLUE = "fmi2_glue.c"
@@ -205,7 +205,7 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
     damage = "forced" if force else damaged(name, target, digest)
     if damage is None:
         return target, False
-    target.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(target.parent)
     if not quiet:
         print(f"building native/{target.name}{why(damage)} ...", file=sys.stderr, flush=True)
         if tc.notice:

@@ -41,9 +41,12 @@ def _signal_schema(cls):
 
 def _build(table, registry, section, source):
     name = table.get("type")
+    if name is None:
+        raise ScenarioError(f"{source}: needs a [{section}] table with type = one of "
+                            f"{sorted(registry)}")
     if name not in registry:
         raise ScenarioError(f"{source}: [{section}] type must be one of {sorted(registry)}, "
-                            f"got {name!r}{nearest(name, registry) if name else ''}")
+                            f"got {name!r}{nearest(str(name), registry)}")
     check(table, _signal_schema(registry[name]), source, ScenarioError, section)
     try:
         return registry[name](**{k: v for k, v in table.items() if k != "type"})
@@ -114,8 +117,10 @@ def read_toml(path, error, what):
         return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise error(f"{what} file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: invalid TOML ({exc})") from None
+    except OSError as exc:
+        raise error(f"{what} file {path}: cannot be read ({exc.strerror or exc})") from None
 
 
 def load(name_or_path):

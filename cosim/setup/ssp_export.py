@@ -114,11 +114,18 @@ def export(out_path, scenario, controller="ftac", system_file=None):
     mds = {n: load(p)[0] for n, p in paths.items()}
     root = build_ssd(system, exp.scenario, exp.parameters, mds)
     ET.indent(root)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
+    if out_path.is_dir():
+        raise SspError(f"{out_path} is a folder; give the .ssp file to write")
     tmp = out_path.with_name(out_path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-        for name, path in paths.items():
-            zf.write(path, f"resources/{name}.fmu")
-    tmp.replace(out_path)
+    try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+            for name, path in paths.items():
+                zf.write(path, f"resources/{name}.fmu")
+        tmp.replace(out_path)
+    except OSError as exc:
+        if tmp.parent.is_dir():
+            tmp.unlink(missing_ok=True)
+        raise SspError(f"cannot write {out_path} ({exc.strerror or exc})") from None
     return names
