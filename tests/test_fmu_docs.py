@@ -1,6 +1,7 @@
 """documentation/index.html in every FMU agrees with its modelDescription.xml
 and has every section the issue asks for."""
 
+import math
 import sys
 import zipfile
 from html.parser import HTMLParser
@@ -66,8 +67,15 @@ def test_interface_table_matches_model_description(page):
         assert (causality, unit, int(vr), description) == (
             v.causality, v.unit, v.valueReference, v.description)
         assert _num(default) == (None if v.start is None else float(v.start))
-        lo, hi = (s.strip() for s in rng[1:-1].split(","))
-        assert (_num(lo), _num(hi)) == (
+        # The page shows the enforced range with its exclusive bounds as such, e.g.
+        # (0.0, inf); taken inclusive (the nearest double inside an exclusive
+        # bound) it is the modelDescription's min/max (shiftact.interface.Var.closed).
+        lo, hi = (_num(s.strip()) for s in rng[1:-1].split(","))
+        if lo is not None and rng[0] == "(":
+            lo = math.nextafter(lo, math.inf)
+        if hi is not None and rng[-1] == ")":
+            hi = math.nextafter(hi, -math.inf)
+        assert (lo, hi) == (
             None if v.min is None else float(v.min), None if v.max is None else float(v.max))
 
 

@@ -9,6 +9,7 @@ and the caller decides when to raise (``interrupts.check()``).
 """
 
 import math
+import os
 from pathlib import Path
 
 from ..engine import interrupts
@@ -56,7 +57,7 @@ def check_out_dir(out_dir):
         raise UsageError(f"--out {out_dir}: exists and is not a folder")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / f".cosim-write-test-{id(out_dir)}"
+        probe = out_dir / f".cosim-write-test-{os.getpid()}"
         probe.write_text("")
         probe.unlink()
     except OSError as exc:

@@ -7,7 +7,8 @@ run is in ``deferred()``, a signal only records its number; the master's loop
 reads ``PENDING.signum`` after every step and stops there, and the caller
 writes the trace and calls ``check()``, which raises ``Interrupted``. Outside
 ``deferred()`` (Python-only work: a solve_ivp reference, a study's collection
-loop) the handler raises ``Interrupted`` at once.
+loop) the handler raises ``Interrupted`` at once, and records the signal all
+the same, for the rare places where Python swallows an exception.
 
 ``install()`` is for the command line (cosim.cli); a library user keeps
 Python's own handlers, and the loop's check is then always false.
@@ -46,10 +47,11 @@ def reason(signum):
 
 
 def _handler(signum, frame):
-    if PENDING.depth:
-        PENDING.signum = PENDING.signum or signum
-        return
-    raise Interrupted(signum)
+    # Recorded in any case: where Python ignores an exception (a weakref
+    # callback, a __del__), the loop's check or check() still sees it.
+    PENDING.signum = PENDING.signum or signum
+    if not PENDING.depth:
+        raise Interrupted(signum)
 
 
 @contextmanager
