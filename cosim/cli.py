@@ -7,7 +7,7 @@ import os
 import sys
 
 from .commands import COMMANDS, module_name
-from .engine.interrupts import Interrupted, installed
+from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
 
 
@@ -35,12 +35,16 @@ def _main(argv):
     # --debug is the only option before the command, so the first other word names it
     chosen = next((a for a in argv if not a.startswith("-")), None)
     modules = {}
-    for name, summary in COMMANDS.items():
-        if name == chosen:
-            modules[name] = importlib.import_module(module_name(name))
-            modules[name].add_parser(sub)
-        else:
-            sub.add_parser(name, help=summary)
+    # A signal while the command's modules import waits for them: an exception
+    # raised inside a C extension's initialisation becomes an ImportError.
+    with deferred():
+        for name, summary in COMMANDS.items():
+            if name == chosen:
+                modules[name] = importlib.import_module(module_name(name))
+                modules[name].add_parser(sub)
+            else:
+                sub.add_parser(name, help=summary)
+    check()
     args = ap.parse_args(argv)
     try:
         return modules[args.command].run(args) or 0

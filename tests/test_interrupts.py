@@ -24,12 +24,29 @@ from cosim.setup import scenario as scenario_mod
 
 COSIM = [sys.executable, "-m", "cosim"]
 REPEATS = 20          # per signal
+EARLY = 4             # of which sent at a random time from the start
 PARALLEL = 4
 
 
-def _interrupt(argv, delay, signum, cwd=None):
+def _catches_sigterm(pid):
+    """True once the process has a SIGTERM handler: cosim's (cosim.cli) are in.
+    Before that a signal meets the interpreter's defaults, which are not ours."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            mask = next(line for line in fh if line.startswith("SigCgt:")).split()[1]
+    except (OSError, StopIteration):
+        return True   # gone already
+    return bool(int(mask, 16) >> (signal.SIGTERM - 1) & 1)
+
+
+def _interrupt(argv, delay, signum, cwd=None, started=None):
+    """Run cosim with argv; ``delay`` s after its handlers are in (or after the
+    path pattern ``started`` appears) send ``signum``; (exit code, stdout, stderr)."""
     proc = subprocess.Popen([*COSIM, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=cwd)
+    _wait_for(lambda: _catches_sigterm(proc.pid))
+    if started is not None:
+        _wait_for(lambda: any(started.parent.glob(started.name)) or proc.poll() is not None)
     time.sleep(delay)
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
@@ -60,18 +77,23 @@ def _check_run(out_dir, signum, rc, err):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_run_interrupted_at_random_times_leaves_a_complete_trace(tmp_path, fmu_paths, signum):
+    """Most signals come a random 0-1.5 s after the run began writing its trace
+    (its temporary CSV appeared); EARLY of them a random 0-1 s after the
+    handlers are in, which may be while the modules import or the run is
+    prepared."""
     rng = random.Random(signum)
-    delays = [rng.uniform(0.3, 1.6) for _ in range(REPEATS)]
+    delays = [rng.uniform(0.0, 1.0 if i < EARLY else 1.5) for i in range(REPEATS)]
 
     def one(i):
         out = tmp_path / f"run{i}"
+        early = i < EARLY
         rc, _, err = _interrupt(["run", "bench", "--stop-time", "1000", "--quiet", "--out",
-                                 str(out)], delays[i], signum)
-        return _check_run(out, signum, rc, err)
+                                 str(out)], delays[i], signum,
+                                started=None if early else out / ".bench.csv.tmp-*")
+        return _check_run(out, signum, rc, err) or early
 
     with ThreadPoolExecutor(PARALLEL) as pool:
-        traces = list(pool.map(one, range(REPEATS)))
-    assert sum(traces) >= REPEATS // 2, "too few signals landed in the stepping loop"
+        assert all(pool.map(one, range(REPEATS))), "a signal in the loop left no trace"
 
 
 @pytest.mark.parametrize("command, signum", [
