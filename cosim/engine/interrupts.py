@@ -70,6 +70,22 @@ def installed():
 
 
 @contextmanager
+def sigint_ignored_by_children():
+    """SIGINT ignored while child processes start: an ignored signal stays
+    ignored through fork and exec (Python installs no handler over it), so the
+    children never see a terminal's Ctrl-C. The price: a SIGINT to this
+    process in that moment is lost too (SIGTERM is not)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
 def deferred():
     """Signals only set PENDING.signum inside this block."""
     PENDING.depth += 1

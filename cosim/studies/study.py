@@ -254,13 +254,19 @@ def dask_client(workers=None, scheduler=None):
 def local_cluster(n_workers):
     """A LocalCluster of single-threaded worker processes (FMU instances are not
     shared between threads) that listens on loopback TCP only: no dashboard, and
-    the scheduler's HTTP endpoint on a free loopback port."""
+    the scheduler's HTTP endpoint on a free loopback port.
+
+    The worker processes start with SIGINT ignored: a Ctrl-C at the terminal
+    reaches the whole process group, and it is this process that cancels the
+    study and closes the cluster (cosim.engine.interrupts), not each worker
+    with a traceback of its own (or a nanny that fails to start)."""
     from distributed import LocalCluster
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                        protocol="tcp", host="127.0.0.1", dashboard_address=None,
-                        scheduler_kwargs={"dashboard": False,
-                                          "dashboard_address": "127.0.0.1:0"},
-                        silence_logs=logging.ERROR)
+    with interrupts.sigint_ignored_by_children():
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            protocol="tcp", host="127.0.0.1", dashboard_address=None,
+                            scheduler_kwargs={"dashboard": False,
+                                              "dashboard_address": "127.0.0.1:0"},
+                            silence_logs=logging.ERROR)
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
