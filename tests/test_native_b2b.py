@@ -269,16 +269,40 @@ def law_branches(p, rows, delta):
 
 
 def random_pid(rng):
+    """Parameters and inputs of the PID: the error wanders in and out of the
+    proportional band u_max/Kp, Ti down to 1 ms winds the integral past the
+    limit so that the duty saturates on either side while the error pulls it back."""
     d = pid.INTERFACE.defaults()
-    p = {k: _scale(rng, d[k], 1.0) for k in ("Kp", "Ti", "N", "Tt")}
-    p["Td"] = 0.0 if rng.random() < 0.2 else _scale(rng, d["Td"], 1.0)
+    p = {k: _scale(rng, d[k], 1.0) for k in ("Kp", "N")}
+    p["Ti"] = float(10 ** rng.uniform(-3, 0))
+    p["Td"] = 0.0 if rng.random() < 0.2 else _scale(rng, d["Td"], 1.5)
     p["u_max"] = 1.0 if rng.random() < 0.3 else float(rng.uniform(0.2, 1.0))
     n = RANDOM_STEPS
+    band = p["u_max"] / p["Kp"]
     xd = _piecewise(rng, n, lambda: float(rng.uniform(0.0, 0.05)))
-    x = np.cumsum(rng.normal(0, 2e-4, n)) + 0.02
+    off = _piecewise(rng, n, lambda: float(rng.choice([-1.0, 1.0]) * band
+                                           * 10 ** rng.uniform(-2, 0.5)))
+    x = np.asarray(xd) + np.asarray(off) + np.cumsum(rng.normal(0, 0.02 * band, n))
     inputs = [(xd[k], 0.0, 0.0, float(x[k]), float(rng.normal()), float(rng.normal()))
               for k in range(n)]
     return p, inputs, _steps(rng)
+
+
+def pid_branches(p, rows, inputs):
+    """Counts of the rows of each branch of the PID law: duty saturated high and
+    low, integral held (outside the band, or pushing into the limit), integrating
+    while saturated (pulled back), and the derivative filter fed a moving x."""
+    u, z1, ui = rows[1:, 0], rows[1:, 1], rows[1:, 2]
+    integrating = ui != rows[:-1, 2]
+    x = np.array([row[3] for row in inputs[:len(u)]])
+    moving = np.concatenate([[False], np.diff(x) != 0])
+    return {"u = u_max": int(np.sum(u == p["u_max"])), "u = -u_max": int(np.sum(u == -p["u_max"])),
+            "held outside the band": int(np.sum(~integrating & (np.abs(p["Kp"] * z1)
+                                                                >= p["u_max"]))),
+            "held at the limit": int(np.sum(~integrating & (np.abs(u) == p["u_max"])
+                                            & (np.abs(p["Kp"] * z1) < p["u_max"]))),
+            "integrating at the limit": int(np.sum(integrating & (np.abs(u) == p["u_max"]))),
+            "derivative filter": int(np.sum(moving & (p["Td"] > 0) & (np.abs(u) < p["u_max"])))}
 
 
 def random_reference(rng):
@@ -327,13 +351,13 @@ def test_random_law_sequences(cores, name):
 
 
 def test_random_pid_sequences(cores):
-    saturated = 0
+    reached = {}
     for seed in SEEDS:
         p, inputs, hs = random_pid(np.random.default_rng(seed))
         rows, err = back_to_back(cores, "PIDController", p, inputs, hs, label=f"seed {seed}")
         assert err is None, f"seed {seed}: {err}"
-        saturated += int(np.sum(np.abs(rows[1:, 0]) == p["u_max"]))
-    assert saturated > 50
+        _accumulate(reached, pid_branches(p, rows, inputs))
+    assert min(reached.values()) > 50, reached
 
 
 def test_random_reference_sequences(cores):

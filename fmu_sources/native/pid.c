@@ -1,12 +1,13 @@
 /* PIDController: the C twin of shiftact/pid.py's PIDLaw (its docstring explains
  * the law). Every expression follows the Python one operation by operation. */
+#include <math.h>
 #include <stdio.h>
 
 #include "model.h"
 #include "pyfloat.h"
 
 struct ModelData {
-    double Kp, Ti, Td, N, Tt, u_max;
+    double Kp, Ti, Td, N, u_max;
     /* state */
     double i, d, y_prev;
     int have_y_prev;   /* y_prev is not None */
@@ -29,7 +30,6 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->Ti = v[VR_Ti];
     m->Td = v[VR_Td];
     m->N = v[VR_N];
-    m->Tt = v[VR_Tt];
     m->u_max = v[VR_u_max];
     m->i = 0.0;
     m->d = 0.0;
@@ -47,7 +47,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
 {
     double kp = m->Kp, td = m->Td, nn = m->N, xd = v[VR_x_ref], x = v[VR_x];
-    double e = xd - x, y_prev = m->have_y_prev ? m->y_prev : x, den, vv, u, lo;
+    double e = xd - x, y_prev = m->have_y_prev ? m->y_prev : x, den, pe, vv, u, lo;
     (void)t;
     den = td + nn * h;
     if (den == 0.0) {   /* Td = 0 and N h underflowing: Python raises */
@@ -55,13 +55,16 @@ int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
         return 1;
     }
     m->d = (td * m->d - kp * td * nn * (x - y_prev)) / den;
-    vv = kp * e + m->i + m->d;
+    pe = kp * e;
+    vv = pe + m->i + m->d;
     /* max(-u_max, min(u_max, v)): min keeps u_max unless v < u_max, max keeps
      * -u_max unless the other is greater */
     u = vv < m->u_max ? vv : m->u_max;
     lo = -m->u_max;
     u = u > lo ? u : lo;
-    m->i += h * (kp / m->Ti * e + (u - vv) / m->Tt);
+    /* conditional integration: abs(pe) < u_max and (u == v or e * v < 0.0) */
+    if (fabs(pe) < m->u_max && (u == vv || e * vv < 0.0))
+        m->i += h * (kp / m->Ti * e);
     m->y_prev = x;
     m->have_y_prev = 1;
     v[VR_u] = u;

@@ -1,21 +1,34 @@
 """PID position controller: the industrial baseline for the FTAC comparison.
 
-    u = sat(Kp e + I + D),  e = x_ref - x
+    u = sat(v),  v = Kp e + I + D,  e = x_ref - x
     D: derivative of -x (no kick on reference steps) through a first-order
        filter Td/N, discretised backward-Euler (stable for every h)
-    I: Kp/Ti * integral of e, with back-calculation anti-windup
-       dI/dt = Kp/Ti e + (u - v)/Tt  (v: the unsaturated sum; Astrom & Hagglund)
+    I: Kp/Ti * integral of e (forward Euler), by conditional integration:
+       I is held while |Kp e| >= u_max (outside the proportional band, where
+       the proportional part alone asks for the whole duty), and while the duty
+       is saturated with e pushing it further into the limit (e v > 0); it
+       integrates otherwise.
+
+Conditional integration, not back-calculation: back-calculation tracks
+I -> u_max - Kp e - D while saturated, so at high Kp a 30 mm shift drives I to
+about -3 duty and the shift then creeps in (0.46 s at Kp 300/m, Td 15 ms); held, I keeps the
+value that balances the load (what it is for) through a saturated shift.
+No setpoint weighting: x_ref is an absolute position, so P = Kp (b x_ref - x)
+with b < 1 would leave (1 - b) Kp x_ref (2.8 duty at b = 0.8, Kp = 300/m,
+46.6 mm) for the integral to build at every shift.
 
 Default gains come from ``tune`` applied to the nominal linear model
 X/U = b / (s (s^2 - a2 s - a1)) of ``ftac.nominal_model`` (plant defaults),
 with half a sample of delay for the zero-order hold: crossover at
 ``sqrt(-a1) / 3`` (a third of the natural frequency of the motor's electro-
-mechanical pole pair) with 60 deg phase margin, the integral corner 1/Ti a
-fifth of the crossover (Ti = 5/wc: costs ~11 deg at wc), N = 10 and
-Tt = sqrt(Ti Td). The targets are fixed from the linear model, not fitted to
-the scenarios. The loop is type 2 (the plant integrates the velocity, the PID
-the error), so a reference step overshoots even in the linear model (~20 %);
-that is the price of integral action against friction and load forces.
+mechanical pole pair) with 60 deg phase margin, N = 10, and the integral
+corner 1/Ti a twentieth of the crossover (Ti = 20/wc). The loop is type 2 (the
+plant integrates the velocity, the PID the error), so the integral winds while
+the loop approaches the target unsaturated; with the integral held outside the
+proportional band, Ti = 20/wc is the corner at which a 30 mm bench shift stays
+within 0.5 mm of overshoot (0.45 mm; Ti = 5/wc: 1.1 mm). That ratio is chosen
+on the bench with the plant defaults; crossover, margin and Td come from the
+linear model. The integral still removes a 100 N load offset within a hold.
 
 Standard library only: this module ships inside the FMU's resources.
 """
@@ -30,7 +43,7 @@ from .plant import INTERFACE as PLANT
 
 TUNE_SAMPLE = 1e-3   # s, the communication step the defaults are tuned for
 TUNE_PM = math.radians(60.0)
-TUNE_TI_WC = 5.0     # Ti * wc: integral corner a fifth of the crossover
+TUNE_TI_WC = 20.0    # Ti * wc: integral corner a twentieth of the crossover
 TUNE_N = 10.0        # derivative filter: time constant Td / N
 
 
@@ -80,8 +93,8 @@ _WC, (_KP, _TI, _TD) = default_tuning()
 
 INTERFACE = Interface("PIDController", (
     "PID position controller for the AMT shift actuator: filtered derivative on the "
-    "measurement, back-calculation anti-windup, duty limit (sampled; one output per "
-    "communication step)."),
+    "measurement, conditional integration (anti-windup), duty limit (sampled; one output "
+    "per communication step)."),
     [ftac.INTERFACE.by_name[n] for n in INPUTS] + [
         Var("u", OUTPUT, unit="1", description="Duty cycle command, saturated to [-u_max, u_max]"),
         Var("z1", OUTPUT, unit="m", description="Position error x - x_ref"),
@@ -92,18 +105,16 @@ INTERFACE = Interface("PIDController", (
         Var("Td", PARAMETER, _TD, "s", "Derivative time", lo=0.0),
         Var("N", PARAMETER, TUNE_N, "1", "Derivative filter ratio (filter time constant Td/N)",
             lo=0.0, lo_open=True),
-        Var("Tt", PARAMETER, math.sqrt(_TI * _TD), "s", "Anti-windup tracking time",
-            lo=0.0, lo_open=True),
         Var("u_max", PARAMETER, 1.0, "1", "Duty limit", lo=0.0, hi=1.0, lo_open=True),
     ])
 
 # Gains `cosim tune` searches: name -> (low, high, scale). Log scales over the
-# decades around the linear-model defaults (Kp ~ 96/m, Ti ~ 0.18 s, Td ~ 9 ms):
+# decades around the linear-model defaults (Kp ~ 97/m, Ti ~ 0.72 s, Td ~ 4 ms):
 # Kp from 10/m (a 30 mm shift asks 0.3 duty) to 3000/m (full duty within 0.33 mm
 # of the target); Ti from 10 ms (integral as fast as the loop) to 10 s (next to
 # no integral action within a 5 s hold); Td from 0.5 ms (half a sample: no
-# derivative) to 100 ms (past the mechanical time constants). N and Tt stay at
-# the preset's values.
+# derivative) to 100 ms (past the mechanical time constants). N stays at the
+# preset's value.
 TUNABLE = {
     "Kp": (10.0, 3000.0, "log"), "Ti": (0.01, 10.0, "log"), "Td": (5e-4, 0.1, "log"),
 }
@@ -118,13 +129,15 @@ class PIDLaw:
 
     def step(self, xd, x, h):
         p = self.params
-        kp, td, n = p["Kp"], p["Td"], p["N"]
+        kp, td, n, u_max = p["Kp"], p["Td"], p["N"], p["u_max"]
         e = xd - x
         y_prev = x if self.y_prev is None else self.y_prev
         self.d = (td * self.d - kp * td * n * (x - y_prev)) / (td + n * h)
-        v = kp * e + self.i + self.d
-        u = max(-p["u_max"], min(p["u_max"], v))
-        self.i += h * (kp / p["Ti"] * e + (u - v) / p["Tt"])
+        pe = kp * e
+        v = pe + self.i + self.d
+        u = max(-u_max, min(u_max, v))
+        if abs(pe) < u_max and (u == v or e * v < 0.0):   # conditional integration
+            self.i += h * (kp / p["Ti"] * e)
         self.y_prev = x
         self.out = {"u": u, "z1": -e, "u_i": self.i}
         return u
