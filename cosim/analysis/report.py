@@ -386,8 +386,9 @@ lower k2 = k3 to 200 and switch off the finite-time leakage k4..k7 (at 1000 it p
 estimates to their priors). The paper's continuous-time simulation cannot show this.</li>
 <li><b>PID</b> (<code>pid</code>, FMU PIDController): tuned on the nominal linear model
 b/(s(s^2 - a2 s - a1)) plus half a sample of hold delay: crossover sqrt(-a1)/3, 60 deg
-phase margin, integral corner at a fifth of the crossover, derivative on the measurement
-with filter Td/10, back-calculation anti-windup. It feeds back position only (the adaptive
+phase margin, integral corner at a twentieth of the crossover, derivative on the measurement
+with filter Td/10, conditional integration (the integral is held outside the proportional
+band and while it would push the duty further into its limit). It feeds back position only (the adaptive
 controllers also use the measured velocity and acceleration, which are ideal here: no
 sensor noise is modelled, which flatters them). The loop is type 2, so steps overshoot.</li>
 <li><b>Disturbance</b>: the paper gives no amplitude; our square scenario applies a 100 N
