@@ -23,3 +23,5 @@ def libcosim_clock(monkeypatch):
         return do_step(self, t0, t1 - t0)
 
     monkeypatch.setattr(fmu_instance.FmuInstance, "do_step", on_ns_clock)
+    # the master's fused per-step path calls the library directly: use the plain one
+    monkeypatch.setattr(fmu_instance.FmuInstance, "stepper", fmu_instance.Component.stepper)

@@ -65,13 +65,10 @@ def run_master(setup, instrument=False):
     sim = setup.simulation()
     fmi = {"fmi": 0.0}
     try:
-        if instrument:  # every FMU call: doStep and each port's get/set
-            for comp, iport, _, oport, _ in sim.stages:
+        if instrument:  # every FMU call: the raw doStep, getReal and setReal
+            for comp, _, _, _, _ in sim.stages:
                 if comp.guid is not None:
-                    _timed(comp, ["do_step"], fmi, "fmi")
-                    _timed(oport, ["get"], fmi, "fmi")
-                    if iport:
-                        _timed(iport, ["set"], fmi, "fmi")
+                    _timed(comp, ["_doStep", "_getReal", "_setReal"], fmi, "fmi")
         rec = Recorder(sim.columns, None, keep=True)
         res = sim.run(setup.stop_time, setup.step, [rec])
         if res.status != "ok":

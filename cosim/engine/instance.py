@@ -124,6 +124,19 @@ class Component:
     def start_values(self, causality="parameter"):
         return start_values(self.md, causality)
 
+    def stepper(self, iport, gather, oport, h):
+        """advance(values, t) -> outputs, the master's one call per component and
+        step: set ``iport`` (None: no inputs) to ``gather(values)``, step from t
+        by h, get ``oport``. Subclasses fuse the three."""
+        set_in, do_step, get = iport.set if iport else None, self.do_step, oport.get
+
+        def advance(values, t):
+            if set_in:
+                set_in(gather(values))
+            do_step(t, h)
+            return get()
+        return advance
+
 
 class FmuInstance(Component):
     """An instantiated FMU with name-based access and a log of its messages."""
@@ -218,6 +231,33 @@ class FmuInstance(Component):
     def port(self, names):
         """A fixed set of variables for fast repeated get/set."""
         return Port(self, [self.vr(n) for n in names])
+
+    def stepper(self, iport, gather, oport, h):
+        """Component.stepper as one closure over the raw calls (the master's
+        per-step path): three ctypes calls, a status check each, no method
+        lookups. Binds the calls when made, after initialize."""
+        comp, set_real, do_step, get_real = self._component, self._setReal, self._doStep, \
+            self._getReal
+        out_vrs, out_n, out_buf = oport.vrs, oport._n, oport.buf
+        in_vrs, in_n, in_buf = (iport.vrs, iport._n, iport.buf) if iport else (None, None, None)
+        check = self.check
+        T, H = ctypes.c_double(), ctypes.c_double(h)
+
+        def advance(values, t):
+            if in_buf is not None:
+                in_buf[:] = gather(values)
+                status = set_real(comp, in_vrs, in_n, in_buf)
+                if status > _WARNING:
+                    check("fmi2SetReal", "fmi2SetReal", status)
+            T.value = t
+            status = do_step(comp, T, H, 1)   # noSetFMUStatePriorToCurrentPoint = true
+            if status > _WARNING:
+                check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
+            status = get_real(comp, out_vrs, out_n, out_buf)
+            if status > _WARNING:
+                check("fmi2GetReal", "fmi2GetReal", status)
+            return out_buf[:]
+        return advance
 
     def do_step(self, t, h):
         self._t.value = t

@@ -140,10 +140,9 @@ class CoSimulation:
         vals = [0.0] * len(self.columns)
         for _, _, _, oport, base in self.stages:
             vals[base:base + oport.n] = oport.get()
-        # stages bound once: (set inputs, gather them, step, get outputs, output slots)
-        stages = [(iport.set if iport else None, _gather(idx) if idx else None, comp.do_step,
-                   oport.get, base, base + oport.n)
-                  for comp, iport, idx, oport, base in self.stages]
+        # stages bound once: (advance one step, output slots)
+        stages = [(comp.stepper(iport, _gather(idx) if idx else None, oport, step), base,
+                   base + oport.n) for comp, iport, idx, oport, base in self.stages]
         jacobi = self.algorithm == "jacobi"
         for obs in observers:
             obs.begin(start_time, step, n, vals)
@@ -152,14 +151,12 @@ class CoSimulation:
         done = 0
         t_loop, cpu_loop = time.perf_counter(), time.process_time()
         try:
+            t_next = start_time
             for k in range(n):
-                t = start_time + k * step
+                t = t_next                       # start_time + k * step
                 read = list(vals) if jacobi else vals
-                for set_in, gather, do_step, get_out, lo, hi in stages:
-                    if set_in:
-                        set_in(gather(read))
-                    do_step(t, step)
-                    vals[lo:hi] = get_out()
+                for advance, lo, hi in stages:
+                    vals[lo:hi] = advance(read, t)
                 t_next = start_time + (k + 1) * step
                 for f in observe:
                     f(t_next, vals)

@@ -47,8 +47,7 @@ class Recorder:
             return
         block = np.array(self._pending, dtype=float)
         if self._fh:
-            # repr-exact doubles: identical runs give byte-identical files
-            np.savetxt(self._fh, block, delimiter=",", fmt="%.17g")
+            write_rows(self._fh, block)
             self._fh.flush()
         if self.keep:
             self._kept.append(block)
@@ -66,6 +65,16 @@ class Recorder:
         self.flush()
         data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.columns)))
         return pd.DataFrame(data, columns=self.columns)
+
+
+def write_rows(fh, block):
+    """The rows of ``block`` (2-D floats) as CSV lines, each value as "%.17g"
+    (repr-exact: identical runs give byte-identical files; the text of
+    np.savetxt(fmt="%.17g")), formatted by one %-operation for the whole block:
+    per-row formatting cost more than a native FMU step."""
+    rows, cols = block.shape
+    line = ",".join(["%.17g"] * cols) + "\n"
+    fh.write((line * rows) % tuple(block.ravel().tolist()))
 
 
 def write_sidecar(path, result, **info):

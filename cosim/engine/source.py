@@ -47,6 +47,17 @@ class Source(Component):
     def do_step(self, t, h):
         self.values = self.signal(t + h)
 
+    def stepper(self, iport, gather, oport, h):
+        """Component.stepper without the port when it reads every output."""
+        if oport.get() is not self.values:
+            return super().stepper(iport, gather, oport, h)
+        signal = self.signal
+
+        def advance(values, t):
+            self.values = values = signal(t + h)
+            return values
+        return advance
+
     def close(self):
         pass
 
