@@ -1,11 +1,13 @@
 """Study throughput on a LocalCluster with 1 and with 2 (or --workers ...)
-worker processes, measured side by side on the same samples.
+worker processes, and with the Python and/or native FMUs (--fmus), measured
+side by side on the same samples.
 
     python benchmarks/study_throughput.py --samples 12 --stop-time 6.5
+    python benchmarks/study_throughput.py --fmus python native --workers 2
 
 Prints runs per second with the cluster start-up excluded (and shown apart),
-the speed-up against the first worker count, and checks that every worker
-count gives the same table.
+the speed-up against the first row, the native/Python ratio per worker
+count, and checks that every row gives the same table.
 """
 
 import argparse
@@ -20,13 +22,13 @@ from cosim.studies import sampling
 from cosim.studies.study import Study, execute, local_cluster, nominal_values
 
 
-def make_study(scenario, n, seed, stop_time, controller):
+def make_study(scenario, n, seed, stop_time, controller, flavour="python"):
     scen = scenario_mod.load(scenario)
     entries = sampling.load_uncertainty()
     dists, _ = sampling.resolve(entries, nominal_values(list(entries), scen, [controller]))
     return Study("montecarlo", scen, [controller], sampling.draw(dists, n, seed),
                  {"seed": seed, "distributions": [d.describe() for d in dists]},
-                 stop_time=stop_time)
+                 stop_time=stop_time, flavour=flavour)
 
 
 def main(argv=None):
@@ -37,10 +39,13 @@ def main(argv=None):
     ap.add_argument("--stop-time", type=float, default=6.5)
     ap.add_argument("--controller", default="ftac")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--fmus", nargs="+", default=["python"], choices=["python", "native"],
+                    help="FMU flavours to measure (default: python)")
     args = ap.parse_args(argv)
-    study = make_study(args.scenario, args.samples, args.seed, args.stop_time, args.controller)
     results, tables = [], []
-    for w in args.workers:
+    for flavour, w in [(f, w) for f in args.fmus for w in args.workers]:
+        study = make_study(args.scenario, args.samples, args.seed, args.stop_time,
+                           args.controller, flavour)
         t0 = time.perf_counter()
         with local_cluster(w) as cluster, Client(cluster) as client:
             startup = time.perf_counter() - t0
@@ -49,18 +54,24 @@ def main(argv=None):
                 table = execute(study, out, client=client, progress=False)
                 wall = time.perf_counter() - t1
         tables.append(table.drop(columns=["wall_time"]))
-        results.append((w, startup, wall, len(table) / wall, table["wall_time"].mean()))
-    base = results[0][3]
+        results.append((flavour, w, startup, wall, len(table) / wall,
+                         table["wall_time"].mean()))
+    base = results[0][4]
     print(f"{args.samples} samples of {args.scenario}, stop {args.stop_time:g} s, "
           f"controller {args.controller}")
-    print(f"{'workers':>7} {'start-up [s]':>12} {'study [s]':>9} {'runs/s':>7} "
+    print(f"{'FMUs':>6} {'workers':>7} {'start-up [s]':>12} {'study [s]':>9} {'runs/s':>7} "
           f"{'speed-up':>8} {'mean run [s]':>12}")
-    for w, startup, wall, rate, mean_run in results:
-        print(f"{w:7d} {startup:12.2f} {wall:9.2f} {rate:7.3f} {rate / base:8.2f} "
-              f"{mean_run:12.2f}")
+    for flavour, w, startup, wall, rate, mean_run in results:
+        print(f"{flavour:>6} {w:7d} {startup:12.2f} {wall:9.2f} {rate:7.3f} {rate / base:8.2f} "
+              f"{mean_run:12.3f}")
+    rate = {(f, w): r for f, w, _, _, r, _ in results}
+    for w in args.workers:
+        if ("python", w) in rate and ("native", w) in rate:
+            print(f"native/python runs per second, {w} worker(s): "
+                  f"{rate['native', w] / rate['python', w]:.1f}")
     for t in tables[1:]:
         pd.testing.assert_frame_equal(tables[0], t)
-    print("tables identical across worker counts: yes")
+    print("tables identical across rows (worker counts, flavours): yes")
 
 
 if __name__ == "__main__":

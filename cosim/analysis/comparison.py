@@ -26,8 +26,9 @@ class Run:
         return self.frame[name].to_numpy()
 
 
-def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
-    """cases: [(label, controller, {param: value})]; returns [Run] in order."""
+def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr, flavour=None):
+    """cases: [(label, controller, {param: value})]; returns [Run] in order.
+    ``flavour``: of the FMUs (cosim.setup.flavours)."""
     scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
     runs = []
     for label, controller, params in cases:
@@ -35,7 +36,7 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
             print(f"  {scen.name}: {label} ...", file=log, flush=True)
         result, frame, summary, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
                                            step=step, overrides={"controller": params}
-                                           if params else None)
+                                           if params else None, flavour=flavour)
         runs.append(Run(label, controller, scen, frame, result.parameters,
                         result.status if not result.reason else
                         f"{result.status}: {result.reason}", summary))

@@ -36,18 +36,21 @@ def _stop(scen, stop_time, cap=None):
     return stop if cap is None else min(stop, cap)
 
 
-def collect(stop_time=None, log=sys.stderr):
+def collect(stop_time=None, log=sys.stderr, flavour=None):
     runs = {}
     for name in SCENARIOS:
         scen = scenario_mod.load(name)
         runs[name] = comparison.run_cases(scen, comparison.controller_cases(),
-                                          stop_time=_stop(scen, stop_time), log=log)
+                                          stop_time=_stop(scen, stop_time), log=log,
+                                          flavour=flavour)
     sweep = scenario_mod.load(SWEEP_SCENARIO)
     stop = _stop(sweep, stop_time, SWEEP_STOP)
     beta = [comparison.run_cases(sweep, [(f"beta = {b:g}", ftac, {"beta": b}) for b in BETAS],
-                                 stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+                                 stop_time=stop, log=log, flavour=flavour)
+            for _, ftac, _ in PRESETS]
     s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
-                               stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+                               stop_time=stop, log=log, flavour=flavour)
+          for _, ftac, _ in PRESETS]
     return Data(runs, beta, s1, stop_time)
 
 
@@ -362,10 +365,10 @@ def render(data, figs, command, notes_html=""):
     return "\n".join(parts)
 
 
-def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr):
+def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr, flavour=None):
     """Run everything, write OUT/figures/*.png|svg and OUT/report.html; returns its path."""
     out_dir = Path(out_dir)
-    data = collect(stop_time, log=log)
+    data = collect(stop_time, log=log, flavour=flavour)
     figs = make_figures(data, out_dir / "figures")
     page = out_dir / "report.html"
     page.write_text(render(data, figs, command, NOTES))

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 from ..engine.master import ALGORITHMS
+from ..setup import flavours
 from ..setup.system import CONTROLLERS, controller_arg
 from ..studies import report as study_report, study as study_mod
 
@@ -20,6 +21,7 @@ def add_arguments(p):
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="fixed parameter override for every run (repeatable)")
     p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    flavours.add_argument(p)
     p.add_argument("--workers", type=int, default=None,
                    help=f"local worker processes (default: cores = {study_mod.default_workers()})")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from ..analysis import comparison, figures
-from ..setup import scenario as scenario_mod
+from ..setup import flavours, scenario as scenario_mod
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
          "saturated_fraction", "u_tv_per_s", "hold_at_limit_share")
@@ -18,6 +18,7 @@ def add_parser(sub):
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
+    flavours.add_argument(p)
 
 
 def write(runs, scen, out, stop):
@@ -44,7 +45,7 @@ def run(args):
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
-                                stop_time=args.stop_time, step=args.step)
+                                stop_time=args.stop_time, step=args.step, flavour=args.fmus)
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     out = args.out or f"results/compare-{scen.name}"

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from ..setup import scenario as scenario_mod, ssp_export
+from ..setup import flavours, scenario as scenario_mod, ssp_export
 from ..setup.system import CONTROLLERS, controller_arg
 
 
@@ -20,12 +20,16 @@ def add_parser(sub):
                    help="scenario name or .toml file for the reference, disturbance, parameters, "
                    "stop time and step (default: bench)")
     p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    flavours.add_argument(p, help="flavour of the FMUs packaged: python (default) or native "
+                          "(the C twins: any SSP/FMI host loads them without Python)")
 
 
 def run(args):
     scen = scenario_mod.load(args.scenario)
-    names = ssp_export.export(args.out, scen, controller=args.controller, system_file=args.system)
+    names = ssp_export.export(args.out, scen, controller=args.controller, system_file=args.system,
+                              flavour=args.fmus)
     size = Path(args.out).stat().st_size
     print(f"wrote {args.out} ({size / 1e6:.1f} MB): {', '.join(names)}; "
-          f"scenario {scen.name}, stop {scen.stop_time:g} s, step {scen.step:g} s")
+          f"{flavours.check(args.fmus)} FMUs; scenario {scen.name}, stop {scen.stop_time:g} s, "
+          f"step {scen.step:g} s")
     return 0

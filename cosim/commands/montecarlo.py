@@ -29,11 +29,12 @@ def run(args):
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)
     entries = sampling.load_uncertainty(args.uncertainty)
-    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides)
+    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides, args.fmus)
     dists, skipped = sampling.resolve(entries, nominal)
     design = {"seed": args.seed, "distributions": [d.describe() for d in dists]}
     study = Study("montecarlo", scen, controllers, sampling.draw(dists, args.samples, args.seed),
                   design, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                  system_file=args.system, overrides=overrides, skipped=skipped)
+                  system_file=args.system, overrides=overrides, skipped=skipped,
+                  flavour=args.fmus)
     return _study.execute_and_report(
         study, args, f"Monte Carlo: {scen.name}, {args.samples} samples, seed {args.seed}")

@@ -4,6 +4,7 @@ import shlex
 import sys
 
 from ..analysis import report
+from ..setup import flavours
 
 
 def add_parser(sub):
@@ -14,11 +15,12 @@ def add_parser(sub):
     p.add_argument("--stop-time", type=float, default=None,
                    help="cap every run at this many seconds (for quick checks; the claims "
                    "then cover less)")
+    flavours.add_argument(p)
 
 
 def run(args):
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
-        + (f" --out {shlex.quote(args.out)}")
-    page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr)
+        + (f" --fmus {args.fmus}" if args.fmus else "") + (f" --out {shlex.quote(args.out)}")
+    page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr, flavour=args.fmus)
     print(f"wrote {page}")
     return 0

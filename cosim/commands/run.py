@@ -7,7 +7,7 @@ from ..analysis.runs import run_scenario
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod
+from ..setup import flavours, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..setup.ssp import is_ssp
 from ..setup.system import CONTROLLERS, controller_arg
@@ -37,6 +37,7 @@ def add_parser(sub):
                    help="pace the run to the wall clock; overruns are counted and reported")
     p.add_argument("--rtf", type=float, default=None, metavar="R",
                    help="with --realtime: simulated seconds per wall-clock second (default: 1)")
+    flavours.add_argument(p)
 
 
 def print_summary(result, summary, files):
@@ -82,7 +83,8 @@ def run(args):
     result, _, summary, files = run_scenario(
         args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
-        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer)
+        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
+        flavour=args.fmus)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     if result.status != "ok":

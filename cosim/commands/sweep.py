@@ -24,13 +24,13 @@ def run(args):
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)
     grid = sampling.parse_grid(args.grid)
-    nominal = nominal_values(list(grid), scen, controllers, args.system, overrides)
+    nominal = nominal_values(list(grid), scen, controllers, args.system, overrides, args.fmus)
     missing = [n for n in grid if n not in nominal]
     if missing:
         raise UsageError(f"--grid {missing[0]}: scenario {scen.name} has no such field")
     study = Study("sweep", scen, controllers, sampling.factorial(grid), {"grid": grid},
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                  system_file=args.system, overrides=overrides)
+                  system_file=args.system, overrides=overrides, flavour=args.fmus)
     points = len(study.samples)
     return _study.execute_and_report(study, args, f"Sweep: {scen.name}, {points} points",
                                      best=10)

@@ -5,7 +5,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..setup import scenario as scenario_mod
+from ..setup import flavours, scenario as scenario_mod
 from ..errors import UsageError
 from ..setup.system import CONTROLLERS
 from ..studies import study as study_mod
@@ -46,6 +46,7 @@ def add_parser(sub):
     p.add_argument("--uncertainty", default=None, metavar="TOML",
                    help="plant variant distributions (default: cosim/uncertainty/default.toml)")
     p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
+    flavours.add_argument(p)
     p.add_argument("--name", default=None,
                    help="name of the preset written (default: CONTROLLER-tuned)")
     p.add_argument("--out", default=None,
@@ -93,13 +94,14 @@ def run(args):
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     objective_mod.check_scenario(scen, stop)
     variants, dists, skipped = objective_mod.draw_variants(
-        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system)
+        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system, args.fmus)
     out = Path(args.out or f"results/tune-{args.controller}-{scen.name}")
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
                 "scenario": scen.data, "stop_time": stop, "samples": args.samples,
                 "variants": [d.describe() for d in dists], "sensing": args.sensing,
                 "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
-                "system": str(Path(args.system).resolve()) if args.system else None}
+                "system": str(Path(args.system).resolve()) if args.system else None,
+                "fmus": flavours.check(args.fmus)}
     with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
                       seed=args.seed, batch=args.batch, settings=settings,
                       start=start if space.contains(start) else None, force=args.force) as tuner:
@@ -150,7 +152,7 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
         with study_mod.dask_client(args.workers, args.scheduler) as client:
             obj = objective_mod.CosimObjective(args.controller, scen, variants, out, client,
                                                stop_time=stop, system_file=args.system,
-                                               on_row=lambda row: bar.update())
+                                               on_row=lambda row: bar.update(), flavour=args.fmus)
             tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget, on_trial=on_trial)
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished trials and runs are kept in {out}: rerun the same "
@@ -177,7 +179,7 @@ def _report(args, tuner, records, scen, out, stop, interrupted=False):
     gains = {g: best[g] for g in tuner.space.names}
     record = {"scenario": scen.name, "stop_time": stop, "budget": args.budget,
               "trials": done, "seed": args.seed, "samples": args.samples, "batch": args.batch,
-              "sensing": args.sensing, "best_trial": best["trial"]}
+              "sensing": args.sensing, "fmus": flavours.check(args.fmus), "best_trial": best["trial"]}
     record.update({k: best[k] for k in (
         "settling_mean", "settling_max_ideal", "settling_mean_delay", "overshoot_max",
         "hold_at_limit_max", "steady_error_max")})
@@ -186,7 +188,7 @@ def _report(args, tuner, records, scen, out, stop, interrupted=False):
                str(args.batch), "--sensing", args.sensing, "--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
-                        ("--name", args.name)):
+                        ("--name", args.name), ("--fmus", args.fmus)):
         command += [flag, value] if value else []
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, args.controller, gains, record,

@@ -6,7 +6,7 @@ import time
 from ..analysis import reference
 from ..analysis.runs import run_scenario
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod, system as system_mod
+from ..setup import flavours, scenario as scenario_mod, system as system_mod
 from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
@@ -30,17 +30,18 @@ def add_parser(sub):
                    help="override a parameter in both (repeatable)")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL,
                    help=f"threshold on max |dx| in m (default {DEFAULT_TOL:g})")
+    flavours.add_argument(p)
 
 
 def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=None,
-             progress=None):
+             progress=None, flavour=None):
     """(stats {column: (max, rms)}, co-simulation RunResult, wall times (cosim, ref))."""
     scen = scenario_mod.load(scenario)
     say = progress or (lambda msg: None)
     say("co-simulation ...")
     t0 = time.perf_counter()
     result, frame, _, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
-                                       step=step, overrides=overrides)
+                                       step=step, overrides=overrides, flavour=flavour)
     t1 = time.perf_counter()
     if result.status != "ok":
         raise UsageError(f"the co-simulation did not finish: {result.status} ({result.reason})")
@@ -61,7 +62,8 @@ def run(args):
         print(msg, file=sys.stderr, flush=True)
 
     stats, result, (t_cosim, t_ref) = validate(
-        args.scenario, args.controller, args.stop_time, args.step, parse_set(args.set), say)
+        args.scenario, args.controller, args.stop_time, args.step, parse_set(args.set), say,
+        args.fmus)
     units = reference.units()
     print(f"{'signal':22s} {'max |d|':>11s} {'RMS d':>11s}  unit")
     for name, (mx, rms) in stats.items():

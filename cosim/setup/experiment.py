@@ -3,8 +3,8 @@ scenario and its source components, the system, the FMU files, every
 connection and the full parameter set (cosim.setup.parameters).
 
 ``prepare`` is the only way from user input (scenario, --controller,
---system, --set, --stop-time, --step, --algorithm) to something the master
-can run; every command that simulates goes through it.
+--system, --set, --stop-time, --step, --algorithm, --fmus) to something the
+master can run; every command that simulates goes through it.
 """
 
 from pathlib import Path
@@ -12,15 +12,16 @@ from pathlib import Path
 from ..engine import instance
 from ..engine.master import CoSimulation, steps_for
 from ..errors import UsageError
-from . import fmus, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
+from . import flavours, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
 
 
 class Experiment:
     """A checked run: ``components()`` instantiates, ``simulation()`` wires."""
 
     def __init__(self, scenario, system, fmu_paths, parameters, stop_time, step, algorithm,
-                 controller):
+                 controller, flavour):
         self.scenario, self.system, self.fmu_paths = scenario, system, fmu_paths
+        self.flavour = flavour             # of our FMUs: python, native, or "package" (.ssp)
         self.parameters = parameters       # FMU instance -> full parameter set
         self.stop_time, self.step, self.algorithm = stop_time, step, algorithm
         self.controller = controller
@@ -52,14 +53,16 @@ class Experiment:
                             self.algorithm, self.order())
 
 
-def resolve_fmus(system):
-    """FMU name -> file: a value ending in .fmu is a file (relative to the system
-    file's folder), used as it is; any other is one of ours, built if needed."""
-    names = sorted(set(system.components.values()))
-    ours = [n for n in names if not n.endswith(".fmu")]
-    paths = fmus.ensure(ours)
-    base = Path(system.source).parent
-    paths.update({n: base / n for n in names if n.endswith(".fmu")})
+def resolve_fmus(systems, flavour=flavours.DEFAULT):
+    """FMU name -> file for one system or several: a value ending in .fmu is a
+    file (relative to its system file's folder), used as it is; any other is one
+    of ours in that flavour (cosim.setup.flavours), built if needed."""
+    systems = systems if isinstance(systems, (list, tuple)) else [systems]
+    ours = {n for s in systems for n in s.components.values() if not n.endswith(".fmu")}
+    paths = flavours.ensure(ours, flavour)
+    for system in systems:
+        base = Path(system.source).parent
+        paths.update({n: base / n for n in system.components.values() if n.endswith(".fmu")})
     return paths
 
 
@@ -75,18 +78,23 @@ def check_connections(connections, descriptions, fmu_instances):
 
 
 def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_time=None,
-            step=None, algorithm="gauss-seidel", fmu_paths=None):
+            step=None, algorithm="gauss-seidel", fmu_paths=None, flavour=None):
     """The Experiment of a scenario (name, .toml, Scenario or .ssp package).
 
     ``system_file`` may be a TOML or an .ssp (its system and parameter values,
     with the scenario's signals, timing and parameters on top). With a package,
-    ``controller`` is not used: the package names its controller. ``fmu_paths``
-    ({FMU name: path}) skips the build check (study workers).
+    ``controller`` is not used: the package names its controller, and it
+    carries its FMUs, so ``flavour`` (python or native, default python) must
+    be None. ``fmu_paths`` ({FMU name: path} of that flavour) skips the build
+    check (study workers).
     """
     if ssp.is_ssp(scenario) and system_file:
         raise UsageError("an .ssp package is the whole experiment: give no --system with it")
     package_file = scenario if ssp.is_ssp(scenario) else system_file
     package = ssp.SspSystem(package_file) if ssp.is_ssp(package_file) else None
+    if package and flavour:
+        raise UsageError("--fmus does not apply to an .ssp package: it carries its own FMUs "
+                         "(cosim export-ssp --fmus native writes one with the native twins)")
     if isinstance(scenario, scenario_mod.Scenario):
         scen = scenario
     else:
@@ -94,11 +102,12 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
     if package:  # the package's FMUs and parameter values, no controller preset
         system, paths = package.system()
         first = package.component_parameters()
-        controller = None
+        controller, flavour = None, "package"
     else:
+        flavour = flavours.check(flavour or flavours.DEFAULT)
         system = system_mod.load(system_file, controller)
         first = params_mod.preset(system, controller)
-        paths = fmu_paths or resolve_fmus(system)
+        paths = fmu_paths or resolve_fmus(system, flavour)
     descriptions = {inst: comp.md for inst, comp in scen.components().items()}
     descriptions.update({inst: instance.load(paths[fmu])[0]
                          for inst, fmu in system.components.items()})
@@ -107,4 +116,4 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
     full = params_mod.full_set(given, descriptions, system.components)
     return Experiment(scen, system, paths, full,
                       scen.stop_time if stop_time is None else float(stop_time),
-                      scen.step if step is None else float(step), algorithm, controller)
+                      scen.step if step is None else float(step), algorithm, controller, flavour)

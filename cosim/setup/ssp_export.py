@@ -14,7 +14,7 @@ from xml.etree import ElementTree as ET
 from shiftact import reference as reference_mod
 
 from ..engine.instance import load
-from . import experiment as experiment_mod, fmus
+from . import experiment as experiment_mod, flavours
 from .ssp import NS, SOURCE_FMU, SOURCE_INSTANCE, SOURCE_OUTPUTS, SSD_NAME, SspError
 
 _UNIT_EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -101,14 +101,15 @@ def build_ssd(system, scenario, parameters, mds):
     return root
 
 
-def export(out_path, scenario, controller="ftac", system_file=None):
-    """Write ``out_path`` (.ssp) for the scenario and controller; returns the FMU names."""
+def export(out_path, scenario, controller="ftac", system_file=None, flavour=None):
+    """Write ``out_path`` (.ssp) for the scenario and controller, with our FMUs in
+    ``flavour`` (python or native, cosim.setup.flavours); returns the FMU names."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".ssp":
         raise SspError(f"output file must end in .ssp, got {out_path.name}")
-    exp = experiment_mod.prepare(scenario, controller, system_file)
+    exp = experiment_mod.prepare(scenario, controller, system_file, flavour=flavour)
     system = exp.system
-    found = dict(exp.fmu_paths, **fmus.ensure([SOURCE_FMU]))
+    found = dict(exp.fmu_paths, **flavours.ensure([SOURCE_FMU], exp.flavour))
     names = sorted(found)
     paths = {n: found[n] for n in names}
     mds = {n: load(p)[0] for n, p in paths.items()}

@@ -24,8 +24,8 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import UsageError
-from ..setup import fmus, system as system_mod
-from ..setup.experiment import prepare
+from ..setup import flavours, system as system_mod
+from ..setup.experiment import prepare, resolve_fmus
 from . import sampling
 
 RETRIES = 2
@@ -42,7 +42,7 @@ class Study:
 
     def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
                  step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
-                 skipped=()):
+                 skipped=(), flavour=flavours.DEFAULT):
         self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
         self.controllers = list(dict.fromkeys(controllers))
         self.skipped = list(skipped)
@@ -50,8 +50,8 @@ class Study:
             "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
             "step": scenario.step if step is None else float(step), "algorithm": algorithm,
             "system": str(Path(system_file).resolve()) if system_file else None,
-            "overrides": overrides or {}}
-        self.fmu_files = study_fmus(self.controllers, system_file)
+            "overrides": overrides or {}, "fmus": flavours.check(flavour)}
+        self.fmu_files = study_fmus(self.controllers, system_file, flavour)
 
     @property
     def parameters(self):
@@ -75,15 +75,14 @@ def _sha256(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def study_fmus(controllers, system_file=None):
-    """{FMU name: path} of every FMU any of the controllers' systems uses (built if stale)."""
-    names = set()
-    for c in controllers:
-        names |= set(system_mod.load(system_file, c).components.values())
-    return fmus.ensure(sorted(names))
+def study_fmus(controllers, system_file=None, flavour=flavours.DEFAULT):
+    """{FMU name: path} of every FMU any of the controllers' systems uses, in the
+    flavour (built if stale): what the workers receive."""
+    return resolve_fmus([system_mod.load(system_file, c) for c in controllers], flavour)
 
 
-def nominal_values(names, scenario, controllers, system_file=None, overrides=None):
+def nominal_values(names, scenario, controllers, system_file=None, overrides=None,
+                   flavour=flavours.DEFAULT):
     """Nominal value of each name that applies (scenario table field, else the
     run's parameter value: --set, scenario, controller preset, FMU start value).
 
@@ -92,7 +91,7 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
     """
     out = {}
     for c in controllers:
-        exp = prepare(scenario, c, system_file, overrides)
+        exp = prepare(scenario, c, system_file, overrides, flavour=flavour)
         components = exp.system.components
         for name in names:
             inst, param = name.split(".", 1)
@@ -123,6 +122,8 @@ class ResultStore:
         manifest = self.dir / "study.json"
         if manifest.exists():
             old = json.loads(manifest.read_text())
+            if isinstance(old.get("settings"), dict):   # a study from before --fmus
+                old["settings"].setdefault("fmus", flavours.DEFAULT)
             for key in identity:
                 if _canonical(old.get(key)) != _canonical(identity[key]):
                     raise UsageError(f"{self.dir} holds a different study ({key} differs); "

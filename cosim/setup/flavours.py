@@ -1,0 +1,40 @@
+"""The two flavours of every FMU of this project and the one way from FMU names
+to files: ``python`` (the pythonfmu FMUs of cosim.setup.fmus, the readable
+reference) and ``native`` (their C twins of cosim.setup.native_fmus,
+bit-identical, with no Python inside). Every command that runs FMUs takes
+``--fmus`` from ``add_argument``."""
+
+from ..errors import UsageError
+
+FLAVOURS = ("python", "native")
+DEFAULT = "python"
+
+
+def add_argument(p, default=None, choices=FLAVOURS, help=None):
+    """--fmus; None stands for the default, python (so that a command can tell
+    whether it was given, e.g. with an .ssp package, which carries its FMUs)."""
+    p.add_argument("--fmus", default=default, choices=choices, help=help or (
+        "flavour of our FMUs: python (pythonfmu, the readable reference; default) or "
+        "native (their bit-identical C twins, build/fmus/native)"))
+
+
+def check(flavour):
+    """The flavour, None meaning the default; UsageError for an unknown one."""
+    if flavour is None:
+        return DEFAULT
+    if flavour not in FLAVOURS:
+        raise UsageError(f"unknown FMU flavour {flavour!r} (have: {', '.join(FLAVOURS)})")
+    return flavour
+
+
+def ensure(names, flavour=DEFAULT):
+    """{name: path} of our FMUs of that flavour, building any that are missing or stale."""
+    from . import fmus, native_fmus
+    names = sorted(names)
+    if check(flavour) == "python":
+        return fmus.ensure(names)
+    unknown = [n for n in names if n not in native_fmus.available()]
+    if unknown:
+        raise fmus.BuildError(f"no FMU source named {unknown[0]!r} (have: "
+                              f"{', '.join(native_fmus.available())})")
+    return native_fmus.ensure(names) if names else {}
