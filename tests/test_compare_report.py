@@ -88,3 +88,15 @@ def test_claim_verdict_rules():
     assert v == "partly" and "beta = 0.85: 70 %" in why
     assert report._best_of(b, 1, [1, 2, 3], [1, 2, 3], [0, 0, 0], "beta")[0] == "not reproduced"
     assert report._smaller(1e-3, 2e-3, 0.03) and not report._smaller(1e-6, 2e-6, 0.03)
+
+
+def test_report_over_the_native_fmus_is_the_same_page(tmp_path):
+    pages = {}
+    for flavour in ("python", "native"):
+        out = tmp_path / flavour
+        assert cli.main(["report", "--stop-time", "0.3", "--fmus", flavour, "--out",
+                         str(out)]) == 0
+        pages[flavour] = (out / "report.html").read_text()
+    assert "cosim report --stop-time 0.3 --fmus native" in pages["native"]
+    same = {f: re.sub(r"<code>cosim report[^<]*</code>", "", p) for f, p in pages.items()}
+    assert same["native"] == same["python"]

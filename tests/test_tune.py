@@ -321,3 +321,24 @@ def test_cli_tune_bad_input(argv, message, capsys, tmp_path):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_tune_takes_the_fmus_flag(tmp_path, capsys, fmu_paths):
+    """One trial (the preset's gains) per flavour: the same metrics bit for bit,
+    the flavour in tune.json, in the preset's record and in its reproduce line."""
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    trials = {}
+    for flavour in ("python", "native"):
+        out = tmp_path / flavour
+        assert main(["tune", "ftac", str(scen), "--budget", "1", "--samples", "1", "--workers",
+                     "1", "--fmus", flavour, "--out", str(out), "--quiet"]) == 0
+        assert json.loads((out / "tune.json").read_text())["settings"]["fmus"] == flavour
+        text = (out / "ftac-tuned.toml").read_text()
+        assert tomllib.loads(text)["tuning"]["fmus"] == flavour
+        assert f"--fmus {flavour}" in text.split("Reproduce: ")[1].splitlines()[0]
+        trials[flavour] = pd.read_parquet(out / "trials.parquet").drop(
+            columns=["datetime_start", "datetime_complete", "duration"], errors="ignore")
+    metrics = [c for c in trials["python"] if c.startswith(("objective", "settling", "overshoot",
+                                                             "steady", "hold"))]
+    assert metrics and trials["native"][metrics].equals(trials["python"][metrics])
