@@ -7,16 +7,36 @@ import pytest
 from cosim import cli
 from cosim.analysis import bench
 
+NATIVE_KEYS = ("rtf_master_native", "rtf_lean_native", "rtf_libcosim_native", "rtf_c_native")
+
+
+def _short(capsys, *extra):
+    assert cli.main(["bench", "--short", "--json", *extra]) == 0
+    return json.loads(capsys.readouterr().out)
+
 
 def test_short_json(capsys):
-    assert cli.main(["bench", "--short", "--json"]) == 0
-    r = json.loads(capsys.readouterr().out)
-    for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master"):
+    r = _short(capsys)
+    for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master") + NATIVE_KEYS:
         assert r[key] > 0
     assert r["steps"] == round(bench.SHORT_STOP / r["step_s"])
-    # the parts of (a) add up to its total
-    parts = r["breakdown_us_per_step"]
-    total = parts.pop("total (CPU, median of (a))")
-    assert sum(parts.values()) == pytest.approx(total)
+    # the parts of (a) and of (d) add up to their totals
+    for key, total_name in (("breakdown_us_per_step", "total (CPU, median of (a))"),
+                            ("breakdown_native_us_per_step", "total (CPU, median of (d))")):
+        parts = r[key]
+        total = parts.pop(total_name)
+        assert sum(parts.values()) == pytest.approx(total)
+    # the native keys are CPU-time based
+    assert r["rtf_master_native"] == r["cpu_rtf_master_native"] == \
+        r["contenders"]["master_native"]["cpu_rtf"]
     # libcosim ran the same FMUs: at rest before the first shift, both hold x0 exactly
     assert r["libcosim_final_x_minus_master"] == 0.0
+    # every repetition checked (d), (e) and (g) against (a), bit for bit
+    assert r["targets"]["master native == lean == C loop (bit-identical)"]
+    assert r["targets"]["native traces == Python trace (bit-identical)"]
+
+
+def test_one_flavour_only(capsys):
+    r = _short(capsys, "--fmus", "native", "--no-libcosim")
+    assert r["fmus"] == "native" and "rtf_master" not in r and "rtf_libcosim_native" not in r
+    assert all(r[k] > 0 for k in NATIVE_KEYS if k != "rtf_libcosim_native")

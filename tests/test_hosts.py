@@ -13,8 +13,9 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 
 from cosim.setup import fmus, hosts
+from cosim.setup.paths import HOSTS
 
-HOST_SOURCE = os.path.join(os.path.dirname(__file__), "c_host", "host.c")
+HOST_SOURCE = str(HOSTS / "host.c")
 STOP, STEP = 1.0, 0.001
 # Start values that make every FMU do something within 1 s (any FMU with these
 # variable names is exercised; the others keep their defaults).
@@ -26,7 +27,7 @@ MARKER = "host test venv: no numpy"
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
     if shutil.which("gcc") is None:
-        pytest.skip("gcc not found: the C-host test needs gcc to compile tests/c_host/host.c")
+        pytest.skip("gcc not found: the C-host test needs gcc to compile fmu_sources/hosts/host.c")
     exe = tmp_path_factory.mktemp("c_host") / "host"
     subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), HOST_SOURCE,
                     "-ldl"], check=True)

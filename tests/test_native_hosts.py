@@ -52,7 +52,7 @@ def unzipped(tmp_path_factory):
 
 def _compile_linux(source, exe):
     if shutil.which("gcc") is None:
-        pytest.skip("gcc not found: the C-host tests compile tests/c_host/*.c with gcc")
+        pytest.skip("gcc not found: the C-host tests compile fmu_sources/hosts/*.c with gcc")
     subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), str(source),
                     "-ldl"], check=True)
     return exe
@@ -137,6 +137,20 @@ def test_c_loop_runs_the_bench_with_every_controller(linux_loops):
         # four shifts: the fork reaches gear 2 after 5 s and is back in gear 1 after 10 s
         assert abs(x[round(9.9 / STEP)] - 0.0466) < 1e-3, controller
         assert abs(x[round(14.9 / STEP)] - 0.0164) < 1e-3, controller
+
+
+def test_c_loop_gauss_seidel_gives_the_masters_trace_bit_for_bit(tmp_path):
+    """loop.c -g (the floor of cosim bench) over the native FMUs, the scenario's
+    signals from ReferenceSource: the master's whole 25 s bench trace."""
+    from cosim.analysis import bench, native_loops
+    from cosim.setup.experiment import prepare
+    setup = prepare("bench", flavour="native")
+    _, frame, _, _ = bench.run_master(setup)
+    argv, columns = native_loops.loop_arguments(setup)
+    _, rows = native_loops.run_loop(native_loops.build_loop(tmp_path), argv)
+    ours = rows[:, [columns.index(c) for c in frame.columns]]
+    assert ours.shape == (25001, len(frame.columns))
+    np.testing.assert_array_equal(ours, frame.to_numpy())
 
 
 def _wine():

@@ -7,15 +7,29 @@ machine load hits every contender alike:
 - (b) libcosim: OSP libcosim (libcosimpy) running the same FMUs and
                 connections at the same step (cosim.engine.libcosim);
 - (c) bare:     the same model code (shiftact) stepped directly in Python, no
-                FMI in between (cosim.analysis.oracle): the floor for Python FMUs.
+                FMI in between (cosim.analysis.oracle): the floor for Python FMUs;
+
+and over their native C twins (--fmus native; both flavours by default):
+
+- (d) master:   the same master over the native FMUs;
+- (e) lean:     a lean ctypes loop over them, the floor for a Python master
+                (cosim.analysis.native_loops);
+- (f) libcosim: libcosim over them;
+- (g) C loop:   fmu_sources/hosts/loop.c, compiled here, calling them directly:
+                the floor for this model;
+- (h) run:      ``cosim run bench --fmus native`` end to end in this process
+                (prepare, step, CSV + JSON, summary), against (d)'s stepping.
 
 Times exclude start-up (loading, instantiation, initialization). Each is
 measured as wall-clock time (what the targets are about) and as this process's
 CPU time, which a busy shared machine disturbs far less. The bare loop
 reproduces the master's Gauss-Seidel data flow exactly, so its trajectory is
-bit-identical to (a)'s, which is checked on every run.
+bit-identical to (a)'s, and (d), (e) and (g) give (a)'s whole trace bit for
+bit: both are checked on every repetition. The ``rtf_*_native`` keys of
+``--json`` are CPU-time based (``rtf_master``, ``rtf_libcosim`` and
+``rtf_bare`` stay wall-clock, as before; ``cpu_rtf_*`` has every contender).
 
-Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--json]``.
+Usage: ``cosim bench [--reps N] [--stop-time S] [--short] [--fmus F] [--json]``.
 """
 
 import importlib.util
@@ -24,7 +38,11 @@ import os
 import platform
 import statistics
 import sys
+import tempfile
 import time
+from pathlib import Path
+
+import numpy as np
 
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
@@ -32,8 +50,11 @@ from shiftact.plant import ActuatorPlant
 from ..engine import libcosim
 from ..engine.recording import Recorder
 from ..errors import UsageError
+from ..setup import flavours
 from ..setup.experiment import prepare
+from . import native_loops
 from .oracle import closed_loop
+from .runs import run_scenario
 
 SCENARIO = "bench"
 CONTROLLER = "ftac"
@@ -41,6 +62,12 @@ SHORT_STOP = 0.5   # s simulated in --short mode
 # Targets of issue 5 (docs/performance.md): checked, never enforced here.
 TARGET_RTF = 50.0
 TARGET_RATIO_BARE = 1.5
+# Targets of issue 10 (CPU-time based): master over native FMUs, its ratio to
+# the lean ctypes loop, and cosim run --fmus native end to end over (d)'s stepping.
+TARGET_RTF_NATIVE = 150.0
+TARGET_RATIO_LEAN = 1.5
+TARGET_RATIO_RUN = 2.0
+FLAVOURS = ("python", "native", "both")
 
 
 def _timed(obj, names, acc, key):
@@ -176,99 +203,230 @@ def _stats(runs, sim_time, steps):
             "wall_s": wall, "cpu_s": cpu}
 
 
-def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None):
-    """Run (a), (b), (c) interleaved ``reps`` times; returns the report dict."""
+def _same(name, trace, reference):
+    if not np.array_equal(trace, reference):
+        raise RuntimeError(f"{name} and the master over the Python FMUs disagree: a native "
+                           "FMU or a loop changed a result")
+
+
+def run_end_to_end(stop_time, out_dir):
+    """(wall, CPU) seconds of ``cosim run bench --fmus native`` in this process:
+    prepare, instantiate, step, CSV + JSON, summary (interpreter start excluded)."""
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    result, _, _, _ = run_scenario(SCENARIO, CONTROLLER, stop_time=stop_time, out_dir=out_dir,
+                                   flavour="native")
+    if result.status != "ok":
+        raise RuntimeError(f"cosim run --fmus native {result.status}: {result.reason}")
+    return time.perf_counter() - t0, time.process_time() - cpu0
+
+
+class _Native:
+    """The native contenders (d)-(h) of one benchmark; ``step(r)`` runs one
+    repetition of each, checking their traces against ``reference``."""
+
+    def __init__(self, stop_time, with_libcosim, scratch):
+        self.setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time, flavour="native")
+        self.with_libcosim, self.scratch = with_libcosim, scratch
+        self.loop = native_loops.build_loop(scratch)
+        self.loop_argv, self.loop_columns = native_loops.loop_arguments(self.setup)
+
+    def repetition(self, times, say, r, reps, reference):
+        """Run (d)-(h) once, appending to ``times``; ``reference``: (a)'s trace
+        array, which (d)'s must equal, or None."""
+        setup, n = self.setup, self.setup.steps
+        say(f"repetition {r + 1}/{reps}: master, native FMUs")
+        t_d, frame, _, params = run_master(setup)
+        times["master_native"].append(t_d)
+        ours = frame.to_numpy()
+        if reference is not None:
+            _same("the master over the native FMUs", ours, reference)
+        say(f"repetition {r + 1}/{reps}: lean ctypes loop")
+        t_e, lean = native_loops.run_lean(setup)
+        times["lean_native"].append(t_e)
+        _same("the lean ctypes loop", lean, ours)
+        say(f"repetition {r + 1}/{reps}: C loop")
+        t_g, rows = native_loops.run_loop(self.loop, self.loop_argv)
+        times["c_native"].append(t_g)
+        _same("the C loop", rows[:, [self.loop_columns.index(c) for c in frame.columns]], ours)
+        if self.with_libcosim:
+            say(f"repetition {r + 1}/{reps}: libcosim, native FMUs")
+            t_f, n_f, _ = run_libcosim(setup, params)
+            times["libcosim_native"].append(tuple(t * n / n_f for t in t_f))
+        say(f"repetition {r + 1}/{reps}: cosim run --fmus native")
+        times["run_native"].append(run_end_to_end(setup.stop_time, self.scratch / f"run{r}"))
+
+    def breakdown(self, stats):
+        """CPU us per step of (d): the master's own Python and the FMI calls
+        (ctypes and the FMUs' work), shares of one instrumented run."""
+        (t_instr, _), _, t_fmi, _ = run_master(self.setup, instrument=True)
+        total = stats["master_native"]["cpu_us_per_step"]
+        calls = t_fmi / t_instr * total
+        floor = stats["c_native"]["cpu_us_per_step"]
+        return {"master (loop, sources, recording)": total - calls,
+                "FMI calls through ctypes": calls - floor,
+                "the FMUs' own work (C loop (g))": floor,
+                "total (CPU, median of (d))": total}
+
+
+def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None, fmus="both"):
+    """Run the contenders of ``fmus`` (python: (a)-(c), native: (d)-(h), both)
+    interleaved ``reps`` times; returns the report dict."""
     say = progress or (lambda msg: None)
+    if fmus not in FLAVOURS:
+        raise UsageError(f"--fmus must be one of {', '.join(FLAVOURS)}, got {fmus!r}")
     if with_libcosim and importlib.util.find_spec("libcosimpy") is None:
         raise UsageError("libcosimpy is not installed (the test extra has it): "
                          "pip install libcosimpy, or run with --no-libcosim")
-    setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time)
-    sim_time, n = setup.stop_time, setup.steps
-    times = {"master": [], "libcosim": [], "bare": []}
-    x_lib = None
-    for r in range(reps):
-        say(f"repetition {r + 1}/{reps}: master")
-        t_a, frame, _, params = run_master(setup)
-        times["master"].append(t_a)
-        say(f"repetition {r + 1}/{reps}: bare model loop")
-        t_c, xs = run_bare(setup, params)
-        times["bare"].append(t_c)
-        if list(frame["plant.x"]) != xs:
-            raise RuntimeError("the bare model loop and the master disagree on plant.x: "
-                               "the FMI path changed a result")
-        if with_libcosim:
-            say(f"repetition {r + 1}/{reps}: libcosim")
-            t_b, n_b, x_lib = run_libcosim(setup, params)
-            times["libcosim"].append(tuple(t * n / n_b for t in t_b))  # per n steps, as (a), (c)
-    say("breakdown")
+    python, native = fmus in ("python", "both"), fmus in ("native", "both")
+    with tempfile.TemporaryDirectory(prefix="cosim_bench_") as scratch:
+        setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time) if python else None
+        nat = _Native(stop_time, with_libcosim, Path(scratch)) if native else None
+        sim_time, n = (setup or nat.setup).stop_time, (setup or nat.setup).steps
+        times = {k: [] for k in ("master", "libcosim", "bare", "master_native", "lean_native",
+                                 "libcosim_native", "c_native", "run_native")}
+        x_lib = frame = None
+        for r in range(reps):
+            if python:
+                say(f"repetition {r + 1}/{reps}: master")
+                t_a, frame, _, params = run_master(setup)
+                times["master"].append(t_a)
+                say(f"repetition {r + 1}/{reps}: bare model loop")
+                t_c, xs = run_bare(setup, params)
+                times["bare"].append(t_c)
+                if list(frame["plant.x"]) != xs:
+                    raise RuntimeError("the bare model loop and the master disagree on plant.x: "
+                                       "the FMI path changed a result")
+                if with_libcosim:
+                    say(f"repetition {r + 1}/{reps}: libcosim")
+                    t_b, n_b, x_lib = run_libcosim(setup, params)
+                    times["libcosim"].append(tuple(t * n / n_b for t in t_b))  # per n steps
+            if native:
+                nat.repetition(times, say, r, reps, frame.to_numpy() if python else None)
+        say("breakdown")
+        stats = {k: _stats(v, sim_time, n) for k, v in times.items() if v}
+        report = {
+            "scenario": SCENARIO, "controller": CONTROLLER, "simulated_s": sim_time, "steps": n,
+            "step_s": (setup or nat.setup).step, "reps": reps, "fmus": fmus,
+            "machine": {"platform": platform.platform(), "python": platform.python_version(),
+                        "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
+        }
+        report.update({f"rtf_{k}": s["rtf"] for k, s in stats.items()})
+        report.update({f"cpu_rtf_{k}": s["cpu_rtf"] for k, s in stats.items()})
+        report["contenders"] = stats
+        report["targets"] = {}
+        if python:
+            report.update(_python_figures(setup, params, stats, frame, x_lib))
+        if native:
+            report.update(_native_figures(nat, stats))
+        if python and native:
+            report["targets"]["native traces == Python trace (bit-identical)"] = True
+    return report
+
+
+def _python_figures(setup, params, stats, frame, x_lib):
+    """Ratios, breakdown, call floor and targets of (a)-(c)."""
     (t_instr, _), _, t_fmi, _ = run_master(setup, instrument=True)
     parts = {}
     (t_bare_timed, _), _ = run_bare(setup, params, timers=parts)
-    floor = call_floor(setup)
-    report = {
-        "scenario": SCENARIO, "controller": CONTROLLER, "simulated_s": sim_time, "steps": n,
-        "step_s": setup.step, "reps": reps,
-        "machine": {"platform": platform.platform(), "python": platform.python_version(),
-                    "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
-    }
-    stats = {k: _stats(v, sim_time, n) for k, v in times.items() if v}
-    report.update({f"rtf_{k}": s["rtf"] for k, s in stats.items()})
-    report["rtf_libcosim"] = stats["libcosim"]["rtf"] if "libcosim" in stats else None
-    report["us_per_step_master"] = stats["master"]["us_per_step"]
-    report.update({f"cpu_rtf_{k}": s["cpu_rtf"] for k, s in stats.items()})
-    report["contenders"] = stats
+    out = {"rtf_libcosim": stats["libcosim"]["rtf"] if "libcosim" in stats else None,
+           "us_per_step_master": stats["master"]["us_per_step"]}
     a, c = stats["master"]["us_per_step"], stats["bare"]["us_per_step"]
-    report["ratio_master_over_bare"] = a / c
+    out["ratio_master_over_bare"] = a / c
     # best of the repetitions: the least load-disturbed figure on a shared machine
-    report["ratio_master_over_bare_best"] = (stats["master"]["us_per_step_min"]
-                                             / stats["bare"]["us_per_step_min"])
-    report["ratio_master_over_bare_cpu"] = (stats["master"]["cpu_us_per_step"]
-                                            / stats["bare"]["cpu_us_per_step"])
-    report["ratio_libcosim_over_master"] = (stats["libcosim"]["us_per_step"] / a
-                                            if "libcosim" in stats else None)
+    out["ratio_master_over_bare_best"] = (stats["master"]["us_per_step_min"]
+                                          / stats["bare"]["us_per_step_min"])
+    out["ratio_master_over_bare_cpu"] = (stats["master"]["cpu_us_per_step"]
+                                         / stats["bare"]["cpu_us_per_step"])
+    out["ratio_libcosim_over_master"] = (stats["libcosim"]["us_per_step"] / a
+                                         if "libcosim" in stats else None)
     # Shares of wall time in one timed run each (preemption on a busy machine
     # falls on every part in proportion), scaled to the median CPU time per step.
     a_cpu, c_cpu = stats["master"]["cpu_us_per_step"], stats["bare"]["cpu_us_per_step"]
     fmi_calls = t_fmi / t_instr * a_cpu
     plant = parts["plant"] / t_bare_timed * c_cpu
     ctrl = parts["controller"] / t_bare_timed * c_cpu
-    report["breakdown_us_per_step"] = {
+    out["breakdown_us_per_step"] = {
         "master (loop, sources, recording)": a_cpu - fmi_calls,
         "FMI layer (ctypes, pythonfmu, glue)": fmi_calls - plant - ctrl,
         "plant model": plant, "controller model": ctrl,
         "total (CPU, median of (a))": a_cpu,
     }
-    report["fmi2GetReal_us"] = floor
-    report["libcosim_final_x_minus_master"] = (x_lib - float(frame["plant.x"].iloc[-1])
-                                               if x_lib is not None else None)
-    report["targets"] = {
+    out["fmi2GetReal_us"] = call_floor(setup)
+    out["libcosim_final_x_minus_master"] = (x_lib - float(frame["plant.x"].iloc[-1])
+                                            if x_lib is not None else None)
+    out["targets"] = {
         "rtf_master >= 50": stats["master"]["rtf"] >= TARGET_RTF,
         "master/bare <= 1.5": a / c <= TARGET_RATIO_BARE,
-        "master faster than libcosim": (report["ratio_libcosim_over_master"] > 1.0
+        "master faster than libcosim": (out["ratio_libcosim_over_master"] > 1.0
                                         if "libcosim" in stats else None),
         "master trace == bare trace (bit-identical)": True,
     }
-    return report
+    return out
+
+
+def _native_figures(nat, stats):
+    """CPU-based RTFs, ratios, breakdown and targets of (d)-(h)."""
+    cpu = {k: stats[k]["cpu_us_per_step"] for k in stats if k.endswith("_native")}
+    out = {f"rtf_{k}": stats[k]["cpu_rtf"] for k in cpu}   # x real time, CPU-time based
+    out["ratio_master_native_over_lean_cpu"] = cpu["master_native"] / cpu["lean_native"]
+    out["ratio_master_native_over_c_cpu"] = cpu["master_native"] / cpu["c_native"]
+    out["ratio_run_native_over_master_native"] = (stats["run_native"]["us_per_step"]
+                                                  / stats["master_native"]["us_per_step"])
+    out["ratio_run_native_over_master_native_cpu"] = cpu["run_native"] / cpu["master_native"]
+    out["breakdown_native_us_per_step"] = nat.breakdown(stats)
+    targets = {
+        "rtf_master_native >= 150 (CPU)": out["rtf_master_native"] >= TARGET_RTF_NATIVE,
+        "master native / lean <= 1.5 (CPU)":
+            out["ratio_master_native_over_lean_cpu"] <= TARGET_RATIO_LEAN,
+        "run --fmus native end to end <= 2 x (d) (wall)":
+            out["ratio_run_native_over_master_native"] <= TARGET_RATIO_RUN,
+        "master native == lean == C loop (bit-identical)": True,
+    }
+    out["targets"] = targets
+    return out
+
+
+_LABELS = {"master": "(a) master, Python FMUs", "libcosim": "(b) libcosim, Python FMUs",
+           "bare": "(c) model code, no FMI", "master_native": "(d) master, native FMUs",
+           "lean_native": "(e) lean ctypes loop, native", "libcosim_native":
+           "(f) libcosim, native FMUs", "c_native": "(g) C loop, native FMUs",
+           "run_native": "(h) cosim run --fmus native"}
 
 
 def format_report(r):
     lines = [f"{r['scenario']} scenario, {r['simulated_s']:g} s simulated = {r['steps']} steps of "
              f"{r['step_s'] * 1e3:g} ms; {r['reps']} repetitions (median [min-max]); "
              f"{r['machine']['cpus']} CPUs, load {r['machine']['load_average'][0]:.2f}",
-             f"{'':24} {'RTF':>8} {'us/step':>9} {'range us/step':>16} {'CPU us/step':>12}"]
-    names = {"master": "(a) master (fmpy, FMUs)", "libcosim": "(b) libcosim (FMUs)",
-             "bare": "(c) model code, no FMI"}
-    for key, label in names.items():
+             f"{'':30} {'RTF':>8} {'us/step':>9} {'range us/step':>16} {'CPU us/step':>12} "
+             f"{'CPU RTF':>8}"]
+    for key, label in _LABELS.items():
         s = r["contenders"].get(key)
         if s:
-            lines.append(f"{label:24} {s['rtf']:8.1f} {s['us_per_step']:9.1f} "
-                         f"{s['us_per_step_min']:7.1f}-{s['us_per_step_max']:<8.1f} "
-                         f"{s['cpu_us_per_step']:12.1f}")
-    lines.append(f"(a)/(c) = {r['ratio_master_over_bare']:.2f} "
-                 f"(best of {r['reps']}: {r['ratio_master_over_bare_best']:.2f}, "
-                 f"CPU: {r['ratio_master_over_bare_cpu']:.2f})"
-                 + (f"   (b)/(a) = {r['ratio_libcosim_over_master']:.2f}"
-                    if r["ratio_libcosim_over_master"] is not None else ""))
+            lines.append(f"{label:30} {s['rtf']:8.1f} {s['us_per_step']:9.2f} "
+                         f"{s['us_per_step_min']:7.2f}-{s['us_per_step_max']:<8.2f} "
+                         f"{s['cpu_us_per_step']:12.2f} {s['cpu_rtf']:8.1f}")
+    if "ratio_master_over_bare" in r:
+        lines += _format_python(r)
+    if "ratio_master_native_over_lean_cpu" in r:
+        lines.append(f"(d)/(e) = {r['ratio_master_native_over_lean_cpu']:.2f} CPU, "
+                     f"(d)/(g) = {r['ratio_master_native_over_c_cpu']:.1f} CPU, "
+                     f"(h)/(d) = {r['ratio_run_native_over_master_native']:.2f} "
+                     f"(CPU: {r['ratio_run_native_over_master_native_cpu']:.2f})")
+        lines.append("where (d) spends its time, CPU us per step (share of the FMI calls from "
+                     "one timed run of (d)):")
+        for part, us in r["breakdown_native_us_per_step"].items():
+            lines.append(f"  {part:38} {us:7.2f}")
+    lines.append("targets: " + "; ".join(f"{k}: {'met' if v else 'NOT met'}"
+                                          for k, v in r["targets"].items() if v is not None))
+    return "\n".join(lines)
+
+
+def _format_python(r):
+    lines = [f"(a)/(c) = {r['ratio_master_over_bare']:.2f} "
+             f"(best of {r['reps']}: {r['ratio_master_over_bare_best']:.2f}, "
+             f"CPU: {r['ratio_master_over_bare_cpu']:.2f})"
+             + (f"   (b)/(a) = {r['ratio_libcosim_over_master']:.2f}"
+                if r["ratio_libcosim_over_master"] is not None else "")]
     lines.append("where (a) spends its time, CPU us per step (shares from one timed run of "
                  "(a) and of (c)):")
     for part, us in r["breakdown_us_per_step"].items():
@@ -279,9 +437,7 @@ def format_report(r):
     if r["libcosim_final_x_minus_master"] is not None:
         lines.append(f"libcosim final plant.x - master final plant.x: "
                      f"{r['libcosim_final_x_minus_master']:.3e} m (Jacobi vs Gauss-Seidel)")
-    lines.append("targets: " + "; ".join(f"{k}: {'met' if v else 'NOT met'}"
-                                          for k, v in r["targets"].items() if v is not None))
-    return "\n".join(lines)
+    return lines
 
 
 def add_arguments(p):
@@ -290,7 +446,9 @@ def add_arguments(p):
                    help="simulated seconds (default: the scenario's 25 s)")
     p.add_argument("--short", action="store_true",
                    help=f"CI mode: {SHORT_STOP:g} s simulated, 1 repetition")
-    p.add_argument("--no-libcosim", action="store_true", help="skip (b)")
+    p.add_argument("--no-libcosim", action="store_true", help="skip (b) and (f)")
+    flavours.add_argument(p, default="both", choices=FLAVOURS, help=(
+        "which FMUs: python ((a)-(c)), native ((d)-(h)) or both side by side (default)"))
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
 
@@ -299,7 +457,7 @@ def run(args):
         raise UsageError(f"--reps must be at least 1, got {args.reps}")
     reps, stop = (1, SHORT_STOP) if args.short else (args.reps, args.stop_time)
     tty = sys.stderr.isatty()
-    report = benchmark(reps, stop, with_libcosim=not args.no_libcosim,
+    report = benchmark(reps, stop, with_libcosim=not args.no_libcosim, fmus=args.fmus,
                        progress=(lambda m: print(f"\r  {m:50}", end="", file=sys.stderr,
                                                  flush=True)) if tty else None)
     if tty:

@@ -20,6 +20,7 @@ SOURCES = REPO / "fmu_sources" if REPO else PACKAGE_ROOT / "fmu_sources"
 PACKAGE = Path(shiftact.__file__).resolve().parent       # the model code, fmu_sources/shiftact
 LOADER = SOURCES / "_isolated_import.py"
 DOCS = SOURCES / "docs"
+HOSTS = SOURCES / "hosts"                                # C hosts: tests and cosim bench
 
 
 def default_build_dir():

@@ -1,0 +1,156 @@
+"""The two floors under the master over native FMUs in ``cosim bench``: a lean
+ctypes loop and a C loop (fmu_sources/hosts/loop.c), both Gauss-Seidel in the
+master's order over the same native FMUs, and both checked to give the
+master's trace bit for bit.
+
+- lean: the least Python per step that still calls each FMU's fmi2SetReal,
+  fmi2DoStep and fmi2GetReal through ctypes: the wiring is resolved before the
+  loop into fixed buffers, the sources are evaluated as the master does, and
+  fmi2GetReal writes the outputs straight into a preallocated trace.
+- C: loop.c compiled at bench time (the system cc, else zig cc of the ziglang
+  package), the scenario's signals coming from the native ReferenceSource FMU
+  (stepped last, as the master's sources). It times its own stepping loop.
+"""
+
+import ctypes
+import importlib.util
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from shiftact import reference as reference_mod
+
+from ..engine import instance
+from ..errors import CosimError
+from ..setup import flavours
+from ..setup.paths import HOSTS
+from ..setup.ssp import SOURCE_FMU, SOURCE_OUTPUTS
+
+LOOP_SOURCE = HOSTS / "loop.c"
+
+
+# ---- the lean ctypes loop -------------------------------------------------------
+def run_lean(setup):
+    """((wall, CPU) stepping seconds, trace array) of ``setup`` (an Experiment
+    over native FMUs, a controller and a plant fed by the two sources, as the
+    bench), columns as the master's."""
+    sim = setup.simulation()
+    try:
+        sim.initialize(0.0, setup.stop_time)
+        return _lean(sim, setup.steps, setup.step)
+    finally:
+        sim.close()
+
+
+def _lean(sim, n, h):
+    D = ctypes.c_double
+    (c, c_in, c_idx, c_out, c_base), (p, p_in, p_idx, p_out, p_base), \
+        (ref, _, _, _, r_base), (dist, _, _, _, d_base) = sim.stages
+    width = len(sim.columns) + 1                     # the time first
+    trace = (D * ((n + 1) * width))()
+    cin, pin = (D * len(c_idx))(), (D * len(p_idx))()
+    # where each input comes from: plant outputs, the controller's duty, the sources
+    p_slots = [c_idx.index(p_base + j) if p_base + j in c_idx else None for j in range(3)]
+    if p_slots != [3, 4, 5] or c_idx[:3] != [0, 1, 2] or p_idx != [c_base, 3] or \
+            (r_base, d_base) != (0, 3):
+        raise CosimError("the lean loop is written for the bench's wiring")
+    cset, cstep, cget = c._setReal, c._doStep, c._getReal
+    pset, pstep, pget = p._setReal, p._doStep, p._getReal
+    cc, pc = c._component, p._component
+    cvr, cn, covr, con = c_in.vrs, c_in._n, c_out.vrs, c_out._n
+    pvr, pn, povr, pon = p_in.vrs, p_in._n, p_out.vrs, p_out._n
+    signal, force = ref.signal, dist.signal
+    byref = ctypes.byref
+    size = ctypes.sizeof(D)
+    c_at, p_at = (c_base + 1) * size, (p_base + 1) * size    # byte offsets in a row
+    trace[1:5] = list(signal(0.0)) + list(force(0.0))
+    cget(cc, covr, con, byref(trace, c_at))
+    pget(pc, povr, pon, byref(trace, p_at))
+    T, H = D(), D(h)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for k in range(n):
+        row, nxt = k * width, (k + 1) * width
+        T.value = k * h
+        cin[:] = trace[row + 1:row + 4] + trace[row + 1 + p_base:row + 4 + p_base]
+        if cset(cc, cvr, cn, cin) > 1 or cstep(cc, T, H, 1) > 1 or \
+                cget(cc, covr, con, byref(trace, nxt * size + c_at)) > 1:
+            raise CosimError(f"lean loop: the controller failed at step {k}")
+        pin[0], pin[1] = trace[nxt + 1 + c_base], trace[row + 4]
+        if pset(pc, pvr, pn, pin) > 1 or pstep(pc, T, H, 1) > 1 or \
+                pget(pc, povr, pon, byref(trace, nxt * size + p_at)) > 1:
+            raise CosimError(f"lean loop: the plant failed at step {k}")
+        t = k * h + h                    # where the master's sources step to
+        trace[nxt] = (k + 1) * h
+        trace[nxt + 1:nxt + 5] = signal(t) + force(t)
+    elapsed = (time.perf_counter() - wall0, time.process_time() - cpu0)
+    return elapsed, np.frombuffer(trace, dtype=float).reshape(n + 1, width).copy()
+
+
+# ---- the C loop -----------------------------------------------------------------
+def compiler():
+    """The command that compiles loop.c for this machine: cc (or gcc), else zig cc."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc:
+        return [cc]
+    if importlib.util.find_spec("ziglang") is not None:
+        return [sys.executable, "-m", "ziglang", "cc"]
+    return None
+
+
+def build_loop(folder):
+    """Compile loop.c into ``folder``; returns the executable."""
+    cc = compiler()
+    if cc is None:
+        raise CosimError("no C compiler for the C loop (install cc, or pip install ziglang)")
+    exe = Path(folder) / "loop"
+    libs = [] if sys.platform == "win32" else ["-ldl"]
+    proc = subprocess.run(cc + ["-std=c11", "-O2", "-o", str(exe), str(LOOP_SOURCE)] + libs,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CosimError(f"compiling {LOOP_SOURCE.name} failed: {proc.stderr.strip()}")
+    return exe
+
+
+def loop_arguments(setup):
+    """(argv after the executable, trace columns) of loop.c for ``setup``: its
+    FMU instances in the master's order, then a native ReferenceSource carrying
+    the scenario's signals; every parameter value; every output printed."""
+    order = list(setup.system.components)
+    files = setup.fmu_files()
+    files["reference"] = flavours.ensure([SOURCE_FMU], "native")[SOURCE_FMU]
+    mds, argv, specs, columns = {}, ["-g", "-t", repr(setup.stop_time), repr(setup.step)], [], []
+    params = dict(setup.parameters, reference=reference_mod.to_parameters(
+        setup.scenario.reference, setup.scenario.disturbance))
+    for inst in order + ["reference"]:
+        md, folder = instance.load(files[inst])
+        mds[inst] = {v.name: v for v in md.modelVariables}
+        argv.append(f"{folder},{md.coSimulation.modelIdentifier},{md.guid}")
+    number = {inst: i for i, inst in enumerate(order + ["reference"])}
+    for inst, values in params.items():
+        specs += [f"{number[inst]}.{mds[inst][k].valueReference}={float(v)!r}"
+                  for k, v in values.items()]
+    signal = {sig: f"reference.{out}" for out, sig in SOURCE_OUTPUTS.items()}
+    for src, dst in setup.system.connections:
+        (si, sv), (di, dv) = signal.get(src, src).split(".", 1), dst.split(".", 1)
+        specs.append(f"{number[si]}.{mds[si][sv].valueReference}>"
+                     f"{number[di]}.{mds[di][dv].valueReference}")
+    for inst in order + ["reference"]:
+        for name, v in mds[inst].items():
+            if v.causality == "output":
+                specs.append(f"@{number[inst]}.{v.valueReference}")
+                columns.append(SOURCE_OUTPUTS[name] if inst == "reference" else f"{inst}.{name}")
+    return argv + ["--"] + specs, ["time"] + columns
+
+
+def run_loop(exe, argv):
+    """((wall, CPU) stepping seconds as loop.c measured them, its trace array)."""
+    proc = subprocess.run([str(exe)] + argv, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CosimError(f"the C loop failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    line = next(x for x in proc.stderr.splitlines() if x.startswith("stepping: "))
+    cpu, wall = (float(v) for v in line.split()[1:])
+    rows = np.loadtxt(proc.stdout.splitlines(), delimiter=",", ndmin=2)
+    return (wall, cpu), rows
