@@ -15,6 +15,7 @@ the FMU (sources, modelDescription, documentation, toolchain) changes.
 import glob
 import hashlib
 import html
+import importlib.metadata
 import importlib.util
 import os
 import re
@@ -73,8 +74,8 @@ class Toolchain:
     def __init__(self):
         if importlib.util.find_spec("ziglang") is not None:
             self.cc = [sys.executable, "-m", "ziglang", "cc"]
-            version = subprocess.run([sys.executable, "-m", "ziglang", "version"],
-                                     capture_output=True, text=True, check=True).stdout.strip()
+            # the package's version names its zig: no subprocess on every run's build check
+            version = importlib.metadata.version("ziglang")
             self.zig = True
             self.platforms = dict(PLATFORMS)
             self.lipo = lipo()
