@@ -221,8 +221,8 @@ def run_end_to_end(stop_time, out_dir):
 
 
 class _Native:
-    """The native contenders (d)-(h) of one benchmark; ``step(r)`` runs one
-    repetition of each, checking their traces against ``reference``."""
+    """The native contenders (d)-(h) of one benchmark, set up once (the C loop
+    compiled into ``scratch``)."""
 
     def __init__(self, stop_time, with_libcosim, scratch):
         self.setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time, flavour="native")

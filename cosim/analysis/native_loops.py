@@ -52,10 +52,10 @@ def _lean(sim, n, h):
     width = len(sim.columns) + 1                     # the time first
     trace = (D * ((n + 1) * width))()
     cin, pin = (D * len(c_idx))(), (D * len(p_idx))()
-    # where each input comes from: plant outputs, the controller's duty, the sources
-    p_slots = [c_idx.index(p_base + j) if p_base + j in c_idx else None for j in range(3)]
-    if p_slots != [3, 4, 5] or c_idx[:3] != [0, 1, 2] or p_idx != [c_base, 3] or \
-            (r_base, d_base) != (0, 3):
+    # The bench's wiring, which the loop below is written for: the controller reads
+    # the reference (slots 0-2) and the plant's x, v, a; the plant reads u and F.
+    if (r_base, d_base) != (0, 3) or c_idx != [0, 1, 2, p_base, p_base + 1, p_base + 2] or \
+            p_idx != [c_base, d_base]:
         raise CosimError("the lean loop is written for the bench's wiring")
     cset, cstep, cget = c._setReal, c._doStep, c._getReal
     pset, pstep, pget = p._setReal, p._doStep, p._getReal

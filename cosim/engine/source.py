@@ -49,7 +49,7 @@ class Source(Component):
 
     def stepper(self, iport, gather, oport, h):
         """Component.stepper without the port when it reads every output."""
-        if oport.get() is not self.values:
+        if not oport.every:
             return super().stepper(iport, gather, oport, h)
         signal = self.signal
 
@@ -67,6 +67,6 @@ class _Port:
 
     def __init__(self, source, vrs):
         self.n = len(vrs)
-        every = vrs == list(range(len(source.md.modelVariables)))
+        self.every = every = vrs == list(range(len(source.md.modelVariables)))
         self.get = (lambda: source.values) if every else (
             lambda: [source.values[i] for i in vrs])
