@@ -12,12 +12,22 @@ the fork in +x). The paper's sliding-screw torque F d tan(beta+phi)/2 reduces
 to the ball-screw form above; its reflected mass term m L/2pi is replaced by
 the dimensionally correct m (h/2pi)^2 (docs/deviations.md).
 
+With every real load off (their start values) this is the whole model,
+integrated as it always was. Switching one on selects the extended model
+(_extended_rhs): stiction, detents, backlash with a separate fork mass, the
+synchroniser blocking phase, the back-driving efficiency and the H-bridge
+current limit of shiftact.loads, integrated by the same Dormand-Prince method
+on the extended state. Sensors (shiftact.sensors) report x_meas and i_meas.
+docs/model.md writes every equation.
+
 Standard library only: this module ships inside the FMU's resources.
 """
 
 import math
 
+from . import loads
 from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
+from .sensors import Sensors
 
 TWO_PI = 2.0 * math.pi
 STOP_DAMPING_RAMP = 1e-4  # m of penetration over which end-stop contact fades in
@@ -43,6 +53,10 @@ MAX_STEPS = 20000                        # internal steps allowed in one communi
 
 class StepBudgetExceeded(ArithmeticError):
     """The ODE needs more internal steps than MAX_STEPS: parameters too stiff."""
+
+
+class ImplausibleState(ArithmeticError):
+    """The state left the plant's declared physical bounds (x_margin, i_ratio)."""
 
 INTERFACE = Interface("ShiftActuatorPlant", (
     "AMT gear-shift actuator: brushed DC motor driving a ball screw that pushes "
@@ -87,12 +101,93 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("x0", PARAMETER, 0.0164, "m", "Initial position (default: gear 1)"),
     Var("max_substep", PARAMETER, 1e-3, "s",
         "Largest internal step of the adaptive Runge-Kutta integrator", lo=0.0, lo_open=True),
+    # ---- sensors, the real loads and the plausibility limits (docs/model.md). Start
+    # values are the idealised plant; REAL_SENSORS and REAL_LOADS hold realistic values.
+    Var("x_fork", OUTPUT, unit="m", description="Fork position (= x without backlash)"),
+    Var("x_meas", OUTPUT, unit="m", description="Fork position as the displacement sensor reports it"),
+    Var("i_meas", OUTPUT, unit="A", description="Armature current as the current sensor reports it"),
+    Var("sensor_resolution", PARAMETER, 0.0, "m", "Position sensor resolution (0: exact)", lo=0.0),
+    Var("sensor_noise", PARAMETER, 0.0, "m", "Position sensor noise, standard deviation", lo=0.0),
+    Var("current_resolution", PARAMETER, 0.0, "A", "Current sensor resolution (0: exact)", lo=0.0),
+    Var("current_noise", PARAMETER, 0.0, "A", "Current sensor noise, standard deviation", lo=0.0),
+    Var("sensor_delay", PARAMETER, 0.0, "1",
+        "Delay of both sensors in whole communication steps (integer)", lo=0.0, hi=1000.0),
+    Var("seed", PARAMETER, 0.0, "1", "Seed of the sensor noise (integer)", lo=0.0, hi=2.0 ** 53),
+    Var("F_s", PARAMETER, 0.0, "N", "Static friction in excess of Coulomb (stiction; 0: off)",
+        lo=0.0),
+    Var("v_s", PARAMETER, 0.005, "m/s", "Stribeck velocity of the stiction term", lo=0.0,
+        lo_open=True),
+    Var("F_det", PARAMETER, 0.0, "N", "Peak detent force at each gear (0: off)", lo=0.0),
+    Var("w_det", PARAMETER, 0.0015, "m", "Half-width of each detent", lo=0.0, lo_open=True),
+    Var("backlash", PARAMETER, 0.0, "m", "Play between nut and fork (0: rigid, fork lumped in m)",
+        lo=0.0),
+    Var("m_fork", PARAMETER, 0.3, "kg", "Fork + sleeve mass, part of m, separate with backlash",
+        lo=0.0, lo_open=True),
+    Var("k_fork", PARAMETER, 2e6, "N/m", "Nut-fork contact stiffness (with backlash)", lo=0.0,
+        lo_open=True),
+    Var("c_fork", PARAMETER, 300.0, "N.s/m", "Nut-fork contact damping (with backlash)", lo=0.0),
+    Var("J_sync", PARAMETER, 0.0, "N.s",
+        "Axial impulse on the blocker ring that synchronises a gear (0: no blocking phase)",
+        lo=0.0),
+    Var("block_at", PARAMETER, 0.003, "m", "Blocking position, this far before a gear",
+        lo=0.0, lo_open=True),
+    Var("k_block", PARAMETER, 1e7, "N/m", "Blocker contact stiffness", lo=0.0, lo_open=True),
+    Var("c_block", PARAMETER, 1000.0, "N.s/m", "Blocker contact damping", lo=0.0),
+    Var("eta_back", PARAMETER, 0.0, "1",
+        "Back-driving ball-screw efficiency (0: the forward form in both directions)",
+        lo=0.0, hi=1.0),
+    Var("stop_ramp", PARAMETER, STOP_DAMPING_RAMP, "m",
+        "Penetration over which end-stop and blocker contacts fade in", lo=0.0, lo_open=True),
+    Var("I_max", PARAMETER, 0.0, "A", "H-bridge current limit (0: none)", lo=0.0),
+    Var("x_margin", PARAMETER, 0.01, "m",
+        "Plausibility: the step fails when x leaves [x_min - x_margin, x_max + x_margin]",
+        lo=0.0, lo_open=True),
+    Var("i_ratio", PARAMETER, 3.0, "1",
+        "Plausibility: the step fails when |i| exceeds i_ratio V_bat/R_a (the stall current)",
+        lo=0.0, lo_open=True),
 ])
+
+
+# Realistic values (docs/model.md gives the source or the reasoning of each). The FMU's
+# start values are the idealised plant; `cosim ... --loads real` and `--sensing
+# position` apply these presets on top of them.
+REAL_LOADS = {
+    "F_s": 15.0, "v_s": 0.005,                       # stiction 15 N above Coulomb
+    "F_det": 40.0, "w_det": 0.0015,                  # detent at each gear
+    "backlash": 2e-4, "m_fork": 0.3, "k_fork": 2e6, "c_fork": 300.0,
+    "F_sync": 80.0,                                  # pre-synchronisation (strut) force
+    "J_sync": 30.0, "block_at": 0.003, "k_block": 1e7, "c_block": 1000.0,
+    "eta_back": 0.89,                                # same friction angle as eta = 0.9
+    "k_stop": 1e9, "c_stop": 2e5, "stop_ramp": 1e-5,  # steel stop behind the screw bearing
+    "I_max": 30.0,                                   # H-bridge current limit
+}
+REAL_SENSORS = {
+    "sensor_resolution": 1e-5, "sensor_noise": 5e-6,
+    "current_resolution": 0.025, "current_noise": 0.05, "sensor_delay": 0.0,
+}
+# Parameters of the extended model; all 0 (the start values) gives today's ideal model.
+LOAD_SWITCHES = ("F_s", "F_det", "backlash", "J_sync", "eta_back", "I_max")
+
+
+def _is_integer(value):
+    return value == math.floor(value)
 
 
 def check_geometry(p):
     """Cross-parameter consistency the per-variable ranges cannot express."""
     problems = []
+    if not p["x_min"] <= p["x0"] <= p["x_max"]:
+        problems.append(f"parameter x0 = {p['x0']!r} lies outside the travel "
+                        f"[x_min, x_max] = [{p['x_min']!r}, {p['x_max']!r}]")
+    for name in ("sensor_delay", "seed"):
+        if not _is_integer(p[name]):
+            problems.append(f"parameter {name} = {p[name]!r} must be a whole number")
+    if p["backlash"] > 0.0 and not p["m_fork"] < p["m"]:
+        problems.append(f"parameter m_fork = {p['m_fork']!r} must be smaller than "
+                        f"m = {p['m']!r} (the fork is part of the moving mass)")
+    if p["J_sync"] > 0.0 and not p["sync_end"] < p["block_at"] < p["sync_start"]:
+        problems.append(f"parameter block_at = {p['block_at']!r} must lie inside the "
+                        f"synchroniser window ({p['sync_end']!r}, {p['sync_start']!r})")
     if p["sync_end"] >= p["sync_start"]:
         problems.append(f"parameter sync_end = {p['sync_end']!r} must be smaller than "
                         f"sync_start = {p['sync_start']!r}")
@@ -114,7 +209,7 @@ def _force_function(p, gears, sync_width):
     tanh, cos = math.tanh, math.cos
     # (gear, direction, direction * F_sync); no windows without a synchroniser force
     windows = tuple((g, d, d * F_sync) for g, d in gears) if F_sync > 0.0 else ()
-    stop_push = _stop_function(p["k_stop"], p["c_stop"])
+    stop_push = _stop_function(p["k_stop"], p["c_stop"], p["stop_ramp"])
 
     def fork_force(x, v, F_dist):
         F = F_c * tanh(v / veps) + c_v * v - F_dist
@@ -135,14 +230,13 @@ def _force_function(p, gears, sync_width):
     return fork_force
 
 
-def _stop_function(k_stop, c_stop):
+def _stop_function(k_stop, c_stop, r):
     """Contact force of an end stop at penetration pen > 0, moving inwards at v_in.
 
-    Spring and damper fade in over STOP_DAMPING_RAMP (quadratic spring onset,
+    Spring and damper fade in over r (stop_ramp: quadratic spring onset,
     smoothstep damping) so the force is C1 in the state and the integrator keeps its order;
-    a contact pushes, never pulls.
+    a contact pushes, never pulls. Also the law of the blocker and fork contacts.
     """
-    r = STOP_DAMPING_RAMP
 
     def stop_push(pen, v_in):
         if pen < r:
@@ -171,6 +265,118 @@ def _rhs_function(p, lead, torque_per_force, J_t, fork_force):
     return rhs
 
 
+# ---- the extended model: the real loads (shiftact.loads), with states beyond (i, w, x)
+# State vector y = [i, w, x, J_1, J_2] + [x_fork, v_fork] with backlash: J_g is the sync
+# impulse on gear g's blocker. Integrated by _dopri_extended; its error bounds:
+EXTENDED_BOUNDS = ERROR_BOUNDS + (1e-9, 1e-9, 1e-12, 1e-9)   # J_1, J_2 [N s], x_f [m], v_f [m/s]
+SYNC_TOLERANCE = 1e-9   # N s: the release lands within this impulse of J_sync
+
+
+def _extended_rhs(p, lead, J_t, gears, sync_width):
+    """rhs(y, u V_bat, F_dist, released) -> (dy/dt, F on the nut), every load of
+    shiftact.loads that is switched on, composed around today's fork force."""
+    R_a, K_e, L_a, K_t, B_equ = p["R_a"], p["K_e"], p["L_a"], p["K_t"], p["B_equ"]
+    two_mass = p["backlash"] > 0.0
+    # with backlash the end stops act on the nut, the other loads on the fork
+    on_fork = dict(p, x_min=-math.inf, x_max=math.inf) if two_mass else p
+    base = _force_function(on_fork, gears, sync_width)
+    veps, ramp = p["v_eps"], p["stop_ramp"]
+    stiction = loads.stiction(p["F_s"], p["v_s"], veps) if p["F_s"] > 0.0 else None
+    detents = loads.detents(gears, p["F_det"], p["w_det"]) if p["F_det"] > 0.0 else None
+    blockers = (loads.blockers(gears, p["block_at"],
+                               _stop_function(p["k_block"], p["c_block"], ramp))
+                if p["J_sync"] > 0.0 else None)
+    screw = loads.screw_factor(p["eta"], p["eta_back"], veps) if p["eta_back"] > 0.0 else None
+    inv_eta = 1.0 / p["eta"]
+    limit = loads.current_limit(p["I_max"]) if p["I_max"] > 0.0 else None
+    no_push = [0.0, 0.0]
+
+    def fork_load(x, v, F_dist, released):
+        F = base(x, v, F_dist)
+        if stiction is not None:
+            F += stiction(v)
+        if detents is not None:
+            F += detents(x)
+        pushes = no_push
+        if blockers is not None:
+            F_b, pushes = blockers(x, v, released)
+            F += F_b
+        return F, pushes
+
+    if two_mass:
+        couple = loads.coupling(p["backlash"], _stop_function(p["k_fork"], p["c_fork"], ramp))
+        stop = _stop_function(p["k_stop"], p["c_stop"], ramp)
+        x_min, x_max, m_fork = p["x_min"], p["x_max"], p["m_fork"]
+
+        def nut_load(y, x, v, F_dist, released):
+            x_f, v_f = y[5], y[6]
+            F_c = couple(x - x_f, v - v_f)
+            F_e, pushes = fork_load(x_f, v_f, F_dist, released)
+            F = F_c
+            if x < x_min:
+                F -= stop(x_min - x, -v)
+            if x > x_max:
+                F += stop(x - x_max, v)
+            return F, pushes, [v_f, (F_c - F_e) / m_fork]
+    else:
+        def nut_load(y, x, v, F_dist, released):
+            F, pushes = fork_load(x, v, F_dist, released)
+            return F, pushes, []
+
+    def rhs(y, uV, F_dist, released):
+        i, w, x = y[0], y[1], y[2]
+        e = uV - R_a * i - K_e * w
+        if limit is not None:
+            e = limit(i, e)
+        v = lead * w
+        F, pushes, fork = nut_load(y, x, v, F_dist, released)
+        c = inv_eta if screw is None else screw(F, v)
+        dy = [e / L_a, (K_t * i - B_equ * w - F * lead * c) / J_t, v, pushes[0], pushes[1]]
+        return dy + fork, F
+
+    return rhs
+
+
+_A_ROWS = tuple(tuple(enumerate(row)) for row in (
+    (A21,), (A31, A32), (A41, A42, A43), (A51, A52, A53, A54), (A61, A62, A63, A64, A65)))
+_B_ROW = ((0, B1), (2, B3), (3, B4), (4, B5), (5, B6))
+_E_ROW = ((0, E1), (2, E3), (3, E4), (4, E5), (5, E6), (6, E7))
+
+
+def _combine(y, dt, terms, ks):
+    """y + dt * sum(c k_j) over (j, c) in terms, state by state."""
+    out = []
+    for n, y_n in enumerate(y):
+        acc = 0.0
+        first = True
+        for j, c in terms:
+            if first:
+                acc, first = c * ks[j][n], False
+            else:
+                acc += c * ks[j][n]
+        out.append(y_n + dt * acc)
+    return out
+
+
+def _internal_step(steps, h, t, h_try):
+    """(dt, last): the next internal step, h_try or the rest of the communication step."""
+    if steps > MAX_STEPS:
+        raise StepBudgetExceeded(
+            f"the plant needed more than {MAX_STEPS} internal steps within one "
+            f"communication step of {h!r} s (stiff parameters?)")
+    dt = h - t
+    last = h_try >= dt * (1.0 - 1e-12)
+    return (dt, True) if last else (h_try, False)
+
+
+def _step_factor(err):
+    """0.9 err^(-1/5), limited to [0.2, 5]."""
+    if err <= _ERR_FOR_MAX_GROWTH:
+        return 5.0
+    grow = 0.9 * err ** -0.2
+    return grow if grow > 0.2 else 0.2
+
+
 class ActuatorPlant:
     """The actuator ODE with an adaptive Runge-Kutta integrator holding (u, F_dist)."""
 
@@ -192,6 +398,17 @@ class ActuatorPlant:
         self.fork_force = _force_function(p, self.gears, self.sync_width)
         self._rhs = _rhs_function(p, self.lead, self.torque_per_force, self.J_t, self.fork_force)
         self._error_weights = tuple(1.0 / e for e in ERROR_BOUNDS)
+        # every real load off: today's model and integrator, operation for operation
+        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES)
+        if self.extended:
+            self.two_mass = p["backlash"] > 0.0
+            if self.two_mass:
+                self.J_t = p["J_equ"] + p["J_s"] + (p["m"] - p["m_fork"]) * self.lead ** 2
+            self._xrhs = _extended_rhs(p, self.lead, self.J_t, self.gears, self.sync_width)
+            n = 7 if self.two_mass else 5
+            self._xweights = tuple(1.0 / e for e in EXTENDED_BOUNDS[:n])
+        self._x_bounds = (p["x_min"] - p["x_margin"], p["x_max"] + p["x_margin"])
+        self._i_bound = p["i_ratio"] * p["V_bat"] / p["R_a"]
 
     def reset(self):
         self.i = 0.0
@@ -201,10 +418,37 @@ class ActuatorPlant:
         self.F_dist = 0.0
         self.h_try = self.params["max_substep"]   # next internal step to try
         self._end = None   # (i, w, x, u, F_dist, rhs there) left by the last step
+        if self.extended:
+            x = self.x
+            self.y = [0.0, 0.0, x, 0.0, 0.0] + ([x, 0.0] if self.two_mass else [])
+            # a gear whose blocker the fork is already past is engaged: synchronised
+            self.released = [direction * (gear - x) < self.params["block_at"]
+                             for gear, direction in self.gears]
+            self._xend = None   # rhs at the end of the last extended step
+        self.sensors = Sensors(self.params)
+        self.sensors.reset(self.x_fork(), self.i)
+
+    def x_fork(self):
+        """Fork position: the nut's without backlash."""
+        return self.y[5] if self.extended and self.two_mass else self.x
 
     def derivatives(self, i, w, x, u, F_dist):
         """(di/dt, dw/dt, dx/dt) for duty u (already clipped) and disturbance F_dist."""
         return self._rhs(i, w, x, u * self.params["V_bat"], F_dist)[:3]
+
+    def _check_plausible(self):
+        """Refuse a state outside the declared physical bounds (non-finite values are
+        left to the FMI layer, which reports the outputs that turned non-finite)."""
+        x, i = self.x, self.i
+        lo, hi = self._x_bounds
+        if (x < lo or x > hi) and x - x == 0.0:
+            raise ImplausibleState(
+                f"fork position x = {x!r} m left [{lo:.6g}, {hi:.6g}] m (end stops widened "
+                f"by x_margin = {self.params['x_margin']!r} m)")
+        if abs(i) > self._i_bound and i - i == 0.0:
+            raise ImplausibleState(
+                f"armature current i = {i!r} A exceeds i_ratio = {self.params['i_ratio']!r} "
+                f"times the stall current V_bat/R_a ({self._i_bound:.6g} A)")
 
     def step(self, u, F_dist, h):
         """Advance by h with u (clipped to [-1, 1]) and F_dist held constant.
@@ -216,6 +460,15 @@ class ActuatorPlant:
         """
         u = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)
         self.u, self.F_dist = u, F_dist
+        if self.extended:
+            self._step_extended(u * self.params["V_bat"], F_dist, h)
+        else:
+            self._step_ideal(u, F_dist, h)
+        self._check_plausible()
+        self.sensors.sample(self.x_fork(), self.i)
+
+    def _step_ideal(self, u, F_dist, h):
+        """The idealised model's integrator, (i, w, x) unrolled."""
         f = self._rhs
         uV = u * self.params["V_bat"]
         h_max = self.params["max_substep"]
@@ -228,14 +481,7 @@ class ActuatorPlant:
         h_try = h_max if h_max < self.h_try else self.h_try
         while True:
             steps += 1
-            if steps > MAX_STEPS:
-                raise StepBudgetExceeded(
-                    f"the plant needed more than {MAX_STEPS} internal steps within one "
-                    f"communication step of {h!r} s (stiff parameters?)")
-            dt = h - t
-            last = h_try >= dt * (1.0 - 1e-12)
-            if not last:
-                dt = h_try
+            dt, last = _internal_step(steps, h, t, h_try)
             k2i, k2w, k2x, _ = f(i + dt * (A21 * k1i), w + dt * (A21 * k1w), x + dt * (A21 * k1x),
                                  uV, F_dist)
             k3i, k3w, k3x, _ = f(i + dt * (A31 * k1i + A32 * k2i), w + dt * (A31 * k1w + A32 * k2w),
@@ -286,8 +532,97 @@ class ActuatorPlant:
         self.i, self.w, self.x, self.h_try = i, w, x, h_try
         self._end = (i, w, x, u, F_dist, end_rhs)   # FSAL: outputs() needs this evaluation
 
+    def _step_extended(self, uV, F_dist, h):
+        """Adaptive Dormand-Prince 5(4) on the extended state, as _step_ideal, plus the
+        synchroniser events: a step that would carry a sync impulse past J_sync is cut
+        (secant) to land on it; after each accepted step a gear releases once its
+        impulse reaches J_sync and re-arms (impulse 0) when the fork is back beyond
+        sync_start on the neutral side."""
+        f, released = self._xrhs, self.released
+        h_max = self.params["max_substep"]
+        weights = self._xweights
+        y = self.y
+        k1 = f(y, uV, F_dist, released)[0]
+        t = 0.0
+        steps = 0
+        h_try = h_max if h_max < self.h_try else self.h_try
+        cut = None   # step length that lands on a sync release
+        while True:
+            steps += 1
+            dt, last = _internal_step(steps, h, t, h_try)
+            if cut is not None and cut < dt:
+                dt, last = cut, False
+            ks = [k1]
+            for row in _A_ROWS:
+                ks.append(f(_combine(y, dt, row, ks), uV, F_dist, released)[0])
+            yn = _combine(y, dt, _B_ROW, ks)
+            end = f(yn, uV, F_dist, released)
+            ks.append(end[0])
+            err = 0.0
+            for n, e in enumerate(_combine([0.0] * len(y), dt, _E_ROW, ks)):
+                e = abs(e) * weights[n]
+                if e > err or e != e:
+                    err = e
+            grow = _step_factor(err)
+            if err <= 1.0 or err != err or dt < _MIN_STEP * h:
+                landing = self._sync_landing(y, yn, dt)
+                if landing is not None:
+                    cut = landing
+                    continue
+                y, k1 = yn, end[0]
+                t += dt
+                h_new = dt * grow
+                if (last or dt == cut) and not h_new > h_try:
+                    h_new = h_try
+                h_try = h_new if h_new < h_max else h_max
+                cut = None
+                if self._sync_events(y):
+                    end = f(y, uV, F_dist, released)
+                    k1 = end[0]
+                if last:
+                    break
+            else:
+                h_try = dt * grow
+        self.y, self.h_try, self._xend = y, h_try, end
+        self.i, self.w, self.x = y[0], y[1], y[2]
+
+    def _sync_landing(self, y, yn, dt):
+        """A shorter step (secant) if this one carries an impulse past J_sync + tolerance."""
+        J_sync = self.params["J_sync"]
+        best = None
+        for g in (0, 1):
+            J0, J1 = y[3 + g], yn[3 + g]
+            if not self.released[g] and J1 > J_sync + SYNC_TOLERANCE and J0 < J_sync:
+                d = dt * (J_sync - J0) / (J1 - J0)
+                best = d if best is None or d < best else best
+        return best
+
+    def _sync_events(self, y):
+        """Release and re-arm the blockers after an accepted step; True if any changed."""
+        p = self.params
+        if not p["J_sync"] > 0.0:
+            return False
+        x_f = y[5] if self.two_mass else y[2]
+        changed = False
+        for g, (gear, direction) in enumerate(self.gears):
+            if not self.released[g] and y[3 + g] >= p["J_sync"] - SYNC_TOLERANCE:
+                self.released[g] = changed = True
+            elif direction * (gear - x_f) > p["sync_start"] and (self.released[g] or y[3 + g]):
+                self.released[g], y[3 + g] = False, 0.0
+                changed = True
+        return changed
+
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
+        x_meas, i_meas = self.sensors.reading()
+        if self.extended:
+            if self._xend is None:
+                self._xend = self._xrhs(self.y, self.u * self.params["V_bat"], self.F_dist,
+                                        self.released)
+            dy, F = self._xend
+            return {"x": self.x, "v": dy[2], "a": self.lead * dy[1], "i": self.i,
+                    "omega": self.w, "F_fork": F, "x_fork": self.x_fork(), "x_meas": x_meas,
+                    "i_meas": i_meas}
         e = self._end
         if (e and e[0] is self.i and e[1] is self.w and e[2] is self.x and e[3] is self.u
                 and e[4] is self.F_dist):   # the very objects the last step left: its rhs holds
@@ -296,10 +631,16 @@ class ActuatorPlant:
             _, dw, v, F = self._rhs(self.i, self.w, self.x, self.u * self.params["V_bat"],
                                     self.F_dist)
         return {"x": self.x, "v": v, "a": self.lead * dw, "i": self.i, "omega": self.w,
-                "F_fork": F}
+                "F_fork": F, "x_fork": self.x, "x_meas": x_meas, "i_meas": i_meas}
 
     def get_state(self):
-        return [self.i, self.w, self.x, self.u, self.F_dist, self.h_try]
+        extra = [list(self.y), list(self.released)] if self.extended else None
+        return [self.i, self.w, self.x, self.u, self.F_dist, self.h_try, extra,
+                self.sensors.get_state()]
 
     def set_state(self, state):
-        self.i, self.w, self.x, self.u, self.F_dist, self.h_try = state
+        self.i, self.w, self.x, self.u, self.F_dist, self.h_try = state[:6]
+        if self.extended:
+            self.y, self.released = list(state[6][0]), list(state[6][1])
+            self._xend = None
+        self.sensors.set_state(state[7])

@@ -1,0 +1,131 @@
+"""The loads of a real shift, each a small closure over its parameters, used by
+the plant's extended model (shiftact.plant) only when switched on (parameter
+value 0 switches a load off). Every function is smooth enough (C1 in the
+state, or a documented switch) for the adaptive Dormand-Prince integrator;
+docs/model.md writes the equations and the sources of the defaults.
+
+Sign convention as in shiftact.plant: a force on the fork or nut is positive
+when it resists motion in +x.
+
+Standard library only: this module ships inside the FMU's resources.
+"""
+
+import math
+
+# Force scale of tanh(F/F_EFF) in the power-flow sign of the screw efficiency:
+# 1 N is 0.1 % of a shift load, so the blend is complete wherever it matters.
+F_EFF = 1.0
+# Width of the current limiter's fade-in, as a fraction of I_max.
+CURRENT_LIMIT_BAND = 0.05
+# Peak of sin(pi s) + sin(2 pi s)/2 on [0, 1] (at s = 1/3): 3 sqrt(3)/4.
+_DETENT_PEAK = 0.75 * math.sqrt(3.0)
+
+
+def stiction(F_s, v_s, v_eps):
+    """Stribeck excess of static over Coulomb friction: F_s exp(-(v/v_s)^2) tanh(v/v_eps).
+
+    With the Coulomb term F_c tanh(v/v_eps) the breakaway force is F_c + F_s,
+    falling to F_c above |v| ~ 2 v_s (regularised breakaway, no stick state)."""
+    exp, tanh = math.exp, math.tanh
+
+    def force(v):
+        r = v / v_s
+        return F_s * exp(-r * r) * tanh(v / v_eps)
+
+    return force
+
+
+def detents(gears, F_det, w_det):
+    """Detent springs centred at each gear: F_det g((x - gear)/w_det) for
+    |x - gear| < w_det, with g(s) = (sin(pi s) + sin(2 pi s)/2)/peak, which is
+    C1 at the edges (value and slope 0), peaks at F_det for |x - gear| = w_det/3
+    and pulls the fork towards the gear (restoring) with the centre stiffness
+    2 pi F_det/(peak w_det)."""
+    sin, pi = math.sin, math.pi
+    scale = F_det / _DETENT_PEAK
+    centres = tuple(g for g, _ in gears)
+
+    def force(x):
+        F = 0.0
+        for g in centres:
+            s = (x - g) / w_det
+            if -1.0 < s < 1.0:
+                F += scale * (sin(pi * s) + 0.5 * sin(2.0 * pi * s))
+        return F
+
+    return force
+
+
+def blockers(gears, block_at, contact):
+    """Synchroniser blocker rings: while a gear's synchroniser has not released,
+    a stiff one-sided contact at ``block_at`` before the gear (neutral side)
+    holds the sleeve back. force(x, v, released) -> (F, pushes), pushes being the
+    contact force per gear (>= 0), whose time integral is the sync impulse."""
+    geometry = tuple((g, d) for g, d in gears)
+
+    def force(x, v, released):
+        F = 0.0
+        pushes = []
+        for (gear, direction), done in zip(geometry, released):
+            push = 0.0
+            if not done:
+                pen = block_at - direction * (gear - x)    # past the blocking position
+                if pen > 0.0:
+                    push = contact(pen, direction * v)
+                    F += direction * push
+            pushes.append(push)
+        return F, pushes
+
+    return force
+
+
+def screw_factor(eta, eta_back, v_eps):
+    """T_load = F h/(2 pi) c(F, v): c = 1/eta when the motor drives the load (F v > 0),
+    c = eta_back when the load drives the motor (F v < 0), blended smoothly by
+    s = tanh(v/v_eps) tanh(F/F_EFF) as c = 1 + s ((1/eta - 1)(1 + s)/2 + (1 - eta_back)(1 - s)/2),
+    which is >= 1 whenever s > 0 and <= 1 whenever s < 0: no power flow direction
+    creates energy, even inside the blend."""
+    tanh = math.tanh
+    up, down = 0.5 * (1.0 / eta - 1.0), 0.5 * (1.0 - eta_back)
+
+    def factor(F, v):
+        s = tanh(v / v_eps) * tanh(F / F_EFF)
+        return 1.0 + s * (up * (1.0 + s) + down * (1.0 - s))
+
+    return factor
+
+
+def current_limit(I_max):
+    """Average model of the H-bridge's chopping current limit: the voltage across
+    the armature inductance, e = u V_bat - R_a i - K_e w, is faded out by a
+    smoothstep as |i| goes from (1 - CURRENT_LIMIT_BAND) I_max to I_max whenever
+    it would drive |i| further up, so |i| settles at I_max and never exceeds it.
+    Driving |i| down is never limited."""
+    band = CURRENT_LIMIT_BAND * I_max
+    onset = I_max - band
+
+    def limit(i, e):
+        if e > 0.0 and i > onset:
+            s = (i - onset) / band
+        elif e < 0.0 and i < -onset:
+            s = (-onset - i) / band
+        else:
+            return e
+        return 0.0 if s >= 1.0 else e * (1.0 - s * s * (3.0 - 2.0 * s))
+
+    return limit
+
+
+def coupling(backlash, contact):
+    """Force of the nut on the fork across the play: zero while |x_nut - x_fork|
+    < backlash/2, else the contact law of the stiff fork pads (push only)."""
+    half = 0.5 * backlash
+
+    def force(gap, dgap):   # gap = x_nut - x_fork, dgap its rate
+        if gap > half:
+            return contact(gap - half, dgap)
+        if gap < -half:
+            return -contact(-half - gap, -dgap)
+        return 0.0
+
+    return force

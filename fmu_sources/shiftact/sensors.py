@@ -1,0 +1,122 @@
+"""The plant's sensors: a displacement sensor on the fork and a current sensor,
+each with Gaussian noise, quantisation and a delay of whole samples, and the
+pseudo-random generator behind the noise.
+
+The generator is xoshiro256** (Blackman and Vigna, 2018) seeded through
+splitmix64, with normal deviates by the Box-Muller transform using its cosine
+branch only (two uniforms per deviate), so that a C99 twin on uint64_t and
+libm's sqrt/log/cos reproduces the noise bit for bit. Python's ``random`` is
+not used: its algorithm and seeding are not a portable contract.
+
+Standard library only: this module ships inside the FMU's resources.
+"""
+
+import math
+
+MASK = (1 << 64) - 1
+_TWO_POW_M53 = 2.0 ** -53
+TWO_PI = 2.0 * math.pi
+
+
+def splitmix64(state):
+    """(next state, output) of splitmix64."""
+    state = (state + 0x9E3779B97F4A7C15) & MASK
+    z = state
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return state, z ^ (z >> 31)
+
+
+def _rotl(x, k):
+    return ((x << k) | (x >> (64 - k))) & MASK
+
+
+class Xoshiro256:
+    """xoshiro256**: 256-bit state, period 2^256 - 1."""
+
+    def __init__(self, seed):
+        s = int(seed) & MASK
+        self.s = []
+        for _ in range(4):
+            s, z = splitmix64(s)
+            self.s.append(z)
+
+    def next_u64(self):
+        s0, s1, s2, s3 = self.s
+        result = (_rotl((s1 * 5) & MASK, 7) * 9) & MASK
+        t = (s1 << 17) & MASK
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = _rotl(s3, 45)
+        self.s = [s0, s1, s2, s3]
+        return result
+
+    def uniform(self):
+        """Uniform on [0, 1) with 53 random bits."""
+        return (self.next_u64() >> 11) * _TWO_POW_M53
+
+    def normal(self):
+        """Standard normal deviate: sqrt(-2 ln(1 - u1)) cos(2 pi u2)."""
+        r = math.sqrt(-2.0 * math.log(1.0 - self.uniform()))
+        return r * math.cos(TWO_PI * self.uniform())
+
+
+def quantise(value, resolution):
+    """Nearest multiple of ``resolution`` (ties upwards: floor(v/r + 1/2) r)."""
+    return math.floor(value / resolution + 0.5) * resolution
+
+
+class Sensors:
+    """x_meas and i_meas of one sample: true value + noise, quantised, delayed.
+
+    With noise, resolution and delay all 0 the readings are the true values
+    themselves. When either noise is on, every sample draws two deviates
+    (position, then current), so each sensor's noise sequence depends only on
+    the seed, not on whether the other sensor is noisy."""
+
+    def __init__(self, p):
+        self.res = (p["sensor_resolution"], p["current_resolution"])
+        self.noise = (p["sensor_noise"], p["current_noise"])
+        self.delay = int(p["sensor_delay"])
+        self.rng = Xoshiro256(p["seed"]) if (self.noise[0] > 0.0 or self.noise[1] > 0.0) else None
+        self.queue = []
+
+    def _read(self, value, k, draw):
+        sigma, res = self.noise[k], self.res[k]
+        if sigma > 0.0:
+            value = value + sigma * draw
+        if res > 0.0:
+            value = quantise(value, res)
+        return value
+
+    def reset(self, x, i):
+        """First sample (at initialization); the delay line starts full of it."""
+        self.queue = [self._sample(x, i)] * (self.delay + 1)
+
+    def _sample(self, x, i):
+        if self.rng is None:
+            return (self._read(x, 0, 0.0), self._read(i, 1, 0.0))
+        nx = self.rng.normal()
+        ni = self.rng.normal()
+        return (self._read(x, 0, nx), self._read(i, 1, ni))
+
+    def sample(self, x, i):
+        """Take a sample at the end of a communication step."""
+        q = self.queue
+        q.append(self._sample(x, i))
+        del q[0]
+
+    def reading(self):
+        """(x_meas, i_meas): the sample taken ``delay`` samples ago."""
+        return self.queue[0]
+
+    def get_state(self):
+        return [None if self.rng is None else list(self.rng.s), [list(s) for s in self.queue]]
+
+    def set_state(self, state):
+        if self.rng is not None:
+            self.rng.s = list(state[0])
+        self.queue = [tuple(s) for s in state[1]]

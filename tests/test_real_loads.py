@@ -1,0 +1,292 @@
+"""The real loads of the plant's extended model (docs/model.md), each against
+scipy's solve_ivp at tight tolerance on the equations written out again here
+(not the plant's right-hand side), plus the physical properties the issue asks
+for: no energy created when the load back-drives the motor, end-stop
+over-travel at full duty below 0.1 mm, the current limit, the blocking phase.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from shiftact.plant import INTERFACE, REAL_LOADS, ActuatorPlant
+
+H = 1e-3
+NEUTRAL = 0.5 * (0.0164 + 0.0466)
+GEARS = ((0.0164, -1.0), (0.0466, 1.0))
+
+
+# ---- the model written independently from docs/model.md ------------------------------
+def smoothstep(s):
+    return s * s * (3.0 - 2.0 * s)
+
+
+def contact(k, c, r, pen, v_in):
+    if pen <= 0.0:
+        return 0.0
+    if pen < r:
+        f = k * pen ** 2 / (2 * r) + c * v_in * smoothstep(pen / r)
+    else:
+        f = k * (pen - r / 2) + c * v_in
+    return max(f, 0.0)
+
+
+def fork_env(p, x, v, F_dist, released, stops):
+    """Axial load on the fork (resisting +x) and the blocker pushes."""
+    F = (p["F_c"] + p["F_s"] * math.exp(-(v / p["v_s"]) ** 2)) * math.tanh(v / p["v_eps"])
+    F += p["c_v"] * v - F_dist
+    width = p["sync_start"] - p["sync_end"]
+    pushes = []
+    for (g, dirn), done in zip(GEARS, released):
+        d = dirn * (g - x)
+        if p["F_sync"] > 0 and p["sync_end"] < d < p["sync_start"]:
+            s = math.tanh(dirn * v / p["v_eps"])
+            F += dirn * p["F_sync"] * 0.5 * (1 - math.cos(2 * math.pi * (d - p["sync_end"]) / width)) \
+                * s * 0.5 * (1 + s)
+        if p["F_det"] > 0 and abs(x - g) < p["w_det"]:
+            s = (x - g) / p["w_det"]
+            F += p["F_det"] * (math.sin(math.pi * s) + 0.5 * math.sin(2 * math.pi * s)) \
+                / (3 * math.sqrt(3) / 4)
+        push = 0.0
+        if p["J_sync"] > 0 and not done:
+            push = contact(p["k_block"], p["c_block"], p["stop_ramp"], p["block_at"] - d, dirn * v)
+            F += dirn * push
+        pushes.append(push)
+    if stops:
+        F += end_stops(p, x, v)
+    return F, pushes
+
+
+def end_stops(p, x, v):
+    k, c, r = p["k_stop"], p["c_stop"], p["stop_ramp"]
+    return contact(k, c, r, x - p["x_max"], v) - contact(k, c, r, p["x_min"] - x, -v)
+
+
+def reference_rhs(p, released):
+    """f(t, y) for y = [i, w, x, J1, J2] (+ [x_f, v_f] with backlash)."""
+    lead = p["h"] / (2 * math.pi)
+    two_mass = p["backlash"] > 0
+    m_nut = p["m"] - p["m_fork"] if two_mass else p["m"]
+    J_t = p["J_equ"] + p["J_s"] + m_nut * lead ** 2
+
+    def f(t, y, u, F_dist):
+        i, w, x = y[0], y[1], y[2]
+        e = u * p["V_bat"] - p["R_a"] * i - p["K_e"] * w
+        I_max = p["I_max"]
+        if I_max > 0:
+            onset = 0.95 * I_max
+            if (e > 0 and i > onset) or (e < 0 and i < -onset):
+                e *= 1 - smoothstep(min((abs(i) - onset) / (0.05 * I_max), 1.0))
+        v = lead * w
+        extra = []
+        if two_mass:
+            xf, vf = y[5], y[6]
+            gap, half = x - xf, p["backlash"] / 2
+            kc = (p["k_fork"], p["c_fork"], p["stop_ramp"])
+            Fc = contact(*kc, gap - half, v - vf) - contact(*kc, -half - gap, vf - v)
+            Fe, pushes = fork_env(p, xf, vf, F_dist, released, stops=False)
+            F = Fc + end_stops(p, x, v)
+            extra = [vf, (Fc - Fe) / p["m_fork"]]
+        else:
+            F, pushes = fork_env(p, x, v, F_dist, released, stops=True)
+        if p["eta_back"] > 0:
+            s = math.tanh(v / p["v_eps"]) * math.tanh(F / 1.0)
+            c = 1 + s * ((1 / p["eta"] - 1) * (1 + s) / 2 + (1 - p["eta_back"]) * (1 - s) / 2)
+        else:
+            c = 1 / p["eta"]
+        dw = (p["K_t"] * i - p["B_equ"] * w - F * lead * c) / J_t
+        return [e / p["L_a"], dw, v, pushes[0], pushes[1]] + extra
+
+    return f
+
+
+def reference_trace(params, duty, force):
+    """Fork positions at every communication point; sync releases as solve_ivp events."""
+    p = INTERFACE.parameters(params)
+    x0 = p["x0"]
+    y = [0.0, 0.0, x0, 0.0, 0.0] + ([x0, 0.0] if p["backlash"] > 0 else [])
+    released = [dirn * (g - x0) < p["block_at"] for g, dirn in GEARS]
+    xs = [x0]
+    for u, F in zip(duty, force):
+        t = 0.0
+        while True:
+            f = reference_rhs(p, released)
+            events = []
+            for g in (0, 1):
+                if p["J_sync"] > 0 and not released[g]:
+                    ev = (lambda t, y, u, F, g=g: y[3 + g] - p["J_sync"])
+                    ev.terminal, ev.direction = True, 1
+                    events.append((g, ev))
+            sol = solve_ivp(f, (t, H), y, args=(u, F), method="DOP853", rtol=1e-12, atol=1e-15,
+                            events=[e for _, e in events] or None)
+            y = list(sol.y[:, -1])
+            if sol.status == 1:      # a blocker released: restart from the event
+                for (g, _), te in zip(events, sol.t_events):
+                    if len(te):
+                        released[g] = True
+                t = sol.t[-1]
+                continue
+            break
+        xf = y[5] if p["backlash"] > 0 else y[2]
+        for g, (gear, dirn) in enumerate(GEARS):
+            if dirn * (gear - xf) > p["sync_start"]:
+                released[g], y[3 + g] = False, 0.0
+        xs.append(y[2])
+    return np.array(xs)
+
+
+def plant_trace(params, duty, force):
+    plant = ActuatorPlant(params)
+    xs = [plant.x]
+    plant.max_impulse = 0.0
+    for u, F in zip(duty, force):
+        plant.step(float(u), float(F), H)
+        xs.append(plant.x)
+        plant.max_impulse = max(plant.max_impulse, *plant.y[3:5])
+    return np.array(xs), plant
+
+
+def shift_duty(n=400):
+    """A shift from gear 1 towards gear 2 at moderate duty, a pause, and back."""
+    t = np.arange(n) * H
+    return np.where(t < 0.2, 0.35, np.where(t < 0.25, 0.0, -0.35)) + 0.05 * np.sin(40 * t)
+
+
+OFF = {"x0": 0.0164}
+LOAD_CASES = {
+    "stiction": dict(OFF, F_s=REAL_LOADS["F_s"]),
+    "detents": dict(OFF, F_det=REAL_LOADS["F_det"]),
+    "back-driving efficiency": dict(OFF, eta_back=REAL_LOADS["eta_back"]),
+    "current limit": dict(OFF, I_max=10.0),
+    "stiff end stops": dict(OFF, x0=0.0466, I_max=REAL_LOADS["I_max"], k_stop=1e9,
+                            c_stop=2e5, stop_ramp=1e-5),
+    "backlash": dict(OFF, backlash=REAL_LOADS["backlash"], m_fork=0.3),
+    # from neutral: the shift meets gear 2's blocker at ~ 0.1 s
+    "blocking": dict(OFF, x0=NEUTRAL, J_sync=REAL_LOADS["J_sync"]),
+    "all real loads": dict(REAL_LOADS, x0=NEUTRAL),
+}
+
+
+@pytest.mark.parametrize("case", list(LOAD_CASES))
+def test_each_load_matches_solve_ivp(case):
+    params = LOAD_CASES[case]
+    duty = shift_duty()
+    force = np.where(np.arange(400) * H >= 0.3, 60.0, 0.0)
+    if "J_sync" in params:          # push harder: the blocker releases before the reversal
+        duty = 1.3 * duty
+    if case == "stiff end stops":   # full duty into the stop, pressed, then pulled back
+        duty, force = np.where(np.arange(60) * H < 0.04, 1.0, -0.5), np.zeros(60)
+    ref = reference_trace(params, duty, force)
+    got, plant = plant_trace(params, duty, force)
+    assert plant.extended
+    assert ref.max() - ref.min() > (0.001 if case == "stiff end stops" else 0.005)
+    assert np.max(np.abs(got - ref)) <= 2e-9
+    if case == "stiff end stops":
+        assert ref.max() > 0.0486                           # the contact was exercised
+    if "J_sync" in params:                                  # a blocker held and released
+        assert plant.max_impulse == pytest.approx(params["J_sync"], abs=1e-6)
+
+
+def test_ideal_parameters_take_the_unchanged_model():
+    assert not ActuatorPlant().extended
+    assert all(INTERFACE.defaults()[n] == 0.0 for n in ("F_s", "F_det", "backlash", "J_sync",
+                                                        "eta_back", "I_max"))
+
+
+def _energy_terms(params, F_dist, n=60000, h=1e-6):
+    """Energy balance of a motor back-driven by F_dist with the armature shorted (u = 0):
+    work in = stored + copper + viscous + fork friction + screw losses; returns the screw
+    loss and the work in."""
+    plant = ActuatorPlant(params)
+    p = plant.params
+    lead = p["h"] / (2 * math.pi)
+    J_t = plant.J_t
+
+    def powers():
+        o = plant.outputs()
+        v = o["v"]
+        fric = (p["F_c"] * math.tanh(v / p["v_eps"]) + p["c_v"] * v) * v
+        return np.array([F_dist * v, p["R_a"] * o["i"] ** 2, p["B_equ"] * o["omega"] ** 2, fric])
+
+    acc = np.zeros(4)
+    prev = powers()
+    for _ in range(n):
+        plant.step(0.0, F_dist, h)
+        now = powers()
+        acc += 0.5 * h * (prev + now)
+        prev = now
+    stored = 0.5 * J_t * plant.w ** 2 + 0.5 * p["L_a"] * plant.i ** 2
+    work, copper, viscous, friction = acc
+    assert plant.x - p["x0"] > 1e-3                  # the load really drove the motor
+    return work - stored - copper - viscous - friction, work
+
+
+def test_back_driving_creates_no_energy():
+    base = {"x0": NEUTRAL, "F_sync": 0.0}
+    loss, work = _energy_terms(dict(base, eta_back=REAL_LOADS["eta_back"]), 150.0)
+    assert loss > 0.05 * work          # the screw dissipates ~(1 - eta') of what passes through
+    # the forward form used in both directions (eta_back = 0, today's plant) creates energy
+    created, work = _energy_terms(base, 150.0)
+    assert created < -0.05 * work
+
+
+@pytest.mark.parametrize("x0,u", [(0.0466, 1.0), (0.0164, -1.0), (0.0164, 1.0)])
+def test_end_stop_over_travel_at_full_duty_is_below_0_1_mm(x0, u):
+    plant = ActuatorPlant(dict(REAL_LOADS, x0=x0))
+    p = plant.params
+    worst = 0.0
+    for _ in range(400):
+        plant.step(u, 0.0, H)
+        worst = max(worst, plant.x - p["x_max"], p["x_min"] - plant.x)
+    assert 0.0 < worst < 1e-4
+
+
+def test_current_limit_is_honoured_on_a_full_reversal():
+    plant = ActuatorPlant(dict(REAL_LOADS, x0=NEUTRAL, x_min=-1.0, x_max=1.0))
+    currents = []
+    for k in range(300):
+        plant.step(1.0 if k < 150 else -1.0, 0.0, H)
+        currents.append(plant.i)
+    I_max = REAL_LOADS["I_max"]
+    assert max(abs(i) for i in currents) <= I_max
+    assert max(abs(i) for i in currents) > 0.99 * I_max
+    # without the limit the reversal peaks at ~ 43 A
+    free = ActuatorPlant({"x0": NEUTRAL, "x_min": -1.0, "x_max": 1.0})
+    peak = 0.0
+    for k in range(300):
+        free.step(1.0 if k < 150 else -1.0, 0.0, H)
+        peak = max(peak, abs(free.i))
+    assert peak > 1.4 * I_max
+
+
+def _time_at_blocker(plant, u, n, block):
+    """Samples the fork spends within 0.4 mm of the blocker (its contact is 1e7 N/m
+    against the ~67 kg the motor's inertia reflects to the fork: an impact penetrates
+    ~0.2 mm); it must then go through."""
+    xs = []
+    for _ in range(n):
+        plant.step(u, 0.0, H)
+        xs.append(plant.x)
+    xs = np.array(xs)
+    assert xs[-1] > block + 1e-3
+    return int(np.sum((xs > block - 5e-5) & (xs < block + 4e-4)))
+
+
+def test_blocking_phase_holds_then_releases_and_rearms_in_neutral():
+    params = {"x0": NEUTRAL, "J_sync": 20.0, "F_sync": 0.0}
+    plant = ActuatorPlant(params)
+    p = plant.params
+    block = p["x_gear2"] - p["block_at"]
+    # duty 0.2 pushes with ~ 0.2 x the stall force (~ 260 N): ~ 20 N s / 260 N = 77 ms
+    held = _time_at_blocker(plant, 0.2, 500, block)
+    assert 40 < held < 150
+    # without the blocking phase the same push crosses that zone in ~ 8 ms
+    assert _time_at_blocker(ActuatorPlant(dict(params, J_sync=0.0)), 0.2, 500, block) < 15
+    assert plant.released[1] and plant.y[4] == pytest.approx(20.0, abs=1e-6)
+    # back to neutral: re-armed, the next approach blocks again
+    while plant.x > p["x_gear2"] - p["sync_start"] - 1e-3:
+        plant.step(-0.4, 0.0, H)
+    assert not plant.released[1] and plant.y[4] == 0.0
+    assert 40 < _time_at_blocker(plant, 0.2, 500, block) < 150
