@@ -90,7 +90,11 @@ def _runs(name, params=None, patterns=STEP_PATTERNS):
     return runs
 
 
-@pytest.mark.parametrize("name", [n for n in NAMES if n != "ShiftActuatorPlant"])
+# Not the estimator: differentiating a position held on a 2 ms grid sees a staircase,
+# whose derivative depends on the sampling by nature; tests/test_estimator.py checks
+# its step-size consistency on a signal sampled at every communication point instead.
+@pytest.mark.parametrize("name", [n for n in NAMES if n not in ("ShiftActuatorPlant",
+                                                                 "StateEstimator")])
 def test_variable_step_sizes_are_consistent_with_1ms(name):
     """Inputs held on a 2 ms grid, outputs compared at the shared points. A
     sampled law integrates its states (estimates) over each step, so results

@@ -143,7 +143,7 @@ INTERFACE = Interface("ShiftActuatorPlant", (
         "Plausibility: the step fails when x leaves [x_min - x_margin, x_max + x_margin]",
         lo=0.0, lo_open=True),
     Var("i_ratio", PARAMETER, 3.0, "1",
-        "Plausibility: the step fails when |i| exceeds i_ratio V_bat/R_a (the stall current)",
+        "Plausibility: the step fails when abs(i) exceeds i_ratio V_bat/R_a (the stall current)",
         lo=0.0, lo_open=True),
 ])
 
