@@ -150,3 +150,19 @@ def test_state_restore_continues_the_noise_sequence():
 
 def test_quantise_rounds_half_up():
     assert quantise(1.5e-5, 1e-5) == 2e-5 and quantise(-1.5e-5, 1e-5) == -1e-5
+
+
+def test_fmu_state_with_real_loads_and_noise_serializes_and_restores():
+    """The extended state (impulses, blockers, fork) and the generator's 256-bit state
+    survive fmi2SerializeFMUstate / DeSerialize: the rerun is bit-identical."""
+    from _fmu_harness import Harness
+    from shiftact.plant import REAL_LOADS
+    params = dict(REAL_LOADS, **dict(REAL_SENSORS, sensor_delay=2.0), seed=2 ** 52 + 12345, x0=0.03)
+    dut = Harness("ShiftActuatorPlant", params)
+    dut.run(0.2)
+    data = dut.serialize(dut.get_state())
+    first = dut.run(0.3)
+    dut.set_state(dut.deserialize(data))
+    dut.t = 0.2
+    assert dut.run(0.3) == first
+    dut.close()

@@ -465,7 +465,8 @@ class ActuatorPlant:
         else:
             self._step_ideal(u, F_dist, h)
         self._check_plausible()
-        self.sensors.sample(self.x_fork(), self.i)
+        if not self.sensors.exact:
+            self.sensors.sample(self.x_fork(), self.i)
 
     def _step_ideal(self, u, F_dist, h):
         """The idealised model's integrator, (i, w, x) unrolled."""
@@ -614,7 +615,10 @@ class ActuatorPlant:
 
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
-        x_meas, i_meas = self.sensors.reading()
+        if self.sensors.exact:
+            x_meas, i_meas = self.x_fork(), self.i
+        else:
+            x_meas, i_meas = self.sensors.reading()
         if self.extended:
             if self._xend is None:
                 self._xend = self._xrhs(self.y, self.u * self.params["V_bat"], self.F_dist,

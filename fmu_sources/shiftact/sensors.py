@@ -82,6 +82,8 @@ class Sensors:
         self.noise = (p["sensor_noise"], p["current_noise"])
         self.delay = int(p["sensor_delay"])
         self.rng = Xoshiro256(p["seed"]) if (self.noise[0] > 0.0 or self.noise[1] > 0.0) else None
+        # exact sensors report the current true values: nothing to sample or store
+        self.exact = self.rng is None and self.res == (0.0, 0.0) and self.delay == 0
         self.queue = []
 
     def _read(self, value, k, draw):
