@@ -47,6 +47,9 @@ def simulate(scenario, plant_params, controller_params, stop_time, step, start_t
     """The reference trace as an array with ``columns()``; one row per step."""
     n = round((stop_time - start_time) / step)
     plant = plant_mod.ActuatorPlant(plant_params)
+    if plant.extended or not plant.sensors.exact:
+        raise ReferenceError_("the reference models the idealised plant with exact sensors "
+                              "(every real load and sensor parameter 0)")
     law = ftac.FTACLaw(controller_params)
     y = np.array([plant.i, plant.w, plant.x], dtype=float)
     u = F = 0.0   # inputs held over the previous step (the plant's start values)
@@ -59,7 +62,7 @@ def simulate(scenario, plant_params, controller_params, stop_time, step, start_t
         v = plant.lead * w
         _, dw, _ = plant.derivatives(i, w, x, u, F)
         outs = {"x": x, "v": v, "a": plant.lead * dw, "i": i, "omega": w,
-                "F_fork": plant.fork_force(x, v, F)}
+                "F_fork": plant.fork_force(x, v, F), "x_fork": x, "x_meas": x, "i_meas": i}
         return ([t] + list(src.values()) + [law.out[c] for c in CONTROLLER_OUTPUTS]
                 + [outs[c] for c in PLANT_OUTPUTS]), outs
 

@@ -47,3 +47,8 @@ def test_command_exit_code_follows_the_threshold(tol, code, verdict):
     lines = proc.stdout.splitlines()
     assert lines[-1].startswith("max |dx| = ") and lines[-1].endswith(verdict)
     assert any(line.startswith("plant.omega ") for line in lines)
+
+
+def test_the_reference_refuses_the_extended_plant():
+    with pytest.raises(reference.ReferenceError_, match="idealised plant with exact sensors"):
+        reference.simulate(scenario_mod.load("bench"), {"F_s": 10.0}, {}, 0.01, 1e-3)

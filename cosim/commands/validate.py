@@ -46,8 +46,11 @@ def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=N
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
     say("reference (solve_ivp) ...")
-    ref = reference.simulate(scen, result.parameters["plant"],
-                             result.parameters["controller"], stop, h)
+    try:
+        ref = reference.simulate(scen, result.parameters["plant"],
+                                 result.parameters["controller"], stop, h)
+    except reference.ReferenceError_ as exc:
+        raise UsageError(f"cannot validate: {exc}") from None
     t2 = time.perf_counter()
     return reference.compare(frame, ref), result, (t1 - t0, t2 - t1)
 
