@@ -19,7 +19,8 @@ def test_initial_position_outside_the_travel_is_refused(fmu_paths, x0):
     fi.close()
 
 
-@pytest.mark.parametrize("name,value", [("seed", 1.5), ("sensor_delay", 0.5)])
+@pytest.mark.parametrize("name,value", [("seed", 1.5), ("sensor_delay", 0.5),
+                                        ("seed", float("inf")), ("sensor_delay", float("nan"))])
 def test_whole_numbers_are_whole(fmu_paths, name, value):
     fi = FmuInstance("plant", fmu_paths["ShiftActuatorPlant"])
     with pytest.raises(FmuError, match=rf"parameter {name} = {value!r} must be a whole number"):

@@ -170,7 +170,7 @@ LOAD_SWITCHES = ("F_s", "F_det", "backlash", "J_sync", "eta_back", "I_max")
 
 
 def _is_integer(value):
-    return value == math.floor(value)
+    return value - value == 0.0 and value == math.floor(value)   # finite first: floor(inf) raises
 
 
 def check_geometry(p):
