@@ -154,7 +154,7 @@ INTERFACE = Interface("ShiftActuatorPlant", (
 REAL_LOADS = {
     "F_s": 15.0, "v_s": 0.005,                       # stiction 15 N above Coulomb
     "F_det": 40.0, "w_det": 0.0015,                  # detent at each gear
-    "backlash": 2e-4, "m_fork": 0.3, "k_fork": 2e6, "c_fork": 300.0,
+    "backlash": 2e-4, "m": 1.2, "m_fork": 1.0, "k_fork": 2e6, "c_fork": 600.0,  # rail+fork+sleeve
     "F_sync": 80.0,                                  # pre-synchronisation (strut) force
     "J_sync": 30.0, "block_at": 0.003, "k_block": 1e7, "c_block": 1000.0,
     "eta_back": 0.89,                                # same friction angle as eta = 0.9
