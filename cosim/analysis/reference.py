@@ -51,6 +51,9 @@ class ExactPlant:
 
     def __init__(self, params, t0=0.0, rtol=RTOL, atol=ATOL):
         self.model = plant_mod.ActuatorPlant(params)
+        if self.model.extended or not self.model.sensors.exact:
+            raise ReferenceError_("the reference models the idealised plant with exact sensors "
+                                  "(every real load and sensor parameter 0)")
         self.y = np.array([self.model.i, self.model.w, self.model.x], dtype=float)
         self.u = self.F = 0.0   # inputs held over the previous step (the plant's start values)
         self.rtol, self.atol = rtol, atol
@@ -78,7 +81,7 @@ class ExactPlant:
         v = m.lead * w
         _, dw, _ = m.derivatives(i, w, x, self.u, self.F)
         return {"x": x, "v": v, "a": m.lead * dw, "i": i, "omega": w,
-                "F_fork": m.fork_force(x, v, self.F)}
+                "F_fork": m.fork_force(x, v, self.F), "x_fork": x, "x_meas": x, "i_meas": i}
 
 
 def simulate(scenario, plant_params, controller_params, stop_time, step, start_time=0.0,
