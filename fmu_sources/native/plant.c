@@ -1,14 +1,17 @@
 /* ShiftActuatorPlant: the C twin of shiftact/plant.py (its docstrings explain
  * the physics and the integrator). Every expression follows the Python one
- * operation by operation; keep them equal (docs/validation.md, "Native twins"). */
+ * operation by operation; keep them equal (docs/validation.md, "Native twins").
+ * The real loads are loads.h, the sensors sensors.h. */
 #include <math.h>
 #include <stdio.h>
 
-#include "model.h"
+#include "model.h"   /* first: no fused multiply-add in what follows */
+#include "loads.h"
 #include "pyfloat.h"
+#include "sensors.h"
 
 #define TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
-#define STOP_DAMPING_RAMP 1e-4
+#define SYNC_TOLERANCE 1e-9
 #define MIN_STEP 1e-9
 #define MAX_STEPS 20000
 
@@ -40,40 +43,42 @@
 #define E6 (22.0 / 525.0)
 #define E7 (-1.0 / 40.0)
 
+/* the extended model's error bounds: ERROR_BOUNDS + (J_1, J_2, x_f, v_f) */
+static const double EXTENDED_BOUNDS[7] = {1e-9, 1e-7, 1e-12, 1e-9, 1e-9, 1e-12, 1e-9};
+
 struct ModelData {
     /* parameters and derived constants */
     double R_a, L_a, K_e, K_t, B_equ, V_bat, F_c, c_v, v_eps;
-    double sync_start, sync_end, x_min, x_max, k_stop, c_stop, max_substep;
+    double sync_start, sync_end, x_min, x_max, max_substep;
     double lead, J_t, torque_per_force, sync_width;
+    Contact stop;                              /* k_stop, c_stop, stop_ramp */
     int nwin;                                  /* 2, or 0 without synchroniser force */
     double win_gear[2], win_dir[2], win_push[2];
     double si, sw, sx;                         /* 1 / ERROR_BOUNDS */
     double err_for_max_growth;                 /* (0.9 / 5.0) ** 5 */
+    /* the extended model (any real load on): which loads, their constants */
+    int extended, two_mass, ns;                /* ns: 5, or 7 with the fork */
+    int stiction, detents, blockers, screw, limit;
+    double F_s, v_s, detent_scale, w_det, block_at, J_sync, up, down, inv_eta;
+    double onset, band, half, m_fork;
+    Contact block, fork;
+    double xweights[7];
+    /* plausibility bounds */
+    double x_lo, x_hi, i_bound, x_margin, i_ratio;
     /* state */
     double i, w, x, u, F_dist, h_try;
+    double end[4];                             /* rhs at the end of the last ideal step */
+    double y[7], xend[8];                      /* extended state; its rhs (dy, F) */
+    int released[2];
+    int zero_division;                         /* a division by 0 Python raises on */
+    Sensors sensors;
 };
 
 const size_t MODEL_DATA_SIZE = sizeof(ModelData);
 
-/* _stop_function's stop_push */
-static double stop_push(const ModelData *m, double pen, double v_in)
-{
-    const double r = STOP_DAMPING_RAMP;
-    double spring, damper, push;
-    if (pen < r) {
-        double s = pen / r;
-        spring = m->k_stop * pen * pen / (2.0 * r);
-        damper = m->c_stop * v_in * s * s * (3.0 - 2.0 * s);
-    } else {
-        spring = m->k_stop * (pen - 0.5 * r);
-        damper = m->c_stop * v_in;
-    }
-    push = spring + damper;
-    return push > 0.0 ? push : 0.0;
-}
-
-/* _force_function's fork_force */
-static double fork_force(const ModelData *m, double x, double v, double F_dist)
+/* _force_function's fork_force; with_stops 0: the fork's loads with backlash
+ * (built with x_min = -inf, x_max = inf, so its stop terms never fire) */
+static double fork_force(const ModelData *m, double x, double v, double F_dist, int with_stops)
 {
     double F = m->F_c * tanh(v / m->v_eps) + m->c_v * v - F_dist;
     int k;
@@ -86,10 +91,10 @@ static double fork_force(const ModelData *m, double x, double v, double F_dist)
             F += m->win_push[k] * shape * s * 0.5 * (1.0 + s);
         }
     }
-    if (x < m->x_min)
-        F -= stop_push(m, m->x_min - x, -v);
-    if (x > m->x_max)
-        F += stop_push(m, x - m->x_max, v);
+    if (with_stops && x < m->x_min)
+        F -= contact_push(&m->stop, m->x_min - x, -v);
+    if (with_stops && x > m->x_max)
+        F += contact_push(&m->stop, x - m->x_max, v);
     return F;
 }
 
@@ -98,22 +103,87 @@ static void rhs(const ModelData *m, double i, double w, double x, double uV, dou
                 double r[4])
 {
     double v = m->lead * w;
-    double F = fork_force(m, x, v, F_dist);
+    double F = fork_force(m, x, v, F_dist, 1);
     r[0] = (uV - m->R_a * i - m->K_e * w) / m->L_a;
     r[1] = (m->K_t * i - m->B_equ * w - F * m->torque_per_force) / m->J_t;
     r[2] = v;
     r[3] = F;
 }
 
-/* ActuatorPlant.outputs from the state and the rhs there */
-static void write_outputs(const ModelData *m, const double r[4], double *v)
+/* _extended_rhs's fork_load: everything that acts on the fork (the nut without backlash) */
+static double fork_load(const ModelData *m, double x, double v, double F_dist, double pushes[2])
 {
+    double F = fork_force(m, x, v, F_dist, !m->two_mass);
+    pushes[0] = pushes[1] = 0.0;
+    if (m->stiction)
+        F += stiction_force(m->F_s, m->v_s, m->v_eps, v);
+    if (m->detents)
+        F += detent_force(m->win_gear, m->detent_scale, m->w_det, x);
+    if (m->blockers)
+        F += blocker_force(m->win_gear, m->win_dir, m->released, m->block_at, &m->block, x, v,
+                           pushes);
+    return F;
+}
+
+/* _extended_rhs's rhs: dy[ns] and dy[ns] = F on the nut */
+static void xrhs(ModelData *m, const double *y, double uV, double F_dist, double *dy)
+{
+    double i = y[0], w = y[1], x = y[2], e, v, F, c, pushes[2];
+    e = uV - m->R_a * i - m->K_e * w;
+    if (m->limit)
+        e = current_limit(m->onset, m->band, i, e, &m->zero_division);
+    v = m->lead * w;
+    if (m->two_mass) {
+        double x_f = y[5], v_f = y[6];
+        double F_c = coupling_force(m->half, &m->fork, x - x_f, v - v_f);
+        double F_e = fork_load(m, x_f, v_f, F_dist, pushes);
+        F = F_c;
+        if (x < m->x_min)
+            F -= contact_push(&m->stop, m->x_min - x, -v);
+        if (x > m->x_max)
+            F += contact_push(&m->stop, x - m->x_max, v);
+        dy[5] = v_f;
+        dy[6] = (F_c - F_e) / m->m_fork;
+    } else {
+        F = fork_load(m, x, v, F_dist, pushes);
+    }
+    c = m->screw ? screw_factor(m->up, m->down, m->v_eps, F, v) : m->inv_eta;
+    dy[0] = e / m->L_a;
+    dy[1] = (m->K_t * i - m->B_equ * w - F * m->lead * c) / m->J_t;
+    dy[2] = v;
+    dy[3] = pushes[0];
+    dy[4] = pushes[1];
+    dy[m->ns] = F;
+}
+
+static int zero_division(ModelData *m, char *msg, size_t n)
+{
+    if (!m->zero_division)
+        return 0;
+    snprintf(msg, n, "%s", PY_ZERO_DIVISION);
+    return 1;
+}
+
+/* ActuatorPlant.outputs from the state and the rhs there */
+static void write_outputs(const ModelData *m, double *v)
+{
+    double x_fork = m->extended && m->two_mass ? m->y[5] : m->x;
+    const Sensors *q = &m->sensors;
     v[VR_x] = m->x;
-    v[VR_v] = r[2];
-    v[VR_a] = m->lead * r[1];
+    if (m->extended) {
+        v[VR_v] = m->xend[2];
+        v[VR_a] = m->lead * m->xend[1];
+        v[VR_F_fork] = m->xend[m->ns];
+    } else {
+        v[VR_v] = m->end[2];
+        v[VR_a] = m->lead * m->end[1];
+        v[VR_F_fork] = m->end[3];
+    }
     v[VR_i] = m->i;
     v[VR_omega] = m->w;
-    v[VR_F_fork] = r[3];
+    v[VR_x_fork] = x_fork;
+    v[VR_x_meas] = q->exact ? x_fork : q->queue[q->head][0];
+    v[VR_i_meas] = q->exact ? m->i : q->queue[q->head][1];
 }
 
 static void append(char *msg, size_t n, size_t *used, const char *text)
@@ -122,19 +192,61 @@ static void append(char *msg, size_t n, size_t *used, const char *text)
         *used += (size_t)snprintf(msg + *used, n - *used, "%s%s", *used ? "\n" : "", text);
 }
 
-/* check_geometry: each "parameter a = .. must be smaller than b = .." */
+/* _is_integer: finite first (floor(inf) raises) */
+static int is_integer(double x)
+{
+    return x - x == 0.0 && x == floor(x);
+}
+
+/* check_geometry, its problems in its order */
 int model_check(const double *v, char *msg, size_t n)
 {
     static const int pairs[3][2] = {{VR_sync_end, VR_sync_start}, {VR_x_min, VR_x_max},
                                     {VR_x_gear1, VR_x_gear2}};
+    static const int whole[2] = {VR_sensor_delay, VR_seed};
     size_t used = 0;
     int k, problems = 0;
+    char ra[32], rb[32], rc[32], text[256];
     if (n)
         msg[0] = '\0';
+    if (!(v[VR_x_min] <= v[VR_x0] && v[VR_x0] <= v[VR_x_max])) {
+        py_repr(v[VR_x0], ra, sizeof ra);
+        py_repr(v[VR_x_min], rb, sizeof rb);
+        py_repr(v[VR_x_max], rc, sizeof rc);
+        snprintf(text, sizeof text, "parameter x0 = %s lies outside the travel [x_min, x_max] "
+                 "= [%s, %s]", ra, rb, rc);
+        append(msg, n, &used, text);
+        problems++;
+    }
+    for (k = 0; k < 2; k++)
+        if (!is_integer(v[whole[k]])) {
+            py_repr(v[whole[k]], ra, sizeof ra);
+            snprintf(text, sizeof text, "parameter %s = %s must be a whole number",
+                     VAR_NAME[whole[k]], ra);
+            append(msg, n, &used, text);
+            problems++;
+        }
+    if (v[VR_backlash] > 0.0 && !(v[VR_m_fork] < v[VR_m])) {
+        py_repr(v[VR_m_fork], ra, sizeof ra);
+        py_repr(v[VR_m], rb, sizeof rb);
+        snprintf(text, sizeof text, "parameter m_fork = %s must be smaller than m = %s (the "
+                 "fork is part of the moving mass)", ra, rb);
+        append(msg, n, &used, text);
+        problems++;
+    }
+    if (v[VR_J_sync] > 0.0 && !(v[VR_sync_end] < v[VR_block_at]
+                                && v[VR_block_at] < v[VR_sync_start])) {
+        py_repr(v[VR_block_at], ra, sizeof ra);
+        py_repr(v[VR_sync_end], rb, sizeof rb);
+        py_repr(v[VR_sync_start], rc, sizeof rc);
+        snprintf(text, sizeof text, "parameter block_at = %s must lie inside the synchroniser "
+                 "window (%s, %s)", ra, rb, rc);
+        append(msg, n, &used, text);
+        problems++;
+    }
     for (k = 0; k < 3; k++) {
         double a = v[pairs[k][0]], b = v[pairs[k][1]];
         if (a >= b) {
-            char ra[32], rb[32], text[160];
             py_repr(a, ra, sizeof ra);
             py_repr(b, rb, sizeof rb);
             snprintf(text, sizeof text, "parameter %s = %s must be smaller than %s = %s",
@@ -146,12 +258,57 @@ int model_check(const double *v, char *msg, size_t n)
     return problems;
 }
 
+/* ActuatorPlant._derive: the extended model's constants (loads switched on) */
+static void derive_extended(ModelData *m, const double *v)
+{
+    int k;
+    m->two_mass = v[VR_backlash] > 0.0;
+    m->ns = m->two_mass ? 7 : 5;
+    m->stiction = v[VR_F_s] > 0.0;
+    m->F_s = v[VR_F_s];
+    m->v_s = v[VR_v_s];
+    m->detents = v[VR_F_det] > 0.0;
+    m->detent_scale = v[VR_F_det] / (0.75 * sqrt(3.0));
+    m->w_det = v[VR_w_det];
+    m->blockers = v[VR_J_sync] > 0.0;
+    m->J_sync = v[VR_J_sync];
+    m->block_at = v[VR_block_at];
+    m->block.k = v[VR_k_block];
+    m->block.c = v[VR_c_block];
+    m->block.r = v[VR_stop_ramp];
+    m->screw = v[VR_eta_back] > 0.0;
+    m->up = 0.5 * (1.0 / v[VR_eta] - 1.0);
+    m->down = 0.5 * (1.0 - v[VR_eta_back]);
+    m->inv_eta = 1.0 / v[VR_eta];
+    m->limit = v[VR_I_max] > 0.0;
+    m->band = CURRENT_LIMIT_BAND * v[VR_I_max];
+    m->onset = v[VR_I_max] - m->band;
+    m->half = 0.5 * v[VR_backlash];
+    m->fork.k = v[VR_k_fork];
+    m->fork.c = v[VR_c_fork];
+    m->fork.r = v[VR_stop_ramp];
+    m->m_fork = v[VR_m_fork];
+    for (k = 0; k < 7; k++)
+        m->xweights[k] = 1.0 / EXTENDED_BOUNDS[k];
+}
+
+/* Sensors(params).reset(x_fork, i) */
+static int reset_sensors(ModelData *m, const double *v, char *msg, size_t n)
+{
+    double x_fork = m->extended && m->two_mass ? m->y[5] : m->x;
+    return sensors_reset(&m->sensors, v[VR_sensor_resolution], v[VR_sensor_noise],
+                         v[VR_current_resolution], v[VR_current_noise], v[VR_sensor_delay],
+                         v[VR_seed], x_fork, m->i, msg, n);
+}
+
 /* ActuatorPlant.__init__: _derive, reset, then outputs() */
 int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 {
-    int overflow = 0;
-    double g1 = v[VR_x_gear1], g2 = v[VR_x_gear2], neutral, r[4];
+    int overflow = 0, k;
+    double g1 = v[VR_x_gear1], g2 = v[VR_x_gear2], neutral;
     (void)t0;
+    if (n)
+        msg[0] = '\0';
     m->R_a = v[VR_R_a];
     m->L_a = v[VR_L_a];
     m->K_e = v[VR_K_e];
@@ -165,8 +322,9 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->sync_end = v[VR_sync_end];
     m->x_min = v[VR_x_min];
     m->x_max = v[VR_x_max];
-    m->k_stop = v[VR_k_stop];
-    m->c_stop = v[VR_c_stop];
+    m->stop.k = v[VR_k_stop];
+    m->stop.c = v[VR_c_stop];
+    m->stop.r = v[VR_stop_ramp];
     m->max_substep = v[VR_max_substep];
     m->lead = v[VR_h] / TWO_PI;
     m->J_t = v[VR_J_equ] + v[VR_J_s] + v[VR_m] * py_pow(m->lead, 2.0, &overflow);
@@ -187,32 +345,91 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->si = 1.0 / 1e-9;
     m->sw = 1.0 / 1e-7;
     m->sx = 1.0 / 1e-12;
+    /* every real load off: today's model and integrator, operation for operation */
+    m->extended = v[VR_F_s] > 0.0 || v[VR_F_det] > 0.0 || v[VR_backlash] > 0.0
+                  || v[VR_J_sync] > 0.0 || v[VR_eta_back] > 0.0 || v[VR_I_max] > 0.0;
+    if (m->extended) {
+        derive_extended(m, v);
+        if (m->two_mass)
+            m->J_t = v[VR_J_equ] + v[VR_J_s]
+                     + (v[VR_m] - v[VR_m_fork]) * py_pow(m->lead, 2.0, NULL);
+    }
+    m->x_lo = v[VR_x_min] - v[VR_x_margin];
+    m->x_hi = v[VR_x_max] + v[VR_x_margin];
+    m->i_bound = v[VR_i_ratio] * v[VR_V_bat] / v[VR_R_a];
+    m->x_margin = v[VR_x_margin];
+    m->i_ratio = v[VR_i_ratio];
     m->err_for_max_growth = py_pow(0.9 / 5.0, 5.0, NULL);
+    m->zero_division = 0;
     m->i = 0.0;
     m->w = 0.0;
     m->x = v[VR_x0];
     m->u = 0.0;
     m->F_dist = 0.0;
     m->h_try = m->max_substep;
-    rhs(m, m->i, m->w, m->x, m->u * m->V_bat, m->F_dist, r);
-    write_outputs(m, r, v);
-    if (n)
-        msg[0] = '\0';
+    if (m->extended) {
+        for (k = 0; k < 7; k++)
+            m->y[k] = 0.0;
+        m->y[2] = m->x;
+        if (m->two_mass)
+            m->y[5] = m->x;
+        /* a gear whose blocker the fork is already past is engaged: synchronised */
+        for (k = 0; k < 2; k++)
+            m->released[k] = m->win_dir[k] * (m->win_gear[k] - m->x) < m->block_at;
+    }
+    if (reset_sensors(m, v, msg, n))
+        return 1;
+    if (m->extended) {
+        xrhs(m, m->y, m->u * m->V_bat, m->F_dist, m->xend);
+        if (zero_division(m, msg, n))
+            return 1;
+    } else {
+        rhs(m, m->i, m->w, m->x, m->u * m->V_bat, m->F_dist, m->end);
+    }
+    write_outputs(m, v);
     return 0;
 }
 
-/* ActuatorPlant.step: adaptive Dormand-Prince 5(4), FSAL, over [t, t + h] */
-int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size_t n)
+static int step_budget(double h, char *msg, size_t n)
 {
-    double u = v[VR_u], F_dist = v[VR_F_dist];
+    char rh[32];
+    py_repr(h, rh, sizeof rh);
+    snprintf(msg, n, "StepBudgetExceeded: the plant needed more than %d internal steps "
+             "within one communication step of %s s (stiff parameters?)", MAX_STEPS, rh);
+    return 1;
+}
+
+/* _internal_step: the budget check, then the next internal step *dt, h_try or the
+ * rest of the communication step (*last) */
+static int internal_step(long steps, double h, double t, double h_try, double *dt, int *last,
+                         char *msg, size_t n)
+{
+    if (steps > MAX_STEPS)
+        return step_budget(h, msg, n);
+    *dt = h - t;
+    *last = h_try >= *dt * (1.0 - 1e-12);
+    if (!*last)
+        *dt = h_try;
+    return 0;
+}
+
+/* _step_factor: 0.9 err^(-1/5), limited to [0.2, 5] */
+static double step_factor(const ModelData *m, double err)
+{
+    double grow;
+    if (err <= m->err_for_max_growth)
+        return 5.0;
+    grow = 0.9 * py_pow(err, -0.2, NULL);
+    return grow > 0.2 ? grow : 0.2;
+}
+
+/* ActuatorPlant._step_ideal: the idealised model's integrator, (i, w, x) unrolled */
+static int step_ideal(ModelData *m, double u, double F_dist, double h, char *msg, size_t n)
+{
     double uV, h_max, si = m->si, sw = m->sw, sx = m->sx;
     double i = m->i, w = m->w, x = m->x, t = 0.0, h_try;
     double k1[4], k2[4], k3[4], k4[4], k5[4], k6[4], k7[4], end_rhs[4];
     long steps = 0;
-    (void)t_comm;
-    u = u < -1.0 ? -1.0 : (u > 1.0 ? 1.0 : u);
-    m->u = u;
-    m->F_dist = F_dist;
     uV = u * m->V_bat;
     h_max = m->max_substep;
     rhs(m, i, w, x, uV, F_dist, k1);
@@ -221,17 +438,8 @@ int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size
         double dt, ni, nw, nx, err, e, grow;
         int last, c;
         steps += 1;
-        if (steps > MAX_STEPS) {
-            char rh[32];
-            py_repr(h, rh, sizeof rh);
-            snprintf(msg, n, "StepBudgetExceeded: the plant needed more than %d internal steps "
-                     "within one communication step of %s s (stiff parameters?)", MAX_STEPS, rh);
+        if (internal_step(steps, h, t, h_try, &dt, &last, msg, n))
             return 1;
-        }
-        dt = h - t;
-        last = h_try >= dt * (1.0 - 1e-12);
-        if (!last)
-            dt = h_try;
         rhs(m, i + dt * (A21 * k1[0]), w + dt * (A21 * k1[1]), x + dt * (A21 * k1[2]),
             uV, F_dist, k2);
         rhs(m, i + dt * (A31 * k1[0] + A32 * k2[0]), w + dt * (A31 * k1[1] + A32 * k2[1]),
@@ -260,13 +468,7 @@ int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size
                        + E7 * k7[2])) * sx;
         if (e > err)
             err = e;
-        /* step-size factor 0.9 err^(-1/5), limited to [0.2, 5] */
-        if (err <= m->err_for_max_growth) {
-            grow = 5.0;
-        } else {
-            grow = 0.9 * py_pow(err, -0.2, NULL);
-            grow = grow > 0.2 ? grow : 0.2;
-        }
+        grow = step_factor(m, err);
         /* NaN (overflow) or a vanishing step: accept (the glue reports the outputs) */
         if (err <= 1.0 || err != err || dt < MIN_STEP * h) {
             double h_new;
@@ -293,8 +495,196 @@ int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size
     m->w = w;
     m->x = x;
     m->h_try = h_try;
-    write_outputs(m, end_rhs, v);
+    for (steps = 0; steps < 4; steps++)
+        m->end[steps] = end_rhs[steps];
+    return 0;
+}
+
+/* _combine: y + dt * sum(c k_j) over the tableau row (js, cs), state by state */
+static void combine(const ModelData *m, const double *y, double dt, const int *js,
+                    const double *cs, int nterms, double ks[7][8], double *out)
+{
+    int s, j;
+    for (s = 0; s < m->ns; s++) {
+        double acc = cs[0] * ks[js[0]][s];
+        for (j = 1; j < nterms; j++)
+            acc += cs[j] * ks[js[j]][s];
+        out[s] = y[s] + dt * acc;
+    }
+}
+
+/* ActuatorPlant._sync_landing: 1 and *cut if the step carries an impulse past
+ * J_sync + tolerance */
+static int sync_landing(const ModelData *m, const double *y, const double *yn, double dt,
+                        double *cut)
+{
+    int g, found = 0;
+    double J_sync = m->J_sync, best = 0.0;
+    for (g = 0; g < 2; g++) {
+        double J0 = y[3 + g], J1 = yn[3 + g];
+        if (!m->released[g] && J1 > J_sync + SYNC_TOLERANCE && J0 < J_sync) {
+            double d = dt * (J_sync - J0) / (J1 - J0);
+            if (!found || d < best)
+                best = d;
+            found = 1;
+        }
+    }
+    *cut = best;
+    return found;
+}
+
+/* ActuatorPlant._sync_events: release and re-arm; 1 if any changed */
+static int sync_events(ModelData *m, double *y)
+{
+    int g, changed = 0;
+    double x_f;
+    if (!(m->J_sync > 0.0))
+        return 0;
+    x_f = m->two_mass ? y[5] : y[2];
+    for (g = 0; g < 2; g++) {
+        if (!m->released[g] && y[3 + g] >= m->J_sync - SYNC_TOLERANCE) {
+            m->released[g] = changed = 1;
+        } else if (m->win_dir[g] * (m->win_gear[g] - x_f) > m->sync_start
+                   && (m->released[g] || y[3 + g] != 0.0)) {
+            m->released[g] = 0;
+            y[3 + g] = 0.0;
+            changed = 1;
+        }
+    }
+    return changed;
+}
+
+/* ActuatorPlant._step_extended: Dormand-Prince 5(4) on the extended state, with
+ * the synchroniser events */
+static int step_extended(ModelData *m, double uV, double F_dist, double h, char *msg,
+                         size_t n)
+{
+    static const int AJ[5][5] = {{0}, {0, 1}, {0, 1, 2}, {0, 1, 2, 3}, {0, 1, 2, 3, 4}};
+    static const double AC[5][5] = {{A21}, {A31, A32}, {A41, A42, A43}, {A51, A52, A53, A54},
+                                    {A61, A62, A63, A64, A65}};
+    static const int BJ[5] = {0, 2, 3, 4, 5};
+    static const double BC[5] = {B1, B3, B4, B5, B6};
+    static const int EJ[6] = {0, 2, 3, 4, 5, 6};
+    static const double EC[6] = {E1, E3, E4, E5, E6, E7};
+    static const double ZERO[7] = {0.0};
+    double h_max = m->max_substep, y[7], yn[7], tmp[7], ks[7][8], end[8], errs[7];
+    double t = 0.0, h_try, cut = 0.0;
+    int ns = m->ns, have_cut = 0, s;
+    long steps = 0;
+    for (s = 0; s < 7; s++)
+        y[s] = m->y[s];
+    xrhs(m, y, uV, F_dist, ks[0]);
+    h_try = h_max < m->h_try ? h_max : m->h_try;
+    for (;;) {
+        double dt, err, grow;
+        int last, row;
+        steps += 1;
+        if (internal_step(steps, h, t, h_try, &dt, &last, msg, n))
+            return 1;
+        if (have_cut && cut < dt) {
+            dt = cut;
+            last = 0;
+        }
+        for (row = 0; row < 5; row++) {
+            combine(m, y, dt, AJ[row], AC[row], row + 1, ks, tmp);
+            xrhs(m, tmp, uV, F_dist, ks[row + 1]);
+        }
+        combine(m, y, dt, BJ, BC, 5, ks, yn);
+        xrhs(m, yn, uV, F_dist, end);
+        for (s = 0; s <= ns; s++)
+            ks[6][s] = end[s];
+        if (zero_division(m, msg, n))
+            return 1;
+        err = 0.0;
+        combine(m, ZERO, dt, EJ, EC, 6, ks, errs);
+        for (s = 0; s < ns; s++) {
+            double e = fabs(errs[s]) * m->xweights[s];
+            if (e > err || e != e)
+                err = e;
+        }
+        grow = step_factor(m, err);
+        if (err <= 1.0 || err != err || dt < MIN_STEP * h) {
+            double h_new, landing;
+            if (sync_landing(m, y, yn, dt, &landing)) {
+                cut = landing;
+                have_cut = 1;
+                continue;
+            }
+            for (s = 0; s < ns; s++)
+                y[s] = yn[s];
+            for (s = 0; s <= ns; s++)
+                ks[0][s] = end[s];
+            t += dt;
+            h_new = dt * grow;
+            if ((last || (have_cut && dt == cut)) && !(h_new > h_try))
+                h_new = h_try;
+            h_try = h_new < h_max ? h_new : h_max;
+            have_cut = 0;
+            if (sync_events(m, y)) {
+                xrhs(m, y, uV, F_dist, end);
+                for (s = 0; s <= ns; s++)
+                    ks[0][s] = end[s];
+                if (zero_division(m, msg, n))
+                    return 1;
+            }
+            if (last)
+                break;
+        } else {
+            h_try = dt * grow;
+        }
+    }
+    for (s = 0; s < ns; s++)
+        m->y[s] = y[s];
+    for (s = 0; s <= ns; s++)
+        m->xend[s] = end[s];
+    m->h_try = h_try;
+    m->i = y[0];
+    m->w = y[1];
+    m->x = y[2];
+    return 0;
+}
+
+/* ActuatorPlant._check_plausible: ImplausibleState with Python's text */
+static int check_plausible(const ModelData *m, char *msg, size_t n)
+{
+    char a[32], b[32];
+    double x = m->x, i = m->i;
+    if ((x < m->x_lo || x > m->x_hi) && x - x == 0.0) {
+        py_repr(x, a, sizeof a);
+        py_repr(m->x_margin, b, sizeof b);
+        snprintf(msg, n, "ImplausibleState: fork position x = %s m left [%.6g, %.6g] m (end "
+                 "stops widened by x_margin = %s m)", a, m->x_lo, m->x_hi, b);
+        return 1;
+    }
+    if (fabs(i) > m->i_bound && i - i == 0.0) {
+        py_repr(i, a, sizeof a);
+        py_repr(m->i_ratio, b, sizeof b);
+        snprintf(msg, n, "ImplausibleState: armature current i = %s A exceeds i_ratio = %s "
+                 "times the stall current V_bat/R_a (%.6g A)", a, b, m->i_bound);
+        return 1;
+    }
+    return 0;
+}
+
+/* ActuatorPlant.step: u clipped and held with F_dist over [t, t + h] */
+int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size_t n)
+{
+    double u = v[VR_u], F_dist = v[VR_F_dist];
+    (void)t_comm;
     if (n)
         msg[0] = '\0';
+    u = u < -1.0 ? -1.0 : (u > 1.0 ? 1.0 : u);
+    m->u = u;
+    m->F_dist = F_dist;
+    if (m->extended ? step_extended(m, u * m->V_bat, F_dist, h, msg, n)
+                    : step_ideal(m, u, F_dist, h, msg, n))
+        return 1;
+    if (check_plausible(m, msg, n))
+        return 1;
+    if (!m->sensors.exact
+        && sensors_sample(&m->sensors, m->extended && m->two_mass ? m->y[5] : m->x, m->i,
+                          msg, n))
+        return 1;
+    write_outputs(m, v);
     return 0;
 }

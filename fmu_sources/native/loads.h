@@ -1,0 +1,113 @@
+/* The loads of a real shift: the C twin of shiftact/loads.py (its docstrings
+ * explain each law) and of plant.py's contact law _stop_function, which the end
+ * stops, the blockers and the nut-fork contact share. Header only (static
+ * functions), included by plant.c; every expression follows the Python one
+ * operation by operation (docs/validation.md, "Native twins"). */
+#ifndef LOADS_H
+#define LOADS_H
+
+#include "model.h"   /* first: its pragma turns contraction off for what follows */
+#include <math.h>
+
+#define LOADS_PI 3.141592653589793        /* math.pi */
+#define F_EFF 1.0                         /* loads.F_EFF */
+#define CURRENT_LIMIT_BAND 0.05           /* loads.CURRENT_LIMIT_BAND */
+
+/* _stop_function(k, c, r): spring and damper faded in over the ramp r */
+typedef struct {
+    double k, c, r;
+} Contact;
+
+static double contact_push(const Contact *ct, double pen, double v_in)
+{
+    double spring, damper, push;
+    if (pen < ct->r) {
+        double s = pen / ct->r;
+        spring = ct->k * pen * pen / (2.0 * ct->r);
+        damper = ct->c * v_in * s * s * (3.0 - 2.0 * s);
+    } else {
+        spring = ct->k * (pen - 0.5 * ct->r);
+        damper = ct->c * v_in;
+    }
+    push = spring + damper;
+    return push > 0.0 ? push : 0.0;
+}
+
+/* loads.stiction */
+static double stiction_force(double F_s, double v_s, double v_eps, double v)
+{
+    double r = v / v_s;
+    return F_s * exp(-r * r) * tanh(v / v_eps);
+}
+
+/* loads.detents: scale = F_det / (0.75 sqrt(3)) */
+static double detent_force(const double centres[2], double scale, double w_det, double x)
+{
+    double F = 0.0;
+    int k;
+    for (k = 0; k < 2; k++) {
+        double s = (x - centres[k]) / w_det;
+        if (-1.0 < s && s < 1.0)
+            F += scale * (sin(LOADS_PI * s) + 0.5 * sin(2.0 * LOADS_PI * s));
+    }
+    return F;
+}
+
+/* loads.blockers: the force, and each gear's contact force into pushes */
+static double blocker_force(const double gear[2], const double dir[2], const int released[2],
+                            double block_at, const Contact *ct, double x, double v,
+                            double pushes[2])
+{
+    double F = 0.0;
+    int k;
+    for (k = 0; k < 2; k++) {
+        double push = 0.0;
+        if (!released[k]) {
+            double pen = block_at - dir[k] * (gear[k] - x);
+            if (pen > 0.0) {
+                push = contact_push(ct, pen, dir[k] * v);
+                F += dir[k] * push;
+            }
+        }
+        pushes[k] = push;
+    }
+    return F;
+}
+
+/* loads.screw_factor: up = 0.5 (1/eta - 1), down = 0.5 (1 - eta_back) */
+static double screw_factor(double up, double down, double v_eps, double F, double v)
+{
+    double s = tanh(v / v_eps) * tanh(F / F_EFF);
+    return 1.0 + s * (up * (1.0 + s) + down * (1.0 - s));
+}
+
+/* loads.current_limit: band = 0.05 I_max, onset = I_max - band; *zero_division
+ * is set where Python's division by a band that underflowed to 0 raises */
+static double current_limit(double onset, double band, double i, double e, int *zero_division)
+{
+    double s;
+    if (e > 0.0 && i > onset) {
+        if (band == 0.0)
+            *zero_division = 1;
+        s = (i - onset) / band;
+    } else if (e < 0.0 && i < -onset) {
+        if (band == 0.0)
+            *zero_division = 1;
+        s = (-onset - i) / band;
+    } else {
+        return e;
+    }
+    return s >= 1.0 ? 0.0 : e * (1.0 - s * s * (3.0 - 2.0 * s));
+}
+
+/* loads.coupling: half = 0.5 backlash, gap = x_nut - x_fork, dgap its rate */
+static double coupling_force(double half, const Contact *ct, double gap, double dgap)
+{
+    if (gap > half)
+        return contact_push(ct, gap - half, dgap);
+    if (gap < -half)
+        return -contact_push(ct, -half - gap, -dgap);
+    return 0.0;
+}
+
+#endif /* LOADS_H */

@@ -1,0 +1,152 @@
+/* The plant's sensors: the C twin of shiftact/sensors.py (xoshiro256** seeded by
+ * splitmix64, Box-Muller normals from the cosine branch, quantisation, a delay
+ * line of whole samples). Header only (static functions), included by plant.c;
+ * the same operations as the Python, so the same readings bit for bit. */
+#ifndef SENSORS_H
+#define SENSORS_H
+
+#include "model.h"   /* first: its pragma turns contraction off for what follows */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#define SENSOR_DELAY_MAX 1000    /* the hi of sensor_delay in the Interface */
+#define SENSORS_TWO_PI (2.0 * 3.141592653589793)
+#define TWO_POW_M53 (1.0 / 9007199254740992.0)
+
+typedef struct {
+    uint64_t s[4];
+} Xoshiro;
+
+static uint64_t splitmix64(uint64_t *state)
+{
+    uint64_t z;
+    *state += 0x9E3779B97F4A7C15u;
+    z = *state;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9u;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBu;
+    return z ^ (z >> 31);
+}
+
+static void xoshiro_seed(Xoshiro *r, uint64_t seed)
+{
+    int k;
+    for (k = 0; k < 4; k++)
+        r->s[k] = splitmix64(&seed);
+}
+
+static uint64_t rotl64(uint64_t x, int k)
+{
+    return (x << k) | (x >> (64 - k));
+}
+
+static uint64_t xoshiro_next(Xoshiro *r)
+{
+    uint64_t *s = r->s;
+    uint64_t result = rotl64(s[1] * 5, 7) * 9;
+    uint64_t t = s[1] << 17;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = rotl64(s[3], 45);
+    return result;
+}
+
+static double xoshiro_uniform(Xoshiro *r)
+{
+    return (double)(xoshiro_next(r) >> 11) * TWO_POW_M53;
+}
+
+/* sqrt(-2 ln(1 - u1)) cos(2 pi u2), u1 drawn first */
+static double xoshiro_normal(Xoshiro *r)
+{
+    double u1 = xoshiro_uniform(r), rad = sqrt(-2.0 * log(1.0 - u1));
+    double u2 = xoshiro_uniform(r);
+    return rad * cos(SENSORS_TWO_PI * u2);
+}
+
+typedef struct {
+    double res[2], noise[2];  /* (position, current) */
+    int delay, has_rng, exact;
+    Xoshiro rng;
+    int head;                 /* front of the delay line (the oldest sample) */
+    double queue[SENSOR_DELAY_MAX + 1][2];
+} Sensors;
+
+/* Sensors._read; 1 with Python's exception text where math.floor raises */
+static int sensor_read(const Sensors *q, int k, double value, double draw, double *out,
+                       char *msg, size_t n)
+{
+    double sigma = q->noise[k], res = q->res[k];
+    if (sigma > 0.0)
+        value = value + sigma * draw;
+    if (res > 0.0) {
+        double f = value / res + 0.5;
+        if (f != f) {
+            snprintf(msg, n, "ValueError: cannot convert float NaN to integer");
+            return 1;
+        }
+        if (isinf(f)) {
+            snprintf(msg, n, "OverflowError: cannot convert float infinity to integer");
+            return 1;
+        }
+        value = floor(f) * res;
+    }
+    *out = value;
+    return 0;
+}
+
+/* Sensors._sample: two deviates (position, current) when a noise is on */
+static int sensor_sample(Sensors *q, double x, double i, double out[2], char *msg, size_t n)
+{
+    double nx = 0.0, ni = 0.0;
+    if (q->has_rng) {
+        nx = xoshiro_normal(&q->rng);
+        ni = xoshiro_normal(&q->rng);
+    }
+    if (sensor_read(q, 0, x, nx, &out[0], msg, n))
+        return 1;
+    return sensor_read(q, 1, i, ni, &out[1], msg, n);
+}
+
+/* Sensors.__init__ and reset: the delay line starts full of the first sample */
+static int sensors_reset(Sensors *q, double res_x, double noise_x, double res_i,
+                         double noise_i, double delay, double seed, double x, double i,
+                         char *msg, size_t n)
+{
+    double first[2];
+    int k;
+    q->res[0] = res_x;
+    q->res[1] = res_i;
+    q->noise[0] = noise_x;
+    q->noise[1] = noise_i;
+    q->delay = delay >= 0.0 && delay <= SENSOR_DELAY_MAX ? (int)delay : 0;
+    q->has_rng = noise_x > 0.0 || noise_i > 0.0;
+    if (q->has_rng)
+        xoshiro_seed(&q->rng, seed >= 0.0 && seed <= 9007199254740992.0 ? (uint64_t)seed : 0);
+    q->exact = !q->has_rng && res_x == 0.0 && res_i == 0.0 && q->delay == 0;
+    q->head = 0;
+    if (sensor_sample(q, x, i, first, msg, n))
+        return 1;
+    for (k = 0; k <= q->delay; k++) {
+        q->queue[k][0] = first[0];
+        q->queue[k][1] = first[1];
+    }
+    return 0;
+}
+
+/* Sensors.sample: push back, pop front */
+static int sensors_sample(Sensors *q, double x, double i, char *msg, size_t n)
+{
+    double s[2];
+    if (sensor_sample(q, x, i, s, msg, n))
+        return 1;
+    q->queue[q->head][0] = s[0];
+    q->queue[q->head][1] = s[1];
+    q->head = q->head == q->delay ? 0 : q->head + 1;
+    return 0;
+}
+
+#endif /* SENSORS_H */
