@@ -3,8 +3,14 @@ discretise its model and compute its gains at initialization (a few 4 x 4
 products, an inverse, a matrix exponential, a Riccati solution), checked
 against scipy in tests/test_estimator.py.
 
+Sums are plain left-to-right loops (_dot), not sum(): CPython 3.12 made sum() of
+floats compensated, and the C twin (fmu_sources/native/matrix.h) must repeat
+the same operations whatever the Python version.
+
 Standard library only: this module ships inside the FMU's resources.
 """
+
+import math
 
 
 def zeros(n, m):
@@ -31,13 +37,27 @@ def scale(a, s):
     return [[x * s for x in row] for row in a]
 
 
+def _dot(xs, ys):
+    acc = 0.0
+    for x, y in zip(xs, ys):
+        acc += x * y
+    return acc
+
+
+def _abs_sum(xs):
+    acc = 0.0
+    for x in xs:
+        acc += abs(x)
+    return acc
+
+
 def mul(a, b):
     bt = transpose(b)
-    return [[sum(x * y for x, y in zip(row, col)) for col in bt] for row in a]
+    return [[_dot(row, col) for col in bt] for row in a]
 
 
 def mul_vec(a, v):
-    return [sum(x * y for x, y in zip(row, v)) for row in a]
+    return [_dot(row, v) for row in a]
 
 
 def inverse(a):
@@ -59,7 +79,7 @@ def inverse(a):
 
 
 def _norm1(a):
-    return max(sum(abs(a[r][c]) for r in range(len(a))) for c in range(len(a[0])))
+    return max(_abs_sum(a[r][c] for r in range(len(a))) for c in range(len(a[0])))
 
 
 def expm(a):
@@ -67,6 +87,8 @@ def expm(a):
     scaled matrix has norm <= 1/2, so the truncation error is below 1e-22)."""
     s = 0
     norm = _norm1(a)
+    if math.isinf(norm):   # the halving below would never end
+        raise ArithmeticError("the matrix exponential needs a finite matrix")
     while norm > 0.5:
         norm *= 0.5
         s += 1
