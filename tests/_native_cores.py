@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from cosim.setup import native_header
-from shiftact import adaptive, ftac, pid, plant, reference
+from shiftact import adaptive, estimator, ftac, pid, plant, reference
 
 NATIVE = Path(__file__).resolve().parents[1] / "fmu_sources" / "native"
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-fPIC",
           "-shared"]
-MSG = 512
+MSG = 1024   # the glue's MSG_SIZE
 
 
 def compiler():
@@ -139,6 +139,8 @@ PY_CORES = {   # FMU -> (make_core(params, t0), core_step(core, inputs, t, h), o
                       lambda c: c.out),
     "ReferenceSource": (lambda p, t0: reference.ReferenceSignals(p, t0),
                         lambda c, x, t, h: c.advance(t + h), lambda c: c.outputs()),
+    "StateEstimator": (lambda p, t0: estimator.StateEstimator(p),
+                       lambda c, x, t, h: c.update(x[0], x[1], x[2], h), lambda c: c.outputs()),
 }
 
 

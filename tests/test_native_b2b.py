@@ -11,6 +11,12 @@ Compared as float64 bit patterns (-0.0 is not 0.0), never with a tolerance:
   sizes that are not a round 1 ms, leakage on and off; each set asserts that
   it reached end-stop contact, synchroniser windows, errors inside the C1
   patch of sig(z)^p, saturated and free duty;
+- the real actuator (docs/model.md): 20 plant sequences with random subsets of
+  the real loads and sensors, asserting that stiction, detents, both sides of
+  the backlash, blocking and release, back-driving, the current limit and the
+  plausibility limits were reached; 20 StateEstimator sequences (Kalman filter
+  with and without the current, Levant differentiator); the closed loops with
+  REAL_LOADS, REAL_SENSORS and the estimator between plant and controller;
 - the messages: the cross-parameter checks, the exceptions a Python core can
   raise on in-range parameters, and Python's float repr they are written with;
 - the FMUs themselves: the master over the native pair (build/fmus/native) and
@@ -37,12 +43,12 @@ from cosim.engine.recording import Recorder
 from cosim.setup import scenario as scenario_mod, system as system_mod
 from cosim.setup.experiment import prepare
 from cosim.setup.parameters import merge
-from shiftact import adaptive, ftac, pid, plant, reference
+from shiftact import adaptive, estimator, ftac, pid, plant, reference
 
 SEEDS = range(20)
 RANDOM_STEPS = 300
 FMUS = ("ShiftActuatorPlant", "FiniteTimeAdaptiveController", "AdaptiveController",
-        "PIDController", "ReferenceSource")
+        "PIDController", "ReferenceSource", "StateEstimator")
 LAW_FMUS = {"FiniteTimeAdaptiveController": ftac, "AdaptiveController": adaptive}
 
 
@@ -67,9 +73,10 @@ def assert_bit_identical(py_rows, c_rows, names, label):
                     f"Python {x!r} ({x.hex()}) vs C {y!r} ({y.hex()})")
 
 
-def run(twin, inputs, hs, t0=0.0):
+def run(twin, inputs, hs, t0=0.0, probe=None):
     """Output rows (initial + one per completed step) and the error that stopped it.
-    Stops, as the glue does, at a failed step or one with a non-finite output."""
+    Stops, as the glue does, at a failed step or one with a non-finite output.
+    ``probe(twin)`` after each completed step (to count the branches reached)."""
     rows, t = [twin.outputs().copy()], t0
     for x, h in zip(inputs, hs):
         twin.set_inputs(x)
@@ -77,6 +84,8 @@ def run(twin, inputs, hs, t0=0.0):
             twin.step(t, h)
         except nc.CoreError as exc:
             return np.array(rows), str(exc)
+        if probe:
+            probe(twin)
         rows.append(twin.outputs().copy())
         if not np.isfinite(rows[-1]).all():
             return np.array(rows), "non-finite"
@@ -84,9 +93,10 @@ def run(twin, inputs, hs, t0=0.0):
     return np.array(rows), None
 
 
-def back_to_back(cores, name, params, inputs, hs, t0=0.0, label=""):
+def back_to_back(cores, name, params, inputs, hs, t0=0.0, label="", probe=None):
     """Python and native traces of one FMU, asserted bit-identical, and their error:
-    (Python rows, error text or None); (None, text) when neither could be built."""
+    (Python rows, error text or None); (None, text) when neither could be built.
+    ``probe`` sees the Python twin after each step."""
     try:
         py = nc.PyTwin(name, params, t0)
     except nc.CoreError as exc:
@@ -94,7 +104,7 @@ def back_to_back(cores, name, params, inputs, hs, t0=0.0, label=""):
             cores[name].instance(params, t0)
         assert str(c_exc.value) == str(exc)
         return None, str(exc)
-    py_rows, py_err = run(py, inputs, hs, t0)
+    py_rows, py_err = run(py, inputs, hs, t0, probe)
     c_rows, c_err = run(cores[name].instance(params, t0), inputs, hs, t0)
     assert_bit_identical(py_rows, c_rows, py.names, f"{name} {label}")
     assert c_err == py_err, f"{name} {label}: C stopped with {c_err!r}, Python with {py_err!r}"
@@ -102,26 +112,53 @@ def back_to_back(cores, name, params, inputs, hs, t0=0.0, label=""):
 
 
 # ---- closed loops --------------------------------------------------------------
-def closed_loop(scenario_name, controller, twin_factory):
-    """Rows of (controller outputs, plant outputs) of the Gauss-Seidel loop: the
-    controller samples the sources and the plant at t_k, the plant holds its duty."""
+PLANT_OUT = plant.INTERFACE.names("output")
+X_MEAS, I_MEAS = PLANT_OUT.index("x_meas"), PLANT_OUT.index("i_meas")
+
+
+def closed_loop(scenario_name, controller, twin_factory, plant_params=None, sensing=None,
+                stop_time=None):
+    """Rows of (controller outputs, plant outputs[, estimator outputs]) of the
+    Gauss-Seidel loop: the controller samples the sources and the plant at t_k (or,
+    with ``sensing`` = StateEstimator parameters, the estimator that has just read
+    the plant's x_meas, i_meas and the duty held over the last step), the plant
+    holds its duty over the step."""
     scen = scenario_mod.load(scenario_name)
     fmu, preset = system_mod.CONTROLLERS[controller]
-    params = merge({"controller": preset}, scen.parameters)
+    params = merge({"controller": preset}, scen.parameters, {"plant": plant_params or {}})
     ctrl = twin_factory(fmu, params.get("controller", {}))
     plnt = twin_factory("ShiftActuatorPlant", params.get("plant", {}))
+    est = None if sensing is None else twin_factory("StateEstimator", sensing)
     h = scen.step
-    rows = [np.concatenate([ctrl.outputs(), plnt.outputs()])]
-    for k in range(steps_for(0.0, scen.stop_time, h)):
+
+    def row():
+        return np.concatenate([ctrl.outputs(), plnt.outputs()]
+                              + ([] if est is None else [est.outputs()]))
+
+    rows = [row()]
+    for k in range(steps_for(0.0, scen.stop_time if stop_time is None else stop_time, h)):
         t = k * h
         xr, xr1, xr2 = scen.reference(t)
         x, v, a = plnt.outputs()[:3]   # plant outputs x, v, a come first
+        if est is not None:
+            o = plnt.outputs()
+            est.set_inputs([o[X_MEAS], o[I_MEAS], ctrl.outputs()[0]])
+            est.step(t, h)
+            x, v, a = est.outputs()[:3]   # x_hat, v_hat, a_hat
         ctrl.set_inputs([xr, xr1, xr2, x, v, a])
         ctrl.step(t, h)
         plnt.set_inputs([ctrl.outputs()[0], scen.disturbance(t)])   # u comes first
         plnt.step(t, h)
-        rows.append(np.concatenate([ctrl.outputs(), plnt.outputs()]))
+        rows.append(row())
     return np.array(rows)
+
+
+def loop_names(controller, sensing=False):
+    fmu = system_mod.CONTROLLERS[controller][0]
+    return ([f"controller.{n}" for n in nc.native_header.interfaces()[fmu][1].names("output")]
+            + [f"plant.{n}" for n in PLANT_OUT]
+            + ([f"estimator.{n}" for n in estimator.INTERFACE.names("output")] if sensing
+               else []))
 
 
 def test_output_layout_used_by_the_closed_loop():
@@ -131,6 +168,8 @@ def test_output_layout_used_by_the_closed_loop():
         itf = nc.native_header.interfaces()[fmu][1]
         assert itf.names("output")[0] == "u"
         assert itf.names("input") == ["x_ref", "x_ref_dot", "x_ref_ddot", "x", "v", "a"]
+    assert estimator.INTERFACE.names("input") == ["x_meas", "i_meas", "u"]
+    assert estimator.INTERFACE.names("output")[:3] == ["x_hat", "v_hat", "a_hat"]
 
 
 # the paper's gains chatter at 1 ms (docs/deviations.md): a bang-bang loop that would
@@ -142,9 +181,7 @@ def test_closed_loop_bit_identical(cores, scenario_name, controller):
     py = closed_loop(scenario_name, controller, nc.PyTwin)
     c = closed_loop(scenario_name, controller,
                     lambda fmu, params: cores[fmu].instance(params))
-    fmu = system_mod.CONTROLLERS[controller][0]
-    names = ([f"controller.{n}" for n in nc.native_header.interfaces()[fmu][1].names("output")]
-             + [f"plant.{n}" for n in plant.INTERFACE.names("output")])
+    names = loop_names(controller)
     x = py[:, names.index("plant.x")]
     assert x.max() - x.min() > 0.004          # the fork moved: not a trace at rest
     assert_bit_identical(py, c, names, f"{scenario_name}/{controller}")
@@ -347,6 +384,213 @@ def test_random_reference_sequences(cores):
     assert shapes == {1.0, 2.0} and switches > 50
 
 
+# ---- the real actuator: loads, sensors, plausibility, estimator ----------------
+def random_real_plant(rng, seed):
+    """random_plant with a random subset of the real loads (at least one: the
+    extended model), random sensors, and on some seeds plausibility limits that the
+    run is likely to cross."""
+    p, inputs, hs = random_plant(rng)
+    on = [k for k in plant.LOAD_SWITCHES if rng.random() < 0.6] or [
+        plant.LOAD_SWITCHES[seed % len(plant.LOAD_SWITCHES)]]
+    if "F_s" in on:
+        p.update(F_s=_scale(rng, 15.0, 0.7), v_s=_scale(rng, 5e-3, 0.7))
+    if "F_det" in on:
+        p.update(F_det=_scale(rng, 40.0, 0.7), w_det=_scale(rng, 1.5e-3, 0.5))
+    if "backlash" in on:
+        m = _scale(rng, 1.2, 0.3)
+        p.update(backlash=_scale(rng, 2e-4, 0.7), m=m, m_fork=m * float(rng.uniform(0.3, 0.9)),
+                 k_fork=_scale(rng, 2e6, 0.7), c_fork=_scale(rng, 600.0, 0.7))
+    if "J_sync" in on:
+        block_at = p["sync_end"] + float(rng.uniform(0.1, 0.9)) * (p["sync_start"] - p["sync_end"])
+        p.update(J_sync=float(rng.uniform(0.5, 10.0)), block_at=block_at,
+                 k_block=_scale(rng, 1e7, 0.7), c_block=_scale(rng, 1000.0, 0.7))
+        # long pushes one way, then the other: shifts through the blockers
+        u = _piecewise(rng, len(inputs), lambda: float(rng.choice([-1.0, 1.0])
+                                                       * rng.uniform(0.3, 1.2)), 150)
+        inputs = [(a, F) for a, (_, F) in zip(u, inputs)]
+    if "eta_back" in on:
+        p["eta_back"] = float(rng.uniform(0.3, 0.95))
+    if "I_max" in on:
+        p["I_max"] = float(rng.uniform(8.0, 40.0))
+    if rng.random() < 0.4:   # stiff stops
+        p.update(k_stop=_scale(rng, 1e9, 0.5), c_stop=_scale(rng, 2e5, 0.5))
+    p["stop_ramp"] = _scale(rng, 3e-5, 1.2)
+    for k, typical in plant.REAL_SENSORS.items():
+        if k != "sensor_delay" and rng.random() < 0.7:
+            p[k] = _scale(rng, typical, 1.0)
+    p.update(sensor_delay=float(rng.integers(0, 4)), seed=float(rng.integers(0, 2 ** 53)))
+    if seed % 5 == 3:
+        p["x_margin"] = float(rng.uniform(1e-5, 5e-4))
+    if seed % 5 == 4:
+        p["i_ratio"] = float(rng.uniform(0.15, 0.5))
+    return p, inputs, hs
+
+
+def real_plant_probe(reached):
+    """Counts, on the Python twin after each step, of the states where each real load acts."""
+    last = {}
+
+    def probe(twin):
+        c = twin.core
+        p, y = c.params, c.y
+        x, v = y[2], c.lead * y[1]
+        x_f, v_f = (y[5], y[6]) if c.two_mass else (x, v)
+        dy, F = c._xend
+        hits = {
+            "stiction": p["F_s"] > 0 and abs(v_f) < p["v_s"],
+            "detent": p["F_det"] > 0 and any(abs(x_f - g) < p["w_det"] for g, _ in c.gears),
+            "backlash +": c.two_mass and x - x_f > 0.5 * p["backlash"],
+            "backlash -": c.two_mass and x - x_f < -0.5 * p["backlash"],
+            "blocking": p["J_sync"] > 0 and any(not r and J > 0 for r, J in
+                                                zip(c.released, y[3:5])),
+            "back-driving": p["eta_back"] > 0 and F * dy[2] < 0 and abs(dy[2]) > p["v_eps"],
+            "current limit": p["I_max"] > 0 and abs(y[0]) > 0.95 * p["I_max"],
+            "release": p["J_sync"] > 0 and any(r and not was for r, was in
+                                               zip(c.released, last.get(id(c), c.released))),
+            "re-arm": p["J_sync"] > 0 and any(was and not r for r, was in
+                                              zip(c.released, last.get(id(c), c.released))),
+        }
+        last[id(c)] = list(c.released)
+        _accumulate(reached, {k: int(bool(h)) for k, h in hits.items()})
+
+    return probe
+
+
+def test_random_real_plant_sequences(cores):
+    reached, failures = {}, []
+    for seed in SEEDS:
+        p, inputs, hs = random_real_plant(np.random.default_rng(100 + seed), seed)
+        rows, err = back_to_back(cores, "ShiftActuatorPlant", p, inputs, hs, label=f"seed {seed}",
+                                 probe=real_plant_probe(reached))
+        if err is not None:
+            assert err.startswith("ImplausibleState: "), f"seed {seed}: {err}"
+            failures.append(err)
+    # rows in each regime; blocking lasts a few samples, release and re-arm are events
+    least = {"blocking": 20, "release": 5, "re-arm": 3}
+    assert all(n >= least.get(k, 50) for k, n in reached.items()), reached
+    assert any("fork position x =" in e for e in failures), failures
+    assert any("armature current i =" in e for e in failures), failures
+
+
+def test_plausibility_and_sensor_messages(cores):
+    """The step errors of the real plant: plausibility limits, and math.floor's of a
+    quantiser fed with a non-finite or overflowing value (at build and in a step)."""
+    cases = [({"i_ratio": 0.2}, "ImplausibleState: armature current i = "),
+             ({"x_margin": 1e-4, "x_max": 0.017}, "ImplausibleState: fork position x = "),
+             ({"sensor_resolution": 5e-324}, "OverflowError: cannot convert float infinity"),
+             ({"current_resolution": 5e-324}, "OverflowError: cannot convert float infinity"),
+             ({"sensor_resolution": 1e-6, "F_s": 1.0}, "ValueError: cannot convert float NaN")]
+    for params, text in cases:
+        F = 1e308 if "F_s" in params else 0.0
+        _, err = back_to_back(cores, "ShiftActuatorPlant", params, [(1.0, F)] * 300, [1e-3] * 300,
+                              label=str(params))
+        assert err is not None and err.startswith(text), (params, err)
+
+
+def random_estimator(rng):
+    """Parameters across the ranges, both designs, position (and current) samples
+    from a quantised random walk, duties beyond +-1, a few jittered step sizes
+    (the Kalman design of each is cached in Python, recomputed in C)."""
+    d = estimator.INTERFACE.defaults()
+    p = {"method": float(rng.integers(0, 2)), "use_current": float(rng.integers(0, 2)),
+         "x0": float(rng.uniform(0.01, 0.05)), "L_jerk": _scale(rng, d["L_jerk"], 1.5),
+         "sigma_x": _scale(rng, d["sigma_x"], 1.5), "sigma_i": _scale(rng, d["sigma_i"], 1.5),
+         "q_voltage": 0.0 if rng.random() < 0.2 else _scale(rng, d["q_voltage"], 2.0),
+         "q_load": _scale(rng, d["q_load"], 2.0), "eta": float(rng.uniform(0.5, 1.0))}
+    for k in ("R_a", "L_a", "K_e", "K_t", "J_equ", "h", "V_bat"):
+        p[k] = _scale(rng, d[k], 0.3)
+    for k in ("B_equ", "J_s", "m"):
+        p[k] = 0.0 if rng.random() < 0.15 else _scale(rng, d[k], 0.3)
+    n = RANDOM_STEPS
+    x = 0.02 + np.cumsum(_piecewise(rng, n, lambda: float(rng.normal(0.0, 3e-4)), 20))
+    if rng.random() < 0.5:
+        x = np.floor(x / 1e-5 + 0.5) * 1e-5
+    i = np.array(_piecewise(rng, n, lambda: float(rng.uniform(-30, 30)))) + rng.normal(0, 0.05, n)
+    u = _piecewise(rng, n, lambda: float(rng.uniform(-1.5, 1.5)))
+    h = float(rng.choice([1e-3, 1e-3, 5e-4, 2e-3]))
+    hs = [h] * n if rng.random() < 0.5 else [h * (1.0 + 1e-12 * float(j))
+                                            for j in rng.integers(-1, 2, n)]
+    return p, [(float(a), float(b), c) for a, b, c in zip(x, i, u)], hs
+
+
+def test_random_estimator_sequences(cores):
+    designs = set()
+    saturated = 0
+    for seed in SEEDS:
+        p, inputs, hs = random_estimator(np.random.default_rng(200 + seed))
+        rows, err = back_to_back(cores, "StateEstimator", p, inputs, hs, label=f"seed {seed}")
+        assert err is None, f"seed {seed}: {err}"
+        designs.add((p["method"], p["use_current"] if p["method"] == 0.0 else None,
+                     len(set(hs)) > 1))
+        if p["method"] == 0.0:
+            saturated += sum(abs(u) > 1.0 for _, _, u in inputs)
+    assert {(0.0, 0.0), (0.0, 1.0), (1.0, None)} <= {d[:2] for d in designs}, designs
+    assert (0.0, 1.0, True) in designs or (0.0, 0.0, True) in designs, designs
+    assert saturated > 50
+
+
+@pytest.mark.parametrize("params, steps, text", [
+    ({"eta": 5e-324}, 0, "ZeroDivisionError: float division by zero"),      # eta J_t = 0
+    ({"L_a": 1e-300, "h": 1e-30}, 0, "ZeroDivisionError: float division by zero"),  # lead L_a
+    ({"sigma_x": 1e200}, 0, "OverflowError: (34, 'Numerical result out of range')"),
+    ({"h": 1e300}, 0, "OverflowError: (34, 'Numerical result out of range')"),  # lead ** 2
+    ({"sigma_x": 1e-170}, 2, "ZeroDivisionError: singular matrix"),          # R = 0
+    ({"V_bat": 1e308, "L_a": 1e-10}, 2, "ArithmeticError: the matrix exponential needs a "
+                                        "finite matrix"),
+])
+def test_estimator_errors(cores, params, steps, text):
+    """Build errors, and the design's errors at the first predicting step."""
+    _, err = back_to_back(cores, "StateEstimator", params, [(0.02, 0.0, 0.5)] * steps,
+                          [1e-3] * steps, label=str(params))
+    assert err == text
+
+
+def test_estimator_check_messages(cores):
+    for method in (0.0, 1.0, 0.5, -0.0, math.nan, 2.0):
+        for use_current in (1.0, 0.0, 3.0):
+            q = {"method": method, "use_current": use_current}
+            expected = estimator.check_parameters(_full(estimator.INTERFACE, q))
+            assert cores["StateEstimator"].check(q) == (len(expected), expected)
+
+
+def test_real_plant_check_messages(cores):
+    rng = np.random.default_rng(9)
+    special = [math.nan, math.inf, -0.0, 0.0, 0.5, 1.0, 2.0 ** 53, 3.0]
+    for _ in range(200):
+        pick = lambda: float(rng.choice(special)) if rng.random() < 0.3 else float(
+            rng.uniform(-0.01, 0.06))
+        p = {k: pick() for k in ("x0", "x_min", "x_max", "sync_start", "sync_end", "block_at",
+                                 "sensor_delay", "seed", "m", "m_fork", "backlash", "J_sync")}
+        expected = plant.check_geometry(_full(plant.INTERFACE, p))
+        assert cores["ShiftActuatorPlant"].check(p) == (len(expected), expected)
+
+
+REAL_PLANT = dict(plant.REAL_LOADS, **plant.REAL_SENSORS, seed=1.0)
+REAL_STOP = 6.5   # s: the bench's shift and the hold after it, the square's edge and
+#                   disturbance, the slope's ramp; the real plant costs ~ 0.2 s CPU a second
+
+
+def sensing(scenario_name, method):
+    """StateEstimator parameters for a scenario: its start position, the chosen design."""
+    x0 = scenario_mod.load(scenario_name).parameters.get("plant", {}).get("x0")
+    return {"method": method} | ({} if x0 is None else {"x0": x0})
+
+
+@pytest.mark.parametrize("method", [estimator.KALMAN, estimator.LEVANT])
+@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+def test_real_closed_loop_bit_identical(cores, scenario_name, method):
+    """REAL_LOADS and REAL_SENSORS, position sensing through the estimator, FTAC."""
+    est = sensing(scenario_name, method)
+    py = closed_loop(scenario_name, "ftac", nc.PyTwin, REAL_PLANT, est, REAL_STOP)
+    c = closed_loop(scenario_name, "ftac", lambda fmu, params: cores[fmu].instance(params),
+                    REAL_PLANT, est, REAL_STOP)
+    names = loop_names("ftac", sensing=True)
+    x = py[:, names.index("plant.x_fork")]
+    assert x.max() - x.min() > 0.004
+    assert np.any(py[:, names.index("plant.x_meas")] != x)   # the sensor is not exact
+    assert_bit_identical(py, c, names, f"real {scenario_name}/method {method}")
+
+
 # ---- messages ------------------------------------------------------------------
 @pytest.mark.parametrize("name, inputs", [
     ("ShiftActuatorPlant", (0.5, 1e308)),                      # F_fork overflows: NaN state
@@ -469,12 +713,12 @@ def both_flavours(fmu_paths):
     return {"python": fmu_paths, "native": native_fmus.ensure()}
 
 
-def master_trace(paths, scenario_name, controller):
-    exp = prepare(scenario_name, controller, fmu_paths=paths)
+def master_trace(paths, scenario_name, controller, stop_time=FMU_STOP, **options):
+    exp = prepare(scenario_name, controller, fmu_paths=paths, stop_time=stop_time, **options)
     sim = exp.simulation()
     try:
         rec = Recorder(sim.columns, None, keep=True)
-        res = sim.run(FMU_STOP, exp.step, [rec])
+        res = sim.run(stop_time, exp.step, [rec])
     finally:
         sim.close()
     assert res.status == "ok", res.reason
@@ -497,7 +741,8 @@ RANDOM = {"ShiftActuatorPlant": lambda rng: random_plant(rng) + (0.0,),
           "FiniteTimeAdaptiveController": lambda rng: random_law(rng, ftac)[:3] + (0.0,),
           "AdaptiveController": lambda rng: random_law(rng, adaptive)[:3] + (0.0,),
           "PIDController": lambda rng: random_pid(rng) + (0.0,),
-          "ReferenceSource": random_reference}
+          "ReferenceSource": random_reference,
+          "StateEstimator": lambda rng: random_estimator(rng) + (0.0,)}
 
 
 def fmus_back_to_back(both_flavours, name, p, inputs, hs, t0, label):
@@ -520,6 +765,50 @@ def test_fmus_random_sequences(both_flavours, name):
         p, inputs, hs, t0 = RANDOM[name](np.random.default_rng(seed))
         fmus_back_to_back(both_flavours, name, p, inputs[:FMU_STEPS], hs[:FMU_STEPS], t0,
                           f"seed {seed}")
+
+
+def test_fmus_real_plant_random_sequences(both_flavours):
+    for seed in FMU_SEEDS:
+        p, inputs, hs = random_real_plant(np.random.default_rng(100 + seed), seed)
+        p.pop("i_ratio", None), p.pop("x_margin", None)   # no plausibility failure here
+        fmus_back_to_back(both_flavours, "ShiftActuatorPlant", p, inputs[:FMU_STEPS],
+                          hs[:FMU_STEPS], 0.0, f"real seed {seed}")
+
+
+POSITION_SENSING = """
+connections = [
+    ["reference.x_ref", "controller.x_ref"],
+    ["reference.x_ref_dot", "controller.x_ref_dot"],
+    ["reference.x_ref_ddot", "controller.x_ref_ddot"],
+    ["plant.x_meas", "estimator.x_meas"],
+    ["plant.i_meas", "estimator.i_meas"],
+    ["controller.u", "estimator.u"],
+    ["estimator.x_hat", "controller.x"],
+    ["estimator.v_hat", "controller.v"],
+    ["estimator.a_hat", "controller.a"],
+    ["controller.u", "plant.u"],
+    ["disturbance.F", "plant.F_dist"],
+]
+[components.estimator]
+fmu = "StateEstimator"
+[components.controller]
+fmu = "{controller}"
+[components.plant]
+fmu = "ShiftActuatorPlant"
+"""
+
+
+def test_fmus_real_position_sensing_loop(both_flavours, tmp_path):
+    """The master over plant, StateEstimator (Kalman) and FTAC, REAL_LOADS and
+    REAL_SENSORS, in either flavour: every column of the trace, bit for bit."""
+    system = tmp_path / "position.toml"
+    system.write_text(POSITION_SENSING)
+    py, c = (master_trace(both_flavours[f], "bench", "ftac", REAL_STOP, system_file=system,
+                          overrides={"plant": REAL_PLANT}) for f in ("python", "native"))
+    assert list(c.columns) == list(py.columns) and "estimator.x_hat" in py.columns
+    x = py["plant.x_fork"].to_numpy()
+    assert x.max() - x.min() > 0.03 and len(py) == round(REAL_STOP / 1e-3) + 1
+    assert_bit_identical(py.to_numpy(), c.to_numpy(), list(py.columns), "FMUs real/position")
 
 
 def test_fmus_lead_squared_is_libms_pow(both_flavours):
