@@ -37,18 +37,21 @@ def _stop(scen, stop_time, cap=None):
     return stop if cap is None else min(stop, cap)
 
 
-def collect(stop_time=None, log=sys.stderr):
+def collect(stop_time=None, log=sys.stderr, flavour=None):
     runs = {}
     for name in SCENARIOS:
         scen = scenario_mod.load(name)
         runs[name] = comparison.run_cases(scen, comparison.controller_cases(),
-                                          stop_time=_stop(scen, stop_time), log=log)
+                                          stop_time=_stop(scen, stop_time), log=log,
+                                          flavour=flavour)
     sweep = scenario_mod.load(SWEEP_SCENARIO)
     stop = _stop(sweep, stop_time, SWEEP_STOP)
     beta = [comparison.run_cases(sweep, [(f"beta = {b:g}", ftac, {"beta": b}) for b in BETAS],
-                                 stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+                                 stop_time=stop, log=log, flavour=flavour)
+            for _, ftac, _ in PRESETS]
     s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
-                               stop_time=stop, log=log) for _, ftac, _ in PRESETS]
+                               stop_time=stop, log=log, flavour=flavour)
+          for _, ftac, _ in PRESETS]
     return Data(runs, beta, s1, stop_time)
 
 
@@ -363,10 +366,10 @@ def render(data, figs, command, notes_html=""):
     return "\n".join(parts)
 
 
-def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr):
+def write(out_dir, stop_time=None, command="cosim report", log=sys.stderr, flavour=None):
     """Run everything, write OUT/figures/*.png|svg and OUT/report.html; returns its path."""
     out_dir = Path(out_dir)
-    data = collect(stop_time, log=log)
+    data = collect(stop_time, log=log, flavour=flavour)
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures")
         page = out_dir / "report.html"
@@ -389,8 +392,9 @@ lower k2 = k3 to 200 and switch off the finite-time leakage k4..k7 (at 1000 it p
 estimates to their priors). The paper's continuous-time simulation cannot show this.</li>
 <li><b>PID</b> (<code>pid</code>, FMU PIDController): tuned on the nominal linear model
 b/(s(s^2 - a2 s - a1)) plus half a sample of hold delay: crossover sqrt(-a1)/3, 60 deg
-phase margin, integral corner at a fifth of the crossover, derivative on the measurement
-with filter Td/10, back-calculation anti-windup. It feeds back position only (the adaptive
+phase margin, integral corner at a twentieth of the crossover, derivative on the measurement
+with filter Td/10, conditional integration (the integral is held outside the proportional
+band and while it would push the duty further into its limit). It feeds back position only (the adaptive
 controllers also use the measured velocity and acceleration, which are ideal here: no
 sensor noise is modelled, which flatters them). The loop is type 2, so steps overshoot.</li>
 <li><b>Disturbance</b>: the paper gives no amplitude; our square scenario applies a 100 N

@@ -7,7 +7,7 @@ from ..analysis import reference
 from ..analysis.runs import run_scenario
 from ..engine import interrupts
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod, system as system_mod
+from ..setup import flavours, scenario as scenario_mod, system as system_mod
 from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
@@ -31,17 +31,18 @@ def add_parser(sub):
                    help="override a parameter in both (repeatable)")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL,
                    help=f"threshold on max |dx| in m (default {DEFAULT_TOL:g})")
+    flavours.add_argument(p)
 
 
 def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=None,
-             progress=None):
+             progress=None, flavour=None):
     """(stats {column: (max, rms)}, co-simulation RunResult, wall times (cosim, ref))."""
     scen = scenario_mod.load(scenario)
     say = progress or (lambda msg: None)
     say("co-simulation ...")
     t0 = time.perf_counter()
     result, frame, _, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
-                                       step=step, overrides=overrides)
+                                       step=step, overrides=overrides, flavour=flavour)
     interrupts.check()
     t1 = time.perf_counter()
     if result.status != "ok":
@@ -49,8 +50,11 @@ def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=N
     stop = scen.stop_time if stop_time is None else float(stop_time)
     h = scen.step if step is None else float(step)
     say("reference (solve_ivp) ...")
-    ref = reference.simulate(scen, result.parameters["plant"],
-                             result.parameters["controller"], stop, h)
+    try:
+        ref = reference.simulate(scen, result.parameters["plant"],
+                                 result.parameters["controller"], stop, h)
+    except reference.ReferenceError_ as exc:
+        raise UsageError(f"cannot validate: {exc}") from None
     t2 = time.perf_counter()
     return reference.compare(frame, ref), result, (t1 - t0, t2 - t1)
 
@@ -63,7 +67,8 @@ def run(args):
         print(msg, file=sys.stderr, flush=True)
 
     stats, result, (t_cosim, t_ref) = validate(
-        args.scenario, args.controller, args.stop_time, args.step, parse_set(args.set), say)
+        args.scenario, args.controller, args.stop_time, args.step, parse_set(args.set), say,
+        args.fmus)
     units = reference.units()
     print(f"{'signal':22s} {'max |d|':>11s} {'RMS d':>11s}  unit")
     for name, (mx, rms) in stats.items():

@@ -97,8 +97,7 @@ class Recorder:
         block, self._pending = np.array(self._pending, dtype=float), []
         self._finite &= np.isfinite(block).all(axis=0)
         if self._fh:
-            # repr-exact doubles: identical runs give byte-identical files
-            np.savetxt(self._fh, block, delimiter=",", fmt="%.17g")
+            write_rows(self._fh, block)
             self._fh.flush()
         if self.keep:
             kept = block if self._keep_idx is None else block[:, self._keep_idx]
@@ -129,6 +128,16 @@ class Recorder:
             data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.kept_columns)))
             self._kept = [data]
         return pd.DataFrame(data, columns=self.kept_columns, copy=False)
+
+
+def write_rows(fh, block):
+    """The rows of ``block`` (2-D floats) as CSV lines, each value as "%.17g"
+    (repr-exact: identical runs give byte-identical files; the text of
+    np.savetxt(fmt="%.17g")), formatted by one %-operation for the whole block:
+    per-row formatting cost more than a native FMU step."""
+    rows, cols = block.shape
+    line = ",".join(["%.17g"] * cols) + "\n"
+    fh.write((line * rows) % tuple(block.ravel().tolist()))
 
 
 def write_sidecar(path, result, **info):

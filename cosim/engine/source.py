@@ -47,6 +47,17 @@ class Source(Component):
     def do_step(self, t, h):
         self.values = self.signal(t + h)
 
+    def stepper(self, iport, gather, oport, h):
+        """Component.stepper without the port when it reads every output."""
+        if not oport.every:
+            return super().stepper(iport, gather, oport, h)
+        signal = self.signal
+
+        def advance(values, t):
+            self.values = values = signal(t + h)
+            return values
+        return advance
+
     def close(self):
         pass
 
@@ -56,6 +67,6 @@ class _Port:
 
     def __init__(self, source, vrs):
         self.n = len(vrs)
-        every = vrs == list(range(len(source.md.modelVariables)))
+        self.every = every = vrs == list(range(len(source.md.modelVariables)))
         self.get = (lambda: source.values) if every else (
             lambda: [source.values[i] for i in vrs])

@@ -26,8 +26,8 @@ import pandas as pd
 from ..engine import interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
-from ..setup import fmus, system as system_mod
-from ..setup.experiment import prepare
+from ..setup import flavours, system as system_mod
+from ..setup.experiment import prepare, resolve_fmus
 from . import sampling
 
 RETRIES = 2
@@ -44,7 +44,7 @@ class Study:
 
     def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
                  step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
-                 skipped=()):
+                 skipped=(), flavour=flavours.DEFAULT):
         self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
         self.controllers = list(dict.fromkeys(controllers))
         self.skipped = list(skipped)
@@ -52,8 +52,8 @@ class Study:
             "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
             "step": scenario.step if step is None else float(step), "algorithm": algorithm,
             "system": str(Path(system_file).resolve()) if system_file else None,
-            "overrides": overrides or {}}
-        self.fmu_files = study_fmus(self.controllers, system_file)
+            "overrides": overrides or {}, "fmus": flavours.check(flavour)}
+        self.fmu_files = study_fmus(self.controllers, system_file, flavour)
         self.digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
 
     @property
@@ -73,7 +73,7 @@ class Study:
         s = self.settings
         for c in self.controllers:
             exp = prepare(self.scenario, c, s["system"], s["overrides"], s["stop_time"],
-                          s["step"], s["algorithm"], self.fmu_files)
+                          s["step"], s["algorithm"], self.fmu_files, s["fmus"])
             with interrupts.deferred():
                 sim = exp.simulation()
                 try:
@@ -99,15 +99,14 @@ def _sha256(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def study_fmus(controllers, system_file=None):
-    """{FMU name: path} of every FMU any of the controllers' systems uses (built if stale)."""
-    names = set()
-    for c in controllers:
-        names |= set(system_mod.load(system_file, c).components.values())
-    return fmus.ensure(sorted(names))
+def study_fmus(controllers, system_file=None, flavour=flavours.DEFAULT):
+    """{FMU name: path} of every FMU any of the controllers' systems uses, in the
+    flavour (built if stale): what the workers receive."""
+    return resolve_fmus([system_mod.load(system_file, c) for c in controllers], flavour)
 
 
-def nominal_values(names, scenario, controllers, system_file=None, overrides=None):
+def nominal_values(names, scenario, controllers, system_file=None, overrides=None,
+                   flavour=flavours.DEFAULT):
     """Nominal value of each name that applies (scenario table field, else the
     run's parameter value: --set, scenario, controller preset, FMU start value).
 
@@ -116,7 +115,7 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
     """
     out = {}
     for c in controllers:
-        exp = prepare(scenario, c, system_file, overrides)
+        exp = prepare(scenario, c, system_file, overrides, flavour=flavour)
         components = exp.system.components
         for name in names:
             inst, param = name.split(".", 1)
@@ -153,6 +152,8 @@ class ResultStore:
             except ValueError:
                 raise UsageError(f"{manifest} is not a study manifest (not JSON); use another "
                                  "--out, or --force to start over") from None
+            if isinstance(old.get("settings"), dict):   # a study from before --fmus
+                old["settings"].setdefault("fmus", flavours.DEFAULT)
             changed = [n for n in sorted(set(old.get("fmus") or {}) | set(identity["fmus"]))
                        if (old.get("fmus") or {}).get(n) != identity["fmus"].get(n)]
             if changed:

@@ -107,7 +107,7 @@ def run_sample(job):
             Scenario(data, job["source"]), controller=job["controller"],
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
-            keep=False, fmu_paths=_worker_paths(job["fmus"]), force=True)
+            keep=False, fmu_paths=_worker_paths(job["fmus"]), flavour=s["fmus"], force=True)
         row["status"], row["error"] = result.status, result.reason
         if result.status == "ok":
             if result.nonfinite:
