@@ -154,16 +154,17 @@ class ResultStore:
                                  "--out, or --force to start over") from None
             if isinstance(old.get("settings"), dict):   # a study from before --fmus
                 old["settings"].setdefault("fmus", flavours.DEFAULT)
+            # other settings (a flavour, a seed) first: then the same study, other files
+            for key in (k for k in identity if k != "fmus"):
+                if _canonical(old.get(key)) != _canonical(identity[key]):
+                    raise UsageError(f"{self.dir} holds a different study ({key} differs); "
+                                     "use another --out, or --force to start over")
             changed = [n for n in sorted(set(old.get("fmus") or {}) | set(identity["fmus"]))
                        if (old.get("fmus") or {}).get(n) != identity["fmus"].get(n)]
             if changed:
                 raise UsageError(f"{self.dir} holds a study run with other FMUs ("
                                  f"{', '.join(changed)} changed since); resuming would mix two "
                                  "models: use another --out, or --force to start over")
-            for key in identity:
-                if _canonical(old.get(key)) != _canonical(identity[key]):
-                    raise UsageError(f"{self.dir} holds a different study ({key} differs); "
-                                     "use another --out, or --force to start over")
         self.identity, self.force = identity, force
 
     def open(self):
