@@ -312,7 +312,7 @@ def test_preset_files_are_checked(tmp_path):
     (["tune", "ftac", "bench", "--budget", "0"], "--budget must be >= 1"),
     (["tune", "ftac", "bench", "--workers", "0"], "--workers must be >= 1"),
     (["tune", "ftac", "bench", "--samples", "0"], "--samples must be >= 1"),
-    (["tune", "ftac", "bench", "--sensing", "position"], "not available yet"),
+    (["tune", "ftac", "bench", "--estimator", "levant"], "needs --sensing position"),
     (["tune", "ftac", "nope"], "unknown scenario"),
     (["tune", "ftac", "bench", "--seed", "-1"], "--seed must be >= 0"),
     (["tune", "ftac", "bench", "--name", "../x"], "--name '../x'"),

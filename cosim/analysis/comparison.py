@@ -26,8 +26,10 @@ class Run:
         return self.frame[name].to_numpy()
 
 
-def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
-    """cases: [(label, controller, {param: value})]; returns [Run] in order."""
+def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr, actuator=None,
+              algorithm="gauss-seidel"):
+    """cases: [(label, controller, {param: value})]; returns [Run] in order.
+    ``actuator`` (cosim.setup.actuator.Actuator) is the same for every case."""
     scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
     runs = []
     for label, controller, params in cases:
@@ -35,7 +37,8 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr):
             print(f"  {scen.name}: {label} ...", file=log, flush=True)
         result, frame, summary, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
                                            step=step, overrides={"controller": params}
-                                           if params else None)
+                                           if params else None, actuator=actuator,
+                                           algorithm=algorithm)
         runs.append(Run(label, controller, scen, frame, result.parameters,
                         result.status if not result.reason else
                         f"{result.status}: {result.reason}", summary))
@@ -79,6 +82,7 @@ COLUMNS = [
     ("u_tv_per_s", "1/s", 1.0, "total variation of u per second"),
     ("hold_at_limit_share", "%", 100.0, "hold-phase samples at the duty limit"),
     ("hold_u_std_max", "1", 1.0, "largest std(u) of a hold phase"),
+    ("hold_ripple_max", "mm", 1e3, "largest peak-to-peak fork position of a hold phase"),
 ]
 
 
@@ -95,6 +99,7 @@ def summary_row(run):
         "ss_error_max": max((abs(s["steady_state_error"]) for s in steps
                              if not math.isnan(s["steady_state_error"])), default=float("nan")),
         "hold_u_std_max": max((h["u_std"] for h in m["hold"]), default=float("nan")),
+        "hold_ripple_max": max((h["ripple"] for h in m["hold"]), default=float("nan")),
     }
     row.update(m["run"])
     return row

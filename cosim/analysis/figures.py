@@ -9,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .metrics import position_column  # noqa: E402
+
 MM = 1e3
 
 
@@ -87,7 +89,7 @@ def traces(runs, signals, ylabels, title, windows=(), reference=None, held=False
 
 
 def position(run):
-    return run.col("plant.x") * MM
+    return run.col(position_column(run.frame)) * MM
 
 
 def reference(run):
@@ -95,7 +97,7 @@ def reference(run):
 
 
 def error(run):
-    return (run.col("plant.x") - run.col("reference.x_ref")) * MM
+    return (run.col(position_column(run.frame)) - run.col("reference.x_ref")) * MM
 
 
 def tracking(runs, title, windows=()):

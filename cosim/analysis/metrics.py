@@ -106,10 +106,11 @@ def _at_limit(u, u_max):
     return np.abs(u) >= u_max * (1 - _LIMIT_TOL)
 
 
-def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY):
+def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
     """Duty statistics while holding a gear: from ``delay`` after each shift to
     the next one (the last hold phase ends with the trace). Share of samples at
-    the limit, standard deviation, total variation per second."""
+    the limit, standard deviation, total variation per second; with the
+    position ``x``, its ripple (peak to peak)."""
     out = []
     for k, t_from, t_to, mask in _hold_masks(t, edges, delay):
         seg = u[mask]
@@ -120,6 +121,8 @@ def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY):
             "u_std": float(np.std(seg)),
             "u_tv_per_s": float(np.sum(np.abs(np.diff(seg))) / dur),
         })
+        if x is not None:
+            out[-1]["ripple"] = float(np.ptp(x[mask]))
     return out
 
 
@@ -163,11 +166,18 @@ def run_metrics(t, x, xr, edges, u=None, i=None, V_bat=None, u_max=1.0, delay=HO
     return out
 
 
+def position_column(frame):
+    """The position the metrics judge: the fork's (plant.x_fork, what shifts the
+    gear and what the position sensor measures; = plant.x without backlash),
+    or plant.x in a trace without it."""
+    return "plant.x_fork" if "plant.x_fork" in frame else "plant.x"
+
+
 def summarise(frame, scen, parameters):
     """Per-step, hold-phase and whole-run metrics of a trace (a DataFrame with the
     master's columns) of scenario ``scen`` run with ``parameters``."""
     t = frame["time"].to_numpy()
-    x = frame["plant.x"].to_numpy()
+    x = frame[position_column(frame)].to_numpy()
     xr = frame["reference.x_ref"].to_numpy()
     # an edge exactly at the last sample still ends the segment before it
     edges = scen.reference.edges(t[-1] + 0.5 * (t[1] - t[0]))
@@ -176,7 +186,7 @@ def summarise(frame, scen, parameters):
     summary = {"steps": step_metrics(t, x, xr, edges, x_initial=plant.get("x0", x[0]))}
     if "controller.u" in frame:
         u = frame["controller.u"].to_numpy()
-        summary["hold"] = hold_metrics(t, u, edges, u_max=u_max)
+        summary["hold"] = hold_metrics(t, u, edges, u_max=u_max, x=x)
         summary["run"] = run_metrics(
             t, x, xr, edges, u=u, i=frame["plant.i"].to_numpy() if "plant.i" in frame else None,
             V_bat=plant.get("V_bat"), u_max=u_max)

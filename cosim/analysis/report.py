@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from ..setup import scenario as scenario_mod
+from ..setup.actuator import Actuator
 from . import comparison, figures, metrics
 
 SCENARIOS = ("slope", "square", "bench")
@@ -18,14 +19,22 @@ BETAS = (0.85, 0.9, 0.95)
 S1S = (1.0, 3.0, 5.0)
 # (name, FTAC controller, conventional controller) for each parameter set
 PRESETS = (("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+# The FTAC on the bench's first shift and 2 s holding gear 2, sensing ideal vs
+# position and loads off vs on, side by side (and the real actuator with one
+# sample of delay).
+ACTUATORS = ((Actuator(), "gauss-seidel"), (Actuator("position", "ideal"), "gauss-seidel"),
+             (Actuator("ideal", "real"), "gauss-seidel"), (Actuator("position", "real"), "gauss-seidel"),
+             (Actuator("position", "real"), "jacobi"))
+ACTUATOR_STOP = 8.0
 
 
 class Data:
     """All runs of a report: runs[scenario] (one per controller); beta and s1
     sweeps of the FTAC, one list of runs per entry of PRESETS."""
 
-    def __init__(self, runs, beta, s1, stop_time):
+    def __init__(self, runs, beta, s1, stop_time, actuators=()):
         self.runs, self.beta, self.s1, self.stop_time = runs, beta, s1, stop_time
+        self.actuators = list(actuators)   # one FTAC run per entry of ACTUATORS
 
     def by(self, scenario, label):
         return next(r for r in self.runs[scenario] if r.label == label)
@@ -48,7 +57,20 @@ def collect(stop_time=None, log=sys.stderr):
                                  stop_time=stop, log=log) for _, ftac, _ in PRESETS]
     s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
                                stop_time=stop, log=log) for _, ftac, _ in PRESETS]
-    return Data(runs, beta, s1, stop_time)
+    return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log))
+
+
+def actuator_label(actuator, algorithm):
+    return actuator.label() + (", one sample of delay" if algorithm == "jacobi" else "")
+
+
+def collect_actuators(stop_time=None, log=sys.stderr):
+    """The FTAC on each entry of ACTUATORS (bench, first ACTUATOR_STOP seconds)."""
+    bench = scenario_mod.load("bench")
+    stop = _stop(bench, stop_time, ACTUATOR_STOP)
+    return [run for actuator, algorithm in ACTUATORS for run in comparison.run_cases(
+        bench, [(actuator_label(actuator, algorithm), "ftac", {})], stop_time=stop, log=log,
+        actuator=actuator, algorithm=algorithm)]
 
 
 # ---------------------------------------------------------------- claims
@@ -73,7 +95,7 @@ def window(run, t0, t1):
     """IAE and max |e| of a run over [t0, t1)."""
     t = run.col("time")
     sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
-    m = metrics.run_metrics(t[sel], run.col("plant.x")[sel], run.col("reference.x_ref")[sel], [])
+    m = metrics.run_metrics(t[sel], run.col(metrics.position_column(run.frame))[sel], run.col("reference.x_ref")[sel], [])
     return m["IAE"], m["max_abs_error"]
 
 
@@ -285,6 +307,20 @@ def make_figures(data, fig_dir):
             "holding gear 2", figures.duty(_pick(data, "bench", labels),
                                            f"bench: duty u ({preset})", hold),
             f"bench_duty_{ftac}")
+    if data.actuators:
+        act = data.actuators
+        a_stop = _stop(scenario_mod.load("bench"), data.stop_time, ACTUATOR_STOP)
+        shift = [w for w in ((4.95, 5.4),) if w[0] < a_stop]
+        held = [(max(a_stop - 1.0, 0.0), a_stop)]
+        add("actuator", "The first shift: sensing ideal vs position, loads off vs on",
+            figures.tracking(act, "bench: fork position, sensing and loads", shift),
+            "actuator_tracking")
+        add("actuator", "Holding gear 2: fork position error (the hold ripple), last second",
+            figures.tracking_error(act, "bench: hold ripple of the fork", held),
+            "actuator_hold_ripple")
+        add("actuator", "Duty: the shift and the last second of holding",
+            figures.duty(act, "bench: duty u, sensing and loads", shift + held),
+            "actuator_duty")
     return out
 
 
@@ -292,6 +328,17 @@ def make_figures(data, fig_dir):
 CHATTER_COLS = ("hold_at_limit_share", "hold_u_std_max", "u_tv_per_s", "saturated_fraction",
                 "control_effort", "electrical_energy")
 BENCH_COLS = ("settling_mean", "settling_max", "rise_mean", "overshoot_max", "ss_error_max", "IAE")
+ACTUATOR_COLS = ("settling_max", "overshoot_max", "hold_at_limit_share", "hold_u_std_max",
+                 "hold_ripple_max", "u_tv_per_s")
+ACTUATOR_NOTES = f"""<p>The shipped FTAC on the bench's first shift and the hold after it
+(first {ACTUATOR_STOP:g} s), with the controller reading the plant's exact x, v, a or
+only the fork position sensor (10 um resolution, 5 um noise) through the StateEstimator's
+Kalman filter (<code>--sensing position</code>), on the idealised plant or with the real loads
+(stiction, detents, 0.2 mm nut-fork backlash, synchroniser blocking, back-driving, stiff stops,
+30 A current limit: <code>--loads real</code>); the last row adds one sample of delay
+(Jacobi). Positions are the fork's. The targets of issue 13 on the real actuator: 2 % settling
+within 0.25 s, overshoot below 0.5 mm, fewer than 1 % of hold samples at the duty limit,
+hold ripple below 0.05 mm. docs/studies.md has the Monte Carlo figures.</p>"""
 VERDICT_COLOUR = {"reproduced": "#d7f5d7", "partly": "#fff1c2", "not reproduced": "#f8d0d0"}
 STYLE = """body{font-family:sans-serif;max-width:1300px;margin:1em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0;font-size:13px}td,th{border:1px solid #bbb;
@@ -345,9 +392,12 @@ def render(data, figs, command, notes_html=""):
     parts.append(notes_html)
     sections = {"slope": "Slope (Figs. 3-6)", "square": "Square wave with disturbance "
                 "(Figs. 7-8)", "sweeps": "Sensitivity to beta and s1 (Figs. 9-12)",
-                "bench": "Bench scenario (Figs. 14-15)", "chatter": "Duty cycles"}
+                "bench": "Bench scenario (Figs. 14-15)", "chatter": "Duty cycles",
+                "actuator": "The real actuator: position sensing and real loads"}
     for key, title in sections.items():
         parts.append(f"<h2>{title}</h2>")
+        if key == "actuator":
+            parts += [ACTUATOR_NOTES, html_table(comparison.table(data.actuators), ACTUATOR_COLS)]
         if key in data.runs:
             parts.append(html_table(comparison.table(data.runs[key])))
         if key == "sweeps":

@@ -13,7 +13,8 @@ from .metrics import summarise
 
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
-                 keep=True, progress=False, fmu_paths=None, pacer=None):
+                 keep=True, progress=False, fmu_paths=None, pacer=None,
+                 actuator=None):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     The arguments are those of cosim.setup.experiment.prepare, plus: ``out_dir``
@@ -22,7 +23,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     against the wall clock.
     """
     exp = prepare(scenario, controller, system_file, overrides, stop_time, step, algorithm,
-                  fmu_paths)
+                  fmu_paths, actuator=actuator)
     scen = exp.scenario
     sim = exp.simulation()
     files = {}
@@ -47,7 +48,9 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         summary = summarise(frame, scen, result.parameters)
     if out_dir:
         write_sidecar(files["json"], result, scenario=scen.name, scenario_file=scen.source,
-                      controller=exp.controller, system_file=exp.system.source,
+                      controller=exp.controller,
+                      actuator=exp.actuator.record() if exp.actuator else None,
+                      system_file=exp.system.source,
                       components=exp.system.components, connections=exp.system.connections,
                       algorithm=algorithm, step=exp.step, stop_time=exp.stop_time, rows=rec.rows,
                       columns=rec.columns, summary=summary,

@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 from ..engine.master import ALGORITHMS
+from ..setup import actuator as actuator_mod
 from ..setup.system import CONTROLLERS, controller_arg
 from ..studies import report as study_report, study as study_mod
 
@@ -14,6 +15,7 @@ def add_arguments(p):
                    help="controller preset to run on every sample (repeatable: several "
                    "controllers on the same samples give a paired comparison; default: ftac; "
                    "Dask workers know the presets in cosim/presets/, not other .toml files)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)
@@ -35,7 +37,8 @@ def add_arguments(p):
 
 
 def execute_and_report(study, args, title, best=0):
-    out = Path(args.out or f"results/{study.kind}-{study.scenario.name}")
+    out = Path(args.out or f"results/{study.kind}-{study.scenario.name}"
+                                f"{study.actuator.suffix()}")
     for name in study.skipped:
         print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
               file=sys.stderr)

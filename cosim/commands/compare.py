@@ -3,10 +3,10 @@
 from pathlib import Path
 
 from ..analysis import comparison, figures
-from ..setup import scenario as scenario_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
-         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share")
+         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share", "hold_ripple_max")
 
 
 def add_parser(sub):
@@ -15,6 +15,7 @@ def add_parser(sub):
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--controllers", default=",".join(comparison.DEFAULT_CONTROLLERS),
                    help="comma-separated controller names (default: %(default)s)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
@@ -43,11 +44,12 @@ def write(runs, scen, out, stop):
 def run(args):
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    actuator = actuator_mod.from_args(args)
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
-                                stop_time=args.stop_time, step=args.step)
+                                stop_time=args.stop_time, step=args.step, actuator=actuator)
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
-    out = args.out or f"results/compare-{scen.name}"
+    out = args.out or f"results/compare-{scen.name}{actuator.suffix()}"
     rows, files = write([r for r in runs if r.metrics], scen, out, stop)
     print(comparison.markdown(rows, SHORT))
     for path in files:

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from ..setup import scenario as scenario_mod, ssp_export
+from ..setup import actuator as actuator_mod, scenario as scenario_mod, ssp_export
 from ..setup.system import CONTROLLERS, controller_arg
 
 
@@ -16,6 +16,7 @@ def add_parser(sub):
     p.add_argument("--controller", default="ftac", type=controller_arg,
                    help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
                    "preset .toml file (default: ftac)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--scenario", default="bench",
                    help="scenario name or .toml file for the reference, disturbance, parameters, "
                    "stop time and step (default: bench)")
@@ -24,7 +25,8 @@ def add_parser(sub):
 
 def run(args):
     scen = scenario_mod.load(args.scenario)
-    names = ssp_export.export(args.out, scen, controller=args.controller, system_file=args.system)
+    names = ssp_export.export(args.out, scen, controller=args.controller, system_file=args.system,
+                              actuator=actuator_mod.from_args(args))
     size = Path(args.out).stat().st_size
     print(f"wrote {args.out} ({size / 1e6:.1f} MB): {', '.join(names)}; "
           f"scenario {scen.name}, stop {scen.stop_time:g} s, step {scen.step:g} s")

@@ -1,7 +1,7 @@
 """cosim montecarlo: robustness over random plant parameters, on Dask."""
 
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..studies import sampling
 from ..studies.study import Study, nominal_values
@@ -12,7 +12,8 @@ def add_parser(sub):
     p = sub.add_parser(
         "montecarlo", description="Draw N samples of the uncertain parameters (default: plant R_a, L_a, K_t, "
         "K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the scenario's disturbance force, "
-        "uniform +-20 %; see --uncertainty) and co-simulate each with every controller.")
+        "uniform +-20 %; see --uncertainty) and co-simulate each with every controller. With "
+        "--sensing position each sample also draws the seed of the sensor noise.")
     _study.add_arguments(p)
     p.add_argument("--samples", type=int, required=True, help="number of samples N")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, "
@@ -28,12 +29,18 @@ def run(args):
     scen = scenario_mod.load(args.scenario)
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)
+    actuator = actuator_mod.from_args(args)
     entries = sampling.load_uncertainty(args.uncertainty)
-    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides)
+    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides, actuator)
     dists, skipped = sampling.resolve(entries, nominal)
     design = {"seed": args.seed, "distributions": [d.describe() for d in dists]}
-    study = Study("montecarlo", scen, controllers, sampling.draw(dists, args.samples, args.seed),
+    noise = actuator.sensing == "position"
+    samples = sampling.draw(dists, args.samples, args.seed, noise_seed=noise)
+    if noise:
+        design["noise_seed"] = f"{sampling.NOISE_SEED} per sample (sampling.noise_seeds)"
+    study = Study("montecarlo", scen, controllers, samples,
                   design, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                  system_file=args.system, overrides=overrides, skipped=skipped)
+                  system_file=args.system, overrides=overrides, skipped=skipped,
+                  actuator=actuator)
     return _study.execute_and_report(
         study, args, f"Monte Carlo: {scen.name}, {args.samples} samples, seed {args.seed}")

@@ -7,7 +7,7 @@ from ..analysis.runs import run_scenario
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..setup.ssp import is_ssp
 from ..setup.system import CONTROLLERS, controller_arg
@@ -22,6 +22,7 @@ def add_parser(sub):
                    help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
                    "preset .toml file (default: ftac; ftac-paper is the paper's parameter "
                    "set; not with an .ssp, which names its own)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None,
                    help="communication step in s (default: scenario's, 0.001)")
@@ -49,7 +50,8 @@ def print_summary(result, summary, files):
                   f" {s['max_error_after_0.5s'] * 1e3:21.4f}")
         for h in summary.get("hold", []):
             print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
-                  f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s")
+                  f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s,"
+                  f" ripple {h['ripple'] * 1e3:.4f} mm")
     print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")
           + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
     if result.realtime:
@@ -76,13 +78,15 @@ def run(args):
         raise UsageError("--controller does not apply to an .ssp system: the package names its "
                          "controller FMU and parameter values (use --set to change them)")
     controller = None if package else args.controller or "ftac"
+    actuator = actuator_mod.from_args(args)
     name = Path(args.scenario).stem if is_ssp(args.scenario) else \
         scenario_mod.load(args.scenario).name
-    out = args.out or f"results/{name}-{controller or 'ssp'}"
+    out = args.out or f"results/{name}-{controller or 'ssp'}{actuator.suffix()}"
     result, _, summary, files = run_scenario(
         args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
-        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer)
+        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
+        actuator=actuator)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     if result.status != "ok":

@@ -1,7 +1,7 @@
 """cosim sweep: full-factorial parameter sweep, on Dask."""
 
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..studies import sampling
 from ..studies.study import Study, nominal_values
@@ -24,13 +24,14 @@ def run(args):
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)
     grid = sampling.parse_grid(args.grid)
-    nominal = nominal_values(list(grid), scen, controllers, args.system, overrides)
+    actuator = actuator_mod.from_args(args)
+    nominal = nominal_values(list(grid), scen, controllers, args.system, overrides, actuator)
     missing = [n for n in grid if n not in nominal]
     if missing:
         raise UsageError(f"--grid {missing[0]}: scenario {scen.name} has no such field")
     study = Study("sweep", scen, controllers, sampling.factorial(grid), {"grid": grid},
                   stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,
-                  system_file=args.system, overrides=overrides)
+                  system_file=args.system, overrides=overrides, actuator=actuator)
     points = len(study.samples)
     return _study.execute_and_report(study, args, f"Sweep: {scen.name}, {points} points",
                                      best=10)

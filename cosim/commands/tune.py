@@ -5,14 +5,12 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..setup import scenario as scenario_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod
 from ..errors import UsageError
 from ..setup.system import CONTROLLERS
 from ..studies import study as study_mod
 from ..studies.tuning import engine, objective as objective_mod, outputs
 from ..studies.tuning.space import controller_space
-
-SENSING = ("ideal", "position")
 
 
 def add_parser(sub):
@@ -26,6 +24,7 @@ def add_parser(sub):
         "steady error under a 100 N load <= 0.1 mm, every run ok and every shift settled. "
         "Rerunning the same command continues the run in --out (docs/tuning.md).")
     p.add_argument("controller", help=f"controller preset to start from ({', '.join(CONTROLLERS)})")
+    actuator_mod.add_arguments(p)
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--budget", type=int, default=60,
                    help="trials to finish, earlier runs in --out included (default %(default)s)")
@@ -40,8 +39,6 @@ def add_parser(sub):
                    help=f"local worker processes (default: cores = {study_mod.default_workers()})")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786")
-    p.add_argument("--sensing", default="ideal", choices=SENSING,
-                   help="what the controller measures (default: ideal: x, v, a of the plant)")
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--uncertainty", default=None, metavar="TOML",
                    help="plant variant distributions (default: cosim/uncertainty/default.toml)")
@@ -61,9 +58,7 @@ def _check(args):
                         ("--batch", args.batch), ("--workers", args.workers)):
         if value is not None and value < 1:
             raise UsageError(f"{flag} must be >= 1, got {value}")
-    if args.sensing != "ideal":
-        raise UsageError(f"--sensing {args.sensing} is not available yet: the plant has no "
-                         "position sensor model and there is no state estimator; use ideal")
+    actuator_mod.from_args(args)
     if args.stop_time is not None and not args.stop_time > 0:
         raise UsageError(f"--stop-time must be > 0, got {args.stop_time}")
     if args.seed < 0:
@@ -88,16 +83,17 @@ def _clear(out):
 
 def run(args):
     _check(args)
+    actuator = actuator_mod.from_args(args)
     space, fmu, preset, start = controller_space(args.controller)
     scen = scenario_mod.load(args.scenario)
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     objective_mod.check_scenario(scen, stop)
     variants, dists, skipped = objective_mod.draw_variants(
-        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system)
-    out = Path(args.out or f"results/tune-{args.controller}-{scen.name}")
+        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system, actuator)
+    out = Path(args.out or f"results/tune-{args.controller}-{scen.name}{actuator.suffix()}")
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
                 "scenario": scen.data, "stop_time": stop, "samples": args.samples,
-                "variants": [d.describe() for d in dists], "sensing": args.sensing,
+                "variants": [d.describe() for d in dists], **actuator.record(),
                 "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
                 "system": str(Path(args.system).resolve()) if args.system else None}
     with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
@@ -105,10 +101,10 @@ def run(args):
                       start=start if space.contains(start) else None, force=args.force) as tuner:
         if args.force:
             _clear(out)
-        return _tune(args, tuner, scen, variants, skipped, stop, out)
+        return _tune(args, tuner, scen, variants, skipped, stop, out, actuator)
 
 
-def _tune(args, tuner, scen, variants, skipped, stop, out):
+def _tune(args, tuner, scen, variants, skipped, stop, out, actuator):
     space = tuner.space
     for name in skipped:
         print(f"note: {name} not varied: scenario {scen.name} has no such field", file=sys.stderr)
@@ -125,13 +121,13 @@ def _tune(args, tuner, scen, variants, skipped, stop, out):
               file=sys.stderr)
     code = 0
     if finished < args.budget:
-        code = _search(args, tuner, scen, variants, stop, out, per_trial, finished)
+        code = _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuator)
         records = tuner.records()
-    report = _report(args, tuner, records, scen, out, stop, interrupted=bool(code))
+    report = _report(args, tuner, records, scen, out, stop, actuator, interrupted=bool(code))
     return code or report
 
 
-def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
+def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuator):
     from tqdm import tqdm
     bar = tqdm(total=(args.budget - finished) * per_trial, unit="run", file=sys.stderr,
                dynamic_ncols=True, disable=True if args.quiet else None)
@@ -150,7 +146,8 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
         with study_mod.dask_client(args.workers, args.scheduler) as client:
             obj = objective_mod.CosimObjective(args.controller, scen, variants, out, client,
                                                stop_time=stop, system_file=args.system,
-                                               on_row=lambda row: bar.update())
+                                               on_row=lambda row: bar.update(),
+                                               actuator=actuator)
             tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget, on_trial=on_trial)
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished trials and runs are kept in {out}: rerun the same "
@@ -161,7 +158,7 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished):
     return 0
 
 
-def _report(args, tuner, records, scen, out, stop, interrupted=False):
+def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
     files = [outputs.write_trials(records, out)]
     files.append(outputs.plot_convergence(
         records, out, f"cosim tune {args.controller} {scen.name}: {args.samples} variants, "
@@ -177,13 +174,15 @@ def _report(args, tuner, records, scen, out, stop, interrupted=False):
     gains = {g: best[g] for g in tuner.space.names}
     record = {"scenario": scen.name, "stop_time": stop, "budget": args.budget,
               "trials": done, "seed": args.seed, "samples": args.samples, "batch": args.batch,
-              "sensing": args.sensing, "best_trial": best["trial"]}
+              **actuator.record(), "best_trial": best["trial"]}
     record.update({k: best[k] for k in (
         "settling_mean", "settling_max_ideal", "settling_mean_delay", "overshoot_max",
         "hold_at_limit_max", "steady_error_max")})
     command = ["cosim", "tune", args.controller, args.scenario, "--budget", str(args.budget),
                "--samples", str(args.samples), "--seed", str(args.seed), "--batch",
-               str(args.batch), "--sensing", args.sensing, "--out", str(out)]
+               str(args.batch), "--sensing", args.sensing, "--loads", args.loads]
+    command += ["--estimator", args.estimator] if args.sensing == "position" else []
+    command += ["--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
                         ("--name", args.name)):

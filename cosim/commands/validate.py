@@ -6,7 +6,7 @@ import time
 from ..analysis import reference
 from ..analysis.runs import run_scenario
 from ..errors import UsageError
-from ..setup import scenario as scenario_mod, system as system_mod
+from ..setup import actuator as actuator_mod, scenario as scenario_mod, system as system_mod
 from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
@@ -24,6 +24,7 @@ def add_parser(sub):
                    help="scenario name or .toml file (default: bench)")
     p.add_argument("--controller", default="ftac", choices=ftac_presets,
                    help="FTAC preset (default: ftac)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
@@ -59,6 +60,9 @@ def validate(scenario, controller="ftac", stop_time=None, step=None, overrides=N
 def run(args):
     if args.tol != args.tol or args.tol < 0:
         raise UsageError(f"--tol must be a non-negative number, got {args.tol!r}")
+    if not actuator_mod.from_args(args).ideal:
+        raise UsageError("cannot validate --sensing position or --loads real: the monolithic "
+                         "reference models the idealised plant with exact x, v, a only")
 
     def say(msg):
         print(msg, file=sys.stderr, flush=True)

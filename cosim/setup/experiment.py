@@ -3,8 +3,9 @@ scenario and its source components, the system, the FMU files, every
 connection and the full parameter set (cosim.setup.parameters).
 
 ``prepare`` is the only way from user input (scenario, --controller,
---system, --set, --stop-time, --step, --algorithm) to something the master
-can run; every command that simulates goes through it.
+--sensing/--loads/--estimator, --system, --set, --stop-time, --step,
+--algorithm) to something the master can run; every command that simulates
+goes through it.
 """
 
 from pathlib import Path
@@ -12,18 +13,19 @@ from pathlib import Path
 from ..engine import instance
 from ..engine.master import CoSimulation, steps_for
 from ..errors import UsageError
-from . import fmus, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
+from . import actuator as actuator_mod, fmus, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
 
 
 class Experiment:
     """A checked run: ``components()`` instantiates, ``simulation()`` wires."""
 
     def __init__(self, scenario, system, fmu_paths, parameters, stop_time, step, algorithm,
-                 controller):
+                 controller, actuator=None):
         self.scenario, self.system, self.fmu_paths = scenario, system, fmu_paths
         self.parameters = parameters       # FMU instance -> full parameter set
         self.stop_time, self.step, self.algorithm = stop_time, step, algorithm
         self.controller = controller
+        self.actuator = actuator           # cosim.setup.actuator.Actuator (None: a package)
         self.steps = steps_for(0.0, stop_time, step)
 
     def components(self):
@@ -75,14 +77,19 @@ def check_connections(connections, descriptions, fmu_instances):
 
 
 def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_time=None,
-            step=None, algorithm="gauss-seidel", fmu_paths=None):
+            step=None, algorithm="gauss-seidel", fmu_paths=None, actuator=None):
     """The Experiment of a scenario (name, .toml, Scenario or .ssp package).
 
     ``system_file`` may be a TOML or an .ssp (its system and parameter values,
     with the scenario's signals, timing and parameters on top). With a package,
-    ``controller`` is not used: the package names its controller. ``fmu_paths``
+    ``controller`` and ``actuator`` are not used: the package names its
+    controller and holds its wiring and values. ``actuator``
+    (cosim.setup.actuator.Actuator, default the idealised bench) picks the
+    built-in system of its sensing when no ``system_file`` is given, and its
+    parameter layer comes right after the controller preset. ``fmu_paths``
     ({FMU name: path}) skips the build check (study workers).
     """
+    actuator = actuator or actuator_mod.IDEAL
     if ssp.is_ssp(scenario) and system_file:
         raise UsageError("an .ssp package is the whole experiment: give no --system with it")
     package_file = scenario if ssp.is_ssp(scenario) else system_file
@@ -95,9 +102,14 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
         system, paths = package.system()
         first = package.component_parameters()
         controller = None
+        if actuator != actuator_mod.IDEAL:
+            raise UsageError("--sensing/--loads/--estimator do not apply to an .ssp package: "
+                             "it holds its wiring and parameter values (use --set)")
+        actuator = None
     else:
-        system = system_mod.load(system_file, controller)
-        first = params_mod.preset(system, controller)
+        system = system_mod.load(actuator.system_file(system_file), controller)
+        first = params_mod.merge(params_mod.preset(system, controller),
+                                 actuator.layer(system.components))
         paths = fmu_paths or resolve_fmus(system)
     descriptions = {inst: comp.md for inst, comp in scen.components().items()}
     descriptions.update({inst: instance.load(paths[fmu])[0]
@@ -107,4 +119,5 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
     full = params_mod.full_set(given, descriptions, system.components)
     return Experiment(scen, system, paths, full,
                       scen.stop_time if stop_time is None else float(stop_time),
-                      scen.step if step is None else float(step), algorithm, controller)
+                      scen.step if step is None else float(step), algorithm, controller,
+                      actuator)

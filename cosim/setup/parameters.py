@@ -2,8 +2,11 @@
 then checked once against the model descriptions, before anything is
 instantiated. What comes out is the full set the master applies as it is.
 
-Layers, later ones win: the controller preset (--controller), the system's
-values (an SSP package), the scenario's [parameters], --set overrides.
+Layers, later ones win: the controller preset (--controller), the
+actuator's (--loads real: the plant's REAL_LOADS; --sensing position: its
+REAL_SENSORS and the estimator's method; cosim.setup.actuator) or instead
+the system's values (an SSP package), the scenario's [parameters], --set
+overrides.
 """
 
 from ..engine.instance import lookup, start_values

@@ -101,12 +101,14 @@ def build_ssd(system, scenario, parameters, mds):
     return root
 
 
-def export(out_path, scenario, controller="ftac", system_file=None):
-    """Write ``out_path`` (.ssp) for the scenario and controller; returns the FMU names."""
+def export(out_path, scenario, controller="ftac", system_file=None, actuator=None):
+    """Write ``out_path`` (.ssp) for the scenario, controller and actuator
+    (cosim.setup.actuator: with position sensing the estimator and its wiring);
+    returns the FMU names."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".ssp":
         raise SspError(f"output file must end in .ssp, got {out_path.name}")
-    exp = experiment_mod.prepare(scenario, controller, system_file)
+    exp = experiment_mod.prepare(scenario, controller, system_file, actuator=actuator)
     system = exp.system
     found = dict(exp.fmu_paths, **fmus.ensure([SOURCE_FMU]))
     names = sorted(found)

@@ -7,7 +7,8 @@ import pandas as pd
 HEADLINE = (("settling_time_max", "settle [s]", 1.0),
             ("overshoot_max", "overshoot [mm]", 1e3),
             ("rms_error", "RMS error [mm]", 1e3),
-            ("hold_at_limit_max", "hold duty at limit [%]", 1e2))
+            ("hold_at_limit_max", "hold duty at limit [%]", 1e2),
+            ("hold_ripple_max", "hold ripple [mm]", 1e3))
 SPEC_SETTLE = 0.3        # s
 SPEC_OVERSHOOT = 0.5e-3  # m
 

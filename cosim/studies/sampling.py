@@ -105,15 +105,29 @@ def resolve(entries, nominal):
     return dists, skipped
 
 
-def draw(dists, n, seed):
+def draw(dists, n, seed, noise_seed=False):
     """n samples; sample i comes from its own stream (seed, i), so it is the same
-    whatever n is: a study extended to more samples keeps its first ones."""
+    whatever n is: a study extended to more samples keeps its first ones. With
+    ``noise_seed`` each sample also gets the seed of the sensor noise (NOISE_SEED)."""
     rows = []
     for i in range(n):
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,)))
         rows.append([d.draw(rng) for d in dists])
-    return pd.DataFrame(rows, columns=[d.name for d in dists],
-                        index=pd.RangeIndex(n, name="sample"))
+    table = pd.DataFrame(rows, columns=[d.name for d in dists],
+                         index=pd.RangeIndex(n, name="sample"))
+    if noise_seed:
+        table[NOISE_SEED] = [float(s) for s in noise_seeds(n, seed)]
+    return table
+
+
+NOISE_SEED = "plant.seed"   # the sensor noise seed a position-sensing study draws per sample
+
+
+def noise_seeds(n, seed):
+    """A sensor-noise seed (integer < 2^32) for each of n samples, from a stream of
+    its own per sample (seed, i, 1): independent of the parameter draws and of n."""
+    return [int(np.random.SeedSequence(seed, spawn_key=(i, 1)).generate_state(1)[0])
+            for i in range(n)]
 
 
 def parse_grid(items):

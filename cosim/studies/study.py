@@ -24,7 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..errors import UsageError
-from ..setup import fmus, system as system_mod
+from ..setup import actuator as actuator_mod, fmus, system as system_mod
 from ..setup.experiment import prepare
 from . import sampling
 
@@ -42,16 +42,18 @@ class Study:
 
     def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
                  step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
-                 skipped=()):
+                 skipped=(), actuator=None):
         self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
         self.controllers = list(dict.fromkeys(controllers))
         self.skipped = list(skipped)
+        self.actuator = actuator or actuator_mod.IDEAL
         self.settings = {
+            "actuator": self.actuator.record(),
             "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
             "step": scenario.step if step is None else float(step), "algorithm": algorithm,
             "system": str(Path(system_file).resolve()) if system_file else None,
             "overrides": overrides or {}}
-        self.fmu_files = study_fmus(self.controllers, system_file)
+        self.fmu_files = study_fmus(self.controllers, system_file, self.actuator)
 
     @property
     def parameters(self):
@@ -75,15 +77,17 @@ def _sha256(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def study_fmus(controllers, system_file=None):
+def study_fmus(controllers, system_file=None, actuator=None):
     """{FMU name: path} of every FMU any of the controllers' systems uses (built if stale)."""
     names = set()
+    system_file = (actuator or actuator_mod.IDEAL).system_file(system_file)
     for c in controllers:
         names |= set(system_mod.load(system_file, c).components.values())
     return fmus.ensure(sorted(names))
 
 
-def nominal_values(names, scenario, controllers, system_file=None, overrides=None):
+def nominal_values(names, scenario, controllers, system_file=None, overrides=None,
+                   actuator=None):
     """Nominal value of each name that applies (scenario table field, else the
     run's parameter value: --set, scenario, controller preset, FMU start value).
 
@@ -92,7 +96,7 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
     """
     out = {}
     for c in controllers:
-        exp = prepare(scenario, c, system_file, overrides)
+        exp = prepare(scenario, c, system_file, overrides, actuator=actuator)
         components = exp.system.components
         for name in names:
             inst, param = name.split(".", 1)

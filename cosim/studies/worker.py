@@ -14,13 +14,14 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from ..analysis.runs import run_scenario
 from ..engine import instance
 from ..errors import CosimError
+from ..setup.actuator import Actuator
 from ..setup.parameters import merge
 from ..setup.scenario import Scenario
 from . import sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "steady_error_max", "n_shifts", "n_unsettled", "hold_at_limit_max",
-           "hold_u_tv_mean")
+           "hold_u_tv_mean", "hold_ripple_max")
 
 
 def run_metrics(frame, summary):
@@ -45,6 +46,7 @@ def run_metrics(frame, summary):
         "n_unsettled": unsettled,
         "hold_at_limit_max": max((h["at_limit_share"] for h in hold), default=nan),
         "hold_u_tv_mean": float(np.mean([h["u_tv_per_s"] for h in hold])) if hold else nan,
+        "hold_ripple_max": max((h.get("ripple", nan) for h in hold), default=nan),
     }
 
 
@@ -107,7 +109,8 @@ def run_sample(job):
             Scenario(data, job["source"]), controller=job["controller"],
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
-            keep=True, fmu_paths=_worker_paths(job["fmus"]))
+            keep=True, fmu_paths=_worker_paths(job["fmus"]),
+            actuator=Actuator.from_record(s["actuator"]))
         row["status"], row["error"] = result.status, result.reason
         if result.status == "ok":
             bad = [c for c in frame if not np.all(np.isfinite(frame[c].to_numpy()))]

@@ -37,13 +37,17 @@ CONSTRAINTS = (
 )
 
 
-def draw_variants(controller, scenario, samples, seed, uncertainty=None, system_file=None):
+def draw_variants(controller, scenario, samples, seed, uncertainty=None, system_file=None,
+                  actuator=None):
     """(table of M plant variants, their distributions, skipped names): the
-    same draws as ``cosim montecarlo --samples M --seed S``."""
+    same draws as ``cosim montecarlo --samples M --seed S`` (with position
+    sensing, the same sensor-noise seeds too)."""
     entries = sampling.load_uncertainty(uncertainty)
-    nominal = nominal_values(list(entries), scenario, [controller], system_file)
+    nominal = nominal_values(list(entries), scenario, [controller], system_file,
+                             actuator=actuator)
     dists, skipped = sampling.resolve(entries, nominal)
-    return sampling.draw(dists, samples, seed), dists, skipped
+    noise = actuator is not None and actuator.sensing == "position"
+    return sampling.draw(dists, samples, seed, noise_seed=noise), dists, skipped
 
 
 def check_scenario(scenario, stop_time):
@@ -71,8 +75,9 @@ def _with_step_disturbance(scenario):
 
 class CosimObjective:
     def __init__(self, controller, scenario, variants, out_dir, client, stop_time=None,
-                 system_file=None, on_row=None):
+                 system_file=None, on_row=None, actuator=None):
         self.controller, self.variants, self.client = controller, variants, client
+        self.actuator = actuator
         self.stop_time, self.system_file, self.on_row = stop_time, system_file, on_row
         self.scenario = _with_step_disturbance(scenario)
         self.evals = out_dir / "evals"
@@ -99,7 +104,7 @@ class CosimObjective:
         for algorithm in ALGORITHMS:
             study = Study("tune", self.scenario, [self.controller], samples, {"gains": batch},
                           stop_time=self.stop_time, algorithm=algorithm,
-                          system_file=self.system_file)
+                          system_file=self.system_file, actuator=self.actuator)
             tables[algorithm] = execute(study, self.evals / f"{key}-{algorithm}",
                                         client=self.client, progress=False, on_row=self.on_row)
         per = 2 * len(self.variants)

@@ -1,0 +1,126 @@
+"""Which actuator a run simulates: how the controller senses the plant
+(``--sensing``), which loads the plant sees (``--loads``) and, with position
+sensing, which state estimator runs (``--estimator``).
+
+An Actuator picks a system description (cosim/systems/position.toml wires
+plant.x_meas -> estimator -> controller x, v, a) and gives one layer of the
+parameter pipeline (cosim.setup.parameters): REAL_LOADS and REAL_SENSORS on
+the plant, defined once in shiftact.plant, and the estimator's method. The
+default is the idealised bench (exact x, v, a; the FMUs' start values), which
+adds nothing to a run.
+"""
+
+from dataclasses import dataclass
+
+from shiftact.estimator import KALMAN, LEVANT
+from shiftact.plant import REAL_LOADS, REAL_SENSORS
+
+from ..errors import UsageError
+from .system import SYSTEM_DIR
+
+SENSING = ("ideal", "position")
+LOADS = ("ideal", "real")
+ESTIMATORS = {"kalman": KALMAN, "levant": LEVANT}
+POSITION_SYSTEM = SYSTEM_DIR / "position.toml"
+# The estimator as position sensing runs it (docs/studies.md, "The real
+# actuator"): on the fork position alone, and with a slower load state. The
+# position sensor is on the fork, the current sensor on the motor side of the
+# nut-fork backlash; the filter's rigid model ties the two, and inside the play
+# they disagree: with the current the hold limit-cycles (0.13 mm fork ripple on
+# REAL_LOADS), without it 0.007 mm. q_load 10 instead of 50 N/s/sqrt(Hz) keeps
+# the hold quiet with one sample of delay (duty std 0.11 instead of 0.58, no
+# sample at the limit instead of 1.5 %) for 7 ms more settling.
+POSITION_ESTIMATOR = {"use_current": 0.0, "q_load": 10.0}
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """sensing, loads and estimator of a run."""
+
+    sensing: str = "ideal"
+    loads: str = "ideal"
+    estimator: str = "kalman"
+
+    def __post_init__(self):
+        for flag, value, allowed in (("--sensing", self.sensing, SENSING),
+                                     ("--loads", self.loads, LOADS),
+                                     ("--estimator", self.estimator, ESTIMATORS)):
+            if value not in allowed:
+                raise UsageError(f"{flag} must be one of {', '.join(allowed)}, got {value!r}")
+
+    @property
+    def ideal(self):
+        return self.sensing == "ideal" and self.loads == "ideal"
+
+    def record(self):
+        """What the JSON sidecar and study records store (the estimator only with
+        position sensing, where it runs)."""
+        out = {"sensing": self.sensing, "loads": self.loads}
+        if self.sensing == "position":
+            out["estimator"] = self.estimator
+        return out
+
+    @classmethod
+    def from_record(cls, record):
+        return cls(**(record or {}))
+
+    def label(self):
+        """Short text for tables and figure legends, e.g. 'position (kalman), real loads'."""
+        sensing = "exact x, v, a" if self.sensing == "ideal" else f"position ({self.estimator})"
+        return f"{sensing}, {self.loads} loads"
+
+    def suffix(self):
+        """Default output folder suffix: '' for the idealised bench, else e.g.
+        '-position-real' (so runs of different actuators do not overwrite)."""
+        if self.ideal:
+            return ""
+        tail = "-levant" if self.estimator == "levant" else ""
+        return f"-{self.sensing}{tail}-{self.loads}"
+
+    def system_file(self, given=None):
+        """The system description: ``given`` (--system) if any, else the built-in
+        one of the sensing (None: the default closed loop)."""
+        if given is not None:
+            return given
+        return POSITION_SYSTEM if self.sensing == "position" else None
+
+    def layer(self, instances):
+        """{instance: {parameter: value}} this actuator sets, for a system with
+        ``instances``: the plant's real loads and sensor, the estimator's method."""
+        out = {}
+        plant = dict(REAL_LOADS if self.loads == "real" else {},
+                     **(REAL_SENSORS if self.sensing == "position" else {}))
+        if plant and "plant" in instances:
+            out["plant"] = plant
+        if self.sensing == "position":
+            if "estimator" not in instances:
+                raise UsageError("--sensing position needs a system with an 'estimator' "
+                                 "instance (the built-in one has it; this --system has not)")
+            out["estimator"] = dict(POSITION_ESTIMATOR, method=float(ESTIMATORS[self.estimator]))
+        return out
+
+
+IDEAL = Actuator()
+
+
+def add_arguments(p):
+    """--sensing, --loads, --estimator on a command's parser (next to --controller)."""
+    p.add_argument("--sensing", default="ideal", choices=SENSING,
+                   help="what the controller measures: ideal (the plant's exact x, v, a; "
+                   "default) or position (the plant's position sensor x_meas through a "
+                   "StateEstimator FMU into the controller's x, v, a; bench sensor values)")
+    p.add_argument("--loads", default="ideal", choices=LOADS,
+                   help="ideal (the idealised plant, default) or real (stiction, detents, "
+                   "backlash, synchroniser blocking, back-driving, stiff stops, current limit: "
+                   "docs/model.md)")
+    p.add_argument("--estimator", default="kalman", choices=sorted(ESTIMATORS),
+                   help="with --sensing position: kalman (model-based, default) or levant "
+                   "(robust exact differentiator); same as --set estimator.method=0|1")
+
+
+def from_args(args):
+    """The Actuator of parsed options (refusing --estimator without position sensing)."""
+    if args.estimator != "kalman" and args.sensing != "position":
+        raise UsageError(f"--estimator {args.estimator} needs --sensing position")
+    return Actuator(args.sensing, args.loads, args.estimator)
+
