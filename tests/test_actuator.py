@@ -164,3 +164,15 @@ def test_ftac_on_the_real_actuator_meets_the_shift_and_hold_limits(shift, fmu_pa
     assert settle <= 0.25 and over < 0.5e-3 and at_limit < 0.01 and ripple < 0.05e-3
     # and the ripple is the fork's: with backlash the nut moves within the play
     assert np.ptp(frame["plant.x"] - frame["plant.x_fork"]) > 0
+
+
+def test_compare_and_tune_take_the_actuator(tmp_path, shift, fmu_paths, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", str(shift.source), "--controllers", "ftac,pid", "--sensing",
+                 "position", "--loads", "real", "--stop-time", "0.3", "--out", str(out)]) == 0
+    assert "hold_ripple_max" in (out / "metrics.md").read_text()
+    # tune: the variants of a position-sensing run carry their own noise seeds
+    from cosim.studies.tuning import objective
+    variants, _, _ = objective.draw_variants("ftac", shift, 3, 0,
+                                             actuator=Actuator("position", "real"))
+    assert variants[sampling.NOISE_SEED].nunique() == 3

@@ -93,9 +93,11 @@ def run(args):
     out = Path(args.out or f"results/tune-{args.controller}-{scen.name}{actuator.suffix()}")
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
                 "scenario": scen.data, "stop_time": stop, "samples": args.samples,
-                "variants": [d.describe() for d in dists], **actuator.record(),
+                "variants": [d.describe() for d in dists], "sensing": actuator.sensing,
                 "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
                 "system": str(Path(args.system).resolve()) if args.system else None}
+    if not actuator.ideal:   # (an idealised run keeps the identity it had before)
+        settings.update(actuator.record())
     with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
                       seed=args.seed, batch=args.batch, settings=settings,
                       start=start if space.contains(start) else None, force=args.force) as tuner:

@@ -48,11 +48,12 @@ class Study:
         self.skipped = list(skipped)
         self.actuator = actuator or actuator_mod.IDEAL
         self.settings = {
-            "actuator": self.actuator.record(),
             "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
             "step": scenario.step if step is None else float(step), "algorithm": algorithm,
             "system": str(Path(system_file).resolve()) if system_file else None,
             "overrides": overrides or {}}
+        if not self.actuator.ideal:   # (an idealised study keeps the identity it had before)
+            self.settings["actuator"] = self.actuator.record()
         self.fmu_files = study_fmus(self.controllers, system_file, self.actuator)
 
     @property

@@ -110,7 +110,7 @@ def run_sample(job):
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
             keep=True, fmu_paths=_worker_paths(job["fmus"]),
-            actuator=Actuator.from_record(s["actuator"]))
+            actuator=Actuator.from_record(s.get("actuator")))
         row["status"], row["error"] = result.status, result.reason
         if result.status == "ok":
             bad = [c for c in frame if not np.all(np.isfinite(frame[c].to_numpy()))]
