@@ -65,7 +65,14 @@ def test_report_is_one_self_contained_page(tmp_path):
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "href=" not in page                      # nothing external
     pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert len(srcs) == len(pngs) == 18
+    assert len(srcs) == len(pngs) == 21
+    # the real actuator side by side: one row per sensing x loads (+ delay), three figures
+    actuator = page.split("The real actuator: position sensing and real loads")[1]
+    for label in ("exact x, v, a, ideal loads", "position (kalman), ideal loads",
+                  "exact x, v, a, real loads", "position (kalman), real loads",
+                  "position (kalman), real loads, one sample of delay"):
+        assert f"<td>{label}</td>" in actuator
+    assert {"actuator_tracking.png", "actuator_hold_ripple.png", "actuator_duty.png"} <= set(pngs)
     assert all((out / "figures" / p.replace(".png", ".svg")).exists() for p in pngs)
     claims = page.split("<h2>Claims</h2>")[1].split("</table>")[0]
     verdicts = re.findall(r"<b>(reproduced|partly|not reproduced)</b>", claims)
