@@ -13,6 +13,7 @@ from cosim.errors import UsageError
 from cosim.setup import scenario as scenario_mod, ssp_export
 from cosim.setup.actuator import IDEAL, POSITION_ESTIMATOR, Actuator
 from cosim.setup.experiment import prepare
+from cosim.setup.system import SYSTEM_DIR as SYSTEMS
 from cosim.studies import sampling
 from cosim.studies.study import Study
 from shiftact.estimator import LEVANT
@@ -100,8 +101,19 @@ def test_run_records_the_actuator_and_the_wiring(tmp_path, shift, fmu_paths, cap
     (["validate", "bench", "--loads", "real"], "cannot validate --sensing position or --loads real"),
     (["run", "bench", "--sensing", "position", "--system", "cosim/systems/default.toml"],
      "needs a system with an 'estimator'"),
+    # the same options on every other command that runs a scenario
+    (["compare", "bench", "--estimator", "levant"], "needs --sensing position"),
+    (["sweep", "bench", "--grid", "controller.k1=10", "--estimator", "levant"],
+     "needs --sensing position"),
+    (["montecarlo", "bench", "--samples", "2", "--estimator", "levant"],
+     "needs --sensing position"),
+    (["export-ssp", "x.ssp", "--estimator", "levant"], "needs --sensing position"),
+    (["tune", "ftac", "bench", "--estimator", "levant"], "needs --sensing position"),
 ])
-def test_refusals_are_one_line(args, needle, fmu_paths, capsys, tmp_path):
+def test_refusals_are_one_line(args, needle, fmu_paths, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    if "--system" in args:
+        args = [str(SYSTEMS / a.split("/")[-1]) if a.endswith(".toml") else a for a in args]
     assert main(args + ["--stop-time", "0.01"] if args[0] == "run" else args) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err
