@@ -226,8 +226,11 @@ def test_summary_quantiles_and_spec_share():
         "settling_time_max": [0.1, 0.2, math.inf, np.nan, 0.15, 0.25, 0.35, 0.2],
         "overshoot_max": [0.0, 0.6e-3, 0.0, np.nan, 0.0, 0.0, 0.0, 0.4e-3],
         "rms_error": [1e-3, 2e-3, 3e-3, np.nan, 1e-3, 1e-3, 1e-3, 1e-3],
-        "hold_at_limit_max": [0.0] * 8})
+        "hold_at_limit_max": [0.0] * 8,
+        "hold_ripple_max": [1e-5, 3e-5, 2e-5, np.nan, 1e-5, 1e-5, 1e-5, 4e-5]})
     s = study_report.summary(t).set_index("controller")
+    assert s.loc["a", "hold ripple [mm] p50"] == pytest.approx(0.02)   # in mm, ok runs only
+    assert s.loc["b", "hold ripple [mm] max"] == pytest.approx(0.04)
     assert s.loc["a", "ok"] == 3 and s.loc["a", "settle [s] max"] == math.inf
     assert s.loc["a", "settle [s] p50"] == 0.2
     assert s.loc["a", "meets spec [%]"] == 25.0        # only sample 0 of 4
