@@ -101,13 +101,16 @@ def build_ssd(system, scenario, parameters, mds):
     return root
 
 
-def export(out_path, scenario, controller="ftac", system_file=None, flavour=None):
-    """Write ``out_path`` (.ssp) for the scenario and controller, with our FMUs in
-    ``flavour`` (python or native, cosim.setup.flavours); returns the FMU names."""
+def export(out_path, scenario, controller="ftac", system_file=None, flavour=None, actuator=None):
+    """Write ``out_path`` (.ssp) for the scenario, controller and actuator
+    (cosim.setup.actuator: with position sensing the estimator and its wiring),
+    with our FMUs in ``flavour`` (python or native, cosim.setup.flavours);
+    returns the FMU names."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".ssp":
         raise SspError(f"output file must end in .ssp, got {out_path.name}")
-    exp = experiment_mod.prepare(scenario, controller, system_file, flavour=flavour)
+    exp = experiment_mod.prepare(scenario, controller, system_file, flavour=flavour,
+                                 actuator=actuator)
     system = exp.system
     found = dict(exp.fmu_paths, **flavours.ensure([SOURCE_FMU], exp.flavour))
     names = sorted(found)
