@@ -27,9 +27,13 @@ class Run:
         return self.frame[name].to_numpy()
 
 
-def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr, flavour=None):
+def run_cases(scenario, cases, stop_time=None, step=None, log=None, flavour=None,
+              actuator=None, algorithm="gauss-seidel"):
     """cases: [(label, controller, {param: value})]; returns [Run] in order.
-    ``flavour``: of the FMUs (cosim.setup.flavours)."""
+    ``flavour``: of the FMUs (cosim.setup.flavours); ``actuator``
+    (cosim.setup.actuator.Actuator) is the same for every case. Progress goes to
+    ``log`` (default: the sys.stderr of the call, not of the import)."""
+    log = sys.stderr if log is None else log
     scen = scenario if isinstance(scenario, scenario_mod.Scenario) else scenario_mod.load(scenario)
     runs = []
     for label, controller, params in cases:
@@ -37,7 +41,8 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=sys.stderr, flavou
             print(f"  {scen.name}: {label} ...", file=log, flush=True)
         result, frame, summary, _ = run_scenario(scen, controller=controller, stop_time=stop_time,
                                            step=step, overrides={"controller": params}
-                                           if params else None, flavour=flavour)
+                                           if params else None, flavour=flavour,
+                                           actuator=actuator, algorithm=algorithm)
         interrupts.check()   # stopped by a signal: nothing half-done is written
         runs.append(Run(label, controller, scen, frame, result.parameters,
                         result.status if not result.reason else
@@ -82,6 +87,7 @@ COLUMNS = [
     ("u_tv_per_s", "1/s", 1.0, "total variation of u per second"),
     ("hold_at_limit_share", "%", 100.0, "hold-phase samples at the duty limit"),
     ("hold_u_std_max", "1", 1.0, "largest std(u) of a hold phase"),
+    ("hold_ripple_max", "mm", 1e3, "largest peak-to-peak fork position of a hold phase"),
 ]
 
 
@@ -98,6 +104,7 @@ def summary_row(run):
         "ss_error_max": max((abs(s["steady_state_error"]) for s in steps
                              if not math.isnan(s["steady_state_error"])), default=float("nan")),
         "hold_u_std_max": max((h["u_std"] for h in m["hold"]), default=float("nan")),
+        "hold_ripple_max": max((h["ripple"] for h in m["hold"]), default=float("nan")),
     }
     row.update(m["run"])
     return row

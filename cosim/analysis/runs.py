@@ -68,7 +68,7 @@ def check_out_dir(out_dir):
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
-                 force=False, flavour=None):
+                 force=False, flavour=None, actuator=None):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     The arguments are those of cosim.setup.experiment.prepare, plus: ``out_dir``
@@ -79,7 +79,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     ``result.nonfinite`` lists the columns that recorded a NaN or inf.
     """
     exp = prepare(scenario, controller, system_file, overrides, stop_time, step, algorithm,
-                  fmu_paths, flavour)
+                  fmu_paths, flavour, actuator)
     scen = exp.scenario
     files = {}
     if out_dir:
@@ -117,6 +117,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         if out_dir:
             write_sidecar(files["json"], result, scenario=scen.name, scenario_file=scen.source,
                           controller=exp.controller, fmus=exp.flavour,
+                          actuator=exp.actuator.record() if exp.actuator else None,
                           system_file=exp.system.source,
                           components=exp.system.components,
                           connections=exp.system.connections, algorithm=algorithm,

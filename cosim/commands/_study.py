@@ -7,7 +7,7 @@ from ..engine import interrupts
 from ..engine.interrupts import Interrupted
 from ..engine.master import ALGORITHMS
 from ..errors import UsageError
-from ..setup import flavours
+from ..setup import actuator as actuator_mod, flavours
 from ..setup.system import CONTROLLERS, controller_arg
 from ..studies import report as study_report, study as study_mod
 
@@ -18,6 +18,7 @@ def add_arguments(p):
                    help="controller preset to run on every sample (repeatable: several "
                    "controllers on the same samples give a paired comparison; default: ftac; "
                    "Dask workers know the presets in cosim/presets/, not other .toml files)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)
@@ -42,7 +43,8 @@ def add_arguments(p):
 
 
 def execute_and_report(study, args, title, best=0):
-    out = Path(args.out or f"results/{study.kind}-{study.scenario.name}")
+    out = Path(args.out or f"results/{study.kind}-{study.scenario.name}"
+                           f"{study.actuator.suffix()}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if args.scheduler:

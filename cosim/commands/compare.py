@@ -5,10 +5,10 @@ from pathlib import Path
 from ..analysis import comparison, figures
 from ..analysis.runs import check_out_dir
 from ..engine import interrupts
-from ..setup import flavours, scenario as scenario_mod
+from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
-         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share")
+         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share", "hold_ripple_max")
 
 
 def add_parser(sub):
@@ -17,6 +17,7 @@ def add_parser(sub):
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--controllers", default=",".join(comparison.DEFAULT_CONTROLLERS),
                    help="comma-separated controller names (default: %(default)s)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
@@ -45,10 +46,12 @@ def write(runs, scen, out, stop):
 
 def run(args):
     scen = scenario_mod.load(args.scenario)
-    out = check_out_dir(args.out or f"results/compare-{scen.name}")
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    actuator = actuator_mod.from_args(args)
+    out = check_out_dir(args.out or f"results/compare-{scen.name}{actuator.suffix()}")
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
-                                stop_time=args.stop_time, step=args.step, flavour=args.fmus)
+                                stop_time=args.stop_time, step=args.step, flavour=args.fmus,
+                                actuator=actuator)
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     with interrupts.deferred():   # a signal now waits for the files to be complete

@@ -8,7 +8,7 @@ from ..engine import interrupts
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
-from ..setup import flavours, scenario as scenario_mod
+from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..setup.ssp import is_ssp
 from ..setup.system import CONTROLLERS, controller_arg
@@ -23,6 +23,7 @@ def add_parser(sub):
                    help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
                    "preset .toml file (default: ftac; ftac-paper is the paper's parameter "
                    "set; not with an .ssp, which names its own)")
+    actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None,
                    help="communication step in s (default: scenario's, 0.001)")
@@ -53,10 +54,11 @@ def add_size_arguments(p):
                    f"{MAX_CSV_BYTES / 1e9:g} GB")
 
 
-def default_out(name, controller, args):
-    """results/SCENARIO-CONTROLLER, then every setting that makes this run
-    differ from the default one, so that variants never overwrite each other."""
-    parts = [name, controller or "ssp"]
+def default_out(name, controller, args, actuator_suffix=""):
+    """results/SCENARIO-CONTROLLER (and the actuator's suffix), then every
+    setting that makes this run differ from the default one, so that variants
+    never overwrite each other."""
+    parts = [name, (controller or "ssp") + actuator_suffix]
     if args.algorithm != "gauss-seidel":
         parts.append(args.algorithm)
     if getattr(args, "fmus", "python") not in (None, "python"):
@@ -83,7 +85,8 @@ def print_summary(result, summary, files):
                   f" {s['max_error_after_0.5s'] * 1e3:21.4f}")
         for h in summary.get("hold", []):
             print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
-                  f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s")
+                  f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s,"
+                  f" ripple {h['ripple'] * 1e3:.4f} mm")
     print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")
           + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
     if result.realtime:
@@ -110,14 +113,16 @@ def run(args):
         raise UsageError("--controller does not apply to an .ssp system: the package names its "
                          "controller FMU and parameter values (use --set to change them)")
     controller = None if package else args.controller or "ftac"
+    actuator = actuator_mod.from_args(args)
     name = Path(args.scenario).stem if is_ssp(args.scenario) else \
         scenario_mod.load(args.scenario).name
-    out = args.out or default_out(name, controller, args)
+    out = args.out or default_out(name, controller, args, actuator.suffix())
     result, _, summary, files = run_scenario(
         args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
         system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
-        keep=False, decimate=args.decimate, force=args.force, flavour=args.fmus)
+        keep=False, decimate=args.decimate, force=args.force, flavour=args.fmus,
+        actuator=actuator)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     interrupts.check()   # interrupted: the files are in place; exit 130 or 143

@@ -26,7 +26,7 @@ import pandas as pd
 from ..engine import interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
-from ..setup import flavours, system as system_mod
+from ..setup import actuator as actuator_mod, flavours, system as system_mod
 from ..setup.experiment import prepare, resolve_fmus
 from . import sampling
 
@@ -44,16 +44,19 @@ class Study:
 
     def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
                  step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
-                 skipped=(), flavour=flavours.DEFAULT):
+                 skipped=(), flavour=flavours.DEFAULT, actuator=None):
         self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
         self.controllers = list(dict.fromkeys(controllers))
         self.skipped = list(skipped)
+        self.actuator = actuator or actuator_mod.IDEAL
         self.settings = {
             "stop_time": scenario.stop_time if stop_time is None else float(stop_time),
             "step": scenario.step if step is None else float(step), "algorithm": algorithm,
             "system": str(Path(system_file).resolve()) if system_file else None,
             "overrides": overrides or {}, "fmus": flavours.check(flavour)}
-        self.fmu_files = study_fmus(self.controllers, system_file, flavour)
+        if not self.actuator.ideal:   # (an idealised study keeps the identity it had before)
+            self.settings["actuator"] = self.actuator.record()
+        self.fmu_files = study_fmus(self.controllers, system_file, flavour, self.actuator)
         self.digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
 
     @property
@@ -99,14 +102,15 @@ def _sha256(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def study_fmus(controllers, system_file=None, flavour=flavours.DEFAULT):
+def study_fmus(controllers, system_file=None, flavour=flavours.DEFAULT, actuator=None):
     """{FMU name: path} of every FMU any of the controllers' systems uses, in the
     flavour (built if stale): what the workers receive."""
+    system_file = (actuator or actuator_mod.IDEAL).system_file(system_file)
     return resolve_fmus([system_mod.load(system_file, c) for c in controllers], flavour)
 
 
 def nominal_values(names, scenario, controllers, system_file=None, overrides=None,
-                   flavour=flavours.DEFAULT):
+                   flavour=flavours.DEFAULT, actuator=None):
     """Nominal value of each name that applies (scenario table field, else the
     run's parameter value: --set, scenario, controller preset, FMU start value).
 
@@ -115,7 +119,7 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
     """
     out = {}
     for c in controllers:
-        exp = prepare(scenario, c, system_file, overrides, flavour=flavour)
+        exp = prepare(scenario, c, system_file, overrides, flavour=flavour, actuator=actuator)
         components = exp.system.components
         for name in names:
             inst, param = name.split(".", 1)
