@@ -1,4 +1,4 @@
-"""Bounded memory: a long run keeps only the summary's columns in memory (40
+"""Bounded memory: a long run keeps only the summary's columns in memory (48
 bytes a row, one array sized at the start) and streams the trace to disk, so
 its peak RSS exceeds a short run's by little. Before issue 12 the whole trace
 was kept, several times over (about 430 bytes a row: +43 MB for these 98 000
@@ -12,7 +12,7 @@ COSIM = [sys.executable, "-m", "cosim"]
 # One child per measurement: RUSAGE_CHILDREN's maxrss is the largest child so far.
 PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
         "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
-BYTES_PER_EXTRA_ROW = 120   # the summary columns (40) and the metrics' temporaries
+BYTES_PER_EXTRA_ROW = 120   # the summary columns (48) and the metrics' temporaries
 
 
 def peak_kib(stop, out):
