@@ -7,11 +7,26 @@ import os
 import sys
 
 from .commands import COMMANDS, module_name
+from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
+    # The handlers go in first: a signal while the command's modules import
+    # is a clean interruption too (cosim.engine.interrupts).
+    try:
+        with installed():
+            return _main(argv)
+    except Interrupted as exc:
+        print(f"cosim: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv):
     ap = argparse.ArgumentParser(
         prog="cosim", description="Co-simulate the AMT shift actuator and its controllers "
         "(FMI 2.0 co-simulation FMUs, fmpy master).")
@@ -20,12 +35,16 @@ def main(argv=None):
     # --debug is the only option before the command, so the first other word names it
     chosen = next((a for a in argv if not a.startswith("-")), None)
     modules = {}
-    for name, summary in COMMANDS.items():
-        if name == chosen:
-            modules[name] = importlib.import_module(module_name(name))
-            modules[name].add_parser(sub)
-        else:
-            sub.add_parser(name, help=summary)
+    # A signal while the command's modules import waits for them: an exception
+    # raised inside a C extension's initialisation becomes an ImportError.
+    with deferred():
+        for name, summary in COMMANDS.items():
+            if name == chosen:
+                modules[name] = importlib.import_module(module_name(name))
+                modules[name].add_parser(sub)
+            else:
+                sub.add_parser(name, help=summary)
+    check()
     args = ap.parse_args(argv)
     try:
         return modules[args.command].run(args) or 0
@@ -41,4 +60,3 @@ def main(argv=None):
         print(f"cosim: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
               "for the traceback)", file=sys.stderr)
         return 1
-

@@ -5,6 +5,7 @@ import csv
 import math
 import sys
 
+from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.system import CONTROLLERS
@@ -42,6 +43,7 @@ def run_cases(scenario, cases, stop_time=None, step=None, log=None, flavour=None
                                            step=step, overrides={"controller": params}
                                            if params else None, flavour=flavour,
                                            actuator=actuator, algorithm=algorithm)
+        interrupts.check()   # stopped by a signal: nothing half-done is written
         runs.append(Run(label, controller, scen, frame, result.parameters,
                         result.status if not result.reason else
                         f"{result.status}: {result.reason}", summary))

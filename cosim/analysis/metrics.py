@@ -173,6 +173,11 @@ def position_column(frame):
     return "plant.x_fork" if "plant.x_fork" in frame else "plant.x"
 
 
+# The trace columns summarise() reads: all a long run keeps in memory.
+SUMMARY_COLUMNS = ("time", "plant.x", "plant.x_fork", "reference.x_ref", "controller.u",
+                   "plant.i")
+
+
 def summarise(frame, scen, parameters):
     """Per-step, hold-phase and whole-run metrics of a trace (a DataFrame with the
     master's columns) of scenario ``scen`` run with ``parameters``."""

@@ -4,6 +4,7 @@ import shlex
 import sys
 
 from ..analysis import report
+from ..analysis.runs import check_out_dir
 from ..setup import flavours
 
 
@@ -21,6 +22,7 @@ def add_parser(sub):
 def run(args):
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
         + (f" --fmus {args.fmus}" if args.fmus else "") + (f" --out {shlex.quote(args.out)}")
+    check_out_dir(args.out)
     page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr, flavour=args.fmus)
     print(f"wrote {page}")
     return 0

@@ -5,6 +5,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from ..engine.interrupts import Interrupted
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..errors import UsageError
 from ..setup.system import CONTROLLERS
@@ -154,10 +155,10 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuato
                                                on_row=lambda row: bar.update(),
                                                flavour=args.fmus, actuator=actuator)
             tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget, on_trial=on_trial)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Interrupted) as exc:
         print(f"\ninterrupted; finished trials and runs are kept in {out}: rerun the same "
               "command to continue", file=sys.stderr)
-        return 130
+        return getattr(exc, "exit_code", 130)
     finally:
         bar.close()
     return 0

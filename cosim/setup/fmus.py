@@ -49,6 +49,15 @@ def _inputs_hash(name):
     return digest.hexdigest()
 
 
+def make_dir(folder):
+    """Create the build folder, or BuildError saying why it cannot be."""
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"cannot create the build folder {folder} ({exc.strerror or exc})") \
+            from None
+
+
 def fmu_path(name, build_dir=None):
     return Path(build_dir or BUILD_DIR) / f"{name}.fmu"
 
@@ -58,14 +67,14 @@ def build(name, force=False, build_dir=None, quiet=False):
     if name not in available():
         raise BuildError(f"no FMU source named {name!r} (have: {', '.join(available())})")
     out_dir = Path(build_dir or BUILD_DIR)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(out_dir)
     target = fmu_path(name, out_dir)
-    stamp = target.with_suffix(".fmu.sha256")
     digest = _inputs_hash(name)
-    if not force and target.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+    damage = "forced" if force else damaged(name, target, digest)
+    if damage is None:
         return target, False
     if not quiet:
-        print(f"building {target.name} ...", file=sys.stderr, flush=True)
+        print(f"building {target.name}{why(damage)} ...", file=sys.stderr, flush=True)
     code = ("import sys; sys.path.insert(0, sys.argv[1]); from cosim.setup import fmu_docs; "
             "from pythonfmu.builder import FmuBuilder; FmuBuilder.build_FMU(sys.argv[2], "
             "dest=sys.argv[3], documentation_folder=fmu_docs.write(sys.argv[5], sys.argv[4]), "
@@ -81,8 +90,49 @@ def build(name, force=False, build_dir=None, quiet=False):
         if proc.returncode != 0 or not built.is_file():
             raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, target)
-    stamp.write_text(digest + "\n")
+    write_stamp(target, digest)
     return target, True
+
+
+def _file_hash(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _stamp(target):
+    return Path(target).with_suffix(".fmu.sha256")
+
+
+def write_stamp(target, digest):
+    """TARGET.sha256: the inputs' digest, then the built file's own sha256."""
+    _stamp(target).write_text(f"{digest}\n{_file_hash(target)}\n")
+
+
+def why(damage):
+    """' (reason)' for a rebuild the user would not expect, else ''."""
+    return f" ({damage})" if damage.startswith("damaged") else ""
+
+
+def damaged(name, target, digest):
+    """Why ``target`` must be (re)built, or None when it is sound: built from
+    the current inputs (stamp line 1), the very file recorded at build time
+    (stamp line 2: its sha256) and an FMU that opens with a modelDescription
+    of the model ``name``."""
+    stamp = _stamp(target)
+    if not target.exists() or not stamp.exists():
+        return "not built"
+    lines = stamp.read_text().split()
+    if len(lines) < 2 or lines[0] != digest:   # one line: a stamp of before the file digest
+        return "stale"
+    if lines[1] != _file_hash(target):
+        return "damaged: its digest differs from the one recorded at build time"
+    from ..engine.instance import FmuError, load
+    try:
+        md = load(target)[0]
+    except FmuError as exc:
+        return f"damaged: {exc}"
+    if md.modelName != name:
+        return f"damaged: its modelDescription names {md.modelName!r}"
+    return None
 
 
 def ensure(names, build_dir=None):

@@ -31,7 +31,7 @@ from xml.etree.ElementTree import ElementTree, indent
 from shiftact import model_description
 
 from . import fmu_docs, native_header
-from .fmus import BUILD_DIR, SOURCES, BuildError
+from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 
 NATIVE = SOURCES / "native"
 GLUE = "fmi2_glue.c"
@@ -203,12 +203,12 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
         digest.update(part if isinstance(part, bytes) else part.encode())
     digest = digest.hexdigest()
     target = fmu_path(name, base)
-    stamp = target.with_suffix(".fmu.sha256")
-    if not force and target.exists() and stamp.exists() and stamp.read_text().strip() == digest:
+    damage = "forced" if force else damaged(name, target, digest)
+    if damage is None:
         return target, False
-    target.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(target.parent)
     if not quiet:
-        print(f"building native/{target.name} ...", file=sys.stderr, flush=True)
+        print(f"building native/{target.name}{why(damage)} ...", file=sys.stderr, flush=True)
         if tc.notice:
             print(f"notice: {tc.notice}", file=sys.stderr)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -231,7 +231,7 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
                 zf.writestr(f"sources/{fname}", files[fname])
             zf.writestr("documentation/index.html", docs)
         os.replace(built, target)
-    stamp.write_text(digest + "\n")
+    write_stamp(target, digest)
     return target, True
 
 
