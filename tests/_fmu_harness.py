@@ -126,16 +126,11 @@ class Harness:
         assert self.raw("fmi2SetFMUstate", state) == OK
 
     def serialize(self, state):
-        size = ctypes.c_size_t()
-        assert self.raw("fmi2SerializedFMUstateSize", state, ctypes.byref(size)) == OK
-        buf = (ctypes.c_char * size.value)()
-        assert self.raw("fmi2SerializeFMUstate", state, buf, size) == OK
-        return bytes(buf)
+        return serialize(self.raw, state)
 
     def deserialize(self, data):
-        state = ctypes.c_void_p()
-        buf = ctypes.create_string_buffer(data, len(data))
-        assert self.raw("fmi2DeSerializeFMUstate", buf, len(data), ctypes.byref(state)) == OK
+        status, state = deserialize(self.raw, data)
+        assert status == OK
         return state
 
     def errors(self):
@@ -143,6 +138,23 @@ class Harness:
 
     def close(self):
         self.fi.close()
+
+
+def serialize(raw, state):
+    """The bytes of an FMU state; ``raw(fname, *args)`` calls the FMU's function."""
+    size = ctypes.c_size_t()
+    assert raw("fmi2SerializedFMUstateSize", state, ctypes.byref(size)) == OK
+    buf = (ctypes.c_char * size.value)()
+    assert raw("fmi2SerializeFMUstate", state, buf, size) == OK
+    return bytes(buf)
+
+
+def deserialize(raw, data):
+    """(status, state) of fmi2DeSerializeFMUstate: a refusal is the caller's to judge."""
+    state = ctypes.c_void_p()
+    status = raw("fmi2DeSerializeFMUstate", ctypes.create_string_buffer(data, len(data)),
+                 len(data), ctypes.byref(state))
+    return status, state
 
 
 def _rss_kib():

@@ -18,6 +18,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.validation import validate_fmu
 
+from _fmu_harness import deserialize, serialize
 from cosim.setup import native_fmus, native_header
 from shiftact.interface import INPUT, OUTPUT, PARAMETER
 from shiftact.plant import check_geometry
@@ -383,19 +384,6 @@ def test_instantiate_refuses_a_wrong_guid_or_model_exchange(paths, unzipped):
 
 # ---- FMU states -------------------------------------------------------------
 
-def _serialize(dut, state):
-    size = ctypes.c_size_t()
-    assert dut.raw("fmi2SerializedFMUstateSize", state, ctypes.byref(size)) == OK
-    buf = (ctypes.c_char * size.value)()
-    assert dut.raw("fmi2SerializeFMUstate", state, buf, size) == OK
-    return bytes(buf)
-
-
-def _deserialize(dut, data):
-    state = ctypes.c_void_p()
-    status = dut.raw("fmi2DeSerializeFMUstate", ctypes.create_string_buffer(data, len(data)),
-                     len(data), ctypes.byref(state))
-    return status, state
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -408,10 +396,10 @@ def test_state_get_set_and_serialization_reproduce_the_trace(make, name):
     assert dut.raw("fmi2SetFMUstate", state) == OK
     dut.t = 0.3
     assert dut.run(0.5) == expected                        # bit for bit
-    data = _serialize(dut, state)
+    data = serialize(dut.raw, state)
     assert dut.raw("fmi2FreeFMUstate", ctypes.byref(state)) == OK and not state.value
     other = make(name)                                      # a fresh instance, not initialized
-    status, restored = _deserialize(other, data)
+    status, restored = deserialize(other.raw, data)
     assert status == OK
     assert other.raw("fmi2SetFMUstate", restored) == OK
     other.t = 0.3
@@ -423,7 +411,7 @@ def test_serialized_state_layout_is_checked(make):
     dut = make("ShiftActuatorPlant").initialize()
     state = ctypes.c_void_p()
     assert dut.raw("fmi2GetFMUstate", ctypes.byref(state)) == OK
-    data = bytearray(_serialize(dut, state))
+    data = bytearray(serialize(dut.raw, state))
     magic, version = data[:4], data[4:8]
     assert bytes(magic) == b"UMFS" and int.from_bytes(version, "little") == 1
     assert dut.guid.encode() in data                       # the GUID is in the header
@@ -436,10 +424,10 @@ def test_serialized_state_layout_is_checked(make):
         "sizes do not match": data[:-8],
     }
     for why, blob in corrupt.items():
-        status, _ = _deserialize(dut, bytes(blob))
+        status, _ = deserialize(dut.raw, bytes(blob))
         _refused(dut, status, "fmi2DeSerializeFMUstate", why)
     other = make("PIDController").initialize()              # another FMU's state
-    _refused(other, _deserialize(other, bytes(data))[0], "another build")
+    _refused(other, deserialize(other.raw, bytes(data))[0], "another build")
     assert dut.raw("fmi2FreeFMUstate", ctypes.byref(state)) == OK
 
 
