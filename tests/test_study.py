@@ -204,6 +204,31 @@ def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
         assert (out / name).stat().st_size > 0
 
 
+def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
+    """The workers (other processes, started before the file existed) run the
+    file's gains: the same table as a study of the shipped preset with those
+    gains as --set overrides."""
+    preset = tmp_path / "slow.toml"
+    preset.write_text('name = "ftac-slowtest"\ncontroller = "ftac"\n[parameters]\nk1 = 4.0\n')
+    cmd = [*COSIM, "montecarlo", "bench", "--stop-time", "5.6", "--samples", "2", "--seed", "3",
+           "--scheduler", client.scheduler.address, "--quiet"]
+    for args, out in ((["--controller", str(preset)], "file"),
+                      (["--controller", "ftac", "--set", "controller.k1=4"], "set")):
+        proc = subprocess.run(cmd + args + ["--out", str(tmp_path / out)], capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    file, sets = (pd.read_parquet(tmp_path / out / "results.parquet") for out in ("file", "set"))
+    assert (file["status"] == "ok").all() and list(file["controller"]) == ["ftac-slowtest"] * 2
+    cols = ["settling_time_max", "overshoot_max", "rms_error"]
+    pd.testing.assert_frame_equal(file[cols], sets[cols])
+    # and the gains did change: the shipped ftac (k1 = 13) on the same samples differs
+    proc = subprocess.run(cmd + ["--controller", "ftac", "--out", str(tmp_path / "shipped")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    shipped = pd.read_parquet(tmp_path / "shipped" / "results.parquet")
+    assert (shipped["settling_time_max"] < file["settling_time_max"]).all()
+
+
 @pytest.mark.parametrize("argv, message", [
     (["sweep", "bench", "--grid", "plant.R_a=1,x"], "not a comma-separated list"),
     (["sweep", "bench", "--grid", "plant.nope=1,2"], "has no parameter 'nope'"),

@@ -16,8 +16,8 @@ def add_arguments(p):
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--controller", action="append", default=None, type=controller_arg,
                    help="controller preset to run on every sample (repeatable: several "
-                   "controllers on the same samples give a paired comparison; default: ftac; "
-                   "Dask workers know the presets in cosim/presets/, not other .toml files)")
+                   "controllers on the same samples give a paired comparison; default: ftac; a "
+                   "preset .toml file too: its values go to the Dask workers with each run)")
     actuator_mod.add_arguments(p)
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None, help="communication step in s")

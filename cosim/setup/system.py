@@ -69,8 +69,7 @@ for _path in sorted(PRESET_DIR.glob("*.toml")):  # shipped presets, e.g. tuned o
 
 def controller_arg(value):
     """--controller: a preset name, or a preset TOML file (registered under its
-    name in this process; a study's Dask workers know only the presets in
-    PRESET_DIR)."""
+    name in this process; a study's jobs carry its values to the Dask workers)."""
     if value in CONTROLLERS:
         return value
     if value.endswith(".toml"):

@@ -93,6 +93,7 @@ class Study:
         for sample, values in zip(self.samples.index, self.samples.to_dict("records")):
             for c in self.controllers:
                 yield {"sample": int(sample), "controller": c, "values": values,
+                       "preset": system_mod.CONTROLLERS[c],
                        "scenario": self.scenario.data, "source": self.scenario.source,
                        "settings": self.settings, "fmus": digests}
 

@@ -17,6 +17,7 @@ from ..errors import CosimError
 from ..setup.actuator import Actuator
 from ..setup.parameters import merge
 from ..setup.scenario import Scenario
+from ..setup.system import CONTROLLERS
 from . import sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
@@ -100,6 +101,8 @@ def run_sample(job):
     row = empty_row(job, "failed", None)
     t0 = time.perf_counter()
     try:
+        # the client's preset values: it may have read them from a file this worker has not
+        CONTROLLERS[job["controller"]] = tuple(job["preset"])
         fmu_params, scen_changes = sampling.split_values(job["values"])
         data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in job["scenario"].items()}
         for section, fields in scen_changes.items():
