@@ -249,11 +249,11 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     # trial 0 is the preset's gains: the shipped FTAC meets every constraint here
     assert trials.loc[0, "k2"] == ftac.DEFAULT_GAINS["k2"] and trials.loc[0, "feasible"]
 
-    name, (fmu, params) = read_preset(out / "ftac-tuned.toml")
+    name, (fmu, params) = read_preset(out / "ftac-tuned-short.toml")
     best = trials[trials["feasible"]].sort_values(["objective", "trial"]).iloc[0]
-    assert name == "ftac-tuned" and fmu == "FiniteTimeAdaptiveController"
+    assert name == "ftac-tuned-short" and fmu == "FiniteTimeAdaptiveController"
     assert {g: params[g] for g in ftac.TUNABLE} == {g: best[g] for g in ftac.TUNABLE}
-    record = tomllib.loads((out / "ftac-tuned.toml").read_text())["tuning"]
+    record = tomllib.loads((out / "ftac-tuned-short.toml").read_text())["tuning"]
     assert (record["budget"], record["seed"], record["samples"]) == (3, 3, 1)
 
     # the load run's steady error, measured here from a trace of our own
@@ -275,11 +275,11 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
 
     # the preset runs by file
     capsys.readouterr()
-    assert main(["run", str(scen), "--controller", str(out / "ftac-tuned.toml"), "--out",
+    assert main(["run", str(scen), "--controller", str(out / "ftac-tuned-short.toml"), "--out",
                  str(tmp_path / "run"), "--quiet"]) == 0
     side = json.loads((tmp_path / "run" / "short.json").read_text())
     assert side["parameters"]["controller"]["k1"] == best["k1"]
-    assert "ftac-tuned" in CONTROLLERS
+    assert "ftac-tuned-short" in CONTROLLERS
 
     # rerun: continues (nothing left), other settings: refused, exit 2
     journal = (out / "optuna.journal").read_bytes()
@@ -334,7 +334,7 @@ def test_cli_tune_takes_the_fmus_flag(tmp_path, capsys, fmu_paths):
         assert main(["tune", "ftac", str(scen), "--budget", "1", "--samples", "1", "--workers",
                      "1", "--fmus", flavour, "--out", str(out), "--quiet"]) == 0
         assert json.loads((out / "tune.json").read_text())["settings"]["fmus"] == flavour
-        text = (out / "ftac-tuned.toml").read_text()
+        text = (out / "ftac-tuned-short.toml").read_text()
         assert tomllib.loads(text)["tuning"]["fmus"] == flavour
         assert f"--fmus {flavour}" in text.split("Reproduce: ")[1].splitlines()[0]
         trials[flavour] = pd.read_parquet(out / "trials.parquet").drop(
@@ -342,3 +342,26 @@ def test_cli_tune_takes_the_fmus_flag(tmp_path, capsys, fmu_paths):
     metrics = [c for c in trials["python"] if c.startswith(("objective", "settling", "overshoot",
                                                              "steady", "hold"))]
     assert metrics and trials["native"][metrics].equals(trials["python"][metrics])
+
+
+def test_cli_tune_on_an_existing_scheduler_gives_the_local_trials(tmp_path, capsys, fmu_paths):
+    """--scheduler: the runs go to a cluster this process did not start (its
+    workers read no preset and no scenario file) and the trials are the ones
+    a local run gives."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    from cosim.studies.study import local_cluster
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    cmd = ["tune", "pid", str(scen), "--budget", "2", "--samples", "1", "--seed", "4",
+           "--fmus", "native", "--quiet"]
+    with local_cluster(1) as cluster, Client(cluster):
+        assert main(cmd + ["--scheduler", cluster.scheduler_address,
+                           "--out", str(tmp_path / "remote")]) in (0, 1)
+    assert main(cmd + ["--workers", "1", "--out", str(tmp_path / "local")]) in (0, 1)
+    cols = ["trial", "Kp", "Ti", "Td", "objective", "settling_mean_delay", "overshoot_max",
+            "steady_error_max"]
+    remote, local = (pd.read_parquet(tmp_path / d / "trials.parquet")[cols]
+                     for d in ("remote", "local"))
+    assert len(remote) == 2 and remote.equals(local)

@@ -46,7 +46,8 @@ def add_parser(sub):
     p.add_argument("--system", default=None, help="system description TOML (default: built-in)")
     flavours.add_argument(p)
     p.add_argument("--name", default=None,
-                   help="name of the preset written (default: CONTROLLER-tuned)")
+                   help="name of the preset written (default: CONTROLLER-tuned-SCENARIO, e.g. "
+                   "ftac-tuned-bench; CONTROLLER-tuned are the shipped presets)")
     p.add_argument("--out", default=None,
                    help="tuning folder; rerun to continue "
                    "(default: results/tune-CONTROLLER-SCENARIO)")
@@ -176,7 +177,8 @@ def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
             print(f"cosim: error: none of the {done} trials meets every constraint; no preset "
                   f"written (trials: {files[0]})", file=sys.stderr)
         return 1
-    name = args.name or f"{args.controller}-tuned"
+    # not CONTROLLER-tuned: the shipped presets (cosim/presets/) own those names
+    name = args.name or f"{args.controller}-tuned-{scen.name}{actuator.suffix()}"
     gains = {g: best[g] for g in tuner.space.names}
     record = {"scenario": scen.name, "stop_time": stop, "budget": args.budget,
               "trials": done, "seed": args.seed, "samples": args.samples, "batch": args.batch,
@@ -191,7 +193,7 @@ def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
     command += ["--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
-                        ("--name", args.name), ("--fmus", args.fmus)):
+                        ("--name", name), ("--fmus", args.fmus)):
         command += [flag, value] if value else []
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, args.controller, gains, record,
