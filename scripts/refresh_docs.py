@@ -9,8 +9,8 @@ is what the command prints (stdout), fenced:
     ```
     <!-- /output -->
 
-``<!-- table: ... -->`` quotes only the Markdown table lines of the output,
-unfenced. Each command runs in a scratch folder (so its default output paths
+``<!-- table: ... -->`` quotes only the first Markdown table of the output,
+unfenced; ``<!-- table 2: ... -->`` the second, and so on. Each command runs in a scratch folder (so its default output paths
 read ``results/...``). Timing figures differ from run to run: TIMING masks
 them for the comparison in tests/test_docs.py, and the commands that print
 nothing else (TIMED, the benchmark) are rerun only with ``--timing``.
@@ -28,7 +28,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
-BLOCK = re.compile(r"(<!-- (output|table): (cosim [^>]*?) -->\n)(.*?)(<!-- /\2 -->)", re.S)
+BLOCK = re.compile(r"(<!-- (output|table(?: \d+)?): (cosim [^>]*?) -->\n)(.*?)(<!-- /\2 -->)",
+                   re.S)
 TIMED = ("cosim bench",)
 TIMING = [re.compile(p) for p in (
     r"(?<= in )\d+\.\d+(?= s wall)",                      # cosim run
@@ -58,8 +59,10 @@ def run(command):
 
 
 def quote(kind, output):
-    if kind == "table":
-        return "".join(line + "\n" for line in output.splitlines() if line.startswith("|"))
+    if kind.startswith("table"):
+        tables = re.findall(r"(?:^\|.*\n?)+", output, re.M)
+        n = int(kind.split()[1]) if " " in kind else 1
+        return tables[n - 1] if len(tables) >= n else ""
     return "```\n" + output.rstrip("\n") + "\n```\n"
 
 

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from cosim import cli
-from cosim.analysis import metrics
+from cosim.analysis import comparison, metrics
 from cosim.setup import scenario
 from cosim.analysis.report import PRESETS
 
@@ -21,7 +21,7 @@ def _table(path):
 def test_compare_tabulates_each_controller_like_its_own_run(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert cli.main(["compare", "bench", "--stop-time", "5.4", "--controllers",
-                     "ftac,adaptive,pid", "--out", str(out)]) == 0
+                     "ftac,adaptive,pid", "--no-scorecard", "--out", str(out)]) == 0
     table = _table(out / "metrics.csv")
     assert list(table) == ["ftac", "adaptive", "pid"]
     assert "| ftac |" in capsys.readouterr().out
@@ -59,13 +59,18 @@ def test_compare_rejects_an_unknown_controller(tmp_path, capsys):
 
 def test_report_is_one_self_contained_page(tmp_path):
     out = tmp_path / "rep"
-    assert cli.main(["report", "--stop-time", "0.3", "--out", str(out)]) == 0
+    assert cli.main(["report", "--stop-time", "0.3", "--samples", "2", "--out", str(out)]) == 0
     page = (out / "report.html").read_text()
     srcs = re.findall(r"src='([^']*)'", page)
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "href=" not in page                      # nothing external
     pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert len(srcs) == len(pngs) == 21
+    assert len(srcs) == len(pngs) == 26
+    # the scorecard: every bench controller, tuned ones first, and the best per column
+    card = page.split("<h2>Side by side: disturbance, delay, robustness</h2>")[1].split("<h2>")[0]
+    assert re.findall(r"<tr><td>([a-z-]+)</td>", card.split("Best per column")[0]) == \
+        list(comparison.DEFAULT_CONTROLLERS)
+    assert "<code>mc_meets_spec</code>" in card
     # the real actuator side by side: one row per sensing x loads (+ delay), three figures
     actuator = page.split("The real actuator: position sensing and real loads")[1]
     for label in ("exact x, v, a, ideal loads", "position (kalman), ideal loads",
@@ -101,9 +106,9 @@ def test_report_over_the_native_fmus_is_the_same_page(tmp_path):
     pages = {}
     for flavour in ("python", "native"):
         out = tmp_path / flavour
-        assert cli.main(["report", "--stop-time", "0.3", "--fmus", flavour, "--out",
-                         str(out)]) == 0
+        assert cli.main(["report", "--stop-time", "0.3", "--fmus", flavour, "--samples", "2",
+                         "--out", str(out)]) == 0
         pages[flavour] = (out / "report.html").read_text()
-    assert "cosim report --stop-time 0.3 --fmus native" in pages["native"]
+    assert "cosim report --stop-time 0.3 --fmus native --samples 2" in pages["native"]
     same = {f: re.sub(r"<code>cosim report[^<]*</code>", "", p) for f, p in pages.items()}
     assert same["native"] == same["python"]

@@ -41,3 +41,10 @@ def test_masking_hides_only_the_timing():
     line = "status: ok; 25000 steps in 2.43 s wall"
     assert refresh_docs.masked(line) == refresh_docs.masked(line.replace("2.43", "9.99"))
     assert refresh_docs.masked(line) != refresh_docs.masked(line.replace("25000", "25001"))
+
+
+def test_table_quotes_pick_the_nth_table():
+    out = "head\n| a |\n|---|\n| 1 |\n\ntext\n| b |\n|---|\n| 2 |\nwrote x\n"
+    assert refresh_docs.quote("table", out) == "| a |\n|---|\n| 1 |\n"
+    assert refresh_docs.quote("table 2", out) == "| b |\n|---|\n| 2 |\n"
+    assert refresh_docs.quote("table 3", out) == ""

@@ -84,13 +84,15 @@ def test_validate_and_compare_take_the_flag(tmp_path, capsys, fmu_paths):
         printed[flavour] = _run(capsys, ["validate", "bench", "--stop-time", "0.6", "--fmus",
                                          flavour]).splitlines()
         _run(capsys, ["compare", "bench", "--stop-time", "0.3", "--controllers", "ftac,pid",
-                      "--fmus", flavour, "--out", str(tmp_path / flavour)])
+                      "--fmus", flavour, "--samples", "2", "--workers", "1",
+                      "--out", str(tmp_path / flavour)])
     timing = [i for i, line in enumerate(printed["python"]) if "co-simulation" in line]
     for lines in printed.values():   # the line with the wall times differs
         del lines[timing[0]]
     assert printed["native"] == printed["python"] and "PASS" in printed["native"][-1]
-    assert (tmp_path / "native" / "metrics.csv").read_bytes() == \
-        (tmp_path / "python" / "metrics.csv").read_bytes()
+    for table in ("metrics.csv", "scorecard.csv"):
+        assert (tmp_path / "native" / table).read_bytes() == \
+            (tmp_path / "python" / table).read_bytes()
 
 
 def test_export_ssp_packages_either_flavour(tmp_path, capsys):

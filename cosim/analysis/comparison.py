@@ -11,8 +11,9 @@ from ..setup import scenario as scenario_mod
 from ..setup.system import CONTROLLERS
 from .runs import run_scenario
 
-# Every registered controller, the paper's presets last.
-DEFAULT_CONTROLLERS = ("ftac", "adaptive", "pid", "ftac-paper", "adaptive-paper")
+# The equal-effort tuned presets first, then the shipped defaults, the paper's set last.
+DEFAULT_CONTROLLERS = ("ftac-tuned", "adaptive-tuned", "pid-tuned", "ftac", "adaptive", "pid",
+                       "ftac-paper", "adaptive-paper")
 
 
 class Run:
@@ -126,17 +127,19 @@ def fmt(v):
     return f"{v:.4g}"
 
 
-def write_csv(rows, path):
+def write_csv(rows, path, spec=COLUMNS):
+    """``rows`` as CSV, one column per entry of ``spec`` (COLUMNS' layout)."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["controller"] + [f"{c} [{u}]" for c, u, _, _ in COLUMNS])
+        w.writerow(["controller"] + [f"{c} [{u}]" for c, u, _, _ in spec])
         for label, vals in rows:
-            w.writerow([label] + [repr(float(vals[c])) for c, _, _, _ in COLUMNS])
+            w.writerow([label] + [repr(float(vals[c])) for c, _, _, _ in spec])
 
 
-def markdown(rows, columns=None):
-    """A Markdown table of ``rows`` (all COLUMNS unless ``columns`` names some)."""
-    cols = [c for c in COLUMNS if columns is None or c[0] in columns]
+def markdown(rows, columns=None, spec=COLUMNS):
+    """A Markdown table of ``rows`` (every column of ``spec`` unless ``columns``
+    names some)."""
+    cols = [c for c in spec if columns is None or c[0] in columns]
     head = "| controller | " + " | ".join(f"{c} [{u}]" for c, u, _, _ in cols) + " |"
     rule = "|" + "---|" * (len(cols) + 1)
     body = ["| " + label + " | " + " | ".join(fmt(vals[c]) for c, _, _, _ in cols) + " |"
@@ -144,5 +147,5 @@ def markdown(rows, columns=None):
     return "\n".join([head, rule] + body)
 
 
-def legend():
-    return "\n".join(f"- `{c}` [{u}]: {d}" for c, u, _, d in COLUMNS)
+def legend(spec=COLUMNS):
+    return "\n".join(f"- `{c}` [{u}]: {d}" for c, u, _, d in spec)

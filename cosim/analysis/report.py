@@ -17,8 +17,14 @@ SWEEP_SCENARIO = "square"
 SWEEP_STOP = 9.5           # s: one step up, one down, the disturbance from 6 s
 BETAS = (0.85, 0.9, 0.95)
 S1S = (1.0, 3.0, 5.0)
-# (name, FTAC controller, conventional controller) for each parameter set
-PRESETS = (("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+# (name, FTAC controller, conventional controller) for each parameter set: the
+# claims are judged on each; equal-effort tuning (cosim tune, docs/tuning.md)
+# is the fair one.
+PRESETS = (("equal-effort tuning", "ftac-tuned", "adaptive-tuned"),
+           ("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+# Figure-name suffix and the duty figure's controllers of each entry of PRESETS.
+PRESET_FIGURES = (("_tuned", ("ftac-tuned", "adaptive-tuned", "pid-tuned")),
+                  ("", ("ftac", "adaptive", "pid")), ("_paperset", ("ftac-paper", "adaptive-paper")))
 # The FTAC on the bench's first shift and 2 s holding gear 2, sensing ideal vs
 # position and loads off vs on, side by side (and the real actuator with one
 # sample of delay).
@@ -285,8 +291,7 @@ def make_figures(data, fig_dir):
         figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
     win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
-    for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
-        tag = "" if preset == PRESETS[0][0] else "_paperset"
+    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1):
         add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
             figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win), f"fig09_beta_tracking{tag}")
         add("sweeps", f"Fig. 10: beta sweep, error ({preset})",
@@ -305,7 +310,7 @@ def make_figures(data, fig_dir):
         figures.force_and_torque(be, "Fig. 15: bench, fork force / motor torque", win),
         "fig15_bench_force_torque")
     hold = win + ([(8.0, 8.05)] if b_stop > 8.05 else [])
-    for (preset, ftac, _), labels in zip(PRESETS, (MAIN, ("ftac-paper", "adaptive-paper"))):
+    for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES):
         add("chatter", f"Duty on the bench ({preset}); zooms: the first shift, and 50 ms "
             "holding gear 2", figures.duty(_pick(data, "bench", labels),
                                            f"bench: duty u ({preset})", hold),
@@ -349,8 +354,8 @@ padding:3px 6px;vertical-align:top}th{background:#eee}img{max-width:100%;border:
 figure{margin:1em 0}figcaption{font-size:13px;color:#444}code{background:#f3f3f3}"""
 
 
-def html_table(rows, columns=None):
-    cols = [c for c in comparison.COLUMNS if columns is None or c[0] in columns]
+def html_table(rows, columns=None, spec=comparison.COLUMNS):
+    cols = [c for c in spec if columns is None or c[0] in columns]
     head = "".join(f"<th>{html.escape(c)} [{html.escape(u)}]</th>" for c, u, _, _ in cols)
     body = "".join("<tr><td>" + html.escape(label) + "</td>" + "".join(
         f"<td>{comparison.fmt(vals[c])}</td>" for c, _, _, _ in cols) + "</tr>"
@@ -375,7 +380,7 @@ def _img(png):
     return f"<img src='data:image/png;base64,{data}' alt='{html.escape(Path(png).stem)}'>"
 
 
-def render(data, figs, command, notes_html=""):
+def render(data, figs, command, notes_html="", scorecard_html=""):
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>FTAC paper "
              f"reproduction report</title><style>{STYLE}</style></head><body>",
              "<h1>Finite-time adaptive shift control: paper vs measured</h1>",
@@ -384,6 +389,7 @@ def render(data, figs, command, notes_html=""):
              "communication step; the controller's duty is held over each step).</p>",
              "<h2>Bench: settling / overshoot / IAE</h2>",
              html_table(comparison.table(data.runs["bench"]), BENCH_COLS),
+             scorecard_html,
              "<h2>Claims</h2>", claims_table(claims(data)),
              "<p>Thresholds: a time matches the paper's when within "
              f"{TOL:.0%}; 'partly' when the ordering holds but a number or a second part "
@@ -415,19 +421,26 @@ def render(data, figs, command, notes_html=""):
     return "\n".join(parts)
 
 
-def write(out_dir, stop_time=None, command="cosim report", log=None, flavour=None):
-    """Run everything, write OUT/figures/*.png|svg and OUT/report.html; returns its path."""
+def write(out_dir, data, command="cosim report", scorecard_html=""):
+    """OUT/figures/*.png|svg and OUT/report.html of ``data`` (collect());
+    returns the page's path."""
     out_dir = Path(out_dir)
-    data = collect(stop_time, log=log, flavour=flavour)
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures")
         page = out_dir / "report.html"
-        page.write_text(render(data, figs, command, NOTES))
+        page.write_text(render(data, figs, command, NOTES, scorecard_html))
     interrupts.check()
     return page
 
 
 NOTES = """<h2>How to read this</h2><ul>
+<li><b>Equal-effort tuning</b> (<code>ftac-tuned</code>, <code>adaptive-tuned</code>,
+<code>pid-tuned</code>): each controller's declared gains searched by <code>cosim tune</code>
+on the bench with the same method (Optuna TPE), budget, seed, plant variants and hard
+constraints (overshoot, hold chatter, steady error under 100 N, each with and without one
+sample of delay); the preset files in <code>cosim/presets/</code> state the budget, seed and
+command. This is the fair comparison; the shipped defaults and the paper's set are shown
+for the record (docs/tuning.md).</li>
 <li><b>Conventional adaptive controller</b> (<code>adaptive</code>, FMU AdaptiveController):
 the paper says its parameters are the same as the FTAC's, so it is the same law with
 beta = 1: every sig(z)^(2 beta - 1) becomes z and k_j acts as a linear gain next to s_j.

@@ -1,11 +1,14 @@
 """cosim compare: every controller on one scenario; metrics table and overlaid figures."""
 
+import copy
 from pathlib import Path
 
 from ..analysis import comparison, figures
 from ..analysis.runs import check_out_dir
 from ..engine import interrupts
+from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
+from ..studies import scorecard
 
 SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
          "saturated_fraction", "u_tv_per_s", "hold_at_limit_share", "hold_ripple_max")
@@ -22,6 +25,18 @@ def add_parser(sub):
     p.add_argument("--step", type=float, default=None, help="communication step in s")
     p.add_argument("--out", default=None, help="output folder (default: results/compare-SCENARIO)")
     flavours.add_argument(p)
+    p.add_argument("--no-scorecard", action="store_true", help="only the nominal runs: no "
+                   "scorecard (delay, load step, square force, Monte Carlo robustness)")
+    p.add_argument("--samples", type=int, default=scorecard.SAMPLES,
+                   help="scorecard: Monte Carlo plant variants per controller (default "
+                   "%(default)s; 0: none)")
+    p.add_argument("--seed", type=int, default=scorecard.SEED,
+                   help="scorecard: seed of the variants (default %(default)s; the tuned "
+                   "presets were tuned on seed 0, so these are plants they were not tuned on)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="scorecard: local worker processes of the Monte Carlo study")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="scorecard: run the Monte Carlo study on an existing Dask cluster")
 
 
 def write(runs, scen, out, stop):
@@ -44,7 +59,45 @@ def write(runs, scen, out, stop):
     return rows, [out / "metrics.csv", out / "metrics.md"] + pngs
 
 
+def _cropped(run, t0, t1):
+    """A copy of ``run`` whose trace holds t0 <= t < t1 only."""
+    t = run.frame["time"]
+    part = copy.copy(run)
+    part.frame = run.frame[(t >= t0 - 1e-9) & (t < t1 - 1e-9)]
+    return part
+
+
+def write_scorecard(rows, extra, scen, out):
+    """scorecard.csv / .md and the figures of the load step and the delay."""
+    shown = scorecard.display(rows)
+    comparison.write_csv(shown, out / "scorecard.csv", spec=scorecard.COLUMNS)
+    md = comparison.markdown(shown, spec=scorecard.COLUMNS)
+    md += "\n\n" + scorecard.best_markdown(rows)
+    (out / "scorecard.md").write_text(f"# {scen.name}: scorecard\n\n{md}\n\n"
+                                      f"{comparison.legend(scorecard.COLUMNS)}\n")
+    files = [out / "scorecard.csv", out / "scorecard.md"]
+    load = [r for r in extra["load"] if r.metrics]
+    if load:
+        t0, t1 = load[0].scenario.data["disturbance"]["time"], load[0].scenario.stop_time
+        held = [_cropped(r, t0 - 0.5, t1) for r in load]   # the hold, not the shifts
+        files.append(figures.save(figures.tracking_error(
+            held, f"{scen.name}: error under a {scorecard.LOAD_FORCE:g} N step load at "
+            f"{t0:g} s", [(t0 - 0.05, t0 + 0.5)]), out, "load_step"))
+    delay = [r for r in extra["delay"] if r.metrics]
+    if delay:
+        win = figures.zoom_windows(scen, delay[0].col("time")[-1])
+        files.append(figures.save(figures.tracking(
+            delay, f"{scen.name}: tracking with one sample of delay", win), out, "delay"))
+    return md, files
+
+
 def run(args):
+    if args.samples < 0:
+        raise UsageError(f"--samples must be >= 0, got {args.samples}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     actuator = actuator_mod.from_args(args)
@@ -57,6 +110,14 @@ def run(args):
     with interrupts.deferred():   # a signal now waits for the files to be complete
         rows, files = write([r for r in runs if r.metrics], scen, out, stop)
     print(comparison.markdown(rows, SHORT))
+    if not args.no_scorecard:
+        card, extra = scorecard.collect(scen, runs, stop, out / "robustness", args.samples,
+                                        args.seed, flavour=args.fmus, actuator=actuator,
+                                        workers=args.workers, scheduler=args.scheduler)
+        with interrupts.deferred():
+            md, more = write_scorecard(card, extra, scen, out)
+        files += more
+        print(f"\nscorecard ({args.samples} Monte Carlo variants, seed {args.seed}):\n{md}")
     for path in files:
         print(f"wrote {path}")
     for r in failed:

@@ -2,27 +2,48 @@
 
 import shlex
 import sys
+from pathlib import Path
 
 from ..analysis import report
 from ..analysis.runs import check_out_dir
-from ..setup import flavours
+from ..errors import UsageError
+from ..setup import flavours, scenario as scenario_mod
+from ..studies import scorecard
 
 
 def add_parser(sub):
     p = sub.add_parser("report", description="Run every controller on slope, square and bench, the beta "
-                       "and s1 sweeps, and write OUT/report.html (figures embedded; PNG and SVG "
-                       "copies in OUT/figures) with metrics and the paper's claims vs measured.")
+                       "and s1 sweeps, and the scorecard (load step, delay, Monte Carlo "
+                       "robustness) on the bench; write OUT/report.html (figures embedded; PNG and "
+                       "SVG copies in OUT/figures) with metrics and the paper's claims vs measured.")
     p.add_argument("--out", default="results/report", help="output folder (default: %(default)s)")
     p.add_argument("--stop-time", type=float, default=None,
                    help="cap every run at this many seconds (for quick checks; the claims "
                    "then cover less)")
     flavours.add_argument(p)
+    p.add_argument("--samples", type=int, default=scorecard.SAMPLES,
+                   help="Monte Carlo plant variants per controller (default %(default)s; 0: none)")
+    p.add_argument("--seed", type=int, default=scorecard.SEED,
+                   help="seed of the variants (default %(default)s)")
 
 
 def run(args):
+    if args.samples < 0:
+        raise UsageError(f"--samples must be >= 0, got {args.samples}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
-        + (f" --fmus {args.fmus}" if args.fmus else "") + (f" --out {shlex.quote(args.out)}")
-    check_out_dir(args.out)
-    page = report.write(args.out, args.stop_time, command=cmd, log=sys.stderr, flavour=args.fmus)
+        + (f" --fmus {args.fmus}" if args.fmus else "") \
+        + (f" --samples {args.samples}" if args.samples != scorecard.SAMPLES else "") \
+        + (f" --seed {args.seed}" if args.seed != scorecard.SEED else "") \
+        + f" --out {shlex.quote(args.out)}"
+    out = check_out_dir(args.out)
+    data = report.collect(args.stop_time, log=sys.stderr, flavour=args.fmus)
+    bench = scenario_mod.load("bench")
+    stop = bench.stop_time if args.stop_time is None else min(args.stop_time, bench.stop_time)
+    card, _ = scorecard.collect(bench, data.runs["bench"], stop, Path(out) / "robustness",
+                                args.samples, args.seed, flavour=args.fmus, log=sys.stderr)
+    page = report.write(out, data, command=cmd,
+                        scorecard_html=scorecard.html_section(card, args.samples, args.seed))
     print(f"wrote {page}")
     return 0

@@ -1,0 +1,238 @@
+"""The side-by-side scorecard of ``cosim compare`` and ``cosim report``: each
+controller judged on what the tuning constrains and the paper claims, beyond
+the nominal run's metrics:
+
+- disturbance rejection: a LOAD_FORCE step on the fork one second into the
+  first hold after a shift (peak deviation, offset at the end of the hold,
+  time back within RECOVERY_BAND), and the square scenario's own force
+  (peak |e| and IAE over SQUARE_WINDOW; not run when the runs are capped
+  before the window ends);
+- sensitivity to delay: the scenario with one sample of delay (Jacobi);
+- robustness: the share of Monte Carlo plant variants that meet the spec
+  (settling, overshoot, hold chatter), drawn with a seed other than the
+  tuning's, so that tuned gains are judged on plants they were not tuned on.
+"""
+
+import html
+import math
+
+import numpy as np
+
+from ..analysis import comparison, metrics, report
+from ..setup import scenario as scenario_mod
+from ..setup.scenario import Scenario
+from . import report as study_report, sampling
+from .study import Study, execute, nominal_values
+
+LOAD_FORCE = 100.0          # N, the step load (the tuning's steady-error load)
+RECOVERY_BAND = 0.1e-3      # m, "recovered" from the load step: |e| within the
+                            # tuning's steady-error bound
+SQUARE_WINDOW = (6.0, 10.0)  # s, the square scenario's force acts from 6 s
+SPEC_HOLD = 0.01            # share of hold samples at the duty limit, < this
+# The robustness spec's worst settling time: what issue 14 asks of a tuned
+# controller on the idealised bench, and what issue 13 asks of the real
+# actuator (position sensing or real loads).
+SPEC_SETTLE = {"ideal": 0.18, "real": 0.25}   # s
+SAMPLES = 20                # default Monte Carlo variants per controller
+SEED = 1                    # default seed: the tuned presets were tuned on seed 0
+REAL_UNCERTAINTY = sampling.DEFAULT_UNCERTAINTY.parent / "real.toml"
+
+# (column, unit, scale, description), as comparison.COLUMNS.
+COLUMNS = [
+    ("settling_mean", "s", 1.0, "mean 2 % settling time per shift, nominal run"),
+    ("overshoot_max", "mm", 1e3, "largest overshoot, nominal run"),
+    ("hold_at_limit_share", "%", 100.0, "hold samples with the duty at its limit, nominal run"),
+    ("hold_ripple_max", "mm", 1e3, "largest peak-to-peak fork position of a hold, nominal run"),
+    ("load_peak", "mm", 1e3, f"peak |e| after a {LOAD_FORCE:g} N step load one second into "
+     "the first hold after a shift"),
+    ("load_offset", "mm", 1e3, "|mean e| over the last 0.5 s of that hold, under the load"),
+    ("load_recovery", "s", 1.0, f"from the load step until |e| stays within "
+     f"{RECOVERY_BAND * 1e3:g} mm (NaN: never)"),
+    ("square_peak", "mm", 1e3, f"square scenario, its force from 6 s: peak |e| over "
+     f"{SQUARE_WINDOW[0]:g}-{SQUARE_WINDOW[1]:g} s"),
+    ("square_IAE", "mm.s", 1e3, "square scenario: integral of |e| over the same window"),
+    ("delay_settling_mean", "s", 1.0, "mean settling time with one sample of delay (Jacobi)"),
+    ("delay_overshoot_max", "mm", 1e3, "largest overshoot with one sample of delay"),
+    ("delay_hold_at_limit_share", "%", 100.0, "hold samples at the duty limit with the delay"),
+    ("mc_meets_spec", "%", 100.0, "Monte Carlo variants meeting the spec: every shift "
+     f"settles within {SPEC_SETTLE['ideal']:g} s ({SPEC_SETTLE['real']:g} s on the real "
+     f"actuator), overshoot <= {study_report.SPEC_OVERSHOOT * 1e3:g} mm, < {SPEC_HOLD:.0%} of "
+     "hold samples at the limit"),
+    ("mc_settling_p95", "s", 1.0, "95th percentile over the variants of the worst settling time"),
+]
+
+
+def load_step(scen, stop):
+    """(scenario with a LOAD_FORCE step one second into the first hold after a
+    shift, which ends at the next shift, t_load) or None when the scenario up
+    to ``stop`` has no such hold of at least 2 s."""
+    edges = scen.reference.edges(stop)
+    for a, b in zip(edges, edges[1:] + [stop]):
+        if a > 0.0 and b - a >= metrics.HOLD_DELAY + 2 * metrics.SS_WINDOW + 1.0 - 1e-9:
+            t_load = a + metrics.HOLD_DELAY
+            data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scen.data.items()}
+            data["disturbance"] = {"type": "step", "time": t_load, "force": LOAD_FORCE}
+            data["stop_time"] = b
+            data["name"] = f"{scen.name}-load"
+            return Scenario(data, scen.source), t_load
+    return None
+
+
+def _error(run):
+    return run.col(metrics.position_column(run.frame)) - run.col("reference.x_ref")
+
+
+def load_metrics(run, t_load):
+    """Peak |e|, end-of-hold offset and recovery time of a load-step run (up to,
+    not including, the shift that ends the hold)."""
+    t, e = run.col("time"), _error(run)
+    held = t < run.scenario.stop_time - 1e-9
+    t, e = t[held], e[held]
+    after = t >= t_load - 1e-9
+    tail = t >= t[-1] - metrics.SS_WINDOW - 1e-9
+    outside = np.flatnonzero(after & (np.abs(e) > RECOVERY_BAND))
+    if outside.size and outside[-1] == len(t) - 1:
+        recovery = math.nan           # still outside the band at the end of the hold
+    else:
+        recovery = float(t[outside[-1] + 1] - t_load) if outside.size else 0.0
+    return {"load_peak": float(np.max(np.abs(e[after]))),
+            "load_offset": float(abs(np.mean(e[tail]))), "load_recovery": recovery}
+
+
+def square_metrics(run):
+    iae, peak = report.window(run, *SQUARE_WINDOW)
+    return {"square_peak": peak, "square_IAE": iae}
+
+
+def spec_settle(actuator):
+    return SPEC_SETTLE["ideal" if actuator is None or actuator.ideal else "real"]
+
+
+def meets_spec(table, actuator=None):
+    return study_report.meets_spec(table, settle=spec_settle(actuator)) & \
+        (table["hold_at_limit_max"] < SPEC_HOLD)
+
+
+def robustness(scen, controllers, samples, seed, out_dir, stop_time=None, flavour=None,
+               actuator=None, workers=None, scheduler=None, progress=True):
+    """{controller: (share of variants meeting the spec, p95 of worst settling)}
+    over ``samples`` variants of the default uncertainty file (with the real
+    loads, of REAL_UNCERTAINTY, which varies them too); the runs are a
+    resumable study in ``out_dir``."""
+    real = actuator is not None and actuator.loads == "real"
+    entries = sampling.load_uncertainty(REAL_UNCERTAINTY if real else None)
+    nominal = nominal_values(list(entries), scen, controllers, flavour=flavour,
+                             actuator=actuator)
+    dists, skipped = sampling.resolve(entries, nominal)
+    noise = actuator is not None and actuator.sensing == "position"
+    table = sampling.draw(dists, samples, seed, noise_seed=noise)
+    study = Study("scorecard", scen, controllers, table,
+                  {"seed": seed, "distributions": [d.describe() for d in dists]},
+                  stop_time=stop_time, skipped=skipped, flavour=flavour, actuator=actuator)
+    rows = execute(study, out_dir, workers=workers, scheduler=scheduler, progress=progress)
+    out = {}
+    for name in controllers:
+        g = rows[rows["controller"] == name]
+        settle = g["settling_time_max"].where(g["status"] == "ok", math.inf).to_numpy(float)
+        out[name] = (float(meets_spec(g, actuator).mean()), study_report.quantile(settle, 0.95))
+    return out
+
+
+def collect(scen, runs, stop, out_dir, samples=SAMPLES, seed=SEED, flavour=None,
+            actuator=None, workers=None, scheduler=None, log=None, progress=True):
+    """([(label, {column: SI value})], {"delay" | "load" | "square": [Run]}):
+    one row per finished run of ``runs`` (the nominal runs of ``scen`` up to
+    ``stop``, one per controller) and the extra runs made here; the Monte Carlo
+    ones (none when ``samples`` is 0) are a resumable study in ``out_dir``."""
+    runs = [r for r in runs if r.metrics]
+    cases = [(r.label, r.controller, {}) for r in runs]
+    common = dict(flavour=flavour, actuator=actuator, log=log)
+    rows = {r.label: {c: comparison.summary_row(r).get(c, math.nan) for c, *_ in COLUMNS}
+            for r in runs}
+    extra = {"delay": comparison.run_cases(scen, cases, stop_time=stop, algorithm="jacobi",
+                                           **common)}
+    for r in extra["delay"]:
+        if r.metrics:
+            row = comparison.summary_row(r)
+            rows[r.label].update({f"delay_{c}": row.get(c, math.nan) for c in
+                                  ("settling_mean", "overshoot_max", "hold_at_limit_share")})
+    step = load_step(scen, stop)
+    extra["load"] = [] if step is None else comparison.run_cases(step[0], cases, **common)
+    for r in extra["load"]:
+        if r.metrics:
+            rows[r.label].update(load_metrics(r, step[1]))
+    square = scenario_mod.load("square")
+    extra["square"] = [] if stop < SQUARE_WINDOW[1] else comparison.run_cases(
+        square, cases, stop_time=min(square.stop_time, SQUARE_WINDOW[1]), **common)
+    for r in extra["square"]:
+        if r.metrics:
+            rows[r.label].update(square_metrics(r))
+    if samples > 0:
+        mc = robustness(scen, list(dict.fromkeys(r.controller for r in runs)), samples, seed,
+                        out_dir, stop_time=stop, flavour=flavour, actuator=actuator,
+                        workers=workers, scheduler=scheduler, progress=progress)
+        for r in runs:
+            rows[r.label]["mc_meets_spec"], rows[r.label]["mc_settling_p95"] = mc[r.controller]
+    return list(rows.items()), extra
+
+
+def display(rows):
+    """The rows in display units, for comparison.markdown(..., spec=COLUMNS)."""
+    return [(label, {c: row.get(c, math.nan) * scale for c, _, scale, _ in COLUMNS})
+            for label, row in rows]
+
+
+
+HIGHER_IS_BETTER = {"mc_meets_spec"}
+TIE = 0.02        # relative: values within 2 % of the best tie with it
+FLOOR = {"mm": 1e-3, "mm.s": 1e-3, "%": 1e-6, "s": 1e-4}   # display units: differences
+                                                            # below these are equal
+
+
+def chatters(row):
+    """At least SPEC_HOLD of the hold samples at the duty limit, with or
+    without the delay: such a controller buys its numbers with chatter."""
+    return any(row.get(c, 0.0) >= SPEC_HOLD
+               for c in ("hold_at_limit_share", "delay_hold_at_limit_share"))
+
+
+def best(rows):
+    """[(column, unit, [labels], value in display units)]: for each scorecard
+    column, the rows best on it (NaN, e.g. a load never recovered from, counts
+    as worst); rows within TIE or FLOOR of the best tie with it. Rows that
+    chatter are not ranked."""
+    ranked = [(label, row) for label, row in rows if not chatters(row)]
+    out = []
+    for c, unit, scale, _ in COLUMNS:
+        sign = -1.0 if c in HIGHER_IS_BETTER else 1.0
+        vals = {label: sign * scale * row.get(c, math.nan) for label, row in ranked}
+        finite = {k: v for k, v in vals.items() if not math.isnan(v)}
+        if finite:
+            top = min(finite.values())
+            tied = [k for k, v in finite.items() if v - top <= max(TIE * abs(top), FLOOR[unit])]
+            out.append((c, unit, tied, sign * top))
+    return out
+
+
+def best_markdown(rows):
+    return (f"Best per column (ties: within 2 %; not ranked: controllers with "
+            f">= {SPEC_HOLD:.0%} of hold samples at the duty limit):\n") + "\n".join(
+        f"- `{c}`: {', '.join(labels)} ({value:.4g} {unit})" for c, unit, labels, value in best(rows))
+
+
+def html_section(rows, samples, seed):
+    """The report's scorecard section: the table and the best per column."""
+    best_rows = "".join(
+        f"<tr><td><code>{c}</code></td><td>{html.escape(', '.join(labels))}</td>"
+        f"<td>{value:.4g} {unit}</td></tr>" for c, unit, labels, value in best(rows))
+    return (f"<h2>Side by side: disturbance, delay, robustness</h2><p>Each controller on the "
+            f"bench, and: a {LOAD_FORCE:g} N step load one second into the first hold; the "
+            f"square scenario's force ({SQUARE_WINDOW[0]:g}-{SQUARE_WINDOW[1]:g} s); one "
+            f"sample of delay; {samples} Monte Carlo plant variants (seed {seed}; the tuned "
+            "presets were tuned on other variants, seed 0). The <code>-tuned</code> presets "
+            "come from <code>cosim tune</code> with the same budget, method and constraints "
+            "for each controller (docs/tuning.md).</p>"
+            + report.html_table(display(rows), spec=COLUMNS)
+            + f"<p>Best per column (values within 2 % tie; controllers with >= {SPEC_HOLD:.0%} "
+            "of hold samples at the duty limit are not ranked):</p><table><tr><th>column</th>"
+            f"<th>best</th><th>value</th></tr>{best_rows}</table>")
