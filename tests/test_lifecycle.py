@@ -182,3 +182,34 @@ def test_get_real_of_an_unknown_value_reference_is_an_error_not_fatal(name):
     again.run(0.002)
     again.close()
     dut.close()
+
+
+def test_instances_left_open_are_freed_at_exit_while_python_is_whole(fmu_paths):
+    """A program that never closes its instances (both flavours) exits with 0,
+    and each instance was terminated and freed by cosim's exit handler, before
+    the interpreter's finalization (their callbacks run through Python)."""
+    from cosim.setup import native_fmus
+    paths = [str(fmu_paths["ShiftActuatorPlant"]),
+             str(native_fmus.ensure(["ShiftActuatorPlant"])["ShiftActuatorPlant"])]
+    code = f"""
+import atexit
+freed = []
+atexit.register(lambda: print("freed:", sorted(freed), flush=True))  # registered first: runs last
+from cosim.engine.instance import FmuInstance
+close = FmuInstance.close
+def logged(self):
+    if self._instantiated:
+        freed.append(self.name)
+    close(self)
+FmuInstance.close = logged
+open_ones = []
+for k, path in enumerate({paths!r}):
+    inst = FmuInstance(f"open{{k}}", path)
+    inst.initialize(0.0, 1.0, {{}})
+    inst.do_step(0.0, 1e-3)
+    open_ones.append(inst)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "freed: ['open0', 'open1']"

@@ -48,6 +48,15 @@ _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 def _cleanup():
+    """At exit, while the interpreter is still whole: free the FMU instances a
+    program left open (their memory and log callbacks run through Python,
+    which must not happen during its finalization), then remove the unzipped
+    FMUs."""
+    for inst in list(_BY_ENV.values()):
+        try:
+            inst.close()
+        except Exception:  # an FMU failing to terminate must not stop the others
+            pass
     for _, unzipdir in _EXTRACTED.values():
         shutil.rmtree(unzipdir, ignore_errors=True)
 
