@@ -17,8 +17,9 @@ QUOTED = [(path, kind, command, text) for path in refresh_docs.FILES
 
 def test_the_figures_the_issue_names_are_quoted():
     commands = {c for _, _, c, _ in QUOTED}
-    assert {"cosim run bench", "cosim validate bench", "cosim compare bench",
-            "cosim bench"} <= commands
+    assert {"cosim run bench", "cosim validate bench", "cosim bench"} <= commands
+    # the compare tables over the native twins: the same output (tests/test_flavours.py), faster
+    assert {"cosim compare bench", "cosim compare bench --fmus native"} & commands
 
 
 @pytest.fixture(scope="module")
