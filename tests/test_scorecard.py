@@ -120,3 +120,16 @@ def test_compare_scorecard_equals_separate_runs(tmp_path):
         share = (g["status"].eq("ok") & (g["settling_time_max"] <= 0.18)
                  & (g["overshoot_max"] <= 0.5e-3) & (g["hold_at_limit_max"] < 0.01)).mean()
         assert float(card[name]["mc_meets_spec [%]"]) == pytest.approx(100.0 * share)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["compare", "bench", "--samples", "-1"], "--samples must be >= 0, got -1"),
+    (["compare", "bench", "--seed", "-2"], "--seed must be >= 0, got -2"),
+    (["compare", "bench", "--workers", "0"], "--workers must be >= 1, got 0"),
+    (["report", "--samples", "-3"], "--samples must be >= 0, got -3"),
+])
+def test_bad_scorecard_options_are_one_line_errors(argv, message, tmp_path, capsys):
+    assert cli.main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

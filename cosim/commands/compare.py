@@ -6,7 +6,6 @@ from pathlib import Path
 from ..analysis import comparison, figures
 from ..analysis.runs import check_out_dir
 from ..engine import interrupts
-from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 
@@ -92,12 +91,7 @@ def write_scorecard(rows, extra, scen, out):
 
 
 def run(args):
-    if args.samples < 0:
-        raise UsageError(f"--samples must be >= 0, got {args.samples}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {args.seed}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    scorecard.check_args(args.samples, args.seed, args.workers)
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     actuator = actuator_mod.from_args(args)

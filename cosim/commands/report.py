@@ -2,11 +2,9 @@
 
 import shlex
 import sys
-from pathlib import Path
 
 from ..analysis import report
 from ..analysis.runs import check_out_dir
-from ..errors import UsageError
 from ..setup import flavours, scenario as scenario_mod
 from ..studies import scorecard
 
@@ -28,10 +26,7 @@ def add_parser(sub):
 
 
 def run(args):
-    if args.samples < 0:
-        raise UsageError(f"--samples must be >= 0, got {args.samples}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    scorecard.check_args(args.samples, args.seed)
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
         + (f" --fmus {args.fmus}" if args.fmus else "") \
         + (f" --samples {args.samples}" if args.samples != scorecard.SAMPLES else "") \
@@ -41,8 +36,9 @@ def run(args):
     data = report.collect(args.stop_time, log=sys.stderr, flavour=args.fmus)
     bench = scenario_mod.load("bench")
     stop = bench.stop_time if args.stop_time is None else min(args.stop_time, bench.stop_time)
-    card, _ = scorecard.collect(bench, data.runs["bench"], stop, Path(out) / "robustness",
-                                args.samples, args.seed, flavour=args.fmus, log=sys.stderr)
+    card, _ = scorecard.collect(bench, data.runs["bench"], stop, out / "robustness",
+                                args.samples, args.seed, flavour=args.fmus, log=sys.stderr,
+                                square=data.runs["square"])
     page = report.write(out, data, command=cmd,
                         scorecard_html=scorecard.html_section(card, args.samples, args.seed))
     print(f"wrote {page}")

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from ..analysis import comparison, metrics, report
+from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.scenario import Scenario
 from . import report as study_report, sampling
@@ -138,12 +139,22 @@ def robustness(scen, controllers, samples, seed, out_dir, stop_time=None, flavou
     return out
 
 
+def check_args(samples, seed, workers=None):
+    """UsageError for a bad --samples, --seed or --workers of the scorecard."""
+    for flag, value, low in (("--samples", samples, 0), ("--seed", seed, 0),
+                             ("--workers", workers, 1)):
+        if value is not None and value < low:
+            raise UsageError(f"{flag} must be >= {low}, got {value}")
+
+
 def collect(scen, runs, stop, out_dir, samples=SAMPLES, seed=SEED, flavour=None,
-            actuator=None, workers=None, scheduler=None, log=None, progress=True):
+            actuator=None, workers=None, scheduler=None, log=None, progress=True, square=None):
     """([(label, {column: SI value})], {"delay" | "load" | "square": [Run]}):
     one row per finished run of ``runs`` (the nominal runs of ``scen`` up to
     ``stop``, one per controller) and the extra runs made here; the Monte Carlo
-    ones (none when ``samples`` is 0) are a resumable study in ``out_dir``."""
+    ones (none when ``samples`` is 0) are a resumable study in ``out_dir``.
+    ``square``: runs of the square scenario the caller already has (the same
+    labels), used instead of new ones where they reach the window's end."""
     runs = [r for r in runs if r.metrics]
     cases = [(r.label, r.controller, {}) for r in runs]
     common = dict(flavour=flavour, actuator=actuator, log=log)
@@ -161,11 +172,13 @@ def collect(scen, runs, stop, out_dir, samples=SAMPLES, seed=SEED, flavour=None,
     for r in extra["load"]:
         if r.metrics:
             rows[r.label].update(load_metrics(r, step[1]))
-    square = scenario_mod.load("square")
-    extra["square"] = [] if stop < SQUARE_WINDOW[1] else comparison.run_cases(
-        square, cases, stop_time=min(square.stop_time, SQUARE_WINDOW[1]), **common)
-    for r in extra["square"]:
-        if r.metrics:
+    if square is None:
+        sq = scenario_mod.load("square")
+        square = [] if stop < SQUARE_WINDOW[1] else comparison.run_cases(
+            sq, cases, stop_time=min(sq.stop_time, SQUARE_WINDOW[1]), **common)
+    extra["square"] = square
+    for r in square:   # the window is [6, 10): a longer run gives the same numbers
+        if r.metrics and r.label in rows and r.col("time")[-1] >= SQUARE_WINDOW[1] - 1e-9:
             rows[r.label].update(square_metrics(r))
     if samples > 0:
         mc = robustness(scen, list(dict.fromkeys(r.controller for r in runs)), samples, seed,
