@@ -184,7 +184,6 @@ def test_compare_and_tune_take_the_actuator(tmp_path, shift, fmu_paths, capsys):
                  "position", "--loads", "real", "--stop-time", "0.3", "--out", str(out)]) == 0
     assert "hold_ripple_max" in (out / "metrics.md").read_text()
     # tune: the variants of a position-sensing run carry their own noise seeds
-    from cosim.studies.tuning import objective
-    variants, _, _ = objective.draw_variants("ftac", shift, 3, 0,
-                                             actuator=Actuator("position", "real"))
+    from cosim.studies.study import draw_variants
+    variants, _, _ = draw_variants(["ftac"], shift, 3, 0, actuator=Actuator("position", "real"))
     assert variants[sampling.NOISE_SEED].nunique() == 3

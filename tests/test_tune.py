@@ -16,6 +16,7 @@ from cosim.errors import UsageError
 from cosim.analysis.runs import run_scenario
 from cosim.setup.scenario import tomllib
 from cosim.setup.system import CONTROLLERS, read_preset
+from cosim.studies.study import draw_variants
 from cosim.studies.tuning import engine, objective, space
 from shiftact import adaptive, ftac, pid
 
@@ -207,7 +208,7 @@ def test_aggregate_counts_failed_and_unsettled_runs():
 
 def test_every_controller_meets_the_same_plants(fmu_paths):
     scen = scenario_mod.load("bench")
-    tables = [objective.draw_variants(c, scen, 3, 11)[0] for c in ("ftac", "adaptive", "pid")]
+    tables = [draw_variants([c], scen, 3, 11)[0] for c in ("ftac", "adaptive", "pid")]
     assert all(t.equals(tables[0]) for t in tables[1:])
     assert "plant.J_equ" in tables[0] and tables[0]["plant.J_equ"].nunique() == 3
 
@@ -257,7 +258,7 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     assert (record["budget"], record["seed"], record["samples"]) == (3, 3, 1)
 
     # the load run's steady error, measured here from a trace of our own
-    variants = objective.draw_variants("ftac", scenario_mod.load(scen), 1, 3)[0]
+    variants = draw_variants(["ftac"], scenario_mod.load(scen), 1, 3)[0]
     values = variants.iloc[0].to_dict()
     data = dict(scenario_mod.load(scen).data, disturbance={"type": "step", "time": 0.0,
                                                            "force": objective.LOAD_FORCE})

@@ -91,8 +91,8 @@ def run(args):
     scen = scenario_mod.load(args.scenario)
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     objective_mod.check_scenario(scen, stop)
-    variants, dists, skipped = objective_mod.draw_variants(
-        args.controller, scen, args.samples, args.seed, args.uncertainty, args.system,
+    variants, dists, skipped = study_mod.draw_variants(
+        [args.controller], scen, args.samples, args.seed, args.uncertainty, args.system,
         flavour=args.fmus, actuator=actuator)
     out = Path(args.out or f"results/tune-{args.controller}-{scen.name}{actuator.suffix()}")
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,

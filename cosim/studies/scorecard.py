@@ -23,7 +23,7 @@ from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.scenario import Scenario
 from . import report as study_report, sampling
-from .study import Study, execute, nominal_values
+from .study import Study, draw_variants, execute
 
 LOAD_FORCE = 100.0          # N, the step load (the tuning's steady-error load)
 RECOVERY_BAND = 0.1e-3      # m, "recovered" from the load step: |e| within the
@@ -121,12 +121,9 @@ def robustness(scen, controllers, samples, seed, out_dir, stop_time=None, flavou
     loads, of REAL_UNCERTAINTY, which varies them too); the runs are a
     resumable study in ``out_dir``."""
     real = actuator is not None and actuator.loads == "real"
-    entries = sampling.load_uncertainty(REAL_UNCERTAINTY if real else None)
-    nominal = nominal_values(list(entries), scen, controllers, flavour=flavour,
-                             actuator=actuator)
-    dists, skipped = sampling.resolve(entries, nominal)
-    noise = actuator is not None and actuator.sensing == "position"
-    table = sampling.draw(dists, samples, seed, noise_seed=noise)
+    table, dists, skipped = draw_variants(controllers, scen, samples, seed,
+                                          REAL_UNCERTAINTY if real else None,
+                                          flavour=flavour, actuator=actuator)
     study = Study("scorecard", scen, controllers, table,
                   {"seed": seed, "distributions": [d.describe() for d in dists]},
                   stop_time=stop_time, skipped=skipped, flavour=flavour, actuator=actuator)
@@ -193,7 +190,6 @@ def display(rows):
     """The rows in display units, for comparison.markdown(..., spec=COLUMNS)."""
     return [(label, {c: row.get(c, math.nan) * scale for c, _, scale, _ in COLUMNS})
             for label, row in rows]
-
 
 
 HIGHER_IS_BETTER = {"mc_meets_spec"}

@@ -18,10 +18,9 @@ import numpy as np
 import pandas as pd
 
 from ...analysis import metrics as metrics_mod
-from .. import sampling
 from ...errors import UsageError
 from ...setup.scenario import Scenario
-from ..study import Study, execute, nominal_values
+from ..study import Study, execute
 from .engine import Constraint
 
 LOAD_FORCE = 100.0          # N, the load of the steady-error constraint
@@ -35,19 +34,6 @@ CONSTRAINTS = (
     Constraint("steady_error", "steady_error_max", 0.1e-3),    # m, under LOAD_FORCE
     Constraint("bad_runs", "bad_runs", 0.0),   # failed runs and shifts that never settle
 )
-
-
-def draw_variants(controller, scenario, samples, seed, uncertainty=None, system_file=None,
-                  flavour=None, actuator=None):
-    """(table of M plant variants, their distributions, skipped names): the
-    same draws as ``cosim montecarlo --samples M --seed S`` (with position
-    sensing, the same sensor-noise seeds too)."""
-    entries = sampling.load_uncertainty(uncertainty)
-    nominal = nominal_values(list(entries), scenario, [controller], system_file,
-                             flavour=flavour, actuator=actuator)
-    dists, skipped = sampling.resolve(entries, nominal)
-    noise = actuator is not None and actuator.sensing == "position"
-    return sampling.draw(dists, samples, seed, noise_seed=noise), dists, skipped
 
 
 def check_scenario(scenario, stop_time):
