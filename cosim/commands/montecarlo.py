@@ -4,7 +4,7 @@ from ..errors import UsageError
 from ..setup import actuator as actuator_mod, scenario as scenario_mod
 from ..setup.parameters import parse_set
 from ..studies import sampling
-from ..studies.study import Study, nominal_values
+from ..studies.study import Study, draw_variants
 from . import _study
 
 
@@ -32,14 +32,11 @@ def run(args):
     controllers = args.controller or ["ftac"]
     overrides = parse_set(args.set)
     actuator = actuator_mod.from_args(args)
-    entries = sampling.load_uncertainty(args.uncertainty)
-    nominal = nominal_values(list(entries), scen, controllers, args.system, overrides, args.fmus,
-                             actuator)
-    dists, skipped = sampling.resolve(entries, nominal)
+    samples, dists, skipped = draw_variants(controllers, scen, args.samples, args.seed,
+                                            args.uncertainty, args.system, args.fmus, actuator,
+                                            overrides)
     design = {"seed": args.seed, "distributions": [d.describe() for d in dists]}
-    noise = actuator.sensing == "position"
-    samples = sampling.draw(dists, args.samples, args.seed, noise_seed=noise)
-    if noise:
+    if actuator.sensing == "position":
         design["noise_seed"] = f"{sampling.NOISE_SEED} per sample (sampling.noise_seeds)"
     study = Study("montecarlo", scen, controllers, samples,
                   design, stop_time=args.stop_time, step=args.step, algorithm=args.algorithm,

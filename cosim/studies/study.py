@@ -140,12 +140,12 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
 
 
 def draw_variants(controllers, scenario, samples, seed, uncertainty=None, system_file=None,
-                  flavour=flavours.DEFAULT, actuator=None):
+                  flavour=flavours.DEFAULT, actuator=None, overrides=None):
     """(table of ``samples`` plant variants, their distributions, skipped names):
     the same draws as ``cosim montecarlo --samples M --seed S`` of these
     controllers (with position sensing, the same sensor-noise seeds too)."""
     entries = sampling.load_uncertainty(uncertainty)
-    nominal = nominal_values(list(entries), scenario, controllers, system_file,
+    nominal = nominal_values(list(entries), scenario, controllers, system_file, overrides,
                              flavour=flavour, actuator=actuator)
     dists, skipped = sampling.resolve(entries, nominal)
     noise = actuator is not None and actuator.sensing == "position"
