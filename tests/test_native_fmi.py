@@ -413,11 +413,12 @@ def test_serialized_state_layout_is_checked(make):
     assert dut.raw("fmi2GetFMUstate", ctypes.byref(state)) == OK
     data = bytearray(serialize(dut.raw, state))
     magic, version = data[:4], data[4:8]
-    assert bytes(magic) == b"UMFS" and int.from_bytes(version, "little") == 1
+    assert bytes(magic) == b"UMFS" and int.from_bytes(version, "little") == 2
     assert dut.guid.encode() in data                       # the GUID is in the header
     corrupt = {
         "bad magic number": b"XXXX" + data[4:],
-        "another version": data[:4] + (2).to_bytes(4, "little") + data[8:],
+        "another version": data[:4] + (int.from_bytes(version, "little") + 1).to_bytes(4, "little")
+        + data[8:],
         "another build": data.replace(dut.guid.encode(), dut.guid.replace("a", "b").replace(
             "1", "2").encode()),
         "shorter than a state header": data[:20],

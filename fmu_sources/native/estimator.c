@@ -250,6 +250,37 @@ static void write_outputs(const ModelData *m, double *v)
     }
 }
 
+/* The design's sizes (what kalman_update's products loop over), the flags as
+ * model_init sets them from v, the filter states finite once they exist. */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    int kalman = v[VR_method] == 0.0, ny = v[VR_use_current] != 0.0 ? 2 : 1;
+    if (state_int("kalman", m->kalman, kalman, kalman, msg, n) ||
+        state_int("use_current", m->use_current, ny - 1, ny - 1, msg, n) ||
+        state_flag("designed", m->designed, msg, n) ||
+        state_flag("have_z", m->have_z, msg, n) ||
+        state_flag("have_lz", m->have_lz, msg, n) ||
+        state_flag("have_out", m->have_out, msg, n))
+        return 1;
+    if (!kalman)
+        return (m->have_lz && state_finite("lz", m->lz, 3, msg, n)) ||
+               (m->have_out && state_finite("out", m->out, 3, msg, n));
+    if (state_int("ny", m->ny, ny, ny, msg, n) || mx_check_size("A", &m->A, 4, 4, msg, n) ||
+        mx_check_size("B", &m->B, 4, 1, msg, n) || mx_check_size("C", &m->C, ny, 4, msg, n) ||
+        mx_check_size("Qc", &m->Qc, 4, 4, msg, n) || mx_check_size("R", &m->R, ny, ny, msg, n))
+        return 1;
+    if (m->designed && (mx_check_size("Ad", &m->Ad, 4, 4, msg, n) ||
+                        mx_check_size("K", &m->K, 4, ny, msg, n)))
+        return 1;
+    if (m->designed && !(m->design_h > 0.0 && isfinite(m->design_h))) {
+        char r[32];
+        py_repr(m->design_h, r, sizeof r);
+        snprintf(msg, n, "design_h = %s is not a communication step size", r);
+        return 1;
+    }
+    return m->have_z && state_finite("z", m->z, 4, msg, n);
+}
+
 /* StateEstimator.__init__ (the design of method), then outputs() */
 int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 {

@@ -404,6 +404,13 @@ static void parameter_problem(Instance *s, const char *fmt, ...)
         snprintf(s->failure + used, sizeof s->failure - used, "%s%s", used ? "; " : "", s->msg);
 }
 
+/* A parameter value outside its declared range (NaN and infinities included) */
+static int outside_range(unsigned int vr, double x)
+{
+    return !isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
+           (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr]);
+}
+
 /* Range problems of every parameter, then the model's own checks (each
  * logged, as the Python glue does); 0 when all is well. */
 static int check_parameters(Instance *s)
@@ -414,8 +421,7 @@ static int check_parameters(Instance *s)
     for (k = 0; k < NPARAMS; k++) {
         unsigned int vr = PARAM_VRS[k];
         double x = s->g.v[vr];
-        if (!isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
-            (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr])) {
+        if (outside_range(vr, x)) {
             parameter_problem(s, "parameter %s = %s is outside its valid range %s [%s]",
                               VAR_NAME[vr], REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
             problems++;
@@ -523,8 +529,7 @@ static const char *bad_value(Instance *s, fmi2ValueReference vr, double x)
                      "initialization", name);
             return s->msg;
         }
-        if (!isfinite(x) || x < VAR_LO[vr] || x > VAR_HI[vr] ||
-            (VAR_LO_OPEN[vr] && x == VAR_LO[vr]) || (VAR_HI_OPEN[vr] && x == VAR_HI[vr])) {
+        if (outside_range(vr, x)) {
             snprintf(s->msg, sizeof s->msg, "parameter %s = %s is outside its valid range "
                      "%s [%s]", name, REPR(x, buf), VAR_RANGE[vr], VAR_UNIT[vr]);
             return s->msg;
@@ -774,10 +779,16 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind, fmi2S
 
 /* ---- FMU state ----------------------------------------------------------
  * An FMU state is one block: this header, the glue state, the ModelData
- * bytes. Serializing it is a copy; deserializing checks the header. */
+ * bytes. Serializing it is a copy. A state comes back from the host through
+ * fmi2DeSerializeFMUstate and fmi2SetFMUstate, which accept it only whole:
+ * its header names this build, its checksum matches every byte, and every
+ * field the glue and the model read is one that a run can produce (indices,
+ * counts, sizes and flags in range, no NaN where a run never has one), so a
+ * forged or damaged state is refused (fmi2Error, a message naming the field)
+ * instead of reaching the step, and the instance keeps its state. */
 
 #define STATE_MAGIC 0x53464d55u /* "UMFS" little-endian: a swapped byte order fails */
-#define STATE_VERSION 1u
+#define STATE_VERSION 2u        /* 2: the checksum */
 #define TOKEN_SIZE 40
 #define ALIGN16(n) (((n) + 15u) & ~(size_t)15u)
 
@@ -789,12 +800,41 @@ typedef struct {
     uint32_t nvars;
     uint32_t glue_size;   /* sizeof(GlueState) */
     char token[TOKEN_SIZE];
+    uint32_t checksum;    /* CRC-32 (zlib's) of the block with these 4 bytes zero */
 } StateHeader;
 
 #define GLUE_OFFSET ALIGN16(sizeof(StateHeader))
 #define MODEL_OFFSET ALIGN16(GLUE_OFFSET + sizeof(GlueState))
 #define STATE_SIZE (MODEL_OFFSET + MODEL_DATA_SIZE)
+#define CHECKSUM_OFFSET offsetof(StateHeader, checksum)
 #define ST_SAVABLE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED)
+
+/* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib.crc32) of n
+ * bytes continuing crc, a nibble at a time */
+static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n)
+{
+    static const uint32_t nibble[16] = {
+        0x00000000u, 0x1db71064u, 0x3b6e20c8u, 0x26d930acu, 0x76dc4190u, 0x6b6b51f4u,
+        0x4db26158u, 0x5005713cu, 0xedb88320u, 0xf00f9344u, 0xd6d6a3e8u, 0xcb61b38cu,
+        0x9b64c2b0u, 0x86d3d2d4u, 0xa00ae278u, 0xbdbdf21cu};
+    crc = ~crc;
+    while (n--) {
+        crc ^= *p++;
+        crc = (crc >> 4) ^ nibble[crc & 15u];
+        crc = (crc >> 4) ^ nibble[crc & 15u];
+    }
+    return ~crc;
+}
+
+/* The checksum of a block of STATE_SIZE bytes, its checksum field read as 0 */
+static uint32_t state_checksum(const void *block)
+{
+    static const unsigned char zero[4] = {0};
+    const unsigned char *b = (const unsigned char *)block;
+    uint32_t crc = crc32_update(0, b, CHECKSUM_OFFSET);
+    crc = crc32_update(crc, zero, sizeof zero);
+    return crc32_update(crc, b + CHECKSUM_OFFSET + 4, STATE_SIZE - CHECKSUM_OFFSET - 4);
+}
 
 static void state_header(StateHeader *h)
 {
@@ -808,11 +848,11 @@ static void state_header(StateHeader *h)
     strncpy(h->token, INSTANTIATION_TOKEN, TOKEN_SIZE - 1);
 }
 
-/* NULL if the block of `size` bytes is a state of this FMU, else why not. */
-static const char *state_problem(const void *block, size_t size)
+/* NULL if the block of `size` bytes has the header of a state of this FMU,
+ * else why not. */
+static const char *header_problem(const void *block, size_t size)
 {
     StateHeader mine, theirs;
-    GlueState g;
     if (!block)
         return "NULL state";
     if (size < sizeof theirs)
@@ -828,10 +868,105 @@ static const char *state_problem(const void *block, size_t size)
     if (theirs.size != mine.size || theirs.model_size != mine.model_size ||
         theirs.nvars != mine.nvars || theirs.glue_size != mine.glue_size || size < mine.size)
         return "its sizes do not match this FMU";
-    memcpy(&g, (const char *)block + GLUE_OFFSET, sizeof g);
-    if (!(g.state & ST_SAVABLE) || (g.state & (g.state - 1)))
-        return "it holds an invalid instance state";
     return NULL;
+}
+
+/* ---- checks of the fields of a state (model.h: what model_validate uses) -- */
+
+int state_int(const char *name, int value, int lo, int hi, char *msg, size_t n)
+{
+    if (lo <= value && value <= hi)
+        return 0;
+    if (lo == hi)
+        snprintf(msg, n, "%s = %d, where this state needs %d", name, value, lo);
+    else
+        snprintf(msg, n, "%s = %d lies outside [%d, %d]", name, value, lo, hi);
+    return 1;
+}
+
+int state_flag(const char *name, int value, char *msg, size_t n)
+{
+    return state_int(name, value, 0, 1, msg, n);
+}
+
+int state_finite(const char *name, const double *x, int count, char *msg, size_t n)
+{
+    int k;
+    char r[32];
+    for (k = 0; k < count; k++)
+        if (!isfinite(x[k])) {
+            if (count == 1)
+                snprintf(msg, n, "%s = %s is not finite", name, REPR(x[k], r));
+            else
+                snprintf(msg, n, "%s[%d] = %s is not finite", name, k, REPR(x[k], r));
+            return 1;
+        }
+    return 0;
+}
+
+/* 0 if the glue state g is one an instance can be in, else 1 and why. A
+ * parameter was range-checked and an input checked finite when it was set. */
+static int glue_problem(const GlueState *g, char *why, size_t n)
+{
+    char r[32], q[32];
+    int k;
+    if (!(g->state & ST_SAVABLE) || (g->state & (g->state - 1))) {
+        snprintf(why, n, "it holds an invalid instance state (%d)", (int)g->state);
+        return 1;
+    }
+    if (state_flag("stop_defined", g->stop_defined, why, n) ||
+        state_int("dirty", g->dirty, 0, g->state & (ST_STEP_COMPLETE | ST_TERMINATED) ? 0 : 1,
+                  why, n) ||
+        state_int("pad", g->pad, 0, 0, why, n))
+        return 1;
+    if (isnan(g->time) || (g->stop_defined && !isfinite(g->stop_time))) {
+        snprintf(why, n, "its time %s or its stop time %s is not a time", REPR(g->time, r),
+                 REPR(g->stop_time, q));
+        return 1;
+    }
+    for (k = 0; k < NVARS; k++) {
+        double x = g->v[k];
+        if (VAR_CAUSALITY[k] == CAUS_PARAMETER && outside_range((unsigned int)k, x)) {
+            snprintf(why, n, "parameter %s = %s is outside its valid range %s [%s]",
+                     VAR_NAME[k], REPR(x, r), VAR_RANGE[k], VAR_UNIT[k]);
+            return 1;
+        }
+        if (VAR_CAUSALITY[k] == CAUS_INPUT && state_finite(VAR_NAME[k], &g->v[k], 1, why, n))
+            return 1;
+    }
+    return 0;
+}
+
+/* 0 if the whole state of STATE_SIZE bytes at block (aligned for ModelData:
+ * allocated by the glue) is usable, else 1 and why (capacity MSG_SIZE). The
+ * model data counts only where a run has built it: from initialization on,
+ * unless parameters changed since (then fmi2ExitInitializationMode rebuilds it). */
+static int state_problem(const void *block, char *why)
+{
+    const char *header = header_problem(block, STATE_SIZE);
+    StateHeader h;
+    GlueState g;
+    char text[MSG_SIZE - 64];
+    if (header) {
+        snprintf(why, MSG_SIZE, "%s", header);
+        return 1;
+    }
+    memcpy(&h, block, sizeof h);
+    if (h.checksum != state_checksum(block)) {
+        snprintf(why, MSG_SIZE, "its checksum does not match its bytes (damaged or edited)");
+        return 1;
+    }
+    memcpy(&g, (const char *)block + GLUE_OFFSET, sizeof g);
+    if (glue_problem(&g, why, MSG_SIZE))
+        return 1;
+    if ((g.state & ST_INSTANTIATED) || ((g.state & ST_INIT) && g.dirty))
+        return 0;
+    if (model_validate((const ModelData *)((const char *)block + MODEL_OFFSET), g.v, text,
+                       sizeof text)) {
+        snprintf(why, MSG_SIZE, "its model data is inconsistent: %s", text);
+        return 1;
+    }
+    return 0;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
@@ -842,7 +977,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     if (!FMUstate)
         return refuse(s, "fmi2GetFMUstate: NULL FMUstate pointer");
     block = (char *)*FMUstate;
-    if (block && state_problem(block, STATE_SIZE))
+    if (block && header_problem(block, STATE_SIZE))
         return refuse(s, "fmi2GetFMUstate: *FMUstate is not NULL and not a state of this FMU");
     if (!block) {
         block = (char *)alloc_zero(&s->cb, STATE_SIZE);
@@ -853,17 +988,19 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     memcpy(block, &h, sizeof h);
     memcpy(block + GLUE_OFFSET, &s->g, sizeof s->g);
     memcpy(block + MODEL_OFFSET, s->model, MODEL_DATA_SIZE);
+    h.checksum = state_checksum(block);
+    memcpy(block + CHECKSUM_OFFSET, &h.checksum, sizeof h.checksum);
     *FMUstate = block;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    const char *why;
+    char why[MSG_SIZE];
     ENTER("fmi2SetFMUstate", ST_ANY);
-    why = state_problem(FMUstate, STATE_SIZE);
-    if (why)
-        return refuse(s, "fmi2SetFMUstate: the state is not usable: %s", why);
+    if (state_problem(FMUstate, why))
+        return refuse(s, "fmi2SetFMUstate: the state is not usable: %s; the instance keeps "
+                      "its state", why);
     memcpy(&s->g, (const char *)FMUstate + GLUE_OFFSET, sizeof s->g);
     memcpy(s->model, (const char *)FMUstate + MODEL_OFFSET, MODEL_DATA_SIZE);
     s->failure[0] = '\0';
@@ -875,7 +1012,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
     ENTER("fmi2FreeFMUstate", ST_ANY);
     if (!FMUstate || !*FMUstate)
         return fmi2OK;
-    if (state_problem(*FMUstate, STATE_SIZE))
+    if (header_problem(*FMUstate, STATE_SIZE))
         return refuse(s, "fmi2FreeFMUstate: not a state of this FMU");
     release(&s->cb, *FMUstate);
     *FMUstate = NULL;
@@ -888,7 +1025,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     ENTER("fmi2SerializedFMUstateSize", ST_ANY);
     if (!size)
         return refuse(s, "fmi2SerializedFMUstateSize: NULL size");
-    why = state_problem(FMUstate, STATE_SIZE);
+    why = header_problem(FMUstate, STATE_SIZE);
     if (why)
         return refuse(s, "fmi2SerializedFMUstateSize: %s", why);
     *size = STATE_SIZE;
@@ -900,7 +1037,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
 {
     const char *why;
     ENTER("fmi2SerializeFMUstate", ST_ANY);
-    why = state_problem(FMUstate, STATE_SIZE);
+    why = header_problem(FMUstate, STATE_SIZE);
     if (why)
         return refuse(s, "fmi2SerializeFMUstate: %s", why);
     if (!serializedState || size < STATE_SIZE)
@@ -911,23 +1048,35 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
     return fmi2OK;
 }
 
+/* The bytes are checked in a block of the glue's own (the host's buffer need
+ * not be aligned for ModelData); *FMUstate changes only if they are usable. */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                    size_t size, fmi2FMUstate *FMUstate)
 {
-    const char *why;
+    const char *header;
+    char why[MSG_SIZE];
     void *block;
     ENTER("fmi2DeSerializeFMUstate", ST_ANY);
     if (!FMUstate)
         return refuse(s, "fmi2DeSerializeFMUstate: NULL FMUstate pointer");
-    why = state_problem(serializedState, size);
-    if (why)
+    header = header_problem(serializedState, size);
+    if (header)
         return refuse(s, "fmi2DeSerializeFMUstate: the %lu bytes are not usable: %s",
-                      (unsigned long)size, why);
-    block = *FMUstate && !state_problem(*FMUstate, STATE_SIZE)
-                ? *FMUstate : alloc_zero(&s->cb, STATE_SIZE);
+                      (unsigned long)size, header);
+    block = alloc_zero(&s->cb, STATE_SIZE);
     if (!block)
         return refuse(s, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(block, serializedState, STATE_SIZE);
-    *FMUstate = block;
+    if (state_problem(block, why)) {
+        release(&s->cb, block);
+        return refuse(s, "fmi2DeSerializeFMUstate: the %lu bytes are not usable: %s",
+                      (unsigned long)size, why);
+    }
+    if (*FMUstate && !header_problem(*FMUstate, STATE_SIZE)) {
+        memcpy(*FMUstate, block, STATE_SIZE);
+        release(&s->cb, block);
+    } else {
+        *FMUstate = block;
+    }
     return fmi2OK;
 }

@@ -214,6 +214,14 @@ static void law_adapt(ModelData *m, double h)
     }
 }
 
+/* The law's one branch flag; its other fields are doubles that reach nothing
+ * but the outputs, which the glue checks after every step. */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    (void)v;
+    return state_flag("have_grad", m->have_grad, msg, n);
+}
+
 int model_check(const double *v, char *msg, size_t n)
 {
     (void)v;

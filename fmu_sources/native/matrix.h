@@ -30,6 +30,17 @@ static Mat mx_zeros(int r, int c)
     return m;
 }
 
+/* 0 if a is r x c, else 1 and its size (model_validate of a restored state:
+ * the loops run to a->r and a->c, inside MX_MAX only for these sizes) */
+static int mx_check_size(const char *name, const Mat *a, int r, int c, char *msg, size_t n)
+{
+    if (a->r == r && a->c == c)
+        return 0;
+    snprintf(msg, n, "matrix %s is %d x %d, where this state needs %d x %d", name, a->r, a->c,
+             r, c);
+    return 1;
+}
+
 static Mat mx_identity(int n)
 {
     Mat m = mx_zeros(n, n);

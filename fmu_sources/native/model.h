@@ -60,4 +60,19 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n);
  * outputs in v untouched. The glue checks the outputs for finiteness. */
 int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n);
 
+/* Whether m, restored from an FMU state, is a ModelData that model_init and
+ * model_step can have produced from the parameters in v: every index, count,
+ * size and flag in range (what the step uses to index arrays or to pick a
+ * branch), no NaN or infinity where a run never has one. Returns 0, or 1 with
+ * the field that is not (msg). Safe on any bytes: the glue calls it before it
+ * installs a state (fmi2DeSerializeFMUstate, fmi2SetFMUstate) and refuses the
+ * state on 1. */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n);
+
+/* The field checks of model_validate, defined once in the glue: 0 if the field
+ * is right, else 1 with "<name> = <value> ..." in msg. */
+int state_int(const char *name, int value, int lo, int hi, char *msg, size_t n);
+int state_flag(const char *name, int value, char *msg, size_t n);   /* 0 or 1 */
+int state_finite(const char *name, const double *x, int count, char *msg, size_t n);
+
 #endif /* MODEL_H */

@@ -23,6 +23,15 @@ int model_check(const double *v, char *msg, size_t n)
     return 0;
 }
 
+/* The one flag, and the state finite: i is the output u_i, y_prev an input */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    (void)v;
+    return state_flag("have_y_prev", m->have_y_prev, msg, n) ||
+           state_finite("i", &m->i, 1, msg, n) ||
+           (m->have_y_prev && state_finite("y_prev", &m->y_prev, 1, msg, n));
+}
+
 int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 {
     (void)t0;

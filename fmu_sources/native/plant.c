@@ -292,6 +292,12 @@ static void derive_extended(ModelData *m, const double *v)
         m->xweights[k] = 1.0 / EXTENDED_BOUNDS[k];
 }
 
+/* the synchroniser windows fork_force loops over: both gears, or none without F_sync */
+static int sync_windows(const double *v)
+{
+    return v[VR_F_sync] > 0.0 ? 2 : 0;
+}
+
 /* Sensors(params).reset(x_fork, i) */
 static int reset_sensors(ModelData *m, const double *v, char *msg, size_t n)
 {
@@ -340,7 +346,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->win_dir[1] = g2 > neutral ? 1.0 : -1.0;
     m->win_push[0] = m->win_dir[0] * v[VR_F_sync];
     m->win_push[1] = m->win_dir[1] * v[VR_F_sync];
-    m->nwin = v[VR_F_sync] > 0.0 ? 2 : 0;
+    m->nwin = sync_windows(v);
     m->sync_width = m->sync_start - m->sync_end;
     m->si = 1.0 / 1e-9;
     m->sw = 1.0 / 1e-7;
@@ -388,6 +394,39 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     }
     write_outputs(m, v);
     return 0;
+}
+
+/* What model_step indexes with or branches on (the synchroniser windows, the
+ * extended state's size, the loads switched on, the sensors' delay line) as
+ * model_init sets it from v, and the state finite. The rhs kept for the outputs
+ * may be infinite after an initialization with extreme parameters. */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    const int flags[6] = {m->stiction, m->detents, m->blockers, m->screw, m->limit,
+                          m->two_mass};
+    static const char *const names[6] = {"stiction", "detents", "blockers", "screw", "limit",
+                                         "two_mass"};
+    double state[3];
+    int k, windows = sync_windows(v);
+    state[0] = m->i;
+    state[1] = m->w;
+    state[2] = m->x;
+    if (state_int("nwin", m->nwin, windows, windows, msg, n) ||
+        state_flag("extended", m->extended, msg, n) ||
+        state_flag("zero_division", m->zero_division, msg, n) ||
+        state_finite("state (i, omega, x)", state, 3, msg, n))
+        return 1;
+    if (m->extended) {
+        for (k = 0; k < 6; k++)
+            if (state_flag(names[k], flags[k], msg, n))
+                return 1;
+        if (state_int("ns", m->ns, m->two_mass ? 7 : 5, m->two_mass ? 7 : 5, msg, n) ||
+            state_flag("released[0]", m->released[0], msg, n) ||
+            state_flag("released[1]", m->released[1], msg, n) ||
+            state_finite("y", m->y, m->ns, msg, n))
+            return 1;
+    }
+    return sensors_validate(&m->sensors, v[VR_sensor_delay], msg, n);
 }
 
 static int step_budget(double h, char *msg, size_t n)

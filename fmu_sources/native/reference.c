@@ -41,6 +41,20 @@ int model_check(const double *v, char *msg, size_t n)
     return 0;
 }
 
+/* The shape and the force as model_init picks them from v, and a time */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    int ramp = v[VR_shape] == 2.0, force = v[VR_F_step] != 0.0;
+    if (state_int("ramp", m->ramp, ramp, ramp, msg, n) ||
+        state_int("force", m->force, force, force, msg, n))
+        return 1;
+    if (isnan(m->t)) {
+        snprintf(msg, n, "t = nan is not a time");
+        return 1;
+    }
+    return 0;
+}
+
 /* ReferenceSignals.outputs at m->t into v; 1 (v untouched) where Python's
  * math.fmod raises */
 static int write_outputs(const ModelData *m, double *v, char *msg, size_t n)

@@ -111,6 +111,40 @@ static int sensor_sample(Sensors *q, double x, double i, double out[2], char *ms
     return sensor_read(q, 1, i, ni, &out[1], msg, n);
 }
 
+/* The delay line's length - 1 for the parameter sensor_delay (range-checked
+ * by the glue, so the guard only keeps the conversion defined) */
+static int delay_steps(double delay)
+{
+    return delay >= 0.0 && delay <= SENSOR_DELAY_MAX ? (int)delay : 0;
+}
+
+/* no noise, no quantisation, no delay: the readings are the state itself */
+static int sensors_exact(const Sensors *q)
+{
+    return !q->has_rng && q->res[0] == 0.0 && q->res[1] == 0.0 && q->delay == 0;
+}
+
+/* model_validate's part for the sensors: the delay line of sensor_delay
+ * samples, its front inside it, its samples finite (a reading of a finite
+ * state), a generator that is not stuck at zero (xoshiro's one fixed point) */
+static int sensors_validate(const Sensors *q, double delay, char *msg, size_t n)
+{
+    int k, want = delay_steps(delay);
+    if (state_int("sensors.delay", q->delay, want, want, msg, n) ||
+        state_int("sensors.head", q->head, 0, q->delay, msg, n) ||
+        state_flag("sensors.has_rng", q->has_rng, msg, n) ||
+        state_int("sensors.exact", q->exact, sensors_exact(q), sensors_exact(q), msg, n))
+        return 1;
+    for (k = 0; k <= q->delay; k++)
+        if (state_finite("sensors.queue sample", q->queue[k], 2, msg, n))
+            return 1;
+    if (q->has_rng && !(q->rng.s[0] | q->rng.s[1] | q->rng.s[2] | q->rng.s[3])) {
+        snprintf(msg, n, "sensors.rng is all zero (a seeded generator never is)");
+        return 1;
+    }
+    return 0;
+}
+
 /* Sensors.__init__ and reset: the delay line starts full of the first sample */
 static int sensors_reset(Sensors *q, double res_x, double noise_x, double res_i,
                          double noise_i, double delay, double seed, double x, double i,
@@ -122,11 +156,11 @@ static int sensors_reset(Sensors *q, double res_x, double noise_x, double res_i,
     q->res[1] = res_i;
     q->noise[0] = noise_x;
     q->noise[1] = noise_i;
-    q->delay = delay >= 0.0 && delay <= SENSOR_DELAY_MAX ? (int)delay : 0;
+    q->delay = delay_steps(delay);
     q->has_rng = noise_x > 0.0 || noise_i > 0.0;
     if (q->has_rng)
         xoshiro_seed(&q->rng, seed >= 0.0 && seed <= 9007199254740992.0 ? (uint64_t)seed : 0);
-    q->exact = !q->has_rng && res_x == 0.0 && res_i == 0.0 && q->delay == 0;
+    q->exact = sensors_exact(q);
     q->head = 0;
     if (sensor_sample(q, x, i, first, msg, n))
         return 1;
