@@ -809,31 +809,27 @@ typedef struct {
 #define CHECKSUM_OFFSET offsetof(StateHeader, checksum)
 #define ST_SAVABLE (ST_INSTANTIATED | ST_INIT | ST_STEP_COMPLETE | ST_TERMINATED)
 
-/* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib.crc32) of n
- * bytes continuing crc, a nibble at a time */
-static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n)
-{
-    static const uint32_t nibble[16] = {
-        0x00000000u, 0x1db71064u, 0x3b6e20c8u, 0x26d930acu, 0x76dc4190u, 0x6b6b51f4u,
-        0x4db26158u, 0x5005713cu, 0xedb88320u, 0xf00f9344u, 0xd6d6a3e8u, 0xcb61b38cu,
-        0x9b64c2b0u, 0x86d3d2d4u, 0xa00ae278u, 0xbdbdf21cu};
-    crc = ~crc;
-    while (n--) {
-        crc ^= *p++;
-        crc = (crc >> 4) ^ nibble[crc & 15u];
-        crc = (crc >> 4) ^ nibble[crc & 15u];
-    }
-    return ~crc;
-}
-
-/* The checksum of a block of STATE_SIZE bytes, its checksum field read as 0 */
+/* The checksum of a block of STATE_SIZE bytes: CRC-32 (IEEE 802.3, reflected
+ * polynomial 0xEDB88320, as zlib.crc32) with the checksum field read as 0, a
+ * byte at a time through a table built on the stack (no table in the binary,
+ * no global) */
 static uint32_t state_checksum(const void *block)
 {
-    static const unsigned char zero[4] = {0};
     const unsigned char *b = (const unsigned char *)block;
-    uint32_t crc = crc32_update(0, b, CHECKSUM_OFFSET);
-    crc = crc32_update(crc, zero, sizeof zero);
-    return crc32_update(crc, b + CHECKSUM_OFFSET + 4, STATE_SIZE - CHECKSUM_OFFSET - 4);
+    uint32_t table[256], crc = 0xffffffffu;
+    size_t k;
+    unsigned int bit;
+    for (k = 0; k < 256; k++) {
+        uint32_t c = (uint32_t)k;
+        for (bit = 0; bit < 8; bit++)
+            c = c & 1u ? (c >> 1) ^ 0xedb88320u : c >> 1;
+        table[k] = c;
+    }
+    for (k = 0; k < STATE_SIZE; k++) {
+        unsigned char byte = k - CHECKSUM_OFFSET < 4 ? 0 : b[k];
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xffu];
+    }
+    return ~crc;
 }
 
 static void state_header(StateHeader *h)
@@ -931,8 +927,10 @@ static int glue_problem(const GlueState *g, char *why, size_t n)
                      VAR_NAME[k], REPR(x, r), VAR_RANGE[k], VAR_UNIT[k]);
             return 1;
         }
-        if (VAR_CAUSALITY[k] == CAUS_INPUT && state_finite(VAR_NAME[k], &g->v[k], 1, why, n))
+        if (VAR_CAUSALITY[k] == CAUS_INPUT && !isfinite(x)) {
+            snprintf(why, n, "input %s = %s is not finite", VAR_NAME[k], REPR(x, r));
             return 1;
+        }
     }
     return 0;
 }

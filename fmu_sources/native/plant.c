@@ -398,8 +398,8 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 
 /* What model_step indexes with or branches on (the synchroniser windows, the
  * extended state's size, the loads switched on, the sensors' delay line) as
- * model_init sets it from v, and the state finite. The rhs kept for the outputs
- * may be infinite after an initialization with extreme parameters. */
+ * model_init sets it from v, and the outputs' state finite. The rhs kept for
+ * the outputs may be infinite after an initialization with extreme parameters. */
 int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
 {
     const int flags[6] = {m->stiction, m->detents, m->blockers, m->screw, m->limit,
@@ -408,7 +408,7 @@ int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
                                          "two_mass"};
     double state[3];
     int k, windows = sync_windows(v);
-    state[0] = m->i;
+    state[0] = m->i;   /* the state the outputs are made of (so finite after a step) */
     state[1] = m->w;
     state[2] = m->x;
     if (state_int("nwin", m->nwin, windows, windows, msg, n) ||
@@ -423,7 +423,8 @@ int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
         if (state_int("ns", m->ns, m->two_mass ? 7 : 5, m->two_mass ? 7 : 5, msg, n) ||
             state_flag("released[0]", m->released[0], msg, n) ||
             state_flag("released[1]", m->released[1], msg, n) ||
-            state_finite("y", m->y, m->ns, msg, n))
+            state_finite("y", m->y, 3, msg, n) ||
+            (m->two_mass && state_finite("y[5] (x_fork)", &m->y[5], 1, msg, n)))
             return 1;
     }
     return sensors_validate(&m->sensors, v[VR_sensor_delay], msg, n);

@@ -125,19 +125,17 @@ static int sensors_exact(const Sensors *q)
 }
 
 /* model_validate's part for the sensors: the delay line of sensor_delay
- * samples, its front inside it, its samples finite (a reading of a finite
- * state), a generator that is not stuck at zero (xoshiro's one fixed point) */
+ * samples, its front inside it and finite (it is x_meas and i_meas), a
+ * generator that is not stuck at zero (xoshiro's one fixed point) */
 static int sensors_validate(const Sensors *q, double delay, char *msg, size_t n)
 {
-    int k, want = delay_steps(delay);
+    int want = delay_steps(delay);
     if (state_int("sensors.delay", q->delay, want, want, msg, n) ||
         state_int("sensors.head", q->head, 0, q->delay, msg, n) ||
         state_flag("sensors.has_rng", q->has_rng, msg, n) ||
-        state_int("sensors.exact", q->exact, sensors_exact(q), sensors_exact(q), msg, n))
+        state_int("sensors.exact", q->exact, sensors_exact(q), sensors_exact(q), msg, n) ||
+        (!q->exact && state_finite("sensors.queue front", q->queue[q->head], 2, msg, n)))
         return 1;
-    for (k = 0; k <= q->delay; k++)
-        if (state_finite("sensors.queue sample", q->queue[k], 2, msg, n))
-            return 1;
     if (q->has_rng && !(q->rng.s[0] | q->rng.s[1] | q->rng.s[2] | q->rng.s[3])) {
         snprintf(msg, n, "sensors.rng is all zero (a seeded generator never is)");
         return 1;
