@@ -8,6 +8,7 @@
 #include "model.h"   /* first: no fused multiply-add in what follows */
 #include "matrix.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
 

@@ -28,6 +28,7 @@
 #include "model.h"
 #include "model_vars.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define MSG_SIZE 1024
 #define TIME_TOL 1e-9 /* relative tolerance of communication points (as the Python glue) */
@@ -865,39 +866,6 @@ static const char *header_problem(const void *block, size_t size)
         theirs.nvars != mine.nvars || theirs.glue_size != mine.glue_size || size < mine.size)
         return "its sizes do not match this FMU";
     return NULL;
-}
-
-/* ---- checks of the fields of a state (model.h: what model_validate uses) -- */
-
-int state_int(const char *name, int value, int lo, int hi, char *msg, size_t n)
-{
-    if (lo <= value && value <= hi)
-        return 0;
-    if (lo == hi)
-        snprintf(msg, n, "%s = %d, where this state needs %d", name, value, lo);
-    else
-        snprintf(msg, n, "%s = %d lies outside [%d, %d]", name, value, lo, hi);
-    return 1;
-}
-
-int state_flag(const char *name, int value, char *msg, size_t n)
-{
-    return state_int(name, value, 0, 1, msg, n);
-}
-
-int state_finite(const char *name, const double *x, int count, char *msg, size_t n)
-{
-    int k;
-    char r[32];
-    for (k = 0; k < count; k++)
-        if (!isfinite(x[k])) {
-            if (count == 1)
-                snprintf(msg, n, "%s = %s is not finite", name, REPR(x[k], r));
-            else
-                snprintf(msg, n, "%s[%d] = %s is not finite", name, k, REPR(x[k], r));
-            return 1;
-        }
-    return 0;
 }
 
 /* 0 if the glue state g is one an instance can be in, else 1 and why. A

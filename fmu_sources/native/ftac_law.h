@@ -13,6 +13,7 @@
 
 #include "model.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define FTAC_TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
 

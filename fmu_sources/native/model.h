@@ -66,13 +66,7 @@ int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
  * branch), no NaN or infinity where a run never has one. Returns 0, or 1 with
  * the field that is not (msg). Safe on any bytes: the glue calls it before it
  * installs a state (fmi2DeSerializeFMUstate, fmi2SetFMUstate) and refuses the
- * state on 1. */
+ * state on 1. The field checks are state_checks.h's. */
 int model_validate(const ModelData *m, const double *v, char *msg, size_t n);
-
-/* The field checks of model_validate, defined once in the glue: 0 if the field
- * is right, else 1 with "<name> = <value> ..." in msg. */
-int state_int(const char *name, int value, int lo, int hi, char *msg, size_t n);
-int state_flag(const char *name, int value, char *msg, size_t n);   /* 0 or 1 */
-int state_finite(const char *name, const double *x, int count, char *msg, size_t n);
 
 #endif /* MODEL_H */

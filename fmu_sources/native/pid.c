@@ -5,6 +5,7 @@
 
 #include "model.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 struct ModelData {
     double Kp, Ti, Td, N, u_max;

@@ -9,6 +9,7 @@
 #include "loads.h"
 #include "pyfloat.h"
 #include "sensors.h"
+#include "state_checks.h"
 
 #define TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
 #define SYNC_TOLERANCE 1e-9

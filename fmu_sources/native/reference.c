@@ -6,6 +6,7 @@
 
 #include "model.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define EDGE_TOL 1e-9
 

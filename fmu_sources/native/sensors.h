@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
+#include "state_checks.h"
 
 #define SENSOR_DELAY_MAX 1000    /* the hi of sensor_delay in the Interface */
 #define SENSORS_TWO_PI (2.0 * 3.141592653589793)
