@@ -196,7 +196,8 @@ def main(unzipdir, identifier, state_file, progress_file):
     trials = list(plan(base))
     for off, patch, label in trials[::-(-len(trials) // MAX_TRIALS)]:
         os.pwrite(progress, f"offset {off}, {label}".ljust(64).encode(), 0)
-        outcome, reason, violation = worker.trial(sealed(base[:off] + patch + base[off + len(patch):]))
+        forged = sealed(base[:off] + patch + base[off + len(patch):])
+        outcome, reason, violation = worker.trial(forged)
         outcomes[outcome] += 1
         if reason:
             reasons[reason] += 1

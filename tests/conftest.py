@@ -1,5 +1,7 @@
 """Shared fixtures: FMUs built once per session (the builder skips up-to-date ones)."""
 
+import zipfile
+
 import pytest
 
 from cosim.setup import fmus
@@ -8,6 +10,24 @@ from cosim.setup import fmus
 @pytest.fixture(scope="session")
 def fmu_paths():
     return fmus.ensure(fmus.available())
+
+
+@pytest.fixture(scope="session")
+def native_paths():
+    """{name: .fmu} of the native FMUs."""
+    from cosim.setup import native_fmus
+    return native_fmus.ensure()
+
+
+@pytest.fixture(scope="session")
+def native_unzipped(native_paths, tmp_path_factory):
+    """{name: folder} of the native FMUs unzipped, for fmpy's FMU2Slave."""
+    out = {}
+    for name, path in native_paths.items():
+        out[name] = tmp_path_factory.mktemp(f"native_{name}")
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(out[name])
+    return out
 
 
 @pytest.fixture

@@ -29,18 +29,13 @@ DO_STEP_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 2, 3  # fmi2StatusKind
 
 
 @pytest.fixture(scope="module")
-def paths():
-    return native_fmus.ensure()
+def paths(native_paths):
+    return native_paths
 
 
 @pytest.fixture(scope="module")
-def unzipped(paths, tmp_path_factory):
-    out = {}
-    for name, path in paths.items():
-        out[name] = tmp_path_factory.mktemp(f"native_{name}")
-        with zipfile.ZipFile(path) as zf:
-            zf.extractall(out[name])
-    return out
+def unzipped(native_unzipped):
+    return native_unzipped
 
 
 class Callbacks:

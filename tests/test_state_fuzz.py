@@ -15,7 +15,6 @@ import os
 import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -99,11 +98,6 @@ def reference_state(path):
     return data
 
 
-@pytest.fixture(scope="module")
-def paths():
-    return native_fmus.ensure()
-
-
 def capture_states(paths):
     """{label: serialized state} of every case."""
     runs, out = {}, {}
@@ -118,18 +112,8 @@ def capture_states(paths):
 
 
 @pytest.fixture(scope="module")
-def states(paths):
-    return capture_states(paths)
-
-
-@pytest.fixture(scope="module")
-def unzipped(paths, tmp_path_factory):
-    out = {}
-    for name, path in paths.items():
-        out[name] = tmp_path_factory.mktemp(f"fuzz_{name}")
-        with zipfile.ZipFile(path) as zf:
-            zf.extractall(out[name])
-    return out
+def states(native_paths):
+    return capture_states(native_paths)
 
 
 def sanitizer_runtime():
@@ -145,7 +129,7 @@ def sanitizer_runtime():
 
 
 @pytest.fixture(scope="module")
-def sanitized(unzipped, tmp_path_factory):
+def sanitized(native_unzipped, tmp_path_factory):
     """{FMU: unzipped FMU with its linux64 binary built with ASan + UBSan}, and
     the runtime to preload into the worker."""
     runtime, why = sanitizer_runtime()
@@ -153,7 +137,7 @@ def sanitized(unzipped, tmp_path_factory):
         pytest.skip(why)
     cc, lib = runtime
     out = {}
-    for name, folder in unzipped.items():
+    for name, folder in native_unzipped.items():
         files, cfiles, _, _ = native_fmus.source_files(name)
         src = tmp_path_factory.mktemp(f"asan_src_{name}")
         for fname, data in files.items():
@@ -191,9 +175,9 @@ def assert_guarantees(label, summary):
 
 
 @pytest.mark.parametrize("label", [c[0] for c in CASES])
-def test_forged_states_are_refused_or_step_cleanly(states, unzipped, tmp_path, label):
+def test_forged_states_are_refused_or_step_cleanly(states, native_unzipped, tmp_path, label):
     name = dict((c[0], c[1]) for c in CASES)[label]
-    assert_guarantees(label, fuzz(unzipped[name], name, states[label], tmp_path))
+    assert_guarantees(label, fuzz(native_unzipped[name], name, states[label], tmp_path))
 
 
 @pytest.mark.parametrize("label", [c[0] for c in CASES])
@@ -206,14 +190,14 @@ def test_forged_states_under_address_and_undefined_behaviour_sanitizers(states, 
     assert_guarantees(label, fuzz(folders[name], name, states[label], tmp_path, env))
 
 
-def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, paths):
+def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, native_paths):
     """Every byte changed (without sealing the checksum again) is refused by the
     checksum, in a state of every FMU; the checksum is zlib.crc32 of the state
     with its own 4 bytes zero."""
     for label, name, _, _ in CASES:
         data = states[label]
         assert int.from_bytes(data[CHECKSUM_OFFSET:CHECKSUM_OFFSET + 4], "little") == checksum(data)
-        fi = FmuInstance("dut", paths[name])
+        fi = FmuInstance("dut", native_paths[name])
         try:
             fi.initialize(0.0, None, {})
             raw = getattr(fi.fmu.dll, "fmi2DeSerializeFMUstate")
@@ -224,8 +208,8 @@ def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, path
                 forged = bytearray(data)
                 forged[off] ^= 0x01 << (off % 8)
                 state = ctypes.c_void_p()
-                status = raw(fi.fmu.component, ctypes.create_string_buffer(bytes(forged), len(data)),
-                             len(data), ctypes.byref(state))
+                buf = ctypes.create_string_buffer(bytes(forged), len(data))
+                status = raw(fi.fmu.component, buf, len(data), ctypes.byref(state))
                 assert status == ERROR and not state.value, (label, off)
                 text = fi.messages[-1][1]
                 assert "checksum" in text or off < CHECKSUM_OFFSET, (label, off, text)
@@ -234,13 +218,13 @@ def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, path
 
 
 @pytest.mark.parametrize("name", native_fmus.available())
-def test_a_state_saved_in_every_instance_state_is_accepted(paths, name):
+def test_a_state_saved_in_every_instance_state_is_accepted(native_paths, name):
     """No false alarm: a state saved before the model is built, in initialization
     mode before and after the outputs were read (which builds it), after steps
     and after fmi2Terminate restores into a fresh instance (fmpy raises on
     fmi2Error)."""
-    fi = FmuInstance("dut", paths[name])
-    other = FmuInstance("other", paths[name])
+    fi = FmuInstance("dut", native_paths[name])
+    other = FmuInstance("other", native_paths[name])
     try:
         fmu = fi.fmu
         fmu.instantiate(callbacks=fi._callbacks, loggingOn=True)
