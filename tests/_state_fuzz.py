@@ -39,7 +39,7 @@ CHECKSUM_OFFSET = 72                    # StateHeader.checksum in fmu_sources/na
 SPARSE_STRIDE = 64                      # bytes between the words fuzzed in runs of zeros
 H = 1e-3
 STEPS = 2
-MAX_TRIALS = 2000                       # beyond: every k-th forgery (a few seconds per FMU)
+MAX_TRIALS = 2000                       # beyond: a sample (a few seconds per FMU), see chosen
 WORDS = (0x00000000, 0xFFFFFFFF, 0x7FFFFFFF, 0x80000000, 0x00010000)  # and the word +- 1
 DOUBLES = (math.nan, math.inf)
 
@@ -57,10 +57,11 @@ def sealed(data):
 
 
 def plan(base):
-    """(offset, bytes, label) of every forgery of the state ``base``: every word
-    that is not 0 or lies within 8 bytes of one that is not (every field of the
-    state and the flags among them), and one word in 16 of the runs of zeros
-    (a delay line's or a matrix's unused tail)."""
+    """(offset, bytes, label, int_like) of every forgery of the state ``base``:
+    every word that is not 0 or lies within 8 bytes of one that is not (every
+    field of the state and the flags among them), and one word in 16 of the
+    runs of zeros (a delay line's or a matrix's unused tail). int_like: the
+    word was below 65536, as every index, count, size and flag is."""
     nonzero = [any(base[max(0, o - 8):o + 12]) for o in range(0, len(base) - 3, 4)]
     offsets = [4 * k for k, near in enumerate(nonzero) if near or (4 * k) % SPARSE_STRIDE == 0]
     for off in offsets:
@@ -69,10 +70,19 @@ def plan(base):
         orig = int.from_bytes(base[off:off + 4], "little")
         for word in WORDS + ((orig + 1) & 0xFFFFFFFF, (orig - 1) & 0xFFFFFFFF):
             if word != orig:
-                yield off, word.to_bytes(4, "little"), f"word {word:#010x}"
+                yield off, word.to_bytes(4, "little"), f"word {word:#010x}", orig < 0x10000
         if off % 8 == 0 and off + 8 <= len(base):
             for x in DOUBLES:
-                yield off, struct.pack("<d", x), f"double {x!r}"
+                yield off, struct.pack("<d", x), f"double {x!r}", False
+
+
+def chosen(trials):
+    """Every int-like forgery, and of the others every k-th: MAX_TRIALS in all
+    where the int-like ones leave room, else MAX_TRIALS / 2 of the others."""
+    ints = [t for t in trials if t[3]]
+    rest = [t for t in trials if not t[3]]
+    room = max(MAX_TRIALS - len(ints), MAX_TRIALS // 2)
+    return sorted(ints + rest[::-(-len(rest) // room)])
 
 
 def field(message):
@@ -193,8 +203,7 @@ def main(unzipdir, identifier, state_file, progress_file):
     worker = Worker(unzipdir, identifier, base)
     outcomes, reasons, violations = Counter(), Counter(), []
     progress = os.open(progress_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    trials = list(plan(base))
-    for off, patch, label in trials[::-(-len(trials) // MAX_TRIALS)]:
+    for off, patch, label, _ in chosen(list(plan(base))):
         os.pwrite(progress, f"offset {off}, {label}".ljust(64).encode(), 0)
         forged = sealed(base[:off] + patch + base[off + len(patch):])
         outcome, reason, violation = worker.trial(forged)
