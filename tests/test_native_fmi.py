@@ -29,18 +29,13 @@ DO_STEP_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 2, 3  # fmi2StatusKind
 
 
 @pytest.fixture(scope="module")
-def paths():
-    return native_fmus.ensure()
+def paths(native_paths):
+    return native_paths
 
 
 @pytest.fixture(scope="module")
-def unzipped(paths, tmp_path_factory):
-    out = {}
-    for name, path in paths.items():
-        out[name] = tmp_path_factory.mktemp(f"native_{name}")
-        with zipfile.ZipFile(path) as zf:
-            zf.extractall(out[name])
-    return out
+def unzipped(native_unzipped):
+    return native_unzipped
 
 
 class Callbacks:
@@ -413,11 +408,12 @@ def test_serialized_state_layout_is_checked(make):
     assert dut.raw("fmi2GetFMUstate", ctypes.byref(state)) == OK
     data = bytearray(serialize(dut.raw, state))
     magic, version = data[:4], data[4:8]
-    assert bytes(magic) == b"UMFS" and int.from_bytes(version, "little") == 1
+    assert bytes(magic) == b"UMFS" and int.from_bytes(version, "little") == 2
     assert dut.guid.encode() in data                       # the GUID is in the header
     corrupt = {
         "bad magic number": b"XXXX" + data[4:],
-        "another version": data[:4] + (2).to_bytes(4, "little") + data[8:],
+        "another version": data[:4] + (int.from_bytes(version, "little") + 1).to_bytes(4, "little")
+        + data[8:],
         "another build": data.replace(dut.guid.encode(), dut.guid.replace("a", "b").replace(
             "1", "2").encode()),
         "shorter than a state header": data[:20],

@@ -13,6 +13,7 @@
 
 #include "model.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define FTAC_TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
 
@@ -212,6 +213,14 @@ static void law_adapt(ModelData *m, double h)
         x = x < m->hi[j] ? x : m->hi[j];
         m->theta[j] = x > m->lo[j] ? x : m->lo[j];
     }
+}
+
+/* The law's one branch flag; its other fields are doubles that reach nothing
+ * but the outputs, which the glue checks after every step. */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    (void)v;
+    return state_flag("have_grad", m->have_grad, msg, n);
 }
 
 int model_check(const double *v, char *msg, size_t n)

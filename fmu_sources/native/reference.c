@@ -6,6 +6,7 @@
 
 #include "model.h"
 #include "pyfloat.h"
+#include "state_checks.h"
 
 #define EDGE_TOL 1e-9
 
@@ -36,6 +37,20 @@ int model_check(const double *v, char *msg, size_t n)
         py_repr(v[VR_t_end], a, sizeof a);
         py_repr(v[VR_t_start], b, sizeof b);
         snprintf(msg, n, "parameter t_end = %s must be greater than t_start = %s", a, b);
+        return 1;
+    }
+    return 0;
+}
+
+/* The shape and the force as model_init picks them from v, and a time */
+int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
+{
+    int ramp = v[VR_shape] == 2.0, force = v[VR_F_step] != 0.0;
+    if (state_int("ramp", m->ramp, ramp, ramp, msg, n) ||
+        state_int("force", m->force, force, force, msg, n))
+        return 1;
+    if (isnan(m->t)) {
+        snprintf(msg, n, "t = nan is not a time");
         return 1;
     }
     return 0;
