@@ -117,3 +117,14 @@ def test_without_ziglang_the_system_cc_builds_linux64_with_a_notice(tmp_path, mo
     with zipfile.ZipFile(path) as zf:
         assert [n for n in zf.namelist() if n.startswith("binaries/")] == \
             ["binaries/linux64/PIDController.so"]
+
+
+def test_two_builds_in_different_folders_give_the_same_bytes(paths, tmp_path):
+    """Reproducible: no build folder, time or file mode enters an FMU, so anyone
+    can rebuild a released FMU from its sources and compare its SHA-256."""
+    name = "ReferenceSource"   # the smallest: one more build of every platform
+    again, rebuilt = native_fmus.build(name, base=tmp_path / "elsewhere" / "deeper", quiet=True)
+    assert rebuilt and again != paths[name]
+    assert again.read_bytes() == paths[name].read_bytes()
+    with zipfile.ZipFile(again) as zf:
+        assert {i.date_time for i in zf.infolist()} == {native_fmus.ZIP_EPOCH}

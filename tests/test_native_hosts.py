@@ -259,6 +259,33 @@ def test_windows_dll_needs_no_compiler_runtime(unzipped, name):
 
 MACHO_64 = 0xFEEDFACF
 CPU = {0x01000007: "x86_64", 0x0100000C: "arm64"}
+LC_ID_DYLIB, LC_VERSION_MIN_MACOSX, LC_BUILD_VERSION = 0x0D, 0x24, 0x32
+# the oldest macOS each slice must load on (docs/hosts.md)
+MIN_MACOS = {"x86_64": (10, 13), "arm64": (11, 0)}
+
+
+def _load_commands(body):
+    """(cmd, bytes) of each load command of a thin 64-bit Mach-O."""
+    ncmds = struct.unpack("<I", body[16:20])[0]
+    at, out = 32, []
+    for _ in range(ncmds):
+        cmd, size = struct.unpack("<2I", body[at:at + 8])
+        out.append((cmd, body[at:at + size]))
+        at += size
+    return out
+
+
+def _macho_facts(body):
+    """(install name, minimum macOS as (major, minor)) from the load commands."""
+    name = minos = None
+    for cmd, data in _load_commands(body):
+        if cmd == LC_ID_DYLIB:
+            offset = struct.unpack("<I", data[8:12])[0]
+            name = data[offset:].split(b"\0", 1)[0].decode()
+        elif cmd in (LC_VERSION_MIN_MACOSX, LC_BUILD_VERSION):
+            v = struct.unpack("<I", data[8:12] if cmd == LC_VERSION_MIN_MACOSX else data[12:16])[0]
+            minos = (v >> 16, (v >> 8) & 0xFF)
+    return name, minos
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -277,3 +304,5 @@ def test_darwin_binary_is_a_macho_dylib_for_x86_64_and_arm64_when_lipo_exists(un
         assert magic == MACHO_64 and CPU[cpu] == arch and filetype == 6   # MH_DYLIB
         for fn in ("_fmi2Instantiate", "_fmi2DoStep", "_fmi2SerializeFMUstate"):
             assert fn.encode() in body
+        # loads on old macOS, and no path of the build machine is in the binary
+        assert _macho_facts(body) == (f"@rpath/{name}.dylib", MIN_MACOS[arch])

@@ -23,8 +23,9 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 from xml.etree.ElementTree import ElementTree, indent
 
@@ -40,7 +41,8 @@ CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden", "-s", "
 PLATFORMS = {
     "linux64": (["x86_64-linux-gnu.2.17"], ".so", ["-lm"]),
     "win64": (["x86_64-windows-gnu"], ".dll", []),
-    "darwin64": (["x86_64-macos", "aarch64-macos"], ".dylib", []),
+    # the oldest macOS each slice supports: 10.13 for Intel, 11.0 (the first) for Apple silicon
+    "darwin64": (["x86_64-macos.10.13", "aarch64-macos.11.0"], ".dylib", []),
 }
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
@@ -80,7 +82,8 @@ class Toolchain:
             self.platforms = dict(PLATFORMS)
             self.lipo = lipo()
             if self.lipo is None:  # x86_64 only
-                self.platforms["darwin64"] = (["x86_64-macos"],) + PLATFORMS["darwin64"][1:]
+                self.platforms["darwin64"] = (PLATFORMS["darwin64"][0][:1],) \
+                    + PLATFORMS["darwin64"][1:]
             self.notice = None
         else:
             cc = shutil.which("cc") or shutil.which("gcc")
@@ -93,12 +96,33 @@ class Toolchain:
             self.notice = ("ziglang is not installed: native FMUs get a linux64 binary from "
                            f"{cc} only (pip install ziglang for win64 and darwin64)")
         self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo)))
+        self._cold_told = False
+
+    def cold_cache_notice(self):
+        """Once per toolchain: a warning when zig's global cache is empty, since zig
+        then builds the C runtime of every target first (minutes, not seconds)."""
+        if not self.zig or self._cold_told:
+            return None
+        self._cold_told = True
+        cache = os.environ.get("ZIG_GLOBAL_CACHE_DIR") or os.path.join(
+            os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "zig")
+        if os.path.isdir(os.path.join(cache, "o")) and os.listdir(os.path.join(cache, "o")):
+            return None
+        return (f"zig's cache ({cache}) is empty: the first cross-compilation for "
+                f"{', '.join(self.platforms)} takes several minutes; later builds take seconds")
 
     def compile(self, target, sources, include, out, link):
+        """Compile ``sources`` (in the folder ``include``) into ``out``.
+
+        The compiler runs in ``include`` on relative names and a dylib is
+        named ``@rpath/<file>``, so no path of this build enters the binary:
+        two builds in different folders give the same bytes."""
         cmd = list(self.cc) + (["-target", target] if self.zig else ["-fPIC"])
-        cmd += CFLAGS + ["-shared", "-I", str(include), "-o", str(out)]
-        cmd += [str(s) for s in sources] + link
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out.parent)
+        cmd += CFLAGS + ["-shared", "-I", ".", "-o", str(out)]
+        if out.suffix == ".dylib":
+            cmd.append(f"-Wl,-install_name,@rpath/{out.name}")
+        cmd += [os.path.relpath(s, include) for s in sources] + link
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=include)
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"compiling {out.name} for {target} failed:\n{proc.stderr.strip()}")
         if proc.stderr.strip():  # warnings
@@ -121,6 +145,22 @@ class Toolchain:
         if proc.returncode != 0:
             raise BuildError(f"{self.lipo} failed for {name}: {proc.stderr.strip()}")
         return fat
+
+
+# One fixed timestamp for every entry: a zip records each entry's time, and a
+# build's time must not make two builds of the same sources differ.
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+
+
+def write_zip(path, entries):
+    """Write ``entries`` ({name: bytes}, in their order) as a deflated zip whose
+    bytes depend on the names and contents alone (no time, no file mode)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in entries.items():
+            info = zipfile.ZipInfo(name, ZIP_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
 
 
 def _local_includes(text, known):
@@ -160,7 +200,8 @@ def hosts_section(platforms):
         "linux64": "<code>binaries/linux64</code>: x86_64, needs only libc and libm of glibc "
                    "2.17 or newer (every Linux distribution still in service)",
         "win64": "<code>binaries/win64</code>: x86_64 Windows, needs only KERNEL32 and the "
-                 "Universal CRT (part of Windows 10 and later; no MSVC or MinGW runtime)",
+                 "Universal CRT (part of Windows 10 and later; Windows 7 and 8.1 need the "
+                 "Universal C Runtime update; no MSVC or MinGW runtime)",
         "darwin64": "<code>binaries/darwin64</code>: macOS " + e(platforms.get("darwin64", "")),
     }
     listed = "".join(f"<li>{items[p]}</li>" for p in platforms)
@@ -195,7 +236,8 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
     tc = toolchain or Toolchain()
     files, cfiles, guid, itf = source_files(name)
     xml = _describe(name, itf, guid, cfiles)
-    darwin = "x86_64 and arm64 (universal)" if tc.lipo else "x86_64 only"
+    darwin = ("x86_64 (macOS 10.13 or newer) and arm64 (macOS 11 or newer) in one universal "
+              "file" if tc.lipo else "x86_64 only (macOS 10.13 or newer)")
     labels = {p: darwin if p == "darwin64" else "" for p in tc.platforms}
     docs = fmu_docs.render(name, hosts_section(labels)).encode()
     digest = hashlib.sha256(tc.identity.encode())
@@ -207,10 +249,11 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
     if damage is None:
         return target, False
     make_dir(target.parent)
-    if not quiet:
-        print(f"building native/{target.name}{why(damage)} ...", file=sys.stderr, flush=True)
-        if tc.notice:
-            print(f"notice: {tc.notice}", file=sys.stderr)
+    say = (lambda text: None) if quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    say(f"building native/{target.name}{why(damage)} ...")
+    for notice in filter(None, (tc.notice, tc.cold_cache_notice())):
+        say(f"notice: {notice}")
+    started = time.monotonic()
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         src = Path(tmp) / "sources"
         src.mkdir()
@@ -219,17 +262,20 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
         sources = [src / f for f in cfiles]
         with ThreadPoolExecutor(max_workers=max(1, min(len(tc.platforms), os.cpu_count() or 1))) \
                 as pool:
-            jobs = {p: pool.submit(tc.binary, p, name, sources, src, Path(tmp) / p)
+            jobs = {pool.submit(tc.binary, p, name, sources, src, Path(tmp) / p): p
                     for p in tc.platforms}
-            binaries = {p: job.result() for p, job in jobs.items()}
+            binaries = {}
+            for job in as_completed(jobs):
+                binaries[jobs[job]] = job.result()
+                say(f"  {target.name} {jobs[job]}: {time.monotonic() - started:.1f} s")
+        binaries = {p: binaries[p] for p in tc.platforms}   # the zip's order: the platforms
+        entries = {"modelDescription.xml": xml}
+        entries.update((f"binaries/{p}/{name}{PLATFORMS[p][1]}", path.read_bytes())
+                       for p, path in binaries.items())
+        entries.update((f"sources/{f}", files[f]) for f in sorted(files))
+        entries["documentation/index.html"] = docs
         built = Path(tmp) / target.name
-        with zipfile.ZipFile(built, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            for platform, path in binaries.items():
-                zf.write(path, f"binaries/{platform}/{name}{PLATFORMS[platform][1]}")
-            for fname in sorted(files):
-                zf.writestr(f"sources/{fname}", files[fname])
-            zf.writestr("documentation/index.html", docs)
+        write_zip(built, entries)
         os.replace(built, target)
     write_stamp(target, digest)
     return target, True
