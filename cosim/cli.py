@@ -6,7 +6,7 @@ import importlib
 import os
 import sys
 
-from .commands import COMMANDS, module_name
+from .commands import COMMANDS, missing_extra, module_name
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
 
@@ -34,6 +34,10 @@ def _main(argv):
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     # --debug is the only option before the command, so the first other word names it
     chosen = next((a for a in argv if not a.startswith("-")), None)
+    lacking = missing_extra(chosen) if chosen in COMMANDS else None
+    if lacking:
+        print(f"cosim: error: {lacking}", file=sys.stderr)
+        return 2
     modules = {}
     # A signal while the command's modules import waits for them: an exception
     # raised inside a C extension's initialisation becomes an ImportError.

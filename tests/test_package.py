@@ -35,3 +35,38 @@ def test_the_wheel_holds_every_module_and_fmu_source(tmp_path):
             "cosim/scenarios/bench.toml"} <= expected
     assert sorted(expected - names) == []
     assert any(n.endswith("entry_points.txt") for n in names)
+
+
+def _plain_install_modules():
+    """Top-level modules that a plain install (no extras) brings, by the
+    distribution names pyproject's [project] dependencies list."""
+    import re
+
+    from cosim.setup.scenario import tomllib
+    deps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    return {re.split(r"[<>=;\[ ]", d, maxsplit=1)[0].lower() for d in deps}
+
+
+def test_each_extra_names_modules_that_a_plain_install_lacks():
+    """The table a command's one-line hint comes from: a study or report module
+    that a plain install brings would make its hint a lie."""
+    from cosim.commands import COMMANDS, EXTRAS, NEEDS
+    assert set(NEEDS) <= set(COMMANDS) and {e for es in NEEDS.values() for e in es} <= set(EXTRAS)
+    base = _plain_install_modules()
+    assert not base & ({m for mods in EXTRAS.values() for m in mods} | {"dask"})
+    assert {"run", "describe", "build"}.isdisjoint(NEEDS)
+
+
+def test_a_command_whose_extra_is_missing_says_which_to_install(monkeypatch, capsys):
+    import importlib.util
+
+    from cosim import cli
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "optuna" else real(name, *a))
+    assert cli.main(["tune", "ftac", "bench"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["cosim: error: 'cosim tune' needs the optional dependencies of the 'studies' "
+                   "extra (optuna missing): pip install 'shift-actuator-cosim[studies]'"]
+    from cosim.commands import missing_extra
+    assert missing_extra("describe") is None and missing_extra("run") is None

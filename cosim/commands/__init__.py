@@ -21,5 +21,33 @@ COMMANDS = {
 }
 
 
+# The optional dependencies a command needs beyond a plain install: extra -> the
+# modules it brings. A command missing one says which extra to install.
+EXTRAS = {
+    "studies": ("distributed", "optuna", "tqdm"),
+    "report": ("matplotlib",),
+    "test": ("libcosimpy",),
+}
+NEEDS = {
+    "compare": ("studies", "report"),
+    "report": ("studies", "report"),
+    "sweep": ("studies", "report"),
+    "montecarlo": ("studies", "report"),
+    "tune": ("studies", "report"),
+    "bench": ("test",),
+}
+
+
+def missing_extra(command):
+    """The one-line reason ``command`` cannot run in this install, or None."""
+    import importlib.util
+    for extra in NEEDS.get(command, ()):
+        absent = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
+        if absent:
+            return (f"'cosim {command}' needs the optional dependencies of the '{extra}' extra "
+                    f"({', '.join(absent)} missing): pip install 'shift-actuator-cosim[{extra}]'")
+    return None
+
+
 def module_name(command):
     return f"cosim.commands.{command.replace('-', '_')}"
