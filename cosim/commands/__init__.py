@@ -11,6 +11,7 @@ COMMANDS = {
     "build": "build the FMUs into build/fmus/ (only what changed)",
     "describe": "print an FMU's interface table (Markdown)",
     "export-ssp": "write the system as an SSP 1.0 package (.ssp)",
+    "dist": "write the release bundle: FMUs, SSP loops, parameter sets, C hosts",
     "compare": "run every controller on a scenario; metrics + figures",
     "report": "run all scenarios and sweeps; write an HTML results report",
     "sweep": "run every combination of parameter values on Dask",

@@ -57,15 +57,16 @@ atexit.register(_cleanup)
 
 
 def schema_errors(ssd_bytes):
-    """Messages from validating an SSD (and its inline parameter sets) against
-    the SSP 1.0 schemas that fmpy ships; empty when valid."""
+    """Messages from validating an SSD (and its inline parameter sets), or an
+    SSV file (a ParameterSet), against the SSP 1.0 schemas that fmpy ships;
+    empty when valid."""
     from fmpy.ssp import ssd as fmpy_ssd
     from lxml import etree
     schema_dir = Path(fmpy_ssd.__file__).parent / "schema"
     root = etree.fromstring(ssd_bytes)
-    checks = [(root, "SystemStructureDescription.xsd")] + [
-        (ps, "SystemStructureParameterValues.xsd")
-        for ps in root.iter(f"{{{NS['ssv']}}}ParameterSet")]
+    ssv = f"{{{NS['ssv']}}}ParameterSet"
+    checks = [] if root.tag == ssv else [(root, "SystemStructureDescription.xsd")]
+    checks += [(ps, "SystemStructureParameterValues.xsd") for ps in root.iter(ssv)]
     errors = []
     for node, xsd in checks:
         schema = etree.XMLSchema(file=str(schema_dir / xsd))

@@ -44,12 +44,21 @@ def _component(elements, inst, fmu_name, md, params):
     bindings = ET.SubElement(comp, _q("ssd:ParameterBindings"))
     binding = ET.SubElement(bindings, _q("ssd:ParameterBinding"))
     values = ET.SubElement(binding, _q("ssd:ParameterValues"))
-    pset = ET.SubElement(values, _q("ssv:ParameterSet"), {"version": "1.0", "name": inst})
+    values.append(parameter_set(inst, md, params))
+
+
+def parameter_set(name, md, params, only=None):
+    """An ssv:ParameterSet named ``name``: every parameter of ``md`` with its
+    value in ``params`` (else its start value), or just the names in ``only``."""
+    pset = ET.Element(_q("ssv:ParameterSet"), {"version": "1.0", "name": name})
     plist = ET.SubElement(pset, _q("ssv:Parameters"))
     for v in _variables(md, ("parameter",)):
+        if only is not None and v.name not in only:
+            continue
         p = ET.SubElement(plist, _q("ssv:Parameter"), {"name": v.name})
         ET.SubElement(p, _q("ssv:Real"), dict(value=_num(params.get(v.name, v.start)),
                                               **({"unit": v.unit} if v.unit else {})))
+    return pset
 
 
 def _units(root, mds):

@@ -1,0 +1,167 @@
+"""The release bundle: everything a user of the FMUs needs, in one zip, for
+people who will never install this package.
+
+``cosim dist OUT.zip`` writes a folder ``shift-actuator-cosim-<version>/``:
+
+- ``fmus/native/``: the native C twins (linux64, win64, darwin64 and their
+  sources): any FMI 2.0 co-simulation host loads them, no Python needed;
+- ``fmus/python/``: the pythonfmu FMUs (the readable reference; they need a
+  CPython in the host, docs/hosts.md);
+- ``ssp/``: the closed loops as SSP 1.0 packages with the native FMUs inside
+  and the ReferenceSource FMU as the scenario's source, for the paper's
+  actuator and the real one (exact state; position sensing with the
+  StateEstimator);
+- ``parameters/``: SSV parameter sets to apply in any host: the plant as the
+  paper has it, the real actuator's loads and sensors, the estimator's
+  settings for position sensing, every controller preset;
+- ``host/``: the plain C host and closed-loop host (C99, a few hundred lines)
+  that load the FMUs with nothing else;
+- ``README.txt`` and ``SHA256SUMS`` (of every other file).
+
+Each entry's bytes depend on the project's sources alone (fixed zip times, as
+the native FMUs'), so a bundle can be rebuilt and compared.
+"""
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from shiftact import model_description
+from shiftact.estimator import KALMAN
+from shiftact.plant import REAL_LOADS, REAL_SENSORS
+
+from ..engine.instance import load
+from ..errors import CosimError
+from . import actuator as actuator_mod, flavours, fmus, native_fmus, scenario as scenario_mod
+from . import ssp_export
+from .paths import SOURCES
+from .system import CONTROLLERS
+
+BUNDLE = f"shift-actuator-cosim-{model_description.VERSION}"
+HOST_FILES = ("fmi_host.h", "host.c", "loop.c")
+PLANT, ESTIMATOR = "ShiftActuatorPlant", "StateEstimator"
+# (file stem, actuator, controller preset): the loops an SSP host can open as they are
+LOOPS = (
+    ("exact-state-paper", actuator_mod.Actuator(), "ftac"),
+    ("exact-state-real", actuator_mod.Actuator(loads="real"), "ftac-tuned-real"),
+    ("position-sensing-paper", actuator_mod.Actuator(sensing="position"), "ftac"),
+    ("position-sensing-real", actuator_mod.Actuator(sensing="position", loads="real"),
+     "ftac-tuned-real"),
+)
+
+
+class DistError(CosimError, ValueError):
+    pass
+
+
+def parameter_sets(mds):
+    """{file name: (FMU name, set name, values, names or None for all)} of the SSV files."""
+    estimator = dict(actuator_mod.POSITION_ESTIMATOR, method=float(KALMAN))
+    sets = {
+        f"{PLANT}-paper.ssv": (PLANT, "paper", {}, None),
+        f"{PLANT}-real-loads.ssv": (PLANT, "real-loads", REAL_LOADS, set(REAL_LOADS)),
+        f"{PLANT}-real-sensors.ssv": (PLANT, "real-sensors", REAL_SENSORS, set(REAL_SENSORS)),
+        f"{ESTIMATOR}-position-sensing.ssv": (ESTIMATOR, "position-sensing", estimator,
+                                              set(estimator)),
+    }
+    for preset, (fmu, values) in sorted(CONTROLLERS.items()):
+        # a preset of no values is the FMU's defaults: all of them, named
+        sets[f"{fmu}-{preset}.ssv"] = (fmu, preset, values, set(values) or None)
+    return {f: s for f, s in sets.items() if s[0] in mds}
+
+
+def ssv_bytes(name, md, values, only):
+    root = ssp_export.parameter_set(name, md, values, only)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def readme(entries):
+    listed = "\n".join(f"  {name}" for name in sorted(entries))
+    return f"""{BUNDLE}: FMI 2.0 co-simulation FMUs of an AMT gear-shift actuator
+(brushed DC motor, ball screw, shift fork) and its position controllers.
+
+Start here
+  fmus/native/*.fmu   load in any FMI 2.0 co-simulation host on Linux x86_64
+                      (glibc 2.17+), Windows x86_64 (10+, or 7/8.1 with the
+                      Universal C Runtime), macOS 10.13+ (Intel) / 11+ (Apple
+                      silicon); no Python, no set-up. sources/ inside each FMU
+                      builds it for any other platform.
+  ssp/*.ssp           the closed loops, ready for SSP hosts (e.g. OSP libcosim):
+                      controller, plant, ReferenceSource (the bench test's
+                      reference: four shifts 16.4 <-> 46.6 mm in 25 s) and, for
+                      position sensing, the StateEstimator; 1 ms steps.
+                      exact-state-*: the controller reads the plant's x, v, a.
+                      position-sensing-*: it reads the estimator's x_hat,
+                      v_hat, a_hat, fed by the plant's x_meas and i_meas.
+                      *-paper: the paper's actuator; *-real: stiction, detents,
+                      backlash, synchroniser, stiff stops, current limit.
+  parameters/*.ssv    parameter sets to apply to an FMU instance (SSP 1.0 SSV,
+                      plain XML: name, value, unit), e.g. the real actuator on
+                      a plant: ShiftActuatorPlant-real-loads.ssv, then
+                      -real-sensors.ssv for position sensing; a controller's
+                      gains: <ControllerFMU>-<preset>.ssv.
+  host/               a minimal FMI 2.0 host in C (host.c) and a closed-loop
+                      host (loop.c): cc -std=c99 host.c -ldl -o host
+
+Wiring a loop by hand: each SSP's SystemStructure.ssd lists every connection
+and the execution order. The headline numbers couple with zero delay
+(Gauss-Seidel: controller, then plant); a host that couples with one step of
+delay (Jacobi) should compare with the delay_* columns of cosim compare.
+
+Check the files: sha256sum -c SHA256SUMS
+
+Files
+{listed}
+"""
+
+
+def collect(scenario="bench"):
+    """{path in the bundle: bytes}, building what is missing or stale."""
+    entries = {}
+    python = flavours.ensure(fmus.available(), "python")
+    native = flavours.ensure(native_fmus.available(), "native")
+    for flavour, paths in (("native", native), ("python", python)):
+        for name, path in sorted(paths.items()):
+            entries[f"fmus/{flavour}/{name}.fmu"] = Path(path).read_bytes()
+    scen = scenario_mod.load(scenario)
+    with tempfile.TemporaryDirectory() as tmp:
+        for stem, actuator, controller in LOOPS:
+            out = Path(tmp) / f"{stem}.ssp"
+            ssp_export.export(out, scen, controller=controller, flavour="native",
+                              actuator=actuator)
+            entries[f"ssp/{stem}.ssp"] = out.read_bytes()
+    mds = {name: load(path)[0] for name, path in native.items()}
+    for fname, (fmu, set_name, values, only) in parameter_sets(mds).items():
+        entries[f"parameters/{fname}"] = ssv_bytes(set_name, mds[fmu], values, only)
+    for fname in HOST_FILES:
+        entries[f"host/{fname}"] = (SOURCES / "hosts" / fname).read_bytes()
+    entries["README.txt"] = readme(list(entries) + ["README.txt", "SHA256SUMS"]).encode()
+    entries["SHA256SUMS"] = "".join(
+        f"{hashlib.sha256(data).hexdigest()}  {name}\n"
+        for name, data in sorted(entries.items())).encode()
+    return entries
+
+
+def write(out_zip, scenario="bench"):
+    """Write the bundle to ``out_zip`` (via a temp file, renamed); returns the entries."""
+    out_zip = Path(out_zip)
+    if out_zip.suffix.lower() != ".zip":
+        raise DistError(f"the bundle is a .zip file, got {out_zip.name}")
+    if out_zip.is_dir():
+        raise DistError(f"{out_zip} is a folder; give the .zip file to write")
+    entries = collect(scenario)
+    folder = out_zip.resolve().parent
+    if not folder.is_dir():
+        raise DistError(f"{folder} is not a folder")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{out_zip.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        native_fmus.write_zip(tmp, {f"{BUNDLE}/{k}": v for k, v in entries.items()})
+        os.replace(tmp, out_zip)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise DistError(f"cannot write {out_zip} ({exc.strerror or exc})") from None
+    return entries
