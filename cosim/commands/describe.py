@@ -1,5 +1,6 @@
 """cosim describe: the interface table of an FMU (Markdown), read from its
-modelDescription, so it shows exactly what an importer sees."""
+modelDescription, so it shows exactly what an importer sees, value references
+included (what a host's FMI calls take)."""
 
 from pathlib import Path
 
@@ -8,14 +9,15 @@ from ..setup import fmus
 
 
 def markdown(md):
-    rows = ["| name | causality | unit | default | range | description |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| name | vr | causality | unit | default | range | description |",
+            "|---|---|---|---|---|---|---|"]
     for v in md.modelVariables:
         lo, hi = v.min, v.max
         rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]" \
             if (lo is not None or hi is not None) else ""
         default = "" if v.start is None else f"{float(v.start):g}"
-        rows.append(f"| `{v.name}` | {v.causality} | {v.unit or ''} | {default} | {rng} | "
+        rows.append(f"| `{v.name}` | {v.valueReference} | {v.causality} | {v.unit or ''} | "
+                    f"{default} | {rng} | "
                     f"{v.description or ''} |")
     return "\n".join(rows)
 
