@@ -11,6 +11,7 @@ COMMANDS = {
     "build": "build the FMUs into build/fmus/ (only what changed)",
     "describe": "print an FMU's interface table (Markdown)",
     "export-ssp": "write the system as an SSP 1.0 package (.ssp)",
+    "dist": "write the release bundle: FMUs, SSP loops, parameter sets, C hosts",
     "compare": "run every controller on a scenario; metrics + figures",
     "report": "run all scenarios and sweeps; write an HTML results report",
     "sweep": "run every combination of parameter values on Dask",
@@ -19,6 +20,34 @@ COMMANDS = {
     "validate": "compare the co-simulation with a monolithic solve_ivp reference",
     "tune": "tune a controller's gains over plant variants (Optuna, on Dask)",
 }
+
+
+# The optional dependencies a command needs beyond a plain install: extra -> the
+# modules it brings. A command missing one says which extra to install.
+EXTRAS = {
+    "studies": ("distributed", "optuna", "tqdm"),
+    "report": ("matplotlib",),
+    "test": ("libcosimpy",),
+}
+NEEDS = {
+    "compare": ("studies", "report"),
+    "report": ("studies", "report"),
+    "sweep": ("studies", "report"),
+    "montecarlo": ("studies", "report"),
+    "tune": ("studies", "report"),
+    "bench": ("test",),
+}
+
+
+def missing_extra(command):
+    """The one-line reason ``command`` cannot run in this install, or None."""
+    import importlib.util
+    for extra in NEEDS.get(command, ()):
+        absent = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
+        if absent:
+            return (f"'cosim {command}' needs the optional dependencies of the '{extra}' extra "
+                    f"({', '.join(absent)} missing): pip install 'shift-actuator-cosim[{extra}]'")
+    return None
 
 
 def module_name(command):
