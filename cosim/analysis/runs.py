@@ -8,7 +8,6 @@ boundary, the trace so far and a JSON saying ``interrupted`` are published,
 and the caller decides when to raise (``interrupts.check()``).
 """
 
-import math
 import os
 from pathlib import Path
 
@@ -21,6 +20,20 @@ from .metrics import SUMMARY_COLUMNS, summarise
 
 MAX_STEPS = 10 ** 8            # more steps than this need force=True (--force)
 MAX_CSV_BYTES = 2 * 10 ** 9    # a larger estimated CSV needs force or decimate (--decimate)
+PACED_CHUNK = 100              # rows per CSV write of a --realtime run
+LOOPS = ("auto", "kernel", "python")
+
+
+def stepping_kernel(exp, loop="auto"):
+    """The native stepping kernel (cosim.engine.kernel) for a run, or None for
+    the Python loop: ``auto`` takes the kernel with the native FMUs (the
+    Python FMUs gain nothing from it: their time is in Python)."""
+    if loop not in LOOPS:
+        raise UsageError(f"--loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+    if loop == "python" or (loop == "auto" and exp.flavour != "native"):
+        return None
+    from ..setup import kernel_build
+    return kernel_build.kernel()
 
 
 def _size(nbytes):
@@ -68,15 +81,17 @@ def check_out_dir(out_dir):
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
-                 force=False, flavour=None, actuator=None):
+                 force=False, flavour=None, actuator=None, loop="auto"):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     The arguments are those of cosim.setup.experiment.prepare, plus: ``out_dir``
     for CSV + JSON, ``keep`` the whole trace in memory (the DataFrame; without
     it only the columns the summary needs are kept), ``progress`` on stderr,
     a ``pacer`` (cosim.engine.pacing.Pacer) to run against the wall clock,
-    ``decimate`` (record every Nth row) and ``force`` (past the size limits).
-    ``result.nonfinite`` lists the columns that recorded a NaN or inf.
+    ``decimate`` (record every Nth row), ``force`` (past the size limits) and
+    ``loop`` (LOOPS: the stepping kernel or the Python loop; auto: the kernel
+    with native FMUs). ``result.nonfinite`` names the column whose NaN or inf
+    failed the run.
     """
     exp = prepare(scenario, controller, system_file, overrides, stop_time, step, algorithm,
                   fmu_paths, flavour, actuator)
@@ -90,13 +105,14 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         rec = None
         try:
             check_size(exp, len(sim.columns) + 1, decimate, force, writes_csv=bool(out_dir))
-            # Paced runs write the CSV at the end (or on Ctrl-C): a chunk of disk
-            # output would otherwise stall the schedule by far more than one step.
-            chunk = {"chunk": math.inf} if pacer else {}
+            # Paced runs stream the CSV in small chunks (about a millisecond of
+            # writing), so that a chunk of disk output stalls the schedule little.
+            chunk = {"chunk": PACED_CHUNK} if pacer else {}
             rec = Recorder(sim.columns, files.get("csv"),
                            keep=True if keep else SUMMARY_COLUMNS, decimate=decimate, **chunk)
             observers = [rec] + [o for o in (pacer, Progress() if progress else None) if o]
-            result = sim.run(exp.stop_time, exp.step, observers)
+            result = sim.run(exp.stop_time, exp.step, observers,
+                             kernel=stepping_kernel(exp, loop))
         except BaseException:
             if rec:
                 rec.close()
@@ -105,7 +121,6 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         finally:
             sim.close()
         rec.close()
-        result.nonfinite = rec.nonfinite
         if pacer:
             result.realtime = pacer.report()
         frame = rec.frame()
@@ -121,7 +136,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                           system_file=exp.system.source,
                           components=exp.system.components,
                           connections=exp.system.connections, algorithm=algorithm,
-                          step=exp.step, stop_time=exp.stop_time, rows=rec.rows,
+                          step=exp.step, stop_time=exp.stop_time, rows=rec.rows_written,
                           columns=rec.columns,
                           **({"decimate": decimate} if decimate != 1 else {}),
                           summary=summary,

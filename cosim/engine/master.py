@@ -15,20 +15,31 @@ stage reads:
   [t_k, t_{k+1}]; sources step last, so everyone reads their values at t_k);
 - jacobi: the values of t_k, copied before the first stage.
 
-Recording, pacing and progress are observers of the loop: each gets
-begin(t_0, h, n, values) once, observe(t_k, values) after every step and end()
-when the loop stops, however it stops.
+The steps run in Python (the reference) or, over compiled FMUs, in the
+native stepping kernel (cosim.engine.kernel), bit for bit the same. Either
+way, recording, pacing and progress are observers of the loop: each gets
+begin(t_0, h, n, values) once, rows(block) with the rows of the steps since
+the last call (an array: t_k, then the values in column order) and end() when
+the loop stops, however it stops. An observer with ``per_step = True`` (the
+pacer) gets every step as its own block.
+
+An output that becomes NaN or infinite fails the run at that step (after its
+row was delivered): a result built on it would look valid.
 """
 
 import math
 import operator
 import time
 
+import numpy as np
+
 from ..errors import CosimError
+from . import kernel as kernel_mod
 from .instance import FmuError
 from .interrupts import PENDING, reason
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+BLOCK_ROWS = 1000   # rows the Python loop hands its observers at once
 
 
 class MasterError(CosimError, ValueError):
@@ -46,6 +57,7 @@ class RunResult:
         self.guids = {}
         self.parameters = {}
         self.realtime = None   # pacing report of a --realtime run
+        self.nonfinite = []    # the column whose non-finite value failed the run
 
 
 def _gather(idx):
@@ -126,12 +138,17 @@ class CoSimulation:
         for inst, comp in self.instances.items():
             comp.initialize(start_time, stop_time, self.parameters.get(inst, {}))
 
-    def run(self, stop_time, step, observers=(), start_time=0.0):
+    def run(self, stop_time, step, observers=(), start_time=0.0, kernel=None):
         """Step from start to stop. A run that cannot start (an FMU refuses its
-        initialization) raises FmuError; once stepping, an FMU failure or a
-        signal (cosim.engine.interrupts) ends the loop at a step boundary and
-        the result says where and why."""
+        initialization) raises FmuError; once stepping, an FMU failure, a
+        non-finite output or a signal (cosim.engine.interrupts) ends the loop
+        at a step boundary and the result says where and why. ``kernel``
+        (cosim.engine.kernel.Kernel) runs the steps in C, else the Python loop
+        below does (the reference: both give the same trace bit for bit)."""
         n = steps_for(start_time, stop_time, step)
+        if kernel is not None and not kernel_mod.supports(self):
+            raise MasterError("the stepping kernel runs FMU instances and in-process sources "
+                              "only")
         res = RunResult()
         res.guids = {inst: c.guid for inst, c in self.instances.items() if c.guid is not None}
         res.parameters = self.parameters
@@ -143,34 +160,28 @@ class CoSimulation:
         vals = [0.0] * len(self.columns)
         for _, _, _, oport, base in self.stages:
             vals[base:base + oport.n] = oport.get()
-        # stages bound once: (advance one step, output slots)
-        stages = [(comp.stepper(iport, _gather(idx) if idx else None, oport, step), base,
-                   base + oport.n) for comp, iport, idx, oport, base in self.stages]
-        jacobi = self.algorithm == "jacobi"
         for obs in observers:
             obs.begin(start_time, step, n, vals)
-        observe = [obs.observe for obs in observers]
+        deliver = [obs.rows for obs in observers]
+        per_step = any(getattr(obs, "per_step", False) for obs in observers)
         res.status = "running"
         done = 0
-        pending = PENDING
         t_loop, cpu_loop = time.perf_counter(), time.process_time()
         try:
-            t_next = start_time
-            for k in range(n):
-                if pending.signum:
-                    break
-                t = t_next                       # start_time + k * step
-                read = list(vals) if jacobi else vals
-                for advance, lo, hi in stages:
-                    vals[lo:hi] = advance(read, t)
-                t_next = start_time + (k + 1) * step
-                for f in observe:
-                    f(t_next, vals)
-                done = k + 1
-            if pending.signum and done < n:
-                res.status, res.reason = "interrupted", reason(pending.signum)
+            for _ in finite_rows(self.columns, [[start_time] + vals]):
+                pass   # the first row went to begin(); only its check here
+            blocks = (kernel.blocks(self, vals, n, start_time, step, per_step) if kernel
+                      else self._python_blocks(vals, n, start_time, step, per_step))
+            for block in blocks:
+                for f in deliver:
+                    f(block)
+                done += len(block)
+            if PENDING.signum and done < n:
+                res.status, res.reason = "interrupted", reason(PENDING.signum)
             else:
                 res.status = "ok"
+        except NonFinite as exc:
+            res.status, res.reason, res.nonfinite = "failed", str(exc), [exc.column]
         except FmuError as exc:
             res.status, res.reason = "failed", str(exc)
         except KeyboardInterrupt:
@@ -183,3 +194,57 @@ class CoSimulation:
             res.stepping_cpu_time = time.process_time() - cpu_loop
             res.wall_time = time.perf_counter() - t_wall
         return res
+
+    def _python_blocks(self, vals, n, start_time, step, per_step):
+        """The loop in Python: rows (time first) of steps 0 .. n - 1 in blocks
+        of BLOCK_ROWS (one with a pacing observer), each checked for
+        non-finite values; stops at a step boundary on a pending signal."""
+        # stages bound once: (advance one step, output slots)
+        stages = [(comp.stepper(iport, _gather(idx) if idx else None, oport, step), base,
+                   base + oport.n) for comp, iport, idx, oport, base in self.stages]
+        jacobi = self.algorithm == "jacobi"
+        size = 1 if per_step else BLOCK_ROWS
+        pending = PENDING
+        rows = []
+        try:
+            t_next = start_time
+            for k in range(n):
+                if pending.signum:
+                    break
+                t = t_next                       # start_time + k * step
+                read = list(vals) if jacobi else vals
+                for advance, lo, hi in stages:
+                    vals[lo:hi] = advance(read, t)
+                t_next = start_time + (k + 1) * step
+                rows.append([t_next] + vals)
+                if len(rows) == size:
+                    yield from finite_rows(self.columns, rows)
+                    rows = []
+        except FmuError:
+            if rows:
+                yield from finite_rows(self.columns, rows)
+            raise
+        if rows:
+            yield from finite_rows(self.columns, rows)
+
+
+class NonFinite(FmuError):
+    """An output became NaN or infinite: the run fails there."""
+
+    def __init__(self, column, value, t):
+        self.column, self.value, self.t = column, value, t
+        super().__init__(f"{column} = {value!r} at t = {t:.6g} s: a non-finite output")
+
+
+def finite_rows(columns, rows):
+    """Yield ``rows`` (time, then a value per column) as one array; if a value
+    is not finite, yield the rows up to and including its row, then raise
+    NonFinite for it (the first in time, then in column order)."""
+    block = np.array(rows, dtype=float)
+    ok = np.isfinite(block)
+    if ok.all():
+        yield block
+        return
+    r, c = np.argwhere(~ok)[0]
+    yield block[:r + 1]
+    raise NonFinite(columns[c - 1], float(block[r, c]), float(block[r, 0]))

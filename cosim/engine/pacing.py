@@ -10,10 +10,19 @@ never hidden.
 import math
 import time
 
+from .interrupts import PENDING
+
+SLICE = 0.05   # s: the longest sleep between two looks at a pending signal
+
 
 class Pacer:
     """Holds each communication point back until its deadline (see module doc).
-    An observer of the master's loop (cosim.engine.master)."""
+    An observer of the master's loop (cosim.engine.master) that gets every
+    step on its own (``per_step``). It sleeps in slices of at most SLICE and
+    returns early when a signal is pending, so a slow --rtf cannot hold a
+    SIGINT or SIGTERM back for a whole step."""
+
+    per_step = True
 
     def __init__(self, rtf=1.0, clock=time.perf_counter, sleep=time.sleep):
         if not (isinstance(rtf, (int, float)) and math.isfinite(rtf) and rtf > 0):
@@ -43,16 +52,18 @@ class Pacer:
             self.overruns += 1
             self.max_late = max(self.max_late, now - due)
         else:
-            self.sleep(due - now)
-            now = self.clock()
+            while now < due and not PENDING.signum:
+                self.sleep(min(due - now, SLICE))
+                now = self.clock()
         self.lag = now - due
         self.max_lag = max(self.max_lag, self.lag)
 
     def begin(self, t0, step, steps, values):
         self.start(t0, step)
 
-    def observe(self, t, values):
-        self.wait(t)
+    def rows(self, block):
+        for t in block[:, 0].tolist():
+            self.wait(t)
 
     def end(self):
         pass

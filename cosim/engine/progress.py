@@ -12,10 +12,10 @@ class Progress:
     def begin(self, t0, step, steps, values):
         self.n, self.every, self.k = steps, max(1, steps // 50), 0
 
-    def observe(self, t, values):
-        self.k += 1
-        if self.k % self.every == 0:
-            print(f"\r  {100 * self.k // self.n:3d}%  t = {t:8.3f} s", end="",
+    def rows(self, block):
+        before, self.k = self.k, self.k + len(block)
+        if self.k // self.every != before // self.every:
+            print(f"\r  {100 * self.k // self.n:3d}%  t = {block[-1, 0]:8.3f} s", end="",
                   file=self.stream, flush=True)
 
     def end(self):

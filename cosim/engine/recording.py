@@ -39,12 +39,11 @@ def discard(*paths):
 
 class Recorder:
     """An observer of the master's loop (cosim.engine.master): the first row at
-    begin, one row per step, every ``decimate``-th row kept; ``csv_path`` is
-    written (under its temporary name) in chunks of ``chunk`` rows.
+    begin, the rows of each block, every ``decimate``-th row kept; ``csv_path``
+    is written (under its temporary name) in chunks of about ``chunk`` rows.
 
     ``keep``: True keeps every column in memory (``frame()``), a list of
     column names keeps only those (what the summary needs), False none.
-    ``nonfinite`` lists the columns in which a NaN or inf was recorded.
     """
 
     def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1):
@@ -59,12 +58,11 @@ class Recorder:
         self.keep = bool(self.kept_columns) and keep is not False
         self.chunk = chunk
         self.decimate = int(decimate)
-        self._pending = []
-        self._kept = []              # blocks, when rows are added without begin()
+        self._pending, self._pending_rows = [], 0
+        self._kept = []              # blocks, when rows come without begin()
         self._store, self._filled = None, 0
-        self._finite = np.ones(len(self.columns), bool)
         self._seen = 0
-        self.rows = 0
+        self.rows_written = 0
         if self.csv_path:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(temporary(self.csv_path), "w", newline="")
@@ -72,21 +70,32 @@ class Recorder:
         else:
             self._fh = None
 
-    def add(self, t, values):
-        self._seen += 1
-        if (self._seen - 1) % self.decimate:
-            return
-        self._pending.append([t] + list(values))
-        self.rows += 1
-        if len(self._pending) >= self.chunk:
-            self.flush()
-
-    observe = add
-
     def begin(self, t0, step, steps, values):
         if self.keep:   # the rows to come are known: one array, no copies at the end
             self._store = np.empty((steps // self.decimate + 1, len(self.kept_columns)))
-        self.add(t0, values)
+        self.rows(np.array([[t0] + list(values)], dtype=float))
+
+    def rows(self, block):
+        """Take a block of rows (time first); it may be reused by the caller
+        after this returns."""
+        first = (-self._seen) % self.decimate
+        self._seen += len(block)
+        block = block[first::self.decimate]
+        if not len(block):
+            return
+        self.rows_written += len(block)
+        if self.keep:
+            kept = block if self._keep_idx is None else block[:, self._keep_idx]
+            if self._store is not None:
+                self._store[self._filled:self._filled + len(kept)] = kept
+                self._filled += len(kept)
+            else:
+                self._kept.append(np.array(kept))
+        if self._fh:
+            self._pending.append(np.array(block))
+            self._pending_rows += len(block)
+            if self._pending_rows >= self.chunk:
+                self.flush()
 
     def end(self):
         self.flush()
@@ -94,23 +103,10 @@ class Recorder:
     def flush(self):
         if not self._pending:
             return
-        block, self._pending = np.array(self._pending, dtype=float), []
-        self._finite &= np.isfinite(block).all(axis=0)
-        if self._fh:
-            write_rows(self._fh, block)
-            self._fh.flush()
-        if self.keep:
-            kept = block if self._keep_idx is None else block[:, self._keep_idx]
-            if self._store is not None:
-                self._store[self._filled:self._filled + len(kept)] = kept
-                self._filled += len(kept)
-            else:
-                self._kept.append(kept)
-
-    @property
-    def nonfinite(self):
-        self.flush()
-        return [c for c, ok in zip(self.columns, self._finite) if not ok]
+        block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+        self._pending, self._pending_rows = [], 0
+        write_rows(self._fh, block)
+        self._fh.flush()
 
     def close(self):
         self.flush()
@@ -121,7 +117,6 @@ class Recorder:
     def frame(self):
         """The kept rows as a pandas DataFrame (the kept columns, as in the CSV)."""
         import pandas as pd
-        self.flush()
         if self._store is not None:
             data = self._store[:self._filled]
         else:

@@ -29,13 +29,16 @@ class Description:
 
 
 class Source(Component):
-    """``signal(t)`` -> the tuple of output values at time t."""
+    """``signal(t)`` -> the tuple of output values at time t; ``sample(times)``
+    (optional) -> the same values at many times at once, one row each, bit for
+    bit (numpy; the stepping kernel's tables)."""
 
-    def __init__(self, name, model_name, outputs, signal):
+    def __init__(self, name, model_name, outputs, signal, sample=None):
         self.name = name
         self.md = Description(model_name, outputs)
         self.guid = None
         self.signal = signal
+        self.sample = sample
         self.values = ()
 
     def initialize(self, start_time, stop_time, parameters):
@@ -58,6 +61,16 @@ class Source(Component):
             return values
         return advance
 
+    def table(self, times, vrs):
+        """The outputs ``vrs`` (value references) at each of ``times``: an
+        array of one row per time (cosim.engine.kernel)."""
+        import numpy as np
+        if self.sample is not None:
+            values = self.sample(times)
+        else:
+            values = np.array([tuple(self.signal(t)) for t in times.tolist()], dtype=float)
+        return values.reshape(len(times), -1)[:, list(vrs)]
+
     def close(self):
         pass
 
@@ -67,6 +80,7 @@ class _Port:
 
     def __init__(self, source, vrs):
         self.n = len(vrs)
+        self.vrs = vrs
         self.every = every = vrs == list(range(len(source.md.modelVariables)))
         self.get = (lambda: source.values) if every else (
             lambda: [source.values[i] for i in vrs])

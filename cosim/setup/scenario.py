@@ -9,6 +9,7 @@ from pathlib import Path
 from shiftact.reference import Ramp, Square, StepForce, no_force
 
 from ..engine.source import Source
+from . import signals as signals_mod
 from ..errors import CosimError
 from .schema import NUMBER, STRING, Table, check, nearest
 
@@ -101,8 +102,10 @@ class Scenario:
         """{instance: Source} of the scenario's signals (names and outputs: SOURCE_COMPONENTS)."""
         disturbance = self.disturbance
         signals = {"reference": self.reference, "disturbance": lambda t: (disturbance(t),)}
-        return {inst: Source(inst, f"scenario {inst}", SOURCE_COMPONENTS[inst], signals[inst])
-                for inst in SOURCE_COMPONENTS}
+        samples = {"reference": signals_mod.sampler(self.reference),
+                   "disturbance": signals_mod.sampler(disturbance)}
+        return {inst: Source(inst, f"scenario {inst}", SOURCE_COMPONENTS[inst], signals[inst],
+                             samples[inst]) for inst in SOURCE_COMPONENTS}
 
 
 # The scenario's source components and their outputs.

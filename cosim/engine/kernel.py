@@ -1,0 +1,162 @@
+"""The master's loop in C: chunks of steps of a wired CoSimulation run by the
+native stepping kernel (fmu_sources/kernel/cosim_kernel.c), bit for bit the
+Python loop of cosim.engine.master.
+
+The kernel gets, per component in the execution order, the fmi2SetReal,
+fmi2DoStep and fmi2GetReal function pointers and the component handle that
+fmpy holds (cosim.engine.instance), the value references of its input and
+output ports and the slot of each value; in-process sources
+(cosim.engine.source) are pure functions of time, so their values for a
+whole chunk are computed before it (``Source.table``) and the kernel copies
+them in at their place in the order. A chunk lasts at most about CHUNK_S of
+wall clock, so a signal is acted on that soon; observers that pace each step
+(``per_step``) get one-step chunks.
+
+The library itself is built and loaded by cosim.setup.kernel_build.
+"""
+
+import ctypes
+import time
+
+import numpy as np
+
+from .instance import FmuInstance
+from .interrupts import PENDING
+from .source import Source
+
+CHUNK_S = 0.005        # s of wall clock per chunk (signals are checked between chunks)
+MAX_ROWS = 8192        # rows of the chunk buffer
+FIRST_ROWS = 64        # the first chunk, which measures the cost of a step
+REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags (only REAL is wired)
+_DONE, _SET, _STEP, _GET, _NONFINITE, _BAD_PLAN = range(6)
+_VERSION = 1
+
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+class _Port(ctypes.Structure):
+    _fields_ = [("type", ctypes.c_int), ("n", ctypes.c_size_t),
+                ("vr", ctypes.POINTER(ctypes.c_uint)), ("slot", ctypes.POINTER(ctypes.c_longlong))]
+
+
+class _Stage(ctypes.Structure):
+    _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p),
+                ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("reserved", ctypes.c_void_p * 4),
+                ("n_in", ctypes.c_size_t), ("inputs", ctypes.POINTER(_Port)),
+                ("n_out", ctypes.c_size_t), ("outputs", ctypes.POINTER(_Port)),
+                ("table", _D)]
+
+
+class _Plan(ctypes.Structure):
+    _fields_ = [("n_stages", ctypes.c_size_t), ("stages", ctypes.POINTER(_Stage)),
+                ("n_slots", ctypes.c_size_t), ("jacobi", ctypes.c_int),
+                ("start", ctypes.c_double), ("h", ctypes.c_double)]
+
+
+class _Result(ctypes.Structure):
+    _fields_ = [("steps", ctypes.c_longlong), ("what", ctypes.c_int), ("status", ctypes.c_int),
+                ("stage", ctypes.c_longlong), ("slot", ctypes.c_longlong)]
+
+
+def supports(sim):
+    """True if every component of ``sim`` can run in the kernel (FMU instances
+    and in-process sources)."""
+    return all(isinstance(c, (FmuInstance, Source)) for c in sim.instances.values())
+
+
+def _address(fn):
+    return ctypes.cast(fn, ctypes.c_void_p).value
+
+
+class Kernel:
+    """The loaded library; ``blocks`` runs a simulation's steps in chunks."""
+
+    def __init__(self, path):
+        self.path = path
+        self.lib = ctypes.CDLL(str(path))
+        if self.lib.ck_version() != _VERSION:
+            raise RuntimeError(f"{path}: kernel layout {self.lib.ck_version()}, expected "
+                               f"{_VERSION}")
+        self._run = self.lib.ck_run
+        self._run.restype = ctypes.c_longlong
+        self._run.argtypes = [ctypes.POINTER(_Plan), _D, _D, ctypes.c_longlong,
+                              ctypes.c_longlong, _D, ctypes.POINTER(_Result)]
+
+    def _plan(self, sim, start, h):
+        """(plan, what keeps its arrays alive, [(stage struct, Source, vrs)] of the tables)."""
+        keep, tables = [], []
+        stages = (_Stage * len(sim.stages))()
+        for st, (comp, iport, idx, oport, base) in zip(stages, sim.stages):
+            out_slots = (ctypes.c_longlong * oport.n)(*range(base, base + oport.n))
+            if isinstance(comp, Source):
+                out = (_Port * 1)(_Port(REAL, oport.n, None, out_slots))
+                tables.append((st, comp, oport.vrs))
+            else:
+                out = (_Port * 1)(_Port(REAL, oport.n, oport.vrs, out_slots))
+                st.component = comp._component.value
+                st.set_real, st.get_real, st.do_step = (
+                    _address(comp._setReal), _address(comp._getReal), _address(comp._doStep))
+                if iport is not None:
+                    in_slots = (ctypes.c_longlong * len(idx))(*idx)
+                    inp = (_Port * 1)(_Port(REAL, iport.n, iport.vrs, in_slots))
+                    st.n_in, st.inputs = 1, inp
+                    keep += [in_slots, inp]
+            st.n_out, st.outputs = 1, out
+            keep += [out_slots, out]
+        plan = _Plan(len(sim.stages), stages, len(sim.columns),
+                     int(sim.algorithm == "jacobi"), start, h)
+        keep.append(stages)
+        return plan, keep, tables
+
+    def blocks(self, sim, values, n, start, h, per_step=False):
+        """Yield the rows (time first, then every column) of steps 0 .. n - 1
+        from the outputs ``values`` at ``start``, in chunks; stops early on a
+        pending signal. A failed FMU call raises FmuError (with the FMU's
+        message) and a non-finite value NonFinite, after the rows before it
+        (the non-finite row included) were yielded."""
+        from .master import NonFinite
+        plan, keep, tables = self._plan(sim, start, h)
+        slots = np.array(values, dtype=float)
+        scratch = np.empty_like(slots)
+        rows = np.empty((1 if per_step else MAX_ROWS, len(slots) + 1))
+        res = _Result()
+        args = (ctypes.byref(plan), slots.ctypes.data_as(_D), scratch.ctypes.data_as(_D))
+        out = rows.ctypes.data_as(_D)
+        size, k = (1 if per_step else FIRST_ROWS), 0
+        while k < n:
+            if PENDING.signum:
+                return
+            m = min(size, n - k)
+            # where each source's step k ends: (start + k h) + h, as the Python loop
+            times = (start + np.arange(k, k + m, dtype=float) * h) + h
+            for st, src, vrs in tables:
+                table = np.ascontiguousarray(src.table(times, vrs), dtype=float)
+                keep.append(table)
+                st.table = table.ctypes.data_as(_D)
+            t0 = time.perf_counter()
+            done = self._run(*args, k, m, out, ctypes.byref(res))
+            elapsed = time.perf_counter() - t0
+            del keep[len(keep) - len(tables):]
+            if done:
+                yield rows[:done]
+            if res.what == _NONFINITE:
+                row = rows[done - 1]
+                raise NonFinite(sim.columns[res.slot], float(row[1 + res.slot]), float(row[0]))
+            if res.what != _DONE:
+                self._raise(sim, res, start + (k + done) * h)
+            k += done
+            if not per_step:
+                size = max(1, min(MAX_ROWS, int(m * CHUNK_S / max(elapsed, 1e-6))))
+
+    def _raise(self, sim, res, t):
+        """FmuError of the call that failed at time t, as the Python loop words it."""
+        from .master import MasterError
+        comp = sim.stages[res.stage][0]
+        if res.what == _SET:
+            comp.check("fmi2SetReal", "fmi2SetReal", res.status)
+        elif res.what == _STEP:
+            comp.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", res.status)
+        elif res.what == _GET:
+            comp.check("fmi2GetReal", "fmi2GetReal", res.status)
+        raise MasterError(f"the stepping kernel refused the plan (code {res.what})")

@@ -1,0 +1,52 @@
+"""Build the native stepping kernel (fmu_sources/kernel/cosim_kernel.c) for
+this machine, with the toolchain of the native FMUs (zig cc, else the system
+cc; cosim.setup.native_fmus), into the FMU build folder, once per content.
+
+The file name carries the hash of the source and the toolchain, so a changed
+kernel is a new file and a running process never sees a half-written one (it
+is compiled under a temporary name and renamed into place).
+"""
+
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from .fmus import BUILD_DIR, BuildError, make_dir
+from .paths import SOURCES
+
+SOURCE = SOURCES / "kernel" / "cosim_kernel.c"
+_LOADED = {}   # path -> cosim.engine.kernel.Kernel
+
+
+def _suffix():
+    return ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
+
+
+def library(base=None):
+    """The kernel's shared library for this machine, built if missing."""
+    from .native_fmus import Toolchain
+    tc = Toolchain()
+    code = SOURCE.read_bytes()
+    digest = hashlib.sha256(code + tc.identity.encode()).hexdigest()[:16]
+    folder = Path(base or BUILD_DIR) / "kernel"
+    target = folder / f"cosim_kernel-{digest}{_suffix()}"
+    if target.is_file():
+        return target
+    make_dir(folder)
+    link = [] if sys.platform == "win32" else ["-lm"]
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        out = Path(tmp) / target.name
+        tc.compile("native", [SOURCE], SOURCE.parent, out, link)
+        os.replace(out, target)
+    return target
+
+
+def kernel():
+    """The loaded kernel (cosim.engine.kernel.Kernel), built on first use."""
+    from ..engine.kernel import Kernel
+    path = library()
+    if path not in _LOADED:
+        _LOADED[path] = Kernel(path)
+    return _LOADED[path]

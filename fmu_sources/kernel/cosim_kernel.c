@@ -1,0 +1,179 @@
+/* The master's stepping loop in C (cosim.engine.kernel): fixed-step
+ * co-simulation of FMI 2.0 components over a chunk of steps, called through
+ * ctypes with the fmi2 function pointers and component handles that fmpy
+ * already holds.
+ *
+ * The Python master (cosim/engine/master.py) stays the reference: this loop
+ * does the same arithmetic in the same order, so its trace is bit for bit the
+ * same (compiled with -ffp-contract=off).
+ *
+ * - Every output of every component has a slot in one array of doubles, in
+ *   the trace's column order; an input reads its slot.
+ * - A stage is one component in the execution order: an FMU (set its inputs,
+ *   doStep, get its outputs) or a table source (its outputs for every step of
+ *   the chunk were computed before, by the caller: in-process signals that are
+ *   pure functions of time).
+ * - Gauss-Seidel: a stage reads the slots as they are now; Jacobi: a copy of
+ *   the slots taken before the first stage of the step.
+ * - Row i of the chunk is the time t_(k+1) and every slot after step k = k0 + i.
+ * - A call above fmi2Warning, or a non-finite value in a row, stops the chunk
+ *   at that step; the result says which step, stage, call and status (or slot).
+ *
+ * Ports carry a type tag per group of values, so that Integer and Boolean
+ * connections can join the Real ones; only CK_REAL is implemented (the master
+ * wires Real variables only), any other tag stops the chunk with CK_BAD_PLAN.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#if defined(_WIN32)
+#define CK_EXPORT __declspec(dllexport)
+#else
+#define CK_EXPORT __attribute__((visibility("default")))
+#endif
+
+typedef int (*RealsFn)(void *c, const unsigned int *vr, size_t n, double *values);
+typedef int (*DoStepFn)(void *c, double t, double h, int no_prior_state);
+
+enum { CK_REAL = 0, CK_INTEGER = 1, CK_BOOLEAN = 2 };
+
+/* what stopped a chunk (CkResult.what) */
+enum { CK_DONE = 0, CK_SET = 1, CK_STEP = 2, CK_GET = 3, CK_NONFINITE = 4, CK_BAD_PLAN = 5 };
+
+#define CK_MAX_PORT 256 /* values per port: the buffer of one get/set call */
+
+typedef struct {
+    int type;                /* CK_REAL */
+    size_t n;
+    const unsigned int *vr;  /* n value references */
+    const long long *slot;   /* n slots: where an input reads, where an output goes */
+} CkPort;
+
+typedef struct {
+    void *component;         /* fmi2Component; NULL for a table source */
+    RealsFn set_real, get_real;
+    DoStepFn do_step;
+    void *reserved[4];       /* fmi2Set/GetInteger, fmi2Set/GetBoolean when wired */
+    size_t n_in;
+    const CkPort *in;
+    size_t n_out;
+    const CkPort *out;       /* a table source: one CK_REAL port, vr unused */
+    const double *table;     /* a table source: out[0].n values per step of the chunk */
+} CkStage;
+
+typedef struct {
+    size_t n_stages;
+    const CkStage *stages;
+    size_t n_slots;
+    int jacobi;
+    double start, h;
+} CkPlan;
+
+typedef struct {
+    long long steps;         /* steps done in this chunk (rows written) */
+    int what;                /* CK_DONE or what failed */
+    int status;              /* the fmi2Status of the failed call */
+    long long stage;         /* index of the failed stage */
+    long long slot;          /* CK_NONFINITE: the first non-finite slot */
+} CkResult;
+
+static int finite_row(const double *v, size_t n, long long *bad)
+{
+    for (size_t j = 0; j < n; j++) {
+        if (!isfinite(v[j])) {
+            *bad = (long long)j;
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Steps k0 .. k0 + count - 1; rows: count x (1 + n_slots), row-major; slots:
+ * the values at t_k0 on entry, at the last step done on return; scratch:
+ * n_slots doubles (Jacobi's copy). Returns the steps done. */
+CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long long k0,
+                           long long count, double *rows, CkResult *r)
+{
+    double buf[CK_MAX_PORT];
+    size_t width = p->n_slots + 1;
+    r->what = CK_DONE;
+    r->status = 0;
+    r->stage = r->slot = -1;
+    for (long long i = 0; i < count; i++) {
+        long long k = k0 + i;
+        double t = p->start + (double)k * p->h;
+        const double *read = slots;
+        if (p->jacobi) {
+            memcpy(scratch, slots, sizeof(double) * p->n_slots);
+            read = scratch;
+        }
+        for (size_t s = 0; s < p->n_stages; s++) {
+            const CkStage *g = &p->stages[s];
+            int status;
+            r->stage = (long long)s;
+            if (g->table) {
+                const CkPort *o = &g->out[0];
+                const double *v = g->table + (size_t)i * o->n;
+                for (size_t j = 0; j < o->n; j++)
+                    slots[o->slot[j]] = v[j];
+                continue;
+            }
+            for (size_t q = 0; q < g->n_in; q++) {
+                const CkPort *in = &g->in[q];
+                if (in->type != CK_REAL || in->n > CK_MAX_PORT) {
+                    r->what = CK_BAD_PLAN;
+                    r->steps = i;
+                    return i;
+                }
+                for (size_t j = 0; j < in->n; j++)
+                    buf[j] = read[in->slot[j]];
+                status = g->set_real(g->component, in->vr, in->n, buf);
+                if (status > 1) {
+                    r->what = CK_SET;
+                    r->status = status;
+                    r->steps = i;
+                    return i;
+                }
+            }
+            status = g->do_step(g->component, t, p->h, 1);
+            if (status > 1) {
+                r->what = CK_STEP;
+                r->status = status;
+                r->steps = i;
+                return i;
+            }
+            for (size_t q = 0; q < g->n_out; q++) {
+                const CkPort *o = &g->out[q];
+                if (o->type != CK_REAL || o->n > CK_MAX_PORT) {
+                    r->what = CK_BAD_PLAN;
+                    r->steps = i;
+                    return i;
+                }
+                status = g->get_real(g->component, o->vr, o->n, buf);
+                if (status > 1) {
+                    r->what = CK_GET;
+                    r->status = status;
+                    r->steps = i;
+                    return i;
+                }
+                for (size_t j = 0; j < o->n; j++)
+                    slots[o->slot[j]] = buf[j];
+            }
+        }
+        double *row = rows + (size_t)i * width;
+        row[0] = p->start + (double)(k + 1) * p->h;
+        memcpy(row + 1, slots, sizeof(double) * p->n_slots);
+        if (!finite_row(slots, p->n_slots, &r->slot)) {
+            r->what = CK_NONFINITE;
+            r->stage = -1;
+            r->steps = i + 1;
+            return i + 1;
+        }
+    }
+    r->steps = count;
+    return count;
+}
+
+/* The layout version of the structures above, checked by the Python side. */
+CK_EXPORT int ck_version(void) { return 1; }
