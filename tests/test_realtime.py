@@ -97,3 +97,75 @@ def test_cli_reports_pacing_in_summary_and_sidecar(tmp_path, capsys):
     side = json.loads((tmp_path / "bench.json").read_text())["realtime"]
     assert side["steps"] == 50 and side["rtf"] == 1.0 and side["step_s"] == 0.001
     assert (tmp_path / "bench.csv").read_text().count("\n") == 52   # header + 51 rows
+
+
+def test_a_slow_schedule_sleeps_in_slices_and_stops_on_a_signal():
+    """--rtf 1e-5 makes a step 100 s of wall clock: the pacer sleeps at most
+    SLICE at a time and returns as soon as a signal is pending."""
+    from cosim.engine import interrupts
+    from cosim.engine.pacing import SLICE
+    ft, naps = FakeTime(0.0), []
+
+    def sleep(dt):
+        naps.append(dt)
+        ft.sleep(dt)
+        if len(naps) == 3:
+            interrupts.PENDING.signum = 15
+    pacer = Pacer(1e-5, clock=ft.clock, sleep=sleep)
+    pacer.start(0.0, 1e-3)
+    try:
+        pacer.wait(1e-3)
+    finally:
+        interrupts.PENDING.signum = None
+    assert SLICE <= 0.2 and len(naps) == 3 and max(naps) <= SLICE
+
+
+def test_cli_realtime_ends_promptly_on_sigterm_and_streams_the_trace(tmp_path):
+    """A paced run stops within a slice of SIGTERM (not after the 100 s step)
+    and writes its trace while it runs, not only at the end."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", "bench", "--realtime",
+                             "--rtf", "0.02", "--stop-time", "2", "--out", str(tmp_path),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    tmp = tmp_path / f".bench.csv.tmp-{proc.pid}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:   # 100 rows = 5 s paced
+        if tmp.exists() and tmp.read_text().count("\n") > 100:
+            break
+        time.sleep(0.1)
+    assert tmp.exists() and tmp.read_text().count("\n") > 100, "the trace is not streamed"
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    # a paced step is 50 ms of wall clock; the exit (summary, files) comes on top
+    assert time.monotonic() - t0 < 10
+    assert (tmp_path / "bench.json").exists()
+
+
+def test_cli_realtime_at_a_tiny_rtf_ends_on_sigterm(tmp_path):
+    """--rtf 1e-5: the first step is due after 100 s; SIGTERM ends the run at once."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", "bench", "--realtime",
+                             "--rtf", "1e-5", "--stop-time", "1", "--out", str(tmp_path),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    tmp = tmp_path / f".bench.csv.tmp-{proc.pid}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not tmp.exists():
+        time.sleep(0.05)
+    time.sleep(0.5)                  # inside the first step's wait
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert time.monotonic() - t0 < 10          # not the 100 s step
