@@ -13,7 +13,8 @@ from pathlib import Path
 
 from ..engine import interrupts
 from ..engine.progress import Progress
-from ..engine.recording import CSV_BYTES_PER_VALUE, Recorder, discard, publish, write_sidecar
+from ..engine.recording import (CSV_BYTES_PER_VALUE, FORMATS, SUFFIX, Recorder, discard,
+                                publish, write_sidecar)
 from ..errors import UsageError
 from ..setup.experiment import prepare
 from .metrics import SUMMARY_COLUMNS, summarise
@@ -81,7 +82,7 @@ def check_out_dir(out_dir):
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
-                 force=False, flavour=None, actuator=None, loop="auto"):
+                 force=False, flavour=None, actuator=None, loop="auto", trace_format="csv"):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     The arguments are those of cosim.setup.experiment.prepare, plus: ``out_dir``
@@ -90,26 +91,32 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     a ``pacer`` (cosim.engine.pacing.Pacer) to run against the wall clock,
     ``decimate`` (record every Nth row), ``force`` (past the size limits) and
     ``loop`` (LOOPS: the stepping kernel or the Python loop; auto: the kernel
-    with native FMUs). ``result.nonfinite`` names the column whose NaN or inf
+    with native FMUs) and ``trace_format`` (FORMATS: the trace file's format).
+    ``result.nonfinite`` names the column whose NaN or inf
     failed the run.
     """
+    if trace_format not in FORMATS:
+        raise UsageError(f"--format must be one of {', '.join(FORMATS)}, got {trace_format!r}")
     exp = prepare(scenario, controller, system_file, overrides, stop_time, step, algorithm,
                   fmu_paths, flavour, actuator)
     scen = exp.scenario
     files = {}
     if out_dir:
         out_dir = check_out_dir(out_dir)
-        files = {"csv": out_dir / f"{scen.name}.csv", "json": out_dir / f"{scen.name}.json"}
+        files = {trace_format: out_dir / f"{scen.name}{SUFFIX[trace_format]}",
+                 "json": out_dir / f"{scen.name}.json"}
     with interrupts.deferred():
         sim = exp.simulation()
         rec = None
         try:
-            check_size(exp, len(sim.columns) + 1, decimate, force, writes_csv=bool(out_dir))
+            check_size(exp, len(sim.columns) + 1, decimate, force,
+                       writes_csv=bool(out_dir) and trace_format == "csv")
             # Paced runs stream the CSV in small chunks (about a millisecond of
             # writing), so that a chunk of disk output stalls the schedule little.
             chunk = {"chunk": PACED_CHUNK} if pacer else {}
-            rec = Recorder(sim.columns, files.get("csv"),
-                           keep=True if keep else SUMMARY_COLUMNS, decimate=decimate, **chunk)
+            rec = Recorder(sim.columns, files.get(trace_format),
+                           keep=True if keep else SUMMARY_COLUMNS, decimate=decimate,
+                           trace_format=trace_format, **chunk)
             observers = [rec] + [o for o in (pacer, Progress() if progress else None) if o]
             result = sim.run(exp.stop_time, exp.step, observers,
                              kernel=stepping_kernel(exp, loop))
@@ -137,9 +144,10 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                           components=exp.system.components,
                           connections=exp.system.connections, algorithm=algorithm,
                           step=exp.step, stop_time=exp.stop_time, rows=rec.rows_written,
+                          trace={"file": files[trace_format].name, "format": trace_format},
                           columns=rec.columns,
                           **({"decimate": decimate} if decimate != 1 else {}),
                           summary=summary,
                           **({"realtime": result.realtime} if result.realtime else {}))
-            publish(files["csv"], files["json"])
+            publish(files[trace_format], files["json"])
     return result, frame, summary, files

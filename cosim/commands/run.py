@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from ..analysis.runs import LOOPS, MAX_CSV_BYTES, MAX_STEPS, run_scenario
+from ..analysis.runs import FORMATS, LOOPS, MAX_CSV_BYTES, MAX_STEPS, run_scenario
 from ..engine import interrupts
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
@@ -46,6 +46,9 @@ def add_parser(sub):
     p.add_argument("--loop", default="auto", choices=LOOPS,
                    help="stepping loop: kernel (in C, over compiled FMUs), python (the "
                    "reference loop) or auto (default: the kernel with --fmus native)")
+    p.add_argument("--format", default="csv", choices=FORMATS,
+                   help="trace file: csv (default; exact %%.17g text) or parquet (one float64 "
+                   "column per signal, the same values bit for bit)")
 
 
 def add_size_arguments(p):
@@ -125,7 +128,7 @@ def run(args):
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
         system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
         keep=False, decimate=args.decimate, force=args.force, flavour=args.fmus,
-        actuator=actuator, loop=args.loop)
+        actuator=actuator, loop=args.loop, trace_format=args.format)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     interrupts.check()   # interrupted: the files are in place; exit 130 or 143

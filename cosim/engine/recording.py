@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+FORMATS = ("csv", "parquet")
+SUFFIX = {"csv": ".csv", "parquet": ".parquet"}
+
 # Bytes per value in the CSV (%.17g: up to 24 characters and a comma, about
 # 21 on average over a trace): the estimate the size check uses.
 CSV_BYTES_PER_VALUE = 22
@@ -46,9 +49,13 @@ class Recorder:
     column names keeps only those (what the summary needs), False none.
     """
 
-    def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1):
+    def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1,
+                 trace_format="csv"):
         self.columns = ["time"] + list(columns)
         self.csv_path = Path(csv_path) if csv_path else None
+        if trace_format not in FORMATS:
+            raise ValueError(f"unknown trace format {trace_format!r} (have: {', '.join(FORMATS)})")
+        self.format = trace_format
         if keep is True:
             self._keep_idx = None
         else:
@@ -63,12 +70,14 @@ class Recorder:
         self._store, self._filled = None, 0
         self._seen = 0
         self.rows_written = 0
+        self._fh = None
         if self.csv_path:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(temporary(self.csv_path), "w", newline="")
-            self._fh.write(",".join(self.columns) + "\n")
-        else:
-            self._fh = None
+            if trace_format == "csv":
+                self._fh = open(temporary(self.csv_path), "w", newline="")
+                self._fh.write(",".join(self.columns) + "\n")
+            else:
+                self._fh = ParquetTrace(temporary(self.csv_path), self.columns)
 
     def begin(self, t0, step, steps, values):
         if self.keep:   # the rows to come are known: one array, no copies at the end
@@ -105,7 +114,10 @@ class Recorder:
             return
         block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
         self._pending, self._pending_rows = [], 0
-        write_rows(self._fh, block)
+        if self.format == "csv":
+            write_rows(self._fh, block)
+        else:
+            self._fh.write(block)
         self._fh.flush()
 
     def close(self):
@@ -123,6 +135,30 @@ class Recorder:
             data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.kept_columns)))
             self._kept = [data]
         return pd.DataFrame(data, columns=self.kept_columns, copy=False)
+
+
+class ParquetTrace:
+    """A Parquet file of one float64 column per signal, written one row group
+    per flush (pyarrow): the values themselves, no text in between."""
+
+    def __init__(self, path, columns):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        self._pa = pa
+        self.columns = columns
+        self.schema = pa.schema([(c, pa.float64()) for c in columns])
+        self._writer = pq.ParquetWriter(str(path), self.schema)
+
+    def write(self, block):
+        pa = self._pa
+        arrays = [pa.array(np.ascontiguousarray(block[:, j])) for j in range(block.shape[1])]
+        self._writer.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+
+    def flush(self):
+        pass
+
+    def close(self):
+        self._writer.close()
 
 
 def write_rows(fh, block):
