@@ -25,3 +25,24 @@ def libcosim_clock(monkeypatch):
     monkeypatch.setattr(fmu_instance.FmuInstance, "do_step", on_ns_clock)
     # the master's fused per-step path calls the library directly: use the plain one
     monkeypatch.setattr(fmu_instance.FmuInstance, "stepper", fmu_instance.Component.stepper)
+
+
+@pytest.fixture(scope="session")
+def probe(tmp_path_factory):
+    """A system file: the default loop plus a third-party FMU (tests/third_party/Probe.py,
+    built with pythonfmu) whose output y turns NaN, inf or fails doStep at t_bad; the
+    position-sensing loop with it is probe-position.toml next to it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[1]
+    folder = tmp_path_factory.mktemp("probe")
+    proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f",
+                           str(repo / "tests" / "third_party" / "Probe.py"), "-d", str(folder)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    for name, target in (("default", "probe"), ("position", "probe-position")):
+        system = (repo / "cosim" / "systems" / f"{name}.toml").read_text()
+        (folder / f"{target}.toml").write_text(
+            system + f'\n[components.probe]\nfmu = "{folder / "Probe.fmu"}"\n')
+    return folder / "probe.toml"

@@ -91,19 +91,6 @@ def test_numpy_signals_are_the_scalar_ones_bit_for_bit(signal):
 
 
 # ---- failures: a third-party FMU that fails or whose output becomes NaN or inf -----------
-@pytest.fixture(scope="module")
-def probe(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("probe")
-    proc = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f",
-                           str(REPO / "tests" / "third_party" / "Probe.py"), "-d", str(folder)],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    fmu = folder / "Probe.fmu"
-    system = (REPO / "cosim" / "systems" / "default.toml").read_text()
-    (folder / "probe.toml").write_text(system + f'\n[components.probe]\nfmu = "{fmu}"\n')
-    return folder / "probe.toml"
-
-
 @pytest.mark.parametrize("mode,what", [(1.0, "probe.y = nan at t = 0.25 s"),
                                        (2.0, "probe.y = inf at t = 0.25 s"),
                                        (3.0, "fmi2DoStep at t = 0.249 s failed")])

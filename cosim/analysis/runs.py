@@ -82,7 +82,8 @@ def check_out_dir(out_dir):
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
-                 force=False, flavour=None, actuator=None, loop="auto", trace_format="csv"):
+                 force=False, flavour=None, actuator=None, loop="auto", trace_format="csv",
+                 reuse=False):
     """Simulate; returns (RunResult, DataFrame or None, summary dict or None, files).
 
     The arguments are those of cosim.setup.experiment.prepare, plus: ``out_dir``
@@ -91,7 +92,8 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     a ``pacer`` (cosim.engine.pacing.Pacer) to run against the wall clock,
     ``decimate`` (record every Nth row), ``force`` (past the size limits) and
     ``loop`` (LOOPS: the stepping kernel or the Python loop; auto: the kernel
-    with native FMUs) and ``trace_format`` (FORMATS: the trace file's format).
+    with native FMUs), ``trace_format`` (FORMATS: the trace file's format) and
+    ``reuse`` (FMU instances kept from run to run in this process: studies).
     ``result.nonfinite`` names the column whose NaN or inf
     failed the run.
     """
@@ -106,7 +108,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         files = {trace_format: out_dir / f"{scen.name}{SUFFIX[trace_format]}",
                  "json": out_dir / f"{scen.name}.json"}
     with interrupts.deferred():
-        sim = exp.simulation()
+        sim = exp.simulation(reuse)
         rec = None
         try:
             check_size(exp, len(sim.columns) + 1, decimate, force,

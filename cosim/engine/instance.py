@@ -28,6 +28,7 @@ from ..errors import CosimError
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _WARNING = 1  # statuses above fmi2Warning are failures
 _EXTRACTED = {}  # (path, mtime) -> (model description, unzip dir): extract once per process
+_POOL = {}       # (instance name, path, mtime) -> idle FmuInstances kept for reuse
 
 
 class FmuError(CosimError, RuntimeError):
@@ -52,9 +53,10 @@ def _cleanup():
     program left open (their memory and log callbacks run through Python,
     which must not happen during its finalization), then remove the unzipped
     FMUs."""
+    _POOL.clear()
     for inst in list(_BY_ENV.values()):
         try:
-            inst.close()
+            inst.free()
         except Exception:  # an FMU failing to terminate must not stop the others
             pass
     for _, unzipdir in _EXTRACTED.values():
@@ -64,12 +66,32 @@ def _cleanup():
 atexit.register(_cleanup)
 
 
-def load(path):
-    """(model description, unzip dir) of a checked FMI 2.0 co-simulation FMU."""
+def _file_key(path):
     path = Path(path)
     if not path.is_file():
         raise FmuError(f"FMU file not found: {path}")
-    key = (str(path.resolve()), path.stat().st_mtime_ns)
+    return (str(path.resolve()), path.stat().st_mtime_ns)
+
+
+def reusable(name, path):
+    """An FmuInstance named ``name`` of the FMU ``path``: an idle one that an
+    earlier run of this process closed, else a new one. A reused instance
+    starts its next run with fmi2Reset instead of being loaded and
+    instantiated again (fmpy's set-up of an FMU2Slave costs milliseconds,
+    more than a short run with native FMUs); its close() puts it back."""
+    key = (name,) + _file_key(path)
+    idle = _POOL.get(key)
+    if idle:
+        return idle.pop()
+    inst = FmuInstance(name, path)
+    inst._pool_key = key
+    return inst
+
+
+def load(path):
+    """(model description, unzip dir) of a checked FMI 2.0 co-simulation FMU."""
+    path = Path(path)
+    key = _file_key(path)
     if key in _EXTRACTED:
         return _EXTRACTED[key]
     if not zipfile.is_zipfile(path):
@@ -187,6 +209,7 @@ class FmuInstance(Component):
         self._component = None                 # c_void_p once instantiated
         self._t, self._h = ctypes.c_double(), ctypes.c_double()
         self._instantiated = False
+        self._pool_key = None     # set by reusable(): close() keeps the instance for reuse
 
     def _raw(self, function):
         """A fresh ctypes function object (fmpy's own carry argtypes) returning the status."""
@@ -229,12 +252,20 @@ class FmuInstance(Component):
         applied. Logging is switched on (pythonfmu forwards no message
         otherwise), and an error the FMU logged during initialization fails it
         even though pythonfmu FMUs can only return fmi2OK from
-        exitInitializationMode.
+        exitInitializationMode. An instance that ran before (reusable()) is
+        reset with fmi2Reset; if the FMU refuses, it is freed and instantiated
+        anew.
         """
-        first = len(self.messages)
-        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
-        self._instantiated = True
-        self._component = ctypes.c_void_p(self.fmu.component)
+        if self._instantiated:
+            try:
+                self.call("fmi2Reset", self.fmu.reset)
+            except FmuError:
+                self.free()
+        self.messages = []          # this run's messages only
+        if not self._instantiated:
+            self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
+            self._instantiated = True
+            self._component = ctypes.c_void_p(self.fmu.component)
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
         self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         if parameters:
@@ -242,7 +273,7 @@ class FmuInstance(Component):
             self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
                       [float(parameters[n]) for n in names])
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
-        errors = [text for label, text in self.messages[first:] if label in ("error", "fatal")]
+        errors = [text for label, text in self.messages if label in ("error", "fatal")]
         if errors:
             raise FmuError(f"{self.name}: initialization rejected: {'; '.join(errors)}")
 
@@ -285,6 +316,13 @@ class FmuInstance(Component):
             self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
     def close(self):
+        """End this run: free the instance, or keep it for the next run (reusable())."""
+        if self._pool_key is not None and self._instantiated:
+            _POOL.setdefault(self._pool_key, []).append(self)
+            return
+        self.free()
+
+    def free(self):
         if self._instantiated:
             try:
                 self.fmu.terminate()

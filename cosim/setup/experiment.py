@@ -34,12 +34,14 @@ class Experiment:
                              f"shorter than two steps of {step!r} s: the square wave cannot be "
                              "sampled")
 
-    def components(self):
-        """{instance: Component}: the scenario's sources, then the FMU instances."""
+    def components(self, reuse=False):
+        """{instance: Component}: the scenario's sources, then the FMU instances
+        (with ``reuse``, instances this process ran before: instance.reusable)."""
         comps = self.scenario.components()
+        make = instance.reusable if reuse else instance.FmuInstance
         try:
             for inst, path in self.fmu_files().items():
-                comps[inst] = instance.FmuInstance(inst, path)
+                comps[inst] = make(inst, path)
         except Exception:
             for comp in comps.values():
                 comp.close()
@@ -55,8 +57,8 @@ class Experiment:
         every component reads the sources' values of t_k during step k."""
         return list(self.system.components) + list(scenario_mod.SOURCE_COMPONENTS)
 
-    def simulation(self):
-        return CoSimulation(self.components(), self.system.connections, self.parameters,
+    def simulation(self, reuse=False):
+        return CoSimulation(self.components(reuse), self.system.connections, self.parameters,
                             self.algorithm, self.order())
 
 

@@ -17,7 +17,7 @@ from .fmus import BUILD_DIR, BuildError, make_dir
 from .paths import SOURCES
 
 SOURCE = SOURCES / "kernel" / "cosim_kernel.c"
-_LOADED = {}   # path -> cosim.engine.kernel.Kernel
+_LOADED = []   # the kernel this process loaded (the source does not change under it)
 
 
 def _suffix():
@@ -46,7 +46,6 @@ def library(base=None):
 def kernel():
     """The loaded kernel (cosim.engine.kernel.Kernel), built on first use."""
     from ..engine.kernel import Kernel
-    path = library()
-    if path not in _LOADED:
-        _LOADED[path] = Kernel(path)
-    return _LOADED[path]
+    if not _LOADED:
+        _LOADED.append(Kernel(library()))
+    return _LOADED[0]

@@ -92,7 +92,9 @@ def _worker_paths(digests):
 
 
 def run_sample(job):
-    """One co-simulation of a study with fresh FMU instances: its result row.
+    """One co-simulation of a study: its result row. The worker keeps its FMU
+    instances from run to run (fmi2Reset instead of a new instance each time;
+    a reused instance gives the trace of a fresh one, tests/test_reuse.py).
 
     A model failure (rejected parameter, FMU error mid-run, non-finite output)
     is the sample's result, not an exception; anything else raises so that
@@ -113,14 +115,12 @@ def run_sample(job):
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
             keep=False, fmu_paths=_worker_paths(job["fmus"]), flavour=s["fmus"],
-            actuator=Actuator.from_record(s.get("actuator")), force=True)
+            actuator=Actuator.from_record(s.get("actuator")), force=True, reuse=True)
         row["status"], row["error"] = result.status, result.reason
-        if result.status == "ok":
-            if result.nonfinite:
-                row["status"] = "diverged"
-                row["error"] = f"non-finite values in {', '.join(result.nonfinite)}"
-            else:
-                row.update(run_metrics(summary))
+        if result.nonfinite:           # the run failed there (cosim.engine.master)
+            row["status"] = "diverged"
+        elif result.status == "ok":
+            row.update(run_metrics(summary))
     except CosimError as exc:
         row["status"], row["error"] = "failed", str(exc)
     row["wall_time"] = time.perf_counter() - t0
