@@ -11,21 +11,26 @@ machine load hits every contender alike:
 
 and over their native C twins (--fmus native; both flavours by default):
 
-- (d) master:   the same master over the native FMUs;
+- (d) master:   the same master over the native FMUs, stepping in the native
+                kernel (cosim.engine.kernel; the default with native FMUs);
+- (d0) Py loop: the same master stepping in its Python loop (--loop python);
 - (e) lean:     a lean ctypes loop over them, the floor for a Python master
                 (cosim.analysis.native_loops);
 - (f) libcosim: libcosim over them;
 - (g) C loop:   fmu_sources/hosts/loop.c, compiled here, calling them directly:
                 the floor for this model;
 - (h) run:      ``cosim run bench --fmus native`` end to end in this process
-                (prepare, step, CSV + JSON, summary), against (d)'s stepping.
+                (prepare, step, CSV + JSON, summary), against (d)'s stepping;
+- (i) parquet:  the same with ``--format parquet``;
+- (j) CSV:      writing (d)'s trace as the CSV (write_rows), what (h) adds to
+                (d) at most.
 
 Times exclude start-up (loading, instantiation, initialization). Each is
 measured as wall-clock time (what the targets are about) and as this process's
 CPU time, which a busy shared machine disturbs far less. The bare loop
 reproduces the master's Gauss-Seidel data flow exactly, so its trajectory is
-bit-identical to (a)'s, and (d), (e) and (g) give (a)'s whole trace bit for
-bit: both are checked on every repetition. The ``rtf_*_native`` keys of
+bit-identical to (a)'s, and (d), (d0), (e) and (g) give (a)'s whole trace bit
+for bit: both are checked on every repetition. The ``rtf_*_native`` keys of
 ``--json`` are CPU-time based (``rtf_master``, ``rtf_libcosim`` and
 ``rtf_bare`` stay wall-clock, as before; ``cpu_rtf_*`` has every contender).
 
@@ -48,9 +53,9 @@ from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
 from ..engine import libcosim
-from ..engine.recording import Recorder
+from ..engine.recording import Recorder, write_rows
 from ..errors import UsageError
-from ..setup import flavours
+from ..setup import flavours, kernel_build
 from ..setup.experiment import prepare
 from . import native_loops
 from .oracle import closed_loop
@@ -67,6 +72,10 @@ TARGET_RATIO_BARE = 1.5
 TARGET_RTF_NATIVE = 150.0
 TARGET_RATIO_LEAN = 1.5
 TARGET_RATIO_RUN = 2.0
+TARGET_RATIO_C = 2.0          # issue 22: the master (kernel) within 2x of the C loop (CPU)
+TARGET_RATIO_PARQUET = 2.0    # cosim run --format parquet within 2x of (d)'s stepping
+TARGET_RATIO_CSV = 1.5        # the CSV run's cost over (d) within 1.5x of writing the CSV
+CSV_CHUNK = 5000              # rows per write, as the Recorder
 FLAVOURS = ("python", "native", "both")
 
 
@@ -85,10 +94,11 @@ def _timed(obj, names, acc, key):
 
 
 # ---- (a) our master --------------------------------------------------------
-def run_master(setup, instrument=False):
+def run_master(setup, instrument=False, kernel=None):
     """((wall, CPU) stepping seconds, trace rows, FMI-call seconds or None, parameters).
 
-    ``setup`` is the bench's Experiment (cosim.setup.experiment)."""
+    ``setup`` is the bench's Experiment (cosim.setup.experiment); ``kernel``
+    steps in C (cosim.engine.kernel), else the Python loop does."""
     sim = setup.simulation()
     fmi = {"fmi": 0.0}
     try:
@@ -97,7 +107,7 @@ def run_master(setup, instrument=False):
                 if comp.guid is not None:
                     _timed(comp, ["_doStep", "_getReal", "_setReal"], fmi, "fmi")
         rec = Recorder(sim.columns, None, keep=True)
-        res = sim.run(setup.stop_time, setup.step, [rec])
+        res = sim.run(setup.stop_time, setup.step, [rec], kernel=kernel)
         if res.status != "ok":
             raise RuntimeError(f"master run {res.status}: {res.reason}")
         return ((res.stepping_time, res.stepping_cpu_time), rec.frame(),
@@ -209,12 +219,13 @@ def _same(name, trace, reference):
                            "FMU or a loop changed a result")
 
 
-def run_end_to_end(stop_time, out_dir):
-    """(wall, CPU) seconds of ``cosim run bench --fmus native`` in this process:
-    prepare, instantiate, step, CSV + JSON, summary (interpreter start excluded)."""
+def run_end_to_end(stop_time, out_dir, trace_format="csv"):
+    """(wall, CPU) seconds of ``cosim run bench --fmus native [--format F]`` in
+    this process: prepare, instantiate, step, trace + JSON, summary
+    (interpreter start excluded)."""
     t0, cpu0 = time.perf_counter(), time.process_time()
     result, _, _, _ = run_scenario(SCENARIO, CONTROLLER, stop_time=stop_time, out_dir=out_dir,
-                                   flavour="native")
+                                   flavour="native", keep=False, trace_format=trace_format)
     if result.status != "ok":
         raise RuntimeError(f"cosim run --fmus native {result.status}: {result.reason}")
     return time.perf_counter() - t0, time.process_time() - cpu0
@@ -227,6 +238,7 @@ class _Native:
     def __init__(self, stop_time, with_libcosim, scratch):
         self.setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time, flavour="native")
         self.with_libcosim, self.scratch = with_libcosim, scratch
+        self.kernel = kernel_build.kernel()
         self.loop = native_loops.build_loop(scratch)
         self.loop_argv, self.loop_columns = native_loops.loop_arguments(self.setup)
 
@@ -234,12 +246,16 @@ class _Native:
         """Run (d)-(h) once, appending to ``times``; ``reference``: (a)'s trace
         array, which (d)'s must equal, or None."""
         setup, n = self.setup, self.setup.steps
-        say(f"repetition {r + 1}/{reps}: master, native FMUs")
-        t_d, frame, _, params = run_master(setup)
+        say(f"repetition {r + 1}/{reps}: master, native FMUs, stepping kernel")
+        t_d, frame, _, params = run_master(setup, kernel=self.kernel)
         times["master_native"].append(t_d)
         ours = frame.to_numpy()
         if reference is not None:
             _same("the master over the native FMUs", ours, reference)
+        say(f"repetition {r + 1}/{reps}: master, native FMUs, Python loop")
+        t_p, py_frame, _, _ = run_master(setup)
+        times["master_python_native"].append(t_p)
+        _same("the Python loop over the native FMUs", py_frame.to_numpy(), ours)
         say(f"repetition {r + 1}/{reps}: lean ctypes loop")
         t_e, lean = native_loops.run_lean(setup)
         times["lean_native"].append(t_e)
@@ -254,18 +270,36 @@ class _Native:
             times["libcosim_native"].append(tuple(t * n / n_f for t in t_f))
         say(f"repetition {r + 1}/{reps}: cosim run --fmus native")
         times["run_native"].append(run_end_to_end(setup.stop_time, self.scratch / f"run{r}"))
+        say(f"repetition {r + 1}/{reps}: cosim run --fmus native --format parquet")
+        times["run_parquet_native"].append(
+            run_end_to_end(setup.stop_time, self.scratch / f"parquet{r}", "parquet"))
+        times["csv_write"].append(_csv_write(frame.to_numpy(), self.scratch / "write.csv"))
 
     def breakdown(self, stats):
-        """CPU us per step of (d): the master's own Python and the FMI calls
-        (ctypes and the FMUs' work), shares of one instrumented run."""
+        """CPU us per step of the Python loop (d0): the master's own Python and
+        the FMI calls (ctypes and the FMUs' work), shares of one instrumented
+        run; and of the kernel (d): what it adds to the C loop (g)."""
         (t_instr, _), _, t_fmi, _ = run_master(self.setup, instrument=True)
-        total = stats["master_native"]["cpu_us_per_step"]
+        total = stats["master_python_native"]["cpu_us_per_step"]
         calls = t_fmi / t_instr * total
         floor = stats["c_native"]["cpu_us_per_step"]
-        return {"master (loop, sources, recording)": total - calls,
-                "FMI calls through ctypes": calls - floor,
+        kernel = stats["master_native"]["cpu_us_per_step"]
+        return {"(d0) master (loop, sources, recording)": total - calls,
+                "(d0) FMI calls through ctypes": calls - floor,
                 "the FMUs' own work (C loop (g))": floor,
-                "total (CPU, median of (d))": total}
+                "(d0) total (CPU, median)": total,
+                "(d) kernel: chunks, source tables, recording": kernel - floor,
+                "(d) total (CPU, median)": kernel}
+
+
+def _csv_write(rows, path):
+    """(wall, CPU) seconds of writing ``rows`` as the CSV trace (write_rows in
+    chunks of the Recorder's size): the cost a CSV run adds to its stepping."""
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    with open(path, "w") as fh:
+        for i in range(0, len(rows), CSV_CHUNK):
+            write_rows(fh, rows[i:i + CSV_CHUNK])
+    return time.perf_counter() - t0, time.process_time() - cpu0
 
 
 def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None, fmus="both"):
@@ -282,8 +316,9 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None, fmus="b
         setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time) if python else None
         nat = _Native(stop_time, with_libcosim, Path(scratch)) if native else None
         sim_time, n = (setup or nat.setup).stop_time, (setup or nat.setup).steps
-        times = {k: [] for k in ("master", "libcosim", "bare", "master_native", "lean_native",
-                                 "libcosim_native", "c_native", "run_native")}
+        times = {k: [] for k in ("master", "libcosim", "bare", "master_native",
+                                 "master_python_native", "lean_native", "libcosim_native",
+                                 "c_native", "run_native", "run_parquet_native", "csv_write")}
         x_lib = frame = None
         for r in range(reps):
             if python:
@@ -365,32 +400,44 @@ def _python_figures(setup, params, stats, frame, x_lib):
 
 
 def _native_figures(nat, stats):
-    """CPU-based RTFs, ratios, breakdown and targets of (d)-(h)."""
+    """CPU-based RTFs, ratios, breakdown and targets of (d)-(i)."""
     cpu = {k: stats[k]["cpu_us_per_step"] for k in stats if k.endswith("_native")}
     out = {f"rtf_{k}": stats[k]["cpu_rtf"] for k in cpu}   # x real time, CPU-time based
     out["ratio_master_native_over_lean_cpu"] = cpu["master_native"] / cpu["lean_native"]
     out["ratio_master_native_over_c_cpu"] = cpu["master_native"] / cpu["c_native"]
-    out["ratio_run_native_over_master_native"] = (stats["run_native"]["us_per_step"]
+    out["ratio_python_loop_over_kernel_cpu"] = cpu["master_python_native"] / cpu["master_native"]
+    for run in ("run_native", "run_parquet_native"):
+        out[f"ratio_{run}_over_master_native"] = (stats[run]["us_per_step"]
                                                   / stats["master_native"]["us_per_step"])
-    out["ratio_run_native_over_master_native_cpu"] = cpu["run_native"] / cpu["master_native"]
+        out[f"ratio_{run}_over_master_native_cpu"] = cpu[run] / cpu["master_native"]
+    # what a CSV run adds to its stepping, against writing the same rows with write_rows
+    write = stats["csv_write"]["cpu_us_per_step"]
+    out["csv_write_us_per_step_cpu"] = write
+    out["ratio_csv_run_overhead_over_csv_write_cpu"] = (cpu["run_native"]
+                                                        - cpu["master_native"]) / write
     out["breakdown_native_us_per_step"] = nat.breakdown(stats)
     targets = {
         "rtf_master_native >= 150 (CPU)": out["rtf_master_native"] >= TARGET_RTF_NATIVE,
-        "master native / lean <= 1.5 (CPU)":
-            out["ratio_master_native_over_lean_cpu"] <= TARGET_RATIO_LEAN,
-        "run --fmus native end to end <= 2 x (d) (wall)":
-            out["ratio_run_native_over_master_native"] <= TARGET_RATIO_RUN,
-        "master native == lean == C loop (bit-identical)": True,
+        "rtf_master_native >= 0.5 x rtf_c_native (CPU)":
+            out["ratio_master_native_over_c_cpu"] <= TARGET_RATIO_C,
+        "run --format parquet <= 2 x (d) (CPU)":
+            out["ratio_run_parquet_native_over_master_native_cpu"] <= TARGET_RATIO_PARQUET,
+        "CSV run - (d) <= 1.5 x writing the CSV (CPU)":
+            out["ratio_csv_run_overhead_over_csv_write_cpu"] <= TARGET_RATIO_CSV,
+        "kernel == Python loop == lean == C loop (bit-identical)": True,
     }
     out["targets"] = targets
     return out
 
 
 _LABELS = {"master": "(a) master, Python FMUs", "libcosim": "(b) libcosim, Python FMUs",
-           "bare": "(c) model code, no FMI", "master_native": "(d) master, native FMUs",
+           "bare": "(c) model code, no FMI", "master_native": "(d) master, native, kernel",
+           "master_python_native": "(d0) master, native, Py loop",
            "lean_native": "(e) lean ctypes loop, native", "libcosim_native":
            "(f) libcosim, native FMUs", "c_native": "(g) C loop, native FMUs",
-           "run_native": "(h) cosim run --fmus native"}
+           "run_native": "(h) cosim run --fmus native",
+           "run_parquet_native": "(i) run --format parquet",
+           "csv_write": "(j) writing (d)'s CSV"}
 
 
 def format_report(r):
@@ -408,12 +455,14 @@ def format_report(r):
     if "ratio_master_over_bare" in r:
         lines += _format_python(r)
     if "ratio_master_native_over_lean_cpu" in r:
-        lines.append(f"(d)/(e) = {r['ratio_master_native_over_lean_cpu']:.2f} CPU, "
-                     f"(d)/(g) = {r['ratio_master_native_over_c_cpu']:.1f} CPU, "
-                     f"(h)/(d) = {r['ratio_run_native_over_master_native']:.2f} "
-                     f"(CPU: {r['ratio_run_native_over_master_native_cpu']:.2f})")
-        lines.append("where (d) spends its time, CPU us per step (share of the FMI calls from "
-                     "one timed run of (d)):")
+        lines.append(f"(d)/(g) = {r['ratio_master_native_over_c_cpu']:.2f} CPU, "
+                     f"(d0)/(d) = {r['ratio_python_loop_over_kernel_cpu']:.1f} CPU, "
+                     f"(d)/(e) = {r['ratio_master_native_over_lean_cpu']:.2f} CPU, "
+                     f"(i)/(d) = {r['ratio_run_parquet_native_over_master_native_cpu']:.2f} CPU, "
+                     f"(h)/(d) = {r['ratio_run_native_over_master_native_cpu']:.2f} CPU, "
+                     f"((h)-(d))/(j) = {r['ratio_csv_run_overhead_over_csv_write_cpu']:.2f} CPU")
+        lines.append("where (d0) and (d) spend their time, CPU us per step (share of the FMI "
+                     "calls from one timed run of (d0)):")
         for part, us in r["breakdown_native_us_per_step"].items():
             lines.append(f"  {part:38} {us:7.2f}")
     lines.append("targets: " + "; ".join(f"{k}: {'met' if v else 'NOT met'}"

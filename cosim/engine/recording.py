@@ -139,7 +139,9 @@ class Recorder:
 
 class ParquetTrace:
     """A Parquet file of one float64 column per signal, written one row group
-    per flush (pyarrow): the values themselves, no text in between."""
+    per flush (pyarrow): the values themselves, no text in between. Snappy
+    pages without dictionary encoding (a float trace has few repeated values:
+    the dictionary doubled the writing time)."""
 
     def __init__(self, path, columns):
         import pyarrow as pa
@@ -147,12 +149,12 @@ class ParquetTrace:
         self._pa = pa
         self.columns = columns
         self.schema = pa.schema([(c, pa.float64()) for c in columns])
-        self._writer = pq.ParquetWriter(str(path), self.schema)
+        self._writer = pq.ParquetWriter(str(path), self.schema, use_dictionary=False)
 
     def write(self, block):
-        pa = self._pa
-        arrays = [pa.array(np.ascontiguousarray(block[:, j])) for j in range(block.shape[1])]
-        self._writer.write_table(pa.Table.from_arrays(arrays, schema=self.schema))
+        columns = np.ascontiguousarray(block.T)    # one copy; a strided column costs more
+        arrays = [self._pa.array(c) for c in columns]
+        self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self.schema))
 
     def flush(self):
         pass

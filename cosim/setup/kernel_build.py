@@ -26,8 +26,8 @@ def _suffix():
 
 def library(base=None):
     """The kernel's shared library for this machine, built if missing."""
-    from .native_fmus import Toolchain
-    tc = Toolchain()
+    from .native_fmus import toolchain
+    tc = toolchain()
     code = SOURCE.read_bytes()
     digest = hashlib.sha256(code + tc.identity.encode()).hexdigest()[:16]
     folder = Path(base or BUILD_DIR) / "kernel"

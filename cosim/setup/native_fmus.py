@@ -235,7 +235,18 @@ def build(name, force=False, base=None, quiet=False, toolchain=None):
     return target, True
 
 
+_TOOLCHAIN = []   # this process's Toolchain
+
+
+def toolchain():
+    """The Toolchain, found once per process (reading the package metadata and
+    looking for lipo cost more than a short run with native FMUs)."""
+    if not _TOOLCHAIN:
+        _TOOLCHAIN.append(Toolchain())
+    return _TOOLCHAIN[0]
+
+
 def ensure(names=None, base=None):
     """Paths of the named native FMUs (default: all), building any missing or stale."""
-    tc = Toolchain()
+    tc = toolchain()
     return {n: build(n, base=base, toolchain=tc)[0] for n in (names or available())}
