@@ -7,12 +7,19 @@ side by side on the same samples.
 
 Prints runs per second with the cluster start-up excluded (and shown apart),
 the speed-up against the first row, the native/Python ratio per worker
-count, and checks that every row gives the same table.
+count, and checks that every row gives the same table. On a shared machine
+wall-clock rates move with the load: the workers' own CPU seconds (summed
+over the worker processes) give runs per worker CPU second too, which the
+load disturbs far less.
 """
 
 import argparse
 import tempfile
 import time
+
+
+def _cpu():
+    return time.process_time()
 
 import pandas as pd
 from distributed import Client
@@ -50,25 +57,30 @@ def main(argv=None):
         with local_cluster(w) as cluster, Client(cluster) as client:
             startup = time.perf_counter() - t0
             with tempfile.TemporaryDirectory() as out:
+                cpu0 = client.run(_cpu)
                 t1 = time.perf_counter()
                 table = execute(study, out, client=client, progress=False)
                 wall = time.perf_counter() - t1
+                cpu1 = client.run(_cpu)
+        cpu = sum(cpu1[k] - cpu0[k] for k in cpu1)
         tables.append(table.drop(columns=["wall_time"]))
         results.append((flavour, w, startup, wall, len(table) / wall,
-                         table["wall_time"].mean()))
+                        table["wall_time"].mean(), len(table) / cpu))
     base = results[0][4]
     print(f"{args.samples} samples of {args.scenario}, stop {args.stop_time:g} s, "
           f"controller {args.controller}")
     print(f"{'FMUs':>6} {'workers':>7} {'start-up [s]':>12} {'study [s]':>9} {'runs/s':>7} "
-          f"{'speed-up':>8} {'mean run [s]':>12}")
-    for flavour, w, startup, wall, rate, mean_run in results:
+          f"{'speed-up':>8} {'mean run [s]':>12} {'runs/worker CPU s':>17}")
+    for flavour, w, startup, wall, rate, mean_run, per_cpu in results:
         print(f"{flavour:>6} {w:7d} {startup:12.2f} {wall:9.2f} {rate:7.3f} {rate / base:8.2f} "
-              f"{mean_run:12.3f}")
-    rate = {(f, w): r for f, w, _, _, r, _ in results}
+              f"{mean_run:12.3f} {per_cpu:17.1f}")
+    rate = {(f, w): r for f, w, _, _, r, _, _ in results}
+    per_cpu = {(f, w): c for f, w, _, _, _, _, c in results}
     for w in args.workers:
         if ("python", w) in rate and ("native", w) in rate:
-            print(f"native/python runs per second, {w} worker(s): "
-                  f"{rate['native', w] / rate['python', w]:.1f}")
+            print(f"native/python, {w} worker(s): runs per second "
+                  f"{rate['native', w] / rate['python', w]:.1f}, runs per worker CPU second "
+                  f"{per_cpu['native', w] / per_cpu['python', w]:.1f}")
     for t in tables[1:]:
         pd.testing.assert_frame_equal(tables[0], t)
     print("tables identical across rows (worker counts, flavours): yes")

@@ -7,7 +7,8 @@ import pytest
 from cosim import cli
 from cosim.analysis import bench
 
-NATIVE_KEYS = ("rtf_master_native", "rtf_lean_native", "rtf_libcosim_native", "rtf_c_native")
+NATIVE_KEYS = ("rtf_master_native", "rtf_lean_native", "rtf_libcosim_native", "rtf_c_native",
+               "rtf_master_python_native", "rtf_run_native", "rtf_run_parquet_native")
 
 
 def _short(capsys, *extra):
@@ -20,9 +21,10 @@ def test_short_json(capsys):
     for key in ("rtf_master", "rtf_libcosim", "rtf_bare", "us_per_step_master") + NATIVE_KEYS:
         assert r[key] > 0
     assert r["steps"] == round(bench.SHORT_STOP / r["step_s"])
-    # the parts of (a) and of (d) add up to their totals
+    # the parts of (a), (d0) and (d) add up to their totals
     for key, total_name in (("breakdown_us_per_step", "total (CPU, median of (a))"),
-                            ("breakdown_native_us_per_step", "total (CPU, median of (d))")):
+                            ("breakdown_native_us_per_step", "total (CPU, median of (d0))"),
+                            ("breakdown_kernel_us_per_step", "total (CPU, median of (d))")):
         parts = r[key]
         total = parts.pop(total_name)
         assert sum(parts.values()) == pytest.approx(total)
@@ -33,6 +35,10 @@ def test_short_json(capsys):
     assert r["libcosim_final_x_minus_master"] == 0.0
     # every repetition checked (d), (e) and (g) against (a), bit for bit
     assert r["targets"]["master native == lean == C loop (bit-identical)"]
+    assert r["targets"]["kernel == Python loop (bit-identical)"]
+    for key in ("ratio_master_native_over_c_cpu", "ratio_run_parquet_native_over_master_native",
+                "ratio_csv_run_overhead_over_csv_write_cpu"):
+        assert r[key] > 0
     assert r["targets"]["native traces == Python trace (bit-identical)"]
 
 

@@ -284,12 +284,13 @@ class _Native:
         calls = t_fmi / t_instr * total
         floor = stats["c_native"]["cpu_us_per_step"]
         kernel = stats["master_native"]["cpu_us_per_step"]
-        return {"(d0) master (loop, sources, recording)": total - calls,
-                "(d0) FMI calls through ctypes": calls - floor,
-                "the FMUs' own work (C loop (g))": floor,
-                "(d0) total (CPU, median)": total,
-                "(d) kernel: chunks, source tables, recording": kernel - floor,
-                "(d) total (CPU, median)": kernel}
+        return ({"master (loop, sources, recording)": total - calls,
+                 "FMI calls through ctypes": calls - floor,
+                 "the FMUs' own work (C loop (g))": floor,
+                 "total (CPU, median of (d0))": total},
+                {"kernel (chunks, source tables, recording)": kernel - floor,
+                 "the FMUs' own work (C loop (g))": floor,
+                 "total (CPU, median of (d))": kernel})
 
 
 def _csv_write(rows, path):
@@ -415,7 +416,8 @@ def _native_figures(nat, stats):
     out["csv_write_us_per_step_cpu"] = write
     out["ratio_csv_run_overhead_over_csv_write_cpu"] = (cpu["run_native"]
                                                         - cpu["master_native"]) / write
-    out["breakdown_native_us_per_step"] = nat.breakdown(stats)
+    out["breakdown_native_us_per_step"], out["breakdown_kernel_us_per_step"] = \
+        nat.breakdown(stats)
     targets = {
         "rtf_master_native >= 150 (CPU)": out["rtf_master_native"] >= TARGET_RTF_NATIVE,
         "rtf_master_native >= 0.5 x rtf_c_native (CPU)":
@@ -424,7 +426,8 @@ def _native_figures(nat, stats):
             out["ratio_run_parquet_native_over_master_native_cpu"] <= TARGET_RATIO_PARQUET,
         "CSV run - (d) <= 1.5 x writing the CSV (CPU)":
             out["ratio_csv_run_overhead_over_csv_write_cpu"] <= TARGET_RATIO_CSV,
-        "kernel == Python loop == lean == C loop (bit-identical)": True,
+        "master native == lean == C loop (bit-identical)": True,
+        "kernel == Python loop (bit-identical)": True,
     }
     out["targets"] = targets
     return out
@@ -463,8 +466,9 @@ def format_report(r):
                      f"((h)-(d))/(j) = {r['ratio_csv_run_overhead_over_csv_write_cpu']:.2f} CPU")
         lines.append("where (d0) and (d) spend their time, CPU us per step (share of the FMI "
                      "calls from one timed run of (d0)):")
-        for part, us in r["breakdown_native_us_per_step"].items():
-            lines.append(f"  {part:38} {us:7.2f}")
+        for key in ("breakdown_native_us_per_step", "breakdown_kernel_us_per_step"):
+            for part, us in r[key].items():
+                lines.append(f"  {part:42} {us:7.2f}")
     lines.append("targets: " + "; ".join(f"{k}: {'met' if v else 'NOT met'}"
                                           for k, v in r["targets"].items() if v is not None))
     return "\n".join(lines)

@@ -35,6 +35,14 @@ class FmuError(CosimError, RuntimeError):
     """An FMU could not be loaded, or one of its calls failed."""
 
 
+class NonFinite(FmuError):
+    """An output became NaN or infinite: the run fails there."""
+
+    def __init__(self, column, value, t):
+        self.column, self.value, self.t = column, value, t
+        super().__init__(f"{column} = {value!r} at t = {t:.6g} s: a non-finite output")
+
+
 _IDS = itertools.count(1)
 _BY_ENV = weakref.WeakValueDictionary()  # componentEnvironment -> FmuInstance
 

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from .instance import FmuInstance
+from .instance import FmuError, FmuInstance, NonFinite
 from .interrupts import PENDING
 from .source import Source
 
@@ -59,12 +59,6 @@ class _Result(ctypes.Structure):
                 ("stage", ctypes.c_longlong), ("slot", ctypes.c_longlong)]
 
 
-def supports(sim):
-    """True if every component of ``sim`` can run in the kernel (FMU instances
-    and in-process sources)."""
-    return all(isinstance(c, (FmuInstance, Source)) for c in sim.instances.values())
-
-
 def _address(fn):
     return ctypes.cast(fn, ctypes.c_void_p).value
 
@@ -82,6 +76,12 @@ class Kernel:
         self._run.restype = ctypes.c_longlong
         self._run.argtypes = [ctypes.POINTER(_Plan), _D, _D, ctypes.c_longlong,
                               ctypes.c_longlong, _D, ctypes.POINTER(_Result)]
+
+    @staticmethod
+    def supports(sim):
+        """True if every component of ``sim`` can run in the kernel (FMU
+        instances and in-process sources)."""
+        return all(isinstance(c, (FmuInstance, Source)) for c in sim.instances.values())
 
     def _plan(self, sim, start, h):
         """(plan, what keeps its arrays alive, [(stage struct, Source, vrs)] of the tables)."""
@@ -115,7 +115,6 @@ class Kernel:
         pending signal. A failed FMU call raises FmuError (with the FMU's
         message) and a non-finite value NonFinite, after the rows before it
         (the non-finite row included) were yielded."""
-        from .master import NonFinite
         plan, keep, tables = self._plan(sim, start, h)
         slots = np.array(values, dtype=float)
         scratch = np.empty_like(slots)
@@ -151,7 +150,6 @@ class Kernel:
 
     def _raise(self, sim, res, t):
         """FmuError of the call that failed at time t, as the Python loop words it."""
-        from .master import MasterError
         comp = sim.stages[res.stage][0]
         if res.what == _SET:
             comp.check("fmi2SetReal", "fmi2SetReal", res.status)
@@ -159,4 +157,4 @@ class Kernel:
             comp.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", res.status)
         elif res.what == _GET:
             comp.check("fmi2GetReal", "fmi2GetReal", res.status)
-        raise MasterError(f"the stepping kernel refused the plan (code {res.what})")
+        raise FmuError(f"the stepping kernel refused the plan (code {res.what})")

@@ -34,8 +34,7 @@ import time
 import numpy as np
 
 from ..errors import CosimError
-from . import kernel as kernel_mod
-from .instance import FmuError
+from .instance import FmuError, NonFinite
 from .interrupts import PENDING, reason
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -146,7 +145,7 @@ class CoSimulation:
         (cosim.engine.kernel.Kernel) runs the steps in C, else the Python loop
         below does (the reference: both give the same trace bit for bit)."""
         n = steps_for(start_time, stop_time, step)
-        if kernel is not None and not kernel_mod.supports(self):
+        if kernel is not None and not kernel.supports(self):
             raise MasterError("the stepping kernel runs FMU instances and in-process sources "
                               "only")
         res = RunResult()
@@ -226,14 +225,6 @@ class CoSimulation:
             raise
         if rows:
             yield from finite_rows(self.columns, rows)
-
-
-class NonFinite(FmuError):
-    """An output became NaN or infinite: the run fails there."""
-
-    def __init__(self, column, value, t):
-        self.column, self.value, self.t = column, value, t
-        super().__init__(f"{column} = {value!r} at t = {t:.6g} s: a non-finite output")
 
 
 def finite_rows(columns, rows):
