@@ -119,3 +119,34 @@ def test_cli_run_with_a_nan_output_fails(probe, tmp_path, loop):
     assert proc.returncode == 1, proc.stderr
     assert "status: failed (probe.y = nan at t = 0.125 s: a non-finite output)" in proc.stdout
     assert proc.stderr.strip().splitlines()[-1].startswith("cosim: error: run failed: probe.y")
+
+
+def test_a_signal_stops_the_kernel_between_chunks():
+    """A pending signal ends the run after the chunk in progress: a prefix of
+    the full trace, every row whole, status interrupted."""
+    from cosim.engine import interrupts
+    _, full = trace("kernel", "bench", "gauss-seidel", stop=5.0)
+
+    class SignalAfterFirstBlock:
+        def begin(self, *args):
+            pass
+
+        def rows(self, block):
+            interrupts.PENDING.signum = 15
+
+        def end(self):
+            pass
+    exp = prepare("bench", "ftac", stop_time=5.0, flavour="native")
+    sim = exp.simulation()
+    rec = Recorder(sim.columns, None, keep=True)
+    try:
+        with interrupts.deferred():
+            res = sim.run(5.0, exp.step, [rec, SignalAfterFirstBlock()],
+                          kernel=kernel_build.kernel())
+    finally:
+        interrupts.PENDING.signum = None
+        sim.close()
+    part = rec.frame().to_numpy()
+    assert res.status == "interrupted" and res.reason == "interrupted by SIGTERM"
+    assert 0 < res.steps_done < 5000 and len(part) == res.steps_done + 1
+    assert np.array_equal(bits(part), bits(full.to_numpy()[:len(part)]))
