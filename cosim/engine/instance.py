@@ -64,7 +64,8 @@ def _cleanup():
     _POOL.clear()
     for inst in list(_BY_ENV.values()):
         try:
-            inst.free()
+            inst._pool_key = None      # no reuse past this point: close() frees
+            inst.close()
         except Exception:  # an FMU failing to terminate must not stop the others
             pass
     for _, unzipdir in _EXTRACTED.values():
