@@ -30,3 +30,12 @@ def test_parquet_trace_holds_the_csv_values_bit_for_bit(tmp_path):
     assert not (tmp_path / "parquet" / "bench.csv").exists()
     assert sorted(p.name for p in (tmp_path / "parquet").iterdir()) == ["bench.json",
                                                                           "bench.parquet"]
+
+
+def test_a_parquet_run_has_its_own_default_folder(tmp_path, monkeypatch):
+    """Its JSON names another trace file: it must not land next to a CSV run's files."""
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", "bench", "--fmus", "native", "--stop-time", "0.5", "--quiet",
+                     "--format", "parquet"]) == 0
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == \
+        ["bench-ftac-native-stop=0.5-parquet"]

@@ -78,6 +78,8 @@ def default_out(name, controller, args, actuator_suffix=""):
         parts += [f"{inst}.{k}={v:g}" for k, v in sorted(values.items())]
     if args.decimate != 1:
         parts.append(f"every{args.decimate}")
+    if getattr(args, "format", "csv") != "csv":   # its JSON names another trace file
+        parts.append(args.format)
     return Path("results") / "-".join(parts)
 
 
