@@ -29,14 +29,15 @@ MAX_ROWS = 8192        # rows of the chunk buffer
 FIRST_ROWS = 64        # the first chunk, which measures the cost of a step
 REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags (only REAL is wired)
 _DONE, _SET, _STEP, _GET, _NONFINITE, _BAD_PLAN = range(6)
-_VERSION = 1
+_VERSION = 2
 
 _D = ctypes.POINTER(ctypes.c_double)
 
 
 class _Port(ctypes.Structure):
     _fields_ = [("type", ctypes.c_int), ("n", ctypes.c_size_t),
-                ("vr", ctypes.POINTER(ctypes.c_uint)), ("slot", ctypes.POINTER(ctypes.c_longlong))]
+                ("vr", ctypes.POINTER(ctypes.c_uint)), ("slot", ctypes.POINTER(ctypes.c_longlong)),
+                ("buf", _D)]
 
 
 class _Stage(ctypes.Structure):
@@ -90,16 +91,16 @@ class Kernel:
         for st, (comp, iport, idx, oport, base) in zip(stages, sim.stages):
             out_slots = (ctypes.c_longlong * oport.n)(*range(base, base + oport.n))
             if isinstance(comp, Source):
-                out = (_Port * 1)(_Port(REAL, oport.n, None, out_slots))
+                out = (_Port * 1)(_Port(REAL, oport.n, None, out_slots, None))
                 tables.append((st, comp, oport.vrs))
             else:
-                out = (_Port * 1)(_Port(REAL, oport.n, oport.vrs, out_slots))
+                out = (_Port * 1)(_Port(REAL, oport.n, oport.vrs, out_slots, oport.buf))
                 st.component = comp._component.value
                 st.set_real, st.get_real, st.do_step = (
                     _address(comp._setReal), _address(comp._getReal), _address(comp._doStep))
                 if iport is not None:
                     in_slots = (ctypes.c_longlong * len(idx))(*idx)
-                    inp = (_Port * 1)(_Port(REAL, iport.n, iport.vrs, in_slots))
+                    inp = (_Port * 1)(_Port(REAL, iport.n, iport.vrs, in_slots, iport.buf))
                     st.n_in, st.inputs = 1, inp
                     keep += [in_slots, inp]
             st.n_out, st.outputs = 1, out

@@ -4,7 +4,8 @@ cc; cosim.setup.native_fmus), into the FMU build folder, once per content.
 
 The file name carries the hash of the source and the toolchain, so a changed
 kernel is a new file and a running process never sees a half-written one (it
-is compiled under a temporary name and renamed into place).
+is compiled under a temporary name and renamed into place); building one
+removes the earlier versions (a process that loaded one keeps its mapping).
 """
 
 import hashlib
@@ -40,6 +41,9 @@ def library(base=None):
         out = Path(tmp) / target.name
         tc.compile("native", [SOURCE], SOURCE.parent, out, link)
         os.replace(out, target)
+    for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions
+        if old != target:
+            old.unlink(missing_ok=True)
     return target
 
 

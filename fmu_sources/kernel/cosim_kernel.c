@@ -41,13 +41,12 @@ enum { CK_REAL = 0, CK_INTEGER = 1, CK_BOOLEAN = 2 };
 /* what stopped a chunk (CkResult.what) */
 enum { CK_DONE = 0, CK_SET = 1, CK_STEP = 2, CK_GET = 3, CK_NONFINITE = 4, CK_BAD_PLAN = 5 };
 
-#define CK_MAX_PORT 256 /* values per port: the buffer of one get/set call */
-
 typedef struct {
     int type;                /* CK_REAL */
     size_t n;
     const unsigned int *vr;  /* n value references */
     const long long *slot;   /* n slots: where an input reads, where an output goes */
+    double *buf;             /* n values: the array of the get or set call */
 } CkPort;
 
 typedef struct {
@@ -95,7 +94,6 @@ static int finite_row(const double *v, size_t n, long long *bad)
 CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long long k0,
                            long long count, double *rows, CkResult *r)
 {
-    double buf[CK_MAX_PORT];
     size_t width = p->n_slots + 1;
     r->what = CK_DONE;
     r->status = 0;
@@ -121,14 +119,14 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
             }
             for (size_t q = 0; q < g->n_in; q++) {
                 const CkPort *in = &g->in[q];
-                if (in->type != CK_REAL || in->n > CK_MAX_PORT) {
+                if (in->type != CK_REAL) {
                     r->what = CK_BAD_PLAN;
                     r->steps = i;
                     return i;
                 }
                 for (size_t j = 0; j < in->n; j++)
-                    buf[j] = read[in->slot[j]];
-                status = g->set_real(g->component, in->vr, in->n, buf);
+                    in->buf[j] = read[in->slot[j]];
+                status = g->set_real(g->component, in->vr, in->n, in->buf);
                 if (status > 1) {
                     r->what = CK_SET;
                     r->status = status;
@@ -145,12 +143,12 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
             }
             for (size_t q = 0; q < g->n_out; q++) {
                 const CkPort *o = &g->out[q];
-                if (o->type != CK_REAL || o->n > CK_MAX_PORT) {
+                if (o->type != CK_REAL) {
                     r->what = CK_BAD_PLAN;
                     r->steps = i;
                     return i;
                 }
-                status = g->get_real(g->component, o->vr, o->n, buf);
+                status = g->get_real(g->component, o->vr, o->n, o->buf);
                 if (status > 1) {
                     r->what = CK_GET;
                     r->status = status;
@@ -158,7 +156,7 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
                     return i;
                 }
                 for (size_t j = 0; j < o->n; j++)
-                    slots[o->slot[j]] = buf[j];
+                    slots[o->slot[j]] = o->buf[j];
             }
         }
         double *row = rows + (size_t)i * width;
@@ -176,4 +174,4 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
 }
 
 /* The layout version of the structures above, checked by the Python side. */
-CK_EXPORT int ck_version(void) { return 1; }
+CK_EXPORT int ck_version(void) { return 2; }
