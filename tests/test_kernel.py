@@ -150,3 +150,18 @@ def test_a_signal_stops_the_kernel_between_chunks():
     assert res.status == "interrupted" and res.reason == "interrupted by SIGTERM"
     assert 0 < res.steps_done < 5000 and len(part) == res.steps_done + 1
     assert np.array_equal(bits(part), bits(full.to_numpy()[:len(part)]))
+
+
+def test_decimated_csv_is_the_same_in_both_loops(tmp_path):
+    """--decimate keeps every Nth row across blocks of any size: the kernel's
+    chunks and the Python loop's blocks give the same CSV, byte for byte, and
+    it holds every 7th row of the full trace."""
+    texts = {}
+    for loop in ("python", "kernel"):
+        run_scenario("square", stop_time=3.0, flavour="native", loop=loop, decimate=7,
+                     out_dir=tmp_path / loop)
+        texts[loop] = (tmp_path / loop / "square.csv").read_bytes()
+    assert texts["python"] == texts["kernel"]
+    _, full = trace("kernel", "square", "gauss-seidel", stop=3.0)
+    rows = [[float(v) for v in line.split(",")] for line in texts["kernel"].decode().splitlines()[1:]]
+    assert np.array_equal(bits(np.array(rows)), bits(full.to_numpy()[::7]))
