@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from ..analysis.runs import MAX_CSV_BYTES, MAX_STEPS, run_scenario
+from ..analysis.runs import FORMATS, LOOPS, MAX_CSV_BYTES, MAX_STEPS, run_scenario
 from ..engine import interrupts
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
@@ -43,6 +43,12 @@ def add_parser(sub):
     p.add_argument("--rtf", type=float, default=None, metavar="R",
                    help="with --realtime: simulated seconds per wall-clock second (default: 1)")
     flavours.add_argument(p)
+    p.add_argument("--loop", default="auto", choices=LOOPS,
+                   help="stepping loop: kernel (in C, over compiled FMUs), python (the "
+                   "reference loop) or auto (default: the kernel with --fmus native)")
+    p.add_argument("--format", default="csv", choices=FORMATS,
+                   help="trace file: csv (default; exact %%.17g text) or parquet (one float64 "
+                   "column per signal, the same values bit for bit)")
 
 
 def add_size_arguments(p):
@@ -72,6 +78,8 @@ def default_out(name, controller, args, actuator_suffix=""):
         parts += [f"{inst}.{k}={v:g}" for k, v in sorted(values.items())]
     if args.decimate != 1:
         parts.append(f"every{args.decimate}")
+    if getattr(args, "format", "csv") != "csv":   # its JSON names another trace file
+        parts.append(args.format)
     return Path("results") / "-".join(parts)
 
 
@@ -122,7 +130,7 @@ def run(args):
         algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
         system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
         keep=False, decimate=args.decimate, force=args.force, flavour=args.fmus,
-        actuator=actuator)
+        actuator=actuator, loop=args.loop, trace_format=args.format)
     if not args.quiet or result.status != "ok":
         print_summary(result, summary, files)
     interrupts.check()   # interrupted: the files are in place; exit 130 or 143

@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+FORMATS = ("csv", "parquet")
+SUFFIX = {"csv": ".csv", "parquet": ".parquet"}
+
 # Bytes per value in the CSV (%.17g: up to 24 characters and a comma, about
 # 21 on average over a trace): the estimate the size check uses.
 CSV_BYTES_PER_VALUE = 22
@@ -39,17 +42,20 @@ def discard(*paths):
 
 class Recorder:
     """An observer of the master's loop (cosim.engine.master): the first row at
-    begin, one row per step, every ``decimate``-th row kept; ``csv_path`` is
-    written (under its temporary name) in chunks of ``chunk`` rows.
+    begin, the rows of each block, every ``decimate``-th row kept; ``csv_path``
+    is written (under its temporary name) in chunks of about ``chunk`` rows.
 
     ``keep``: True keeps every column in memory (``frame()``), a list of
     column names keeps only those (what the summary needs), False none.
-    ``nonfinite`` lists the columns in which a NaN or inf was recorded.
     """
 
-    def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1):
+    def __init__(self, columns, csv_path=None, keep=True, chunk=5000, decimate=1,
+                 trace_format="csv"):
         self.columns = ["time"] + list(columns)
         self.csv_path = Path(csv_path) if csv_path else None
+        if trace_format not in FORMATS:
+            raise ValueError(f"unknown trace format {trace_format!r} (have: {', '.join(FORMATS)})")
+        self.format = trace_format
         if keep is True:
             self._keep_idx = None
         else:
@@ -59,34 +65,46 @@ class Recorder:
         self.keep = bool(self.kept_columns) and keep is not False
         self.chunk = chunk
         self.decimate = int(decimate)
-        self._pending = []
-        self._kept = []              # blocks, when rows are added without begin()
+        self._pending, self._pending_rows = [], 0
+        self._kept = []              # blocks, when rows come without begin()
         self._store, self._filled = None, 0
-        self._finite = np.ones(len(self.columns), bool)
         self._seen = 0
-        self.rows = 0
+        self.rows_written = 0
+        self._fh = None
         if self.csv_path:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(temporary(self.csv_path), "w", newline="")
-            self._fh.write(",".join(self.columns) + "\n")
-        else:
-            self._fh = None
-
-    def add(self, t, values):
-        self._seen += 1
-        if (self._seen - 1) % self.decimate:
-            return
-        self._pending.append([t] + list(values))
-        self.rows += 1
-        if len(self._pending) >= self.chunk:
-            self.flush()
-
-    observe = add
+            if trace_format == "csv":
+                self._fh = open(temporary(self.csv_path), "w", newline="")
+                self._fh.write(",".join(self.columns) + "\n")
+            else:
+                self._fh = ParquetTrace(temporary(self.csv_path), self.columns)
 
     def begin(self, t0, step, steps, values):
         if self.keep:   # the rows to come are known: one array, no copies at the end
             self._store = np.empty((steps // self.decimate + 1, len(self.kept_columns)))
-        self.add(t0, values)
+        self.rows(np.array([[t0] + list(values)], dtype=float))
+
+    def rows(self, block):
+        """Take a block of rows (time first); it may be reused by the caller
+        after this returns."""
+        first = (-self._seen) % self.decimate
+        self._seen += len(block)
+        block = block[first::self.decimate]
+        if not len(block):
+            return
+        self.rows_written += len(block)
+        if self.keep:
+            kept = block if self._keep_idx is None else block[:, self._keep_idx]
+            if self._store is not None:
+                self._store[self._filled:self._filled + len(kept)] = kept
+                self._filled += len(kept)
+            else:
+                self._kept.append(np.array(kept))
+        if self._fh:
+            self._pending.append(np.array(block))
+            self._pending_rows += len(block)
+            if self._pending_rows >= self.chunk:
+                self.flush()
 
     def end(self):
         self.flush()
@@ -94,23 +112,13 @@ class Recorder:
     def flush(self):
         if not self._pending:
             return
-        block, self._pending = np.array(self._pending, dtype=float), []
-        self._finite &= np.isfinite(block).all(axis=0)
-        if self._fh:
+        block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
+        self._pending, self._pending_rows = [], 0
+        if self.format == "csv":
             write_rows(self._fh, block)
-            self._fh.flush()
-        if self.keep:
-            kept = block if self._keep_idx is None else block[:, self._keep_idx]
-            if self._store is not None:
-                self._store[self._filled:self._filled + len(kept)] = kept
-                self._filled += len(kept)
-            else:
-                self._kept.append(kept)
-
-    @property
-    def nonfinite(self):
-        self.flush()
-        return [c for c, ok in zip(self.columns, self._finite) if not ok]
+        else:
+            self._fh.write(block)
+        self._fh.flush()
 
     def close(self):
         self.flush()
@@ -121,13 +129,38 @@ class Recorder:
     def frame(self):
         """The kept rows as a pandas DataFrame (the kept columns, as in the CSV)."""
         import pandas as pd
-        self.flush()
         if self._store is not None:
             data = self._store[:self._filled]
         else:
             data = np.vstack(self._kept) if self._kept else np.empty((0, len(self.kept_columns)))
             self._kept = [data]
         return pd.DataFrame(data, columns=self.kept_columns, copy=False)
+
+
+class ParquetTrace:
+    """A Parquet file of one float64 column per signal, written one row group
+    per flush (pyarrow): the values themselves, no text in between. Snappy
+    pages without dictionary encoding (a float trace has few repeated values:
+    the dictionary doubled the writing time)."""
+
+    def __init__(self, path, columns):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        self._pa = pa
+        self.columns = columns
+        self.schema = pa.schema([(c, pa.float64()) for c in columns])
+        self._writer = pq.ParquetWriter(str(path), self.schema, use_dictionary=False)
+
+    def write(self, block):
+        columns = np.ascontiguousarray(block.T)    # one copy; a strided column costs more
+        arrays = [self._pa.array(c) for c in columns]
+        self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self.schema))
+
+    def flush(self):
+        pass
+
+    def close(self):
+        self._writer.close()
 
 
 def write_rows(fh, block):
