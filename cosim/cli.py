@@ -9,6 +9,7 @@ import sys
 from .commands import COMMANDS, module_name
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
+from .files import WriteError
 
 
 def main(argv=None):
@@ -54,9 +55,11 @@ def _main(argv):
     except Exception as exc:
         if args.debug or os.environ.get("COSIM_DEBUG"):
             raise
+        if isinstance(exc, OSError) and exc.errno in WriteError.ENVIRONMENT:
+            exc = WriteError(exc.filename or "a file", exc)   # (written by a library)
         if isinstance(exc, CosimError):
             print(f"cosim: error: {exc}", file=sys.stderr)
-            return 2
+            return getattr(exc, "exit_code", 2)
         print(f"cosim: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
               "for the traceback)", file=sys.stderr)
         return 1

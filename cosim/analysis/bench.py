@@ -47,6 +47,7 @@ import numpy as np
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
+from .. import files
 from ..engine import libcosim
 from ..engine.recording import Recorder
 from ..errors import UsageError
@@ -278,7 +279,7 @@ def benchmark(reps=5, stop_time=None, with_libcosim=True, progress=None, fmus="b
         raise UsageError("libcosimpy is not installed (the test extra has it): "
                          "pip install libcosimpy, or run with --no-libcosim")
     python, native = fmus in ("python", "both"), fmus in ("native", "both")
-    with tempfile.TemporaryDirectory(prefix="cosim_bench_") as scratch:
+    with tempfile.TemporaryDirectory(prefix="bench_", dir=files.scratch()) as scratch:
         setup = prepare(SCENARIO, CONTROLLER, stop_time=stop_time) if python else None
         nat = _Native(stop_time, with_libcosim, Path(scratch)) if native else None
         sim_time, n = (setup or nat.setup).stop_time, (setup or nat.setup).steps

@@ -5,6 +5,7 @@ import csv
 import math
 import sys
 
+from .. import files
 from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
@@ -129,7 +130,7 @@ def fmt(v):
 
 def write_csv(rows, path, spec=COLUMNS):
     """``rows`` as CSV, one column per entry of ``spec`` (COLUMNS' layout)."""
-    with open(path, "w", newline="") as fh:
+    with files.replacing(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["controller"] + [f"{c} [{u}]" for c, u, _, _ in spec])
         for label, vals in rows:

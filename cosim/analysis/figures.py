@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .. import files  # noqa: E402
 from .metrics import position_column  # noqa: E402
 
 MM = 1e3
@@ -143,10 +144,7 @@ def force_and_torque(runs, title, windows=()):
 
 def save(fig, out_dir, stem):
     """Write stem.png and stem.svg; returns the PNG path."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    png = out_dir / f"{stem}.png"
-    fig.savefig(png, dpi=110)
-    fig.savefig(out_dir / f"{stem}.svg")
-    plt.close(fig)
+    out_dir = files.mkdir(out_dir)
+    png = files.save_figure(fig, out_dir / f"{stem}.png", keep_open=True, dpi=110)
+    files.save_figure(fig, out_dir / f"{stem}.svg")
     return png

@@ -7,6 +7,7 @@ import html
 import math
 from pathlib import Path
 
+from .. import files
 from ..engine import interrupts
 from ..setup import scenario as scenario_mod
 from ..setup.actuator import Actuator
@@ -428,7 +429,7 @@ def write(out_dir, data, command="cosim report", scorecard_html=""):
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures")
         page = out_dir / "report.html"
-        page.write_text(render(data, figs, command, NOTES, scorecard_html))
+        files.write_text(page, render(data, figs, command, NOTES, scorecard_html))
     interrupts.check()
     return page
 

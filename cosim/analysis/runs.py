@@ -9,9 +9,9 @@ and the caller decides when to raise (``interrupts.check()``).
 """
 
 import math
-import os
-from pathlib import Path
+from contextlib import ExitStack
 
+from .. import files as files_mod
 from ..engine import interrupts
 from ..engine.progress import Progress
 from ..engine.recording import CSV_BYTES_PER_VALUE, Recorder, discard, publish, write_sidecar
@@ -50,21 +50,6 @@ def check_size(exp, n_columns, decimate=1, force=False, writes_csv=True):
                          "or --force")
 
 
-def check_out_dir(out_dir):
-    """A folder the results can be written to, created if needed (UsageError if not)."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"--out {out_dir}: exists and is not a folder")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / f".cosim-write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
-    return out_dir
-
-
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
@@ -83,9 +68,14 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
     scen = exp.scenario
     files = {}
     if out_dir:
-        out_dir = check_out_dir(out_dir)
+        out_dir = files_mod.check_out_dir(out_dir)
         files = {"csv": out_dir / f"{scen.name}.csv", "json": out_dir / f"{scen.name}.json"}
-    with interrupts.deferred():
+    with interrupts.deferred(), ExitStack() as held:
+        if out_dir:   # one process at a time in the folder; a folder in a file's place
+            held.enter_context(files_mod.claimed(out_dir))
+            for path in files.values():
+                if path.is_dir():
+                    raise UsageError(f"{path} is a folder: remove it or use another --out")
         sim = exp.simulation()
         rec = None
         try:
@@ -97,14 +87,14 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                            keep=True if keep else SUMMARY_COLUMNS, decimate=decimate, **chunk)
             observers = [rec] + [o for o in (pacer, Progress() if progress else None) if o]
             result = sim.run(exp.stop_time, exp.step, observers)
-        except BaseException:
-            if rec:
-                rec.close()
-            discard(*files.values())
+            rec.close()
+        except BaseException as exc:
+            _abandon(rec, files)
+            if isinstance(exc, OSError) and files:   # writing the trace
+                raise files_mod.WriteError(exc.filename or files["csv"], exc) from None
             raise
         finally:
             sim.close()
-        rec.close()
         result.nonfinite = rec.nonfinite
         if pacer:
             result.realtime = pacer.report()
@@ -115,16 +105,32 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         if not keep:
             frame = None
         if out_dir:
-            write_sidecar(files["json"], result, scenario=scen.name, scenario_file=scen.source,
-                          controller=exp.controller, fmus=exp.flavour,
-                          actuator=exp.actuator.record() if exp.actuator else None,
-                          system_file=exp.system.source,
-                          components=exp.system.components,
-                          connections=exp.system.connections, algorithm=algorithm,
-                          step=exp.step, stop_time=exp.stop_time, rows=rec.rows,
-                          columns=rec.columns,
-                          **({"decimate": decimate} if decimate != 1 else {}),
-                          summary=summary,
-                          **({"realtime": result.realtime} if result.realtime else {}))
+            try:
+                write_sidecar(files["json"], result, scenario=scen.name,
+                              scenario_file=scen.source, controller=exp.controller,
+                              fmus=exp.flavour,
+                              actuator=exp.actuator.record() if exp.actuator else None,
+                              system_file=exp.system.source,
+                              components=exp.system.components,
+                              connections=exp.system.connections, algorithm=algorithm,
+                              step=exp.step, stop_time=exp.stop_time, rows=rec.rows,
+                              columns=rec.columns,
+                              **({"decimate": decimate} if decimate != 1 else {}),
+                              summary=summary,
+                              **({"realtime": result.realtime} if result.realtime else {}))
+            except OSError as exc:
+                discard(*files.values())
+                raise files_mod.WriteError(files["json"], exc) from None
             publish(files["csv"], files["json"])
     return result, frame, summary, files
+
+
+def _abandon(rec, files):
+    """A run that ends in an exception leaves no temporary file (also when the
+    disk is full, where closing the CSV fails too)."""
+    if rec:
+        try:
+            rec.close()
+        except OSError:
+            pass
+    discard(*files.values())

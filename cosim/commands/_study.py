@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+from .. import files
 from ..engine import interrupts
 from ..engine.interrupts import Interrupted
 from ..engine.master import ALGORITHMS
@@ -43,7 +44,7 @@ def add_arguments(p):
 
 
 def execute_and_report(study, args, title, best=0):
-    out = Path(args.out or f"results/{study.kind}-{study.scenario.name}"
+    out = Path(args.out or f"results/{study.kind}-{study.scenario.folder_name}"
                            f"{study.actuator.suffix()}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -55,6 +56,12 @@ def execute_and_report(study, args, title, best=0):
             raise UsageError(f"--scheduler {args.scheduler}: not a Dask scheduler address "
                              f"such as tcp://HOST:8786 ({exc})") from None
     study.preflight(force=args.force)
+    out = files.check_out_dir(out)
+    with files.claimed(out):   # the study's runs and its report come from this process
+        return _execute_and_report(study, args, title, best, out)
+
+
+def _execute_and_report(study, args, title, best, out):
     try:
         table = study_mod.execute(study, out, workers=args.workers, scheduler=args.scheduler,
                                   progress=not args.quiet, force=args.force)

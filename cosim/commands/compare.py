@@ -1,10 +1,9 @@
 """cosim compare: every controller on one scenario; metrics table and overlaid figures."""
 
 import copy
-from pathlib import Path
 
+from .. import files
 from ..analysis import comparison, figures
-from ..analysis.runs import check_out_dir
 from ..engine import interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
@@ -39,13 +38,12 @@ def add_parser(sub):
 
 
 def write(runs, scen, out, stop):
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = files.mkdir(out)
     rows = comparison.table(runs)
     comparison.write_csv(rows, out / "metrics.csv")
     md = comparison.markdown(rows)
-    (out / "metrics.md").write_text(f"# {scen.name}: {scen.description}\n\n{md}\n\n"
-                                    f"{comparison.legend()}\n")
+    files.write_text(out / "metrics.md", f"# {scen.name}: {scen.description}\n\n{md}\n\n"
+                     f"{comparison.legend()}\n")
     win = figures.zoom_windows(scen, stop)
     figs = [
         (figures.tracking(runs, f"{scen.name}: tracking", win), "tracking"),
@@ -72,8 +70,8 @@ def write_scorecard(rows, extra, scen, out):
     comparison.write_csv(shown, out / "scorecard.csv", spec=scorecard.COLUMNS)
     md = comparison.markdown(shown, spec=scorecard.COLUMNS)
     md += "\n\n" + scorecard.best_markdown(rows)
-    (out / "scorecard.md").write_text(f"# {scen.name}: scorecard\n\n{md}\n\n"
-                                      f"{comparison.legend(scorecard.COLUMNS)}\n")
+    files.write_text(out / "scorecard.md", f"# {scen.name}: scorecard\n\n{md}\n\n"
+                     f"{comparison.legend(scorecard.COLUMNS)}\n")
     files = [out / "scorecard.csv", out / "scorecard.md"]
     load = [r for r in extra["load"] if r.metrics]
     if load:
@@ -95,7 +93,13 @@ def run(args):
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     actuator = actuator_mod.from_args(args)
-    out = check_out_dir(args.out or f"results/compare-{scen.name}{actuator.suffix()}")
+    out = files.check_out_dir(args.out or f"results/compare-{scen.folder_name}"
+                                          f"{actuator.suffix()}")
+    with files.claimed(out):   # one process at a time writes there
+        return _compare(args, scen, names, actuator, out)
+
+
+def _compare(args, scen, names, actuator, out):
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
                                 stop_time=args.stop_time, step=args.step, flavour=args.fmus,
                                 actuator=actuator)

@@ -3,8 +3,8 @@
 import shlex
 import sys
 
+from .. import files
 from ..analysis import report
-from ..analysis.runs import check_out_dir
 from ..setup import flavours, scenario as scenario_mod
 from ..studies import scorecard
 
@@ -32,7 +32,12 @@ def run(args):
         + (f" --samples {args.samples}" if args.samples != scorecard.SAMPLES else "") \
         + (f" --seed {args.seed}" if args.seed != scorecard.SEED else "") \
         + f" --out {shlex.quote(args.out)}"
-    out = check_out_dir(args.out)
+    out = files.check_out_dir(args.out)
+    with files.claimed(out):   # one process at a time writes there
+        return _report(args, cmd, out)
+
+
+def _report(args, cmd, out):
     data = report.collect(args.stop_time, log=sys.stderr, flavour=args.fmus)
     bench = scenario_mod.load("bench")
     stop = bench.stop_time if args.stop_time is None else min(args.stop_time, bench.stop_time)

@@ -115,7 +115,7 @@ def run(args):
     controller = None if package else args.controller or "ftac"
     actuator = actuator_mod.from_args(args)
     name = Path(args.scenario).stem if is_ssp(args.scenario) else \
-        scenario_mod.load(args.scenario).name
+        scenario_mod.load(args.scenario).folder_name
     out = args.out or default_out(name, controller, args, actuator.suffix())
     result, _, summary, files = run_scenario(
         args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,

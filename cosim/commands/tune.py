@@ -94,13 +94,16 @@ def run(args):
     variants, dists, skipped = study_mod.draw_variants(
         [args.controller], scen, args.samples, args.seed, args.uncertainty, args.system,
         flavour=args.fmus, actuator=actuator)
-    out = Path(args.out or f"results/tune-{args.controller}-{scen.name}{actuator.suffix()}")
+    out = Path(args.out or f"results/tune-{args.controller}-{scen.folder_name}"
+                           f"{actuator.suffix()}")
     settings = {"controller": args.controller, "fmu": fmu, "preset": preset,
                 "scenario": scen.data, "stop_time": stop, "samples": args.samples,
                 "variants": [d.describe() for d in dists], "sensing": actuator.sensing,
                 "load_force": objective_mod.LOAD_FORCE, "algorithms": objective_mod.ALGORITHMS,
                 "system": str(Path(args.system).resolve()) if args.system else None,
                 "fmus": flavours.check(args.fmus)}
+    if args.system:   # its content, not only its path
+        settings["system_sha256"] = study_mod.file_sha256(args.system)
     if not actuator.ideal:   # (an idealised run keeps the identity it had before)
         settings.update(actuator.record())
     with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,

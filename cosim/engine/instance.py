@@ -23,6 +23,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from .. import files
 from ..errors import CosimError
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
@@ -90,7 +91,7 @@ def load(path):
         raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
     if md.coSimulation is None:
         raise FmuError(f"{path}: Model Exchange only; this master needs a co-simulation FMU")
-    unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+    unzipdir = tempfile.mkdtemp(prefix=f"{path.stem}_", dir=files.scratch())
     with zipfile.ZipFile(path) as zf:
         zf.extractall(unzipdir)
     _EXTRACTED[key] = (md, unzipdir)

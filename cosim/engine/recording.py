@@ -2,9 +2,10 @@
 files put in place only when the run has ended.
 
 The CSV and JSON are written as hidden temporary files next to their final
-names and renamed into place by ``publish`` (CSV first, then the JSON that
-describes it), so a run that stops, fails or is interrupted leaves either the
-previous pair or the new complete one, and a run that cannot start leaves the
+names (cosim.files.temporary: O_EXCL, never through a planted link) and
+renamed into place by ``publish`` (CSV first, then the JSON that describes
+it), so a run that stops, fails or is interrupted leaves either the previous
+pair or the new complete one, and a run that cannot start leaves the
 previous results untouched.
 """
 
@@ -15,26 +16,42 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import files
+
 # Bytes per value in the CSV (%.17g: up to 24 characters and a comma, about
 # 21 on average over a trace): the estimate the size check uses.
 CSV_BYTES_PER_VALUE = 22
 
 
+_PENDING = {}   # final path -> the temporary file it is written under until publish()
+
+
 def temporary(path):
-    """The hidden temporary name a file is written under until publish()."""
+    """The hidden temporary file ``path`` is written under until publish()
+    (made on first use)."""
     path = Path(path)
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    if path not in _PENDING:
+        _PENDING[path] = files.temporary(path)
+    return _PENDING[path]
 
 
 def publish(*paths):
-    """Rename each path's temporary file into place, in the order given."""
-    for path in paths:
-        os.replace(temporary(path), path)
+    """Rename each path's temporary file into place, in the order given; if
+    one cannot be, the rest are discarded and WriteError names it."""
+    for i, path in enumerate(paths):
+        try:
+            os.replace(temporary(path), path)
+        except OSError as exc:
+            discard(*paths[i:])
+            raise files.WriteError(path, exc) from None
+        del _PENDING[Path(path)]
 
 
 def discard(*paths):
     for path in paths:
-        temporary(path).unlink(missing_ok=True)
+        tmp = _PENDING.pop(Path(path), None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
 
 
 class Recorder:

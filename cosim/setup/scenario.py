@@ -3,6 +3,7 @@ read from TOML files a user can copy and edit. A scenario enters a run as two
 in-process source components, ``reference`` and ``disturbance``, wired by the
 system's connections like any FMU."""
 
+import hashlib
 import inspect
 from pathlib import Path
 
@@ -96,6 +97,20 @@ class Scenario:
             self.disturbance = _build(dist, _DISTURBANCES, "disturbance", source)
         self.parameters = {k: dict(v) for k, v in data.get("parameters", {}).items()}
         self.data = data
+
+    @property
+    def folder_name(self):
+        """The scenario's part of a default output folder: its name, and for a
+        file that takes a built-in scenario's name with other content, also the
+        file's stem and the start of its sha256 (``square-scenario=STEM@DIGEST``):
+        an edited copy of a built-in never writes into the built-in's folder."""
+        own, builtin = Path(self.source), SCENARIO_DIR / f"{self.name}.toml"
+        if not (builtin.is_file() and own.is_file()) or own.resolve() == builtin:
+            return self.name
+        text = own.read_bytes()
+        if text == builtin.read_bytes():
+            return self.name
+        return f"{self.name}-scenario={own.stem}@{hashlib.sha256(text).hexdigest()[:8]}"
 
     def components(self):
         """{instance: Source} of the scenario's signals (names and outputs: SOURCE_COMPONENTS)."""

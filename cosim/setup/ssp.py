@@ -15,6 +15,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import reference as reference_mod
 
+from .. import files
 from ..engine import instance
 
 from . import system as system_mod
@@ -83,7 +84,7 @@ class SspSystem:
             raise SspError(f"SSP file not found: {self.path}")
         if not zipfile.is_zipfile(self.path):
             raise SspError(f"{self.path} is not an SSP archive (not a ZIP file)")
-        self.dir = Path(tempfile.mkdtemp(prefix=f"cosim_ssp_{self.path.stem}_"))
+        self.dir = Path(tempfile.mkdtemp(prefix=f"ssp_{self.path.stem}_", dir=files.scratch()))
         _EXTRACTED.append(self.dir)
         try:
             with zipfile.ZipFile(self.path) as zf:

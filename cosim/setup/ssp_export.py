@@ -13,6 +13,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import reference as reference_mod
 
+from .. import files
 from ..engine.instance import load
 from . import experiment as experiment_mod, flavours
 from .ssp import NS, SOURCE_FMU, SOURCE_INSTANCE, SOURCE_OUTPUTS, SSD_NAME, SspError
@@ -120,16 +121,9 @@ def export(out_path, scenario, controller="ftac", system_file=None, flavour=None
     ET.indent(root)
     if out_path.is_dir():
         raise SspError(f"{out_path} is a folder; give the .ssp file to write")
-    tmp = out_path.with_name(out_path.name + ".part")
-    try:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-            for name, path in paths.items():
-                zf.write(path, f"resources/{name}.fmu")
-        tmp.replace(out_path)
-    except OSError as exc:
-        if tmp.parent.is_dir():
-            tmp.unlink(missing_ok=True)
-        raise SspError(f"cannot write {out_path} ({exc.strerror or exc})") from None
+    files.mkdir(out_path.parent)
+    with files.replacing(out_path) as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+        for name, path in paths.items():
+            zf.write(path, f"resources/{name}.fmu")
     return names

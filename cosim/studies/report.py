@@ -4,6 +4,8 @@ summary (percentiles, share meeting a spec, paired differences) and plots."""
 import numpy as np
 import pandas as pd
 
+from .. import files
+
 HEADLINE = (("settling_time_max", "settle [s]", 1.0),
             ("overshoot_max", "overshoot [mm]", 1e3),
             ("rms_error", "RMS error [mm]", 1e3),
@@ -80,17 +82,18 @@ def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_
           best=0):
     """results.parquet/.csv, summary.md/.csv, paired.csv and the plots; returns
     the Markdown summary (with the ``best`` runs by worst settling time listed)."""
-    table.to_parquet(out_dir / "results.parquet", index=False)
-    table.to_csv(out_dir / "results.csv", index=False)
+    with files.replacing(out_dir / "results.parquet") as fh:
+        table.to_parquet(fh, index=False)
+    _csv(table, out_dir / "results.csv")
     summ = summary(table, settle, overshoot)
-    summ.to_csv(out_dir / "summary.csv", index=False)
+    _csv(summ, out_dir / "summary.csv")
     text = [f"# {title}", "",
             f"Spec: settling (2 % band, worst shift) <= {settle:g} s and overshoot <= "
             f"{overshoot * 1e3:g} mm. Percentiles over the runs with status ok; an unsettled "
             "shift counts as an infinite settling time.", "", markdown(summ)]
     pair = paired(table)
     if len(pair):
-        pair.to_csv(out_dir / "paired.csv", index=False)
+        _csv(pair, out_dir / "paired.csv")
         text += ["", "Paired comparison on the same samples (negative difference = better "
                  "than the first controller):", "", markdown(pair)]
     if best:
@@ -104,9 +107,14 @@ def write(table, out_dir, parameters, title, settle=SPEC_SETTLE, overshoot=SPEC_
         text += ["", f"Runs not ok ({len(bad)}):", "",
                  markdown(bad[["sample", "controller", "status", "error"]].head(20))]
     md = "\n".join(text) + "\n"
-    (out_dir / "summary.md").write_text(md)
+    files.write_text(out_dir / "summary.md", md)
     plots(table, out_dir, parameters)
     return md
+
+
+def _csv(frame, path):
+    with files.replacing(path, "w", newline="") as fh:
+        frame.to_csv(fh, index=False)
 
 
 def plots(table, out_dir, parameters):
@@ -133,8 +141,7 @@ def plots(table, out_dir, parameters):
     n_bad = int((table["status"] != "ok").sum())
     fig.suptitle(f"{len(table)} runs, {n_bad} not ok")
     fig.tight_layout()
-    fig.savefig(out_dir / "histograms.png", dpi=110)
-    plt.close(fig)
+    files.save_figure(fig, out_dir / "histograms.png", dpi=110)
     if not parameters:
         return
     # one row per parameter, one column per metric: stays readable for many parameters
@@ -154,5 +161,4 @@ def plots(table, out_dir, parameters):
                 ax.set_title(label, fontsize=9)
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out_dir / "sensitivity.png", dpi=100)
-    plt.close(fig)
+    files.save_figure(fig, out_dir / "sensitivity.png", dpi=100)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import files
 from ..engine import interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
@@ -57,15 +58,20 @@ class Study:
         if not self.actuator.ideal:   # (an idealised study keeps the identity it had before)
             self.settings["actuator"] = self.actuator.record()
         self.fmu_files = study_fmus(self.controllers, system_file, flavour, self.actuator)
-        self.digests = {name: _sha256(p) for name, p in self.fmu_files.items()}
+        self.digests = {name: file_sha256(p) for name, p in self.fmu_files.items()}
+        if system_file:   # its content, not only its path
+            self.settings["system_sha256"] = file_sha256(system_file)
 
     @property
     def parameters(self):
         return list(self.samples.columns)
 
     def identity(self):
+        """What must be equal for a rerun to resume the study: also each
+        controller's resolved preset values (a preset file may have changed)."""
         return {"kind": self.kind, "scenario": self.scenario.data, "design": self.design,
-                "settings": self.settings, "fmus": self.digests}
+                "settings": self.settings, "fmus": self.digests,
+                "controllers": {c: system_mod.CONTROLLERS[c] for c in self.controllers}}
 
     def preflight(self, force=False):
         """Check every setting as ``cosim run`` does, on the nominal run of each
@@ -98,7 +104,8 @@ class Study:
                        "settings": self.settings, "fmus": digests}
 
 
-def _sha256(path):
+def file_sha256(path):
+    """Hex sha256 of a file's bytes."""
     import hashlib
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -193,9 +200,8 @@ class ResultStore:
                 self._clear()
             self.runs.mkdir(parents=True, exist_ok=True)
             if not manifest.exists():
-                tmp = manifest.with_suffix(".tmp")
-                tmp.write_text(json.dumps(self.identity, indent=1, sort_keys=True) + "\n")
-                os.replace(tmp, manifest)
+                files.write_text(manifest, json.dumps(self.identity, indent=1, sort_keys=True)
+                                 + "\n")
         except OSError as exc:
             raise UsageError(f"--out {self.dir}: cannot write there ({exc.strerror or exc})") \
                 from None
@@ -207,15 +213,17 @@ class ResultStore:
             (self.dir / name).unlink(missing_ok=True)
         self.force = False
 
-    def record_state(self, status, total, reason=None):
-        """DIR/state.json: how the last execution ended and how far it got."""
+    def record_state(self, status, study, reason=None):
+        """DIR/state.json: how the last execution ended and how far it got, in
+        runs of this execution's study (a rerun with fewer samples than an
+        earlier one counts its own)."""
         if not (self.dir / "study.json").exists():
             return   # stopped before it began: nothing to resume
-        done = sum(1 for _ in self.runs.glob("*.json"))
-        doc = {"status": status, "finished_runs": done, "total_runs": total, "reason": reason}
-        tmp = self.dir / "state.json.tmp"
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
-        os.replace(tmp, self.dir / "state.json")
+        runs = [(s, c) for s in study.samples.index for c in study.controllers]
+        done = sum(self._path(s, c).exists() for s, c in runs)
+        doc = {"status": status, "finished_runs": done, "total_runs": len(runs),
+               "reason": reason}
+        files.write_text(self.dir / "state.json", json.dumps(doc, indent=1) + "\n")
 
     def _path(self, sample, controller):
         return self.runs / f"{sample:06d}-{controller}.json"
@@ -224,10 +232,7 @@ class ResultStore:
         return not self.force and self._path(sample, controller).exists()
 
     def add(self, row):
-        path = self._path(row["sample"], row["controller"])
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(row))
-        os.replace(tmp, path)
+        files.write_text(self._path(row["sample"], row["controller"]), json.dumps(row))
 
     def table(self, study):
         """Rows of this study's samples and controllers that have finished."""
@@ -301,6 +306,11 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
     """
     if workers is not None and workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
+    with files.claimed(files.check_out_dir(out_dir)):   # one process per study folder
+        return _execute(study, out_dir, workers, scheduler, client, progress, on_row, force)
+
+
+def _execute(study, out_dir, workers, scheduler, client, progress, on_row, force):
     store = ResultStore(out_dir, study.identity(), force=force)
     for name in study.skipped:
         print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
@@ -323,9 +333,9 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
         else:
             store.open()
     except interrupts.Interrupted as exc:
-        store.record_state("interrupted", total, str(exc))
+        store.record_state("interrupted", study, str(exc))
         raise
-    store.record_state("complete", total)
+    store.record_state("complete", study)
     return store.table(study)
 
 
@@ -334,7 +344,7 @@ def _submit_and_collect(client, study, jobs, store, progress, on_row):
     from tqdm import tqdm
 
     from .worker import FmuShipment, empty_row, run_sample
-    blobs = {_sha256(p): (name, Path(p).read_bytes()) for name, p in study.fmu_files.items()}
+    blobs = {file_sha256(p): (name, Path(p).read_bytes()) for name, p in study.fmu_files.items()}
     client.register_plugin(FmuShipment(blobs), name="cosim-fmus-" + "-".join(
         sorted(d[:12] for d in blobs)))
     token = uuid.uuid4().hex[:8]

@@ -4,13 +4,13 @@ worker. Imported by Dask workers (and by the client only when it submits, as
 distributed takes most of a second to import)."""
 
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from .. import files
 from ..analysis.runs import run_scenario
 from ..engine import instance
 from ..errors import CosimError
@@ -77,9 +77,7 @@ class FmuShipment(WorkerPlugin):
         for digest, (name, data) in self.blobs.items():
             path = folder / f"{name}-{digest[:16]}.fmu"
             if not path.exists():
-                tmp = path.with_suffix(".tmp")
-                tmp.write_bytes(data)
-                os.replace(tmp, path)
+                files.write_bytes(path, data)
             instance.load(path)
             _WORKER_FMUS[digest] = path
 

@@ -18,15 +18,16 @@ they were given.
 import json
 import math
 import warnings
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
 
+from ... import files
 from ...errors import UsageError
 
 STATE_FILE = "tune.json"
 JOURNAL_FILE = "optuna.journal"
-LOCK_FILE = "tune.lock"
 STUDY_NAME = "tune"
 N_STARTUP = 10      # random trials before TPE models the history (Optuna's default)
 BIG = 1e6           # violation of a constraint whose metric is NaN or infinite
@@ -56,21 +57,6 @@ class TuneStateError(UsageError):
     """The output folder holds a tuning run with other settings."""
 
 
-def _lock(folder):
-    """An exclusive lock on ``folder`` for this process's lifetime (the open
-    file holds it): two runs in one folder would tell the same trials twice."""
-    import fcntl
-    folder.mkdir(parents=True, exist_ok=True)
-    fh = open(folder / LOCK_FILE, "a+")
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        fh.close()
-        raise TuneStateError(f"{folder} is in use by another tuning run; wait for it or use "
-                             "another --out") from None
-    return fh
-
-
 def _canonical(value):
     return json.dumps(value, sort_keys=True)
 
@@ -91,7 +77,19 @@ class Tuner:
         if start is not None and not space.contains(start):
             raise UsageError(f"start gains {start} lie outside the search space")
         self.dir = Path(out_dir)
-        self._lock = _lock(self.dir)
+        # the folder lock of every command (cosim.files): two runs in one folder
+        # would tell the same trials twice
+        self._held = ExitStack()
+        self._held.enter_context(files.claimed(files.check_out_dir(self.dir)))
+        try:
+            self._begin(space, objective, constraints, seed, batch, settings, start, n_startup,
+                        force)
+        except BaseException:
+            self.close()
+            raise
+
+    def _begin(self, space, objective, constraints, seed, batch, settings, start, n_startup,
+               force):
         self.space, self.objective, self.constraints = space, objective, list(constraints)
         self.seed, self.batch, self.start, self.n_startup = int(seed), int(batch), start, n_startup
         self.identity = {"space": space.describe(), "objective": objective,
@@ -110,12 +108,12 @@ class Tuner:
             for name in (STATE_FILE, JOURNAL_FILE, JOURNAL_FILE + ".lock"):
                 (self.dir / name).unlink(missing_ok=True)
         if not state.exists():
-            state.write_text(json.dumps(self.identity, indent=1, sort_keys=True) + "\n")
+            files.write_text(state, json.dumps(self.identity, indent=1, sort_keys=True) + "\n")
         self.study = self._open()
 
     def close(self):
         """Release the folder (also when the Tuner is garbage-collected)."""
-        self._lock.close()
+        self._held.close()
 
     def __enter__(self):
         return self

@@ -3,24 +3,20 @@ Parquet, the convergence plot, and the best gains as a preset file that
 ``--controller FILE`` (or, copied into cosim/presets/, ``--controller NAME``) loads."""
 
 import math
-import os
 from pathlib import Path
 
 import pandas as pd
+
+from ... import files
 
 TRIALS_FILE = "trials.parquet"
 PLOT_FILE = "convergence.png"
 
 
-def _atomic(path, write):
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def write_trials(records, out_dir):
     path = Path(out_dir) / TRIALS_FILE
-    _atomic(path, lambda p: pd.DataFrame(records).to_parquet(p, index=False))
+    with files.replacing(path) as fh:
+        pd.DataFrame(records).to_parquet(fh, index=False)
     return path
 
 
@@ -55,8 +51,7 @@ def plot_convergence(records, out_dir, title, objective="objective", scale=1e3,
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(out_dir) / PLOT_FILE
-    _atomic(path, lambda p: fig.savefig(p, format="png", dpi=110))
-    plt.close(fig)
+    files.save_figure(fig, path, dpi=110)
     return path
 
 
@@ -81,6 +76,4 @@ def write_preset(path, name, controller, gains, record, comment_lines=()):
     lines += [f"{k} = {_toml_value(float(v))}" for k, v in gains.items()]
     lines += ["", "[tuning]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in record.items()]
-    path = Path(path)
-    _atomic(path, lambda p: p.write_text("\n".join(lines) + "\n"))
-    return path
+    return files.write_text(path, "\n".join(lines) + "\n")

@@ -1,0 +1,271 @@
+"""How cosim writes files: every output whole or not at all, one process per
+output folder, and nothing left behind by a process that died.
+
+- ``replacing(path)`` writes an output under a fresh hidden temporary name in
+  its folder (``tempfile.mkstemp``: created with O_EXCL, so a symlink or file
+  planted at a predictable name is never followed or overwritten) and renames
+  it into place only when it is complete; on any failure the temporary file
+  is removed and the final name keeps what it had.
+- ``claimed(folder)`` holds an exclusive lock (flock) on the output folder
+  itself for as long as a command writes there: a second cosim process gets
+  one line naming the holder, not a folder with the results of two runs.
+  Taking the lock removes what dead processes left there (``sweep``).
+- ``scratch()`` is this process's folder for unpacked FMUs and packages, in
+  $TMPDIR, removed at exit; the folders of processes that are gone are
+  removed when the next one starts.
+- An OSError while writing becomes a ``WriteError``: one line naming the file
+  (exit 1 when the disk is full, 2 for a place that cannot be written).
+"""
+
+import atexit
+import errno
+import os
+import re
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import CosimError, UsageError
+
+TEMP_MARK = ".tmp-"          # hidden temporaries: .NAME.tmp-PID-RANDOM
+SCRATCH_PREFIX = "cosim-"    # $TMPDIR/cosim-PID-RANDOM
+
+
+class WriteError(CosimError):
+    """A file could not be written; exit 1 when the disk is full, else 2."""
+
+    # what a write meets from its surroundings, not from a bug
+    ENVIRONMENT = (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
+
+    def __init__(self, path, exc):
+        reason = exc.strerror or str(exc)
+        super().__init__(f"cannot write {path}: {reason[:1].lower()}{reason[1:]}")
+        self.exit_code = 1 if exc.errno in (errno.ENOSPC, errno.EDQUOT) else 2
+
+
+class FolderInUse(CosimError):
+    """Another process holds the output folder."""
+
+
+def _umask():
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_MODE = 0o666 & ~_umask()    # what open() would have given a new file
+
+
+def temporary(path):
+    """A new empty hidden file next to ``path`` (O_EXCL, mode as open() gives),
+    named after it and this process: .NAME.tmp-PID-RANDOM."""
+    path = Path(path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}{os.getpid()}-",
+                                dir=path.parent)
+    try:
+        os.fchmod(fd, _MODE)
+    finally:
+        os.close(fd)
+    return Path(name)
+
+
+@contextmanager
+def replacing(path, mode="wb", **options):
+    """Yield a file object (open()'s ``mode`` and ``options``) writing ``path``
+    under a temporary name; it is renamed into place when the block ends
+    without an exception and removed otherwise. OSErrors become WriteError
+    naming ``path``."""
+    path = Path(path)
+    tmp = None
+    try:
+        tmp = temporary(path)
+        with open(tmp, mode, **options) as fh:
+            yield fh
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise WriteError(path, exc) from None
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def write_text(path, text):
+    with replacing(path, "w") as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path, data):
+    with replacing(path) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def save_figure(fig, path, keep_open=False, **options):
+    """A matplotlib figure in the format of the file's suffix, written whole;
+    then the figure is closed (also when writing failed) unless ``keep_open``."""
+    path = Path(path)
+    try:
+        with replacing(path) as fh:
+            fig.savefig(fh, format=path.suffix.lstrip("."), **options)
+    finally:
+        if not keep_open:
+            import matplotlib.pyplot as plt
+            plt.close(fig)
+    return path
+
+
+def mkdir(folder):
+    """``folder`` and its parents, or WriteError."""
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WriteError(folder, exc) from None
+    return Path(folder)
+
+
+def check_out_dir(out_dir):
+    """A folder the results can be written to, created if needed (UsageError
+    if not: a file in its place, a path under a file, an unwritable place)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UsageError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        temporary(out_dir / "write-test").unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+    return out_dir
+
+
+# ---------------------------------------------------------------- what the dead left
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # someone else's process
+        return True
+    return True
+
+
+_TEMP_NAME = re.compile(r"\..+" + re.escape(TEMP_MARK) + r"(\d+)-[a-z0-9_]{8}")
+_SCRATCH_NAME = re.compile(re.escape(SCRATCH_PREFIX) + r"(\d+)-[a-z0-9_]{8}")
+
+
+def _dead_owner(name, pattern):
+    """True when ``name`` is one of ours (``pattern``, the PID in its group)
+    made by a process that no longer runs."""
+    match = pattern.fullmatch(name)
+    return bool(match) and int(match.group(1)) != os.getpid() and \
+        not _alive(int(match.group(1)))
+
+
+def sweep(folder):
+    """Remove the temporary files that dead processes left in ``folder`` and
+    its subfolders one level down (a study's runs/); returns how many."""
+    folder = Path(folder)
+    removed = 0
+    for pattern in (f".*{TEMP_MARK}*", f"*/.*{TEMP_MARK}*"):
+        for path in folder.glob(pattern):
+            if _dead_owner(path.name, _TEMP_NAME) and not path.is_dir():
+                path.unlink(missing_ok=True)
+                removed += 1
+    return removed
+
+
+# ---------------------------------------------------------------- the folder lock
+
+_HELD = {}   # real path of a folder this process holds -> [fd, depth]
+
+
+def _holder(folder):
+    """'pid N: COMMAND' of another process that has ``folder`` open, from
+    /proc (Linux); None where that cannot be seen."""
+    target = os.path.realpath(folder)
+    try:
+        pids = [p for p in os.listdir("/proc") if p.isdigit() and int(p) != os.getpid()]
+    except OSError:
+        return None
+    for pid in pids:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+            if not any(os.readlink(f"/proc/{pid}/fd/{fd}") == target for fd in fds):
+                continue
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        words = [w for w in argv.split("\0") if w]
+        at = next((i for i, w in enumerate(words) if w == "cosim" or w.endswith("/cosim")), None)
+        command = " ".join(["cosim"] + words[at + 1:] if at is not None else words)
+        return f"pid {pid}: {command[:120]}"
+    return None
+
+
+@contextmanager
+def claimed(folder):
+    """An exclusive lock on ``folder`` (which must exist) for the block: flock
+    on the folder itself, so nothing is written to take it. Another process
+    holding it is a FolderInUse naming it. Re-entrant in one process, and a
+    folder inside one this process holds is covered by that lock. Taking it
+    sweeps what dead processes left there."""
+    real = os.path.realpath(folder)
+    covering = next((h for h in _HELD if real == h or real.startswith(h + os.sep)), None)
+    if covering is not None:
+        _HELD[covering][1] += 1
+        try:
+            yield
+        finally:
+            _HELD[covering][1] -= 1
+        return
+    import fcntl
+    try:
+        fd = os.open(real, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        raise WriteError(folder, exc) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        holder = _holder(real)
+        raise FolderInUse(f"{folder} is in use by another cosim process ("
+                          f"{holder or 'holder unknown'}): wait for it to end, or use "
+                          "another --out") from None
+    _HELD[real] = [fd, 1]
+    try:
+        sweep(real)
+        yield
+    finally:
+        del _HELD[real]
+        os.close(fd)
+
+
+# ---------------------------------------------------------------- unpack folders
+
+_SCRATCH = {}   # pid -> this process's scratch folder
+
+
+def scratch():
+    """This process's folder for unpacked archives ($TMPDIR/cosim-PID-RANDOM),
+    made on first use and removed at exit; the first use also removes the
+    scratch folders of processes that are gone (killed with SIGKILL)."""
+    pid = os.getpid()
+    if pid not in _SCRATCH:   # (a forked child makes its own)
+        base = Path(tempfile.gettempdir())
+        for old in base.glob(f"{SCRATCH_PREFIX}*-*"):
+            if old.is_dir() and not old.is_symlink() and _dead_owner(old.name, _SCRATCH_NAME):
+                shutil.rmtree(old, ignore_errors=True)
+        _SCRATCH[pid] = Path(tempfile.mkdtemp(prefix=f"{SCRATCH_PREFIX}{pid}-", dir=base))
+    return _SCRATCH[pid]
+
+
+def _remove_scratch():
+    folder = _SCRATCH.get(os.getpid())
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+atexit.register(_remove_scratch)
