@@ -152,7 +152,8 @@ def _alive(pid):
     return True
 
 
-_TEMP_NAME = re.compile(r"\..+" + re.escape(TEMP_MARK) + r"(\d+)-[a-z0-9_]{8}")
+# (the random part is optional: the names of cosim versions before mkstemp)
+_TEMP_NAME = re.compile(r"\..+" + re.escape(TEMP_MARK) + r"(\d+)(-[a-z0-9_]{8})?")
 _SCRATCH_NAME = re.compile(re.escape(SCRATCH_PREFIX) + r"(\d+)-[a-z0-9_]{8}")
 
 
@@ -179,15 +180,12 @@ def sweep(folder):
 
 # ---------------------------------------------------------------- the folder lock
 
-_HELD = {}   # real path of a folder this process holds -> [fd, depth]
-
-
 def _holder(folder):
-    """'pid N: COMMAND' of another process that has ``folder`` open, from
-    /proc (Linux); None where that cannot be seen."""
+    """'pid N: COMMAND' of a process that has ``folder`` open, from /proc
+    (Linux); None where that cannot be seen."""
     target = os.path.realpath(folder)
     try:
-        pids = [p for p in os.listdir("/proc") if p.isdigit() and int(p) != os.getpid()]
+        pids = [p for p in os.listdir("/proc") if p.isdigit()]
     except OSError:
         return None
     for pid in pids:
@@ -208,38 +206,26 @@ def _holder(folder):
 @contextmanager
 def claimed(folder):
     """An exclusive lock on ``folder`` (which must exist) for the block: flock
-    on the folder itself, so nothing is written to take it. Another process
-    holding it is a FolderInUse naming it. Re-entrant in one process, and a
-    folder inside one this process holds is covered by that lock. Taking it
-    sweeps what dead processes left there."""
-    real = os.path.realpath(folder)
-    covering = next((h for h in _HELD if real == h or real.startswith(h + os.sep)), None)
-    if covering is not None:
-        _HELD[covering][1] += 1
-        try:
-            yield
-        finally:
-            _HELD[covering][1] -= 1
-        return
+    on the folder itself, so nothing is written to take it. A holder (another
+    process, or another claim in this one) is a FolderInUse naming it.
+    Taking it sweeps what dead processes left there."""
     import fcntl
     try:
-        fd = os.open(real, os.O_RDONLY | os.O_DIRECTORY)
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     except OSError as exc:
         raise WriteError(folder, exc) from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
         os.close(fd)
-        holder = _holder(real)
+        holder = _holder(folder)
         raise FolderInUse(f"{folder} is in use by another cosim process ("
                           f"{holder or 'holder unknown'}): wait for it to end, or use "
                           "another --out") from None
-    _HELD[real] = [fd, 1]
     try:
-        sweep(real)
+        sweep(folder)
         yield
     finally:
-        del _HELD[real]
         os.close(fd)
 
 

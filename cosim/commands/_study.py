@@ -64,7 +64,7 @@ def execute_and_report(study, args, title, best=0):
 def _execute_and_report(study, args, title, best, out):
     try:
         table = study_mod.execute(study, out, workers=args.workers, scheduler=args.scheduler,
-                                  progress=not args.quiet, force=args.force)
+                                  progress=not args.quiet, force=args.force, held=True)
     except (Interrupted, KeyboardInterrupt) as exc:
         print(f"\ncosim: {exc or 'interrupted'}; finished runs are kept in {out}: rerun the "
               "same command to resume", file=sys.stderr)

@@ -295,7 +295,7 @@ def local_cluster(n_workers):
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
-            on_row=None, force=False):
+            on_row=None, force=False, held=False):
     """Run every (sample, controller) not yet in ``out_dir``; returns the table.
 
     ``client``: an existing distributed Client (tests share one); otherwise
@@ -303,9 +303,13 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
     most one worker per run to do. ``force`` starts the study over. On a
     signal (cosim.engine.interrupts.Interrupted) the pending runs are
     cancelled, the finished ones stay, state.json says so and a rerun resumes.
+    The study holds its folder (cosim.files.claimed) while it runs, unless the
+    caller does (``held``: it writes there after the study too).
     """
     if workers is not None and workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
+    if held:
+        return _execute(study, out_dir, workers, scheduler, client, progress, on_row, force)
     with files.claimed(files.check_out_dir(out_dir)):   # one process per study folder
         return _execute(study, out_dir, workers, scheduler, client, progress, on_row, force)
 

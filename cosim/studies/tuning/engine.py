@@ -80,7 +80,10 @@ class Tuner:
         # the folder lock of every command (cosim.files): two runs in one folder
         # would tell the same trials twice
         self._held = ExitStack()
-        self._held.enter_context(files.claimed(files.check_out_dir(self.dir)))
+        try:
+            self._held.enter_context(files.claimed(files.check_out_dir(self.dir)))
+        except files.FolderInUse as exc:
+            raise TuneStateError(str(exc)) from None
         try:
             self._begin(space, objective, constraints, seed, batch, settings, start, n_startup,
                         force)
