@@ -9,7 +9,7 @@ import sys
 from .commands import COMMANDS, module_name
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
-from .files import WriteError
+from .engine.files import WriteError
 
 
 def main(argv=None):

@@ -1,5 +1,5 @@
 """A study's results come from that study, and outputs survive a full disk,
-kill -9 and hostile folders (cosim.files), replayed through the CLI in
+kill -9 and hostile folders (cosim.engine.files), replayed through the CLI in
 subprocesses: the folder lock with two real processes, resuming with changed
 input files, disk full on a small tmpfs (root only: mounting needs it; skipped
 otherwise), what kill -9 leaves, planted symlinks, and the one-line errors of

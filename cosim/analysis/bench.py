@@ -47,7 +47,7 @@ import numpy as np
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
-from .. import files
+from ..engine import files
 from ..engine import libcosim
 from ..engine.recording import Recorder
 from ..errors import UsageError

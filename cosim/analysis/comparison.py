@@ -5,7 +5,7 @@ import csv
 import math
 import sys
 
-from .. import files
+from ..engine import files
 from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod

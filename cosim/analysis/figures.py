@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .. import files  # noqa: E402
+from ..engine import files  # noqa: E402
 from .metrics import position_column  # noqa: E402
 
 MM = 1e3

@@ -7,7 +7,7 @@ import html
 import math
 from pathlib import Path
 
-from .. import files
+from ..engine import files
 from ..engine import interrupts
 from ..setup import scenario as scenario_mod
 from ..setup.actuator import Actuator

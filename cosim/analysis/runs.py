@@ -11,7 +11,7 @@ and the caller decides when to raise (``interrupts.check()``).
 import math
 from contextlib import ExitStack
 
-from .. import files as files_mod
+from ..engine import files as files_mod
 from ..engine import interrupts
 from ..engine.progress import Progress
 from ..engine.recording import CSV_BYTES_PER_VALUE, Recorder, discard, publish, write_sidecar

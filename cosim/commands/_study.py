@@ -3,7 +3,7 @@
 import sys
 from pathlib import Path
 
-from .. import files
+from ..engine import files
 from ..engine import interrupts
 from ..engine.interrupts import Interrupted
 from ..engine.master import ALGORITHMS

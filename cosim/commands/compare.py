@@ -2,7 +2,7 @@
 
 import copy
 
-from .. import files
+from ..engine import files
 from ..analysis import comparison, figures
 from ..engine import interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod

@@ -3,7 +3,7 @@
 import shlex
 import sys
 
-from .. import files
+from ..engine import files
 from ..analysis import report
 from ..setup import flavours, scenario as scenario_mod
 from ..studies import scorecard

@@ -23,7 +23,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-from .. import files
+from . import files
 from ..errors import CosimError
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]

@@ -2,7 +2,7 @@
 files put in place only when the run has ended.
 
 The CSV and JSON are written as hidden temporary files next to their final
-names (cosim.files.temporary: O_EXCL, never through a planted link) and
+names (cosim.engine.files.temporary: O_EXCL, never through a planted link) and
 renamed into place by ``publish`` (CSV first, then the JSON that describes
 it), so a run that stops, fails or is interrupted leaves either the previous
 pair or the new complete one, and a run that cannot start leaves the
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import files
+from . import files
 
 # Bytes per value in the CSV (%.17g: up to 24 characters and a comma, about
 # 21 on average over a trace): the estimate the size check uses.

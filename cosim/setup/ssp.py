@@ -15,7 +15,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import reference as reference_mod
 
-from .. import files
+from ..engine import files
 from ..engine import instance
 
 from . import system as system_mod

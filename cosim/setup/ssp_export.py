@@ -13,7 +13,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import reference as reference_mod
 
-from .. import files
+from ..engine import files
 from ..engine.instance import load
 from . import experiment as experiment_mod, flavours
 from .ssp import NS, SOURCE_FMU, SOURCE_INSTANCE, SOURCE_OUTPUTS, SSD_NAME, SspError

@@ -4,7 +4,7 @@ summary (percentiles, share meeting a spec, paired differences) and plots."""
 import numpy as np
 import pandas as pd
 
-from .. import files
+from ..engine import files
 
 HEADLINE = (("settling_time_max", "settle [s]", 1.0),
             ("overshoot_max", "overshoot [mm]", 1e3),

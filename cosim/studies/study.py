@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .. import files
+from ..engine import files
 from ..engine import interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
@@ -303,7 +303,7 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
     most one worker per run to do. ``force`` starts the study over. On a
     signal (cosim.engine.interrupts.Interrupted) the pending runs are
     cancelled, the finished ones stay, state.json says so and a rerun resumes.
-    The study holds its folder (cosim.files.claimed) while it runs, unless the
+    The study holds its folder (cosim.engine.files.claimed) while it runs, unless the
     caller does (``held``: it writes there after the study too).
     """
     if workers is not None and workers < 1:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from .. import files
+from ..engine import files
 from ..analysis.runs import run_scenario
 from ..engine import instance
 from ..errors import CosimError

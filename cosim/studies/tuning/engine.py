@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import files
+from ...engine import files
 from ...errors import UsageError
 
 STATE_FILE = "tune.json"
@@ -77,7 +77,7 @@ class Tuner:
         if start is not None and not space.contains(start):
             raise UsageError(f"start gains {start} lie outside the search space")
         self.dir = Path(out_dir)
-        # the folder lock of every command (cosim.files): two runs in one folder
+        # the folder lock of every command (cosim.engine.files): two runs in one folder
         # would tell the same trials twice
         self._held = ExitStack()
         try:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ... import files
+from ...engine import files
 
 TRIALS_FILE = "trials.parquet"
 PLOT_FILE = "convergence.png"

@@ -26,7 +26,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import CosimError, UsageError
+from ..errors import CosimError, UsageError
 
 TEMP_MARK = ".tmp-"          # hidden temporaries: .NAME.tmp-PID-RANDOM
 SCRATCH_PREFIX = "cosim-"    # $TMPDIR/cosim-PID-RANDOM
