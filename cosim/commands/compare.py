@@ -72,20 +72,20 @@ def write_scorecard(rows, extra, scen, out):
     md += "\n\n" + scorecard.best_markdown(rows)
     files.write_text(out / "scorecard.md", f"# {scen.name}: scorecard\n\n{md}\n\n"
                      f"{comparison.legend(scorecard.COLUMNS)}\n")
-    files = [out / "scorecard.csv", out / "scorecard.md"]
+    written = [out / "scorecard.csv", out / "scorecard.md"]
     load = [r for r in extra["load"] if r.metrics]
     if load:
         t0, t1 = load[0].scenario.data["disturbance"]["time"], load[0].scenario.stop_time
         held = [_cropped(r, t0 - 0.5, t1) for r in load]   # the hold, not the shifts
-        files.append(figures.save(figures.tracking_error(
+        written.append(figures.save(figures.tracking_error(
             held, f"{scen.name}: error under a {scorecard.LOAD_FORCE:g} N step load at "
             f"{t0:g} s", [(t0 - 0.05, t0 + 0.5)]), out, "load_step"))
     delay = [r for r in extra["delay"] if r.metrics]
     if delay:
         win = figures.zoom_windows(scen, delay[0].col("time")[-1])
-        files.append(figures.save(figures.tracking(
+        written.append(figures.save(figures.tracking(
             delay, f"{scen.name}: tracking with one sample of delay", win), out, "delay"))
-    return md, files
+    return md, written
 
 
 def run(args):
@@ -106,7 +106,7 @@ def _compare(args, scen, names, actuator, out):
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     with interrupts.deferred():   # a signal now waits for the files to be complete
-        rows, files = write([r for r in runs if r.metrics], scen, out, stop)
+        rows, written = write([r for r in runs if r.metrics], scen, out, stop)
     print(comparison.markdown(rows, SHORT))
     if not args.no_scorecard:
         card, extra = scorecard.collect(scen, runs, stop, out / "robustness", args.samples,
@@ -114,9 +114,9 @@ def _compare(args, scen, names, actuator, out):
                                         workers=args.workers, scheduler=args.scheduler)
         with interrupts.deferred():
             md, more = write_scorecard(card, extra, scen, out)
-        files += more
+        written += more
         print(f"\nscorecard ({args.samples} Monte Carlo variants, seed {args.seed}):\n{md}")
-    for path in files:
+    for path in written:
         print(f"wrote {path}")
     for r in failed:
         print(f"cosim: error: {r.label}: run {r.status}")
