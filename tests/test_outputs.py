@@ -233,7 +233,8 @@ def _whole(path):
     (["compare", "bench", "--no-scorecard", "--stop-time", "0.3"], "128k"),
     (["montecarlo", "bench", "--samples", "2", "--workers", "1", "--stop-time", "0.3",
       "--quiet"], "120k"),
-], ids=["run", "compare", "montecarlo"])
+    (["report", "--stop-time", "0.2", "--samples", "0"], "300k"),
+], ids=["run", "compare", "montecarlo", "report"])
 def test_disk_full_is_one_line_and_leaves_no_partial_file(tmp_path, fmu_paths, argv, size):
     with _tmpfs(tmp_path / "small", f"size={size}") as small:
         out = small / "out"
