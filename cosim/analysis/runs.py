@@ -91,21 +91,21 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         except BaseException as exc:
             _abandon(rec, files)
             if isinstance(exc, OSError) and files:   # writing the trace
-                raise files_mod.WriteError(exc.filename or files["csv"], exc) from None
+                raise files_mod.WriteError(files["csv"], exc) from None
             raise
         finally:
             sim.close()
         result.nonfinite = rec.nonfinite
         if pacer:
             result.realtime = pacer.report()
-        frame = rec.frame()
-        summary = None
-        if len(frame) > 1 and "plant.x" in frame:
-            summary = summarise(frame, scen, result.parameters)
-        if not keep:
-            frame = None
-        if out_dir:
-            try:
+        try:   # the summary and the JSON: on any failure no temporary file stays
+            frame = rec.frame()
+            summary = None
+            if len(frame) > 1 and "plant.x" in frame:
+                summary = summarise(frame, scen, result.parameters)
+            if not keep:
+                frame = None
+            if out_dir:
                 write_sidecar(files["json"], result, scenario=scen.name,
                               scenario_file=scen.source, controller=exp.controller,
                               fmus=exp.flavour,
@@ -118,10 +118,12 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                               **({"decimate": decimate} if decimate != 1 else {}),
                               summary=summary,
                               **({"realtime": result.realtime} if result.realtime else {}))
-            except OSError as exc:
-                discard(*files.values())
+                publish(files["csv"], files["json"])
+        except BaseException as exc:
+            discard(*files.values())
+            if isinstance(exc, OSError) and files:   # writing the JSON
                 raise files_mod.WriteError(files["json"], exc) from None
-            publish(files["csv"], files["json"])
+            raise
     return result, frame, summary, files
 
 
