@@ -1,10 +1,9 @@
 """cosim compare: every controller on one scenario; metrics table and overlaid figures."""
 
 import copy
-from pathlib import Path
 
+from ..engine import files
 from ..analysis import comparison, figures
-from ..analysis.runs import check_out_dir
 from ..engine import interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
@@ -39,13 +38,12 @@ def add_parser(sub):
 
 
 def write(runs, scen, out, stop):
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = files.mkdir(out)
     rows = comparison.table(runs)
     comparison.write_csv(rows, out / "metrics.csv")
     md = comparison.markdown(rows)
-    (out / "metrics.md").write_text(f"# {scen.name}: {scen.description}\n\n{md}\n\n"
-                                    f"{comparison.legend()}\n")
+    files.write_text(out / "metrics.md", f"# {scen.name}: {scen.description}\n\n{md}\n\n"
+                     f"{comparison.legend()}\n")
     win = figures.zoom_windows(scen, stop)
     figs = [
         (figures.tracking(runs, f"{scen.name}: tracking", win), "tracking"),
@@ -72,22 +70,22 @@ def write_scorecard(rows, extra, scen, out):
     comparison.write_csv(shown, out / "scorecard.csv", spec=scorecard.COLUMNS)
     md = comparison.markdown(shown, spec=scorecard.COLUMNS)
     md += "\n\n" + scorecard.best_markdown(rows)
-    (out / "scorecard.md").write_text(f"# {scen.name}: scorecard\n\n{md}\n\n"
-                                      f"{comparison.legend(scorecard.COLUMNS)}\n")
-    files = [out / "scorecard.csv", out / "scorecard.md"]
+    files.write_text(out / "scorecard.md", f"# {scen.name}: scorecard\n\n{md}\n\n"
+                     f"{comparison.legend(scorecard.COLUMNS)}\n")
+    written = [out / "scorecard.csv", out / "scorecard.md"]
     load = [r for r in extra["load"] if r.metrics]
     if load:
         t0, t1 = load[0].scenario.data["disturbance"]["time"], load[0].scenario.stop_time
         held = [_cropped(r, t0 - 0.5, t1) for r in load]   # the hold, not the shifts
-        files.append(figures.save(figures.tracking_error(
+        written.append(figures.save(figures.tracking_error(
             held, f"{scen.name}: error under a {scorecard.LOAD_FORCE:g} N step load at "
             f"{t0:g} s", [(t0 - 0.05, t0 + 0.5)]), out, "load_step"))
     delay = [r for r in extra["delay"] if r.metrics]
     if delay:
         win = figures.zoom_windows(scen, delay[0].col("time")[-1])
-        files.append(figures.save(figures.tracking(
+        written.append(figures.save(figures.tracking(
             delay, f"{scen.name}: tracking with one sample of delay", win), out, "delay"))
-    return md, files
+    return md, written
 
 
 def run(args):
@@ -95,14 +93,20 @@ def run(args):
     scen = scenario_mod.load(args.scenario)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     actuator = actuator_mod.from_args(args)
-    out = check_out_dir(args.out or f"results/compare-{scen.name}{actuator.suffix()}")
+    out = files.check_out_dir(args.out or f"results/compare-{scen.folder_name}"
+                                          f"{actuator.suffix()}")
+    with files.claimed(out):   # one process at a time writes there
+        return _compare(args, scen, names, actuator, out)
+
+
+def _compare(args, scen, names, actuator, out):
     runs = comparison.run_cases(scen, comparison.controller_cases(names),
                                 stop_time=args.stop_time, step=args.step, flavour=args.fmus,
                                 actuator=actuator)
     failed = [r for r in runs if r.status != "ok"]
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     with interrupts.deferred():   # a signal now waits for the files to be complete
-        rows, files = write([r for r in runs if r.metrics], scen, out, stop)
+        rows, written = write([r for r in runs if r.metrics], scen, out, stop)
     print(comparison.markdown(rows, SHORT))
     if not args.no_scorecard:
         card, extra = scorecard.collect(scen, runs, stop, out / "robustness", args.samples,
@@ -110,9 +114,9 @@ def run(args):
                                         workers=args.workers, scheduler=args.scheduler)
         with interrupts.deferred():
             md, more = write_scorecard(card, extra, scen, out)
-        files += more
+        written += more
         print(f"\nscorecard ({args.samples} Monte Carlo variants, seed {args.seed}):\n{md}")
-    for path in files:
+    for path in written:
         print(f"wrote {path}")
     for r in failed:
         print(f"cosim: error: {r.label}: run {r.status}")
