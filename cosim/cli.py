@@ -2,6 +2,7 @@
 imported only for the command that runs."""
 
 import argparse
+import atexit
 import importlib
 import os
 import sys
@@ -10,6 +11,24 @@ from .commands import COMMANDS, missing_extra, module_name
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
 from .engine.files import WriteError
+
+
+def entry():
+    """The ``cosim`` program: main(), then an exit that skips the C-level
+    teardown of the loaded libraries. pythonfmu 0.7's binary frees its
+    interpreter in a library destructor that runs after the C++ runtime's
+    statics are gone (a use-after-free: "corrupted double-linked list", exit
+    134, at random after a complete, correct run). Everything of ours is done
+    by then: the atexit handlers (FMU instances freed, scratch folders
+    removed) run first, and the output is flushed."""
+    code = main()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def main(argv=None):

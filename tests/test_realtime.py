@@ -132,13 +132,16 @@ def test_cli_realtime_ends_promptly_on_sigterm_and_streams_the_trace(tmp_path):
                              "--rtf", "0.02", "--stop-time", "2", "--out", str(tmp_path),
                              "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    tmp = tmp_path / f".bench.csv.tmp-{proc.pid}"
+    def streamed():   # the run's hidden temporary CSV (cosim.engine.files.temporary)
+        found = list(tmp_path.glob(f".bench.csv.tmp-{proc.pid}-*"))
+        return bool(found) and found[0].read_text().count("\n") > 100
+
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:   # 100 rows = 5 s paced
-        if tmp.exists() and tmp.read_text().count("\n") > 100:
+        if streamed():
             break
         time.sleep(0.1)
-    assert tmp.exists() and tmp.read_text().count("\n") > 100, "the trace is not streamed"
+    assert streamed(), "the trace is not streamed"
     t0 = time.monotonic()
     os.kill(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
