@@ -94,12 +94,15 @@ def step_metrics(t, x, xr, edges, x_initial=None):
     return out
 
 
-def _hold_masks(t, edges, delay):
+def _holds(t, edges, delay):
+    """(k, t_from, t_to, indices) of each hold phase with at least two samples:
+    the samples of segment k from ``delay`` after its edge (t is increasing, so
+    they are the segment's tail). Indices of the segment, not masks of the whole
+    trace, so the cost grows with the samples, not with samples x edges."""
     for k, t0, t1, i0, i1 in _segments(t, edges):
-        mask = np.zeros(t.size, bool)
-        mask[i0:i1] = t[i0:i1] >= t0 + delay - 1e-9
-        if mask.sum() >= 2:
-            yield k, t0 + delay, t1, mask
+        j0 = i0 + int(np.searchsorted(t[i0:i1], t0 + delay - 1e-9))
+        if i1 - j0 >= 2:
+            yield k, t0 + delay, t1, np.arange(j0, i1)
 
 
 def _at_limit(u, u_max):
@@ -112,7 +115,7 @@ def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
     the limit, standard deviation, total variation per second; with the
     position ``x``, its ripple (peak to peak)."""
     out = []
-    for k, t_from, t_to, mask in _hold_masks(t, edges, delay):
+    for k, t_from, t_to, mask in _holds(t, edges, delay):
         seg = u[mask]
         dur = seg.size * (t[1] - t[0])
         out.append({
@@ -156,9 +159,11 @@ def run_metrics(t, x, xr, edges, u=None, i=None, V_bat=None, u_max=1.0, delay=HO
     out["control_effort"] = float(np.sum(held * held * dt))
     out["saturated_fraction"] = float(np.sum(dt[_at_limit(held, u_max)]) / dur)
     out["u_tv_per_s"] = float(np.sum(np.abs(np.diff(held))) / dur)
-    hold = [m for _, _, _, m in _hold_masks(t, edges, delay)]
-    if hold:
-        mask = np.any(hold, axis=0)
+    holds = [m for _, _, _, m in _holds(t, edges, delay)]
+    if holds:
+        mask = np.zeros(t.size, bool)
+        for hold in holds:
+            mask[hold] = True
         out["hold_at_limit_share"] = float(np.mean(_at_limit(u[mask], u_max)))
     if i is not None and V_bat is not None:
         i = np.asarray(i, float)

@@ -65,6 +65,20 @@ def check_out_dir(out_dir):
     return out_dir
 
 
+def _summary(frame, scen, result):
+    """The trace's metrics, or None. A signal while they are computed abandons
+    them at once (they are pure Python and numpy over the finished trace): the
+    run is then published as interrupted, without a summary."""
+    if not (len(frame) > 1 and "plant.x" in frame):
+        return None
+    try:
+        with interrupts.prompt():
+            return summarise(frame, scen, result.parameters)
+    except interrupts.Interrupted as exc:
+        result.status, result.reason = "interrupted", str(exc)
+        return None
+
+
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
@@ -109,9 +123,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
         if pacer:
             result.realtime = pacer.report()
         frame = rec.frame()
-        summary = None
-        if len(frame) > 1 and "plant.x" in frame:
-            summary = summarise(frame, scen, result.parameters)
+        summary = _summary(frame, scen, result)
         if not keep:
             frame = None
         if out_dir:

@@ -100,3 +100,15 @@ def check():
     if PENDING.signum and not PENDING.depth:
         signum, PENDING.signum = PENDING.signum, None
         raise Interrupted(signum)
+
+
+class prompt:
+    """Inside deferred(): a signal raises Interrupted at once again, for work
+    that touches no FMU and no file and may take long, so it can be abandoned
+    (a long run's summary). A signal that came before is left to check()."""
+
+    def __enter__(self):
+        self.depth, PENDING.depth = PENDING.depth, 0
+
+    def __exit__(self, *exc):
+        PENDING.depth = self.depth

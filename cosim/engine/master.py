@@ -64,8 +64,14 @@ def steps_for(start, stop, h):
         raise MasterError(f"stop time must be a finite number of seconds, got {stop!r}")
     if not stop > start:
         raise MasterError(f"stop time {stop!r} must be after the start time {start!r}")
-    n = round((stop - start) / h)
-    if abs(n * h - (stop - start)) > 1e-9 * max(1.0, stop):
+    span = stop - start
+    n = round(span / h)
+    if n < 1:
+        raise MasterError(f"stop time {stop!r} is less than one step of {h!r} s after the "
+                          f"start time {start!r}")
+    # relative to the run's length: an absolute slack would let a run shorter
+    # than a few ns be rounded to whole steps of anything
+    if abs(n * h - span) > 1e-9 * span:
         raise MasterError(f"stop time {stop!r} is not a whole number of steps of {h!r} s")
     return n
 

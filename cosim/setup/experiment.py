@@ -28,11 +28,7 @@ class Experiment:
         self.controller = controller
         self.actuator = actuator           # cosim.setup.actuator.Actuator (None: a package)
         self.steps = steps_for(0.0, stop_time, step)
-        period = getattr(scenario.reference, "period", None)
-        if period is not None and period < 2 * step:
-            raise UsageError(f"scenario {scenario.name}: reference.period = {period!r} s is "
-                             f"shorter than two steps of {step!r} s: the square wave cannot be "
-                             "sampled")
+        scenario_mod.check_sampling(scenario, step)
 
     def components(self):
         """{instance: Component}: the scenario's sources, then the FMU instances."""

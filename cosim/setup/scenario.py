@@ -4,6 +4,7 @@ in-process source components, ``reference`` and ``disturbance``, wired by the
 system's connections like any FMU."""
 
 import inspect
+import sys
 from pathlib import Path
 
 from shiftact.reference import Ramp, Square, StepForce, no_force
@@ -61,12 +62,25 @@ SCHEMA = Table({"name": STRING, "description": STRING, "stop_time": NUMBER, "ste
                 "parameters": Table(values=Table(values=NUMBER))}, required=["stop_time"])
 
 
+# Bytes a scenario name may take: NAME.csv, its hidden temporary name and the
+# default folder NAME-CONTROLLER-... must stay under NAME_MAX (255 bytes).
+MAX_NAME_BYTES = 128
+
+
 def check_name(name, source):
-    """A scenario name names files (NAME.csv, NAME.json): one safe path component."""
+    """A scenario name names files (NAME.csv, NAME.json): one safe path component,
+    short enough for the file system, and printable (it is echoed in file names,
+    JSON and the terminal, where a newline or BEL would forge or garble lines)."""
     if (not name or name in (".", "..") or any(c in name for c in "/\\\0")
             or name.startswith(".")):
         raise ScenarioError(f"{source}: scenario name {name!r} must be usable as a file name "
                             "(no path separators, not starting with a dot)")
+    if not name.isprintable():
+        raise ScenarioError(f"{source}: scenario name {name!r} holds control characters")
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
+        raise ScenarioError(f"{source}: scenario name of {size} bytes is too long for a file "
+                            f"name (at most {MAX_NAME_BYTES})")
     return name
 
 
@@ -88,6 +102,7 @@ class Scenario:
         self.stop_time = float(data["stop_time"])
         self.step = float(data.get("step", 0.001))
         self.reference = _build(data.get("reference", {}), _REFERENCES, "reference", source)
+        check_sampling(self, self.step)
         dist = data.get("disturbance", {"type": "none"})
         if dist.get("type") == "none":
             check(dist, Table({"type": STRING}), source, ScenarioError, "disturbance")
@@ -105,6 +120,16 @@ class Scenario:
                 for inst in SOURCE_COMPONENTS}
 
 
+def check_sampling(scen, step):
+    """A square wave needs at least two steps a period to be sampled; this also
+    bounds its edges (Square.edges) by the run's number of steps."""
+    period = getattr(scen.reference, "period", None)
+    if period is not None and step > 0 and period < 2 * step:
+        raise ScenarioError(f"scenario {scen.name}: reference.period = {period!r} s is "
+                            f"shorter than two steps of {step!r} s: the square wave cannot be "
+                            "sampled")
+
+
 # The scenario's source components and their outputs.
 SOURCE_COMPONENTS = {"reference": ("x_ref", "x_ref_dot", "x_ref_ddot"), "disturbance": ("F",)}
 SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCE_COMPONENTS.items()
@@ -114,13 +139,36 @@ SOURCE_SIGNALS = tuple(f"{inst}.{out}" for inst, outs in SOURCE_COMPONENTS.items
 def read_toml(path, error, what):
     """Parsed TOML, or ``error`` with a one-line reason."""
     try:
-        return tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise error(f"{what} file not found: {path}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: invalid TOML ({exc})") from None
+    except RecursionError:   # tomllib parses nested arrays and tables recursively
+        raise error(f"{path}: invalid TOML (nested too deeply)") from None
+    except ValueError as exc:   # an integer past Python's digit limit for str -> int
+        raise error(f"{path}: invalid TOML ({exc})") from None
     except OSError as exc:
         raise error(f"{what} file {path}: cannot be read ({exc.strerror or exc})") from None
+    _check_doubles(data, path, error)
+    return data
+
+
+def _check_doubles(data, path, error):
+    """Every integer in the file fits a double: each number ends up as an FMI Real
+    or a time, and float() of a larger one is an OverflowError. Iterative, so
+    that a deep file costs no recursion."""
+    todo = [("", data)]
+    while todo:
+        where, value = todo.pop()
+        if isinstance(value, dict):
+            todo += [(f"{where}.{k}" if where else str(k), v) for k, v in value.items()]
+        elif isinstance(value, list):
+            todo += [(f"{where}[{i}]", v) for i, v in enumerate(value)]
+        elif isinstance(value, int) and not isinstance(value, bool) and \
+                abs(value) > sys.float_info.max:
+            raise error(f"{path}: {where} is an integer of {len(str(abs(value)))} digits, "
+                        f"beyond the range of a double (about {sys.float_info.max:.3g})")
 
 
 def load(name_or_path):

@@ -21,10 +21,19 @@ EDGE_TOL = 1e-9  # s
 SHAPES = {1.0: "square", 2.0: "ramp"}
 
 
+def _finite_times(**times):
+    """ValueError naming the first switching instant that is not a finite number
+    of seconds: an edge at -inf or NaN has no place on the time axis."""
+    for name, value in times.items():
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number of seconds, got {value!r}")
+
+
 class Square:
     """Square wave: low until first_edge, then high/low for half a period each."""
 
     def __init__(self, low, high, period, first_edge=0.0):
+        _finite_times(period=period, first_edge=first_edge)
         if not period > 0:
             raise ValueError(f"reference.period must be > 0, got {period!r}")
         self.low, self.high, self.period, self.first_edge = low, high, period, first_edge
@@ -36,19 +45,25 @@ class Square:
         return (self.high if phase < 0.5 * self.period else self.low), 0.0, 0.0
 
     def edges(self, stop_time):
-        """Switching instants in [0, stop_time)."""
-        out, t = [], self.first_edge
-        while t < stop_time - EDGE_TOL:
-            if t >= 0:
-                out.append(t)
-            t += 0.5 * self.period
-        return out
-
+        """Switching instants in [0, stop_time): first_edge + k period/2 for whole
+        k >= 0, in closed form. The first one at or after 0 comes from fmod (exact),
+        so a first edge far in the past costs nothing, and the list is as long as
+        the run holds half periods."""
+        half = 0.5 * self.period
+        first = self.first_edge
+        if first < 0:
+            rest = math.fmod(-first, half)
+            first = half - rest if rest > 0 else 0.0
+        end = stop_time - EDGE_TOL
+        n = max(0, math.ceil((end - first) / half)) if end > first else 0
+        out = [first + k * half for k in range(n + 1)]
+        return [t for t in out if t < end]
 
 class Ramp:
     """Constant start, linear ramp over [t_start, t_end], constant end."""
 
     def __init__(self, start, end, t_start, t_end):
+        _finite_times(t_start=t_start, t_end=t_end)
         if not t_end > t_start:
             raise ValueError("reference.t_end must be greater than reference.t_start")
         self.start, self.end, self.t_start, self.t_end = start, end, t_start, t_end
@@ -67,6 +82,7 @@ class Ramp:
 
 class StepForce:
     def __init__(self, time, force):
+        _finite_times(time=time)
         self.time, self.force = time, force
 
     def __call__(self, t):
