@@ -57,6 +57,20 @@ def _files(d, fmu_paths):
                                '[components.plant]\nfmu = "bad_lib.fmu"\n',
         "uncertainty_typo.toml": '[defaults]\nspred = 0.2\n[parameters]\n"plant.R_a" = {}\n',
         "uncertainty_type.toml": '[parameters]\n"plant.R_a" = { spread = "wide" }\n',
+        "nested.toml": "stop_time = 1.0\nx = " + "[" * 5000 + "]" * 5000 + "\n",
+        "big_integer.toml": "stop_time = 1.0\n" + SQUARE.replace("low = 0.0", "low = 1" + "0" * 400),
+        "long_name.toml": f'name = "{"a" * 300}"\nstop_time = 1.0\n' + SQUARE,
+        "newline_name.toml": 'name = "a\\nb"\nstop_time = 1.0\n' + SQUARE,
+        "bel_name.toml": 'name = "a\\u0007b"\nstop_time = 1.0\n' + SQUARE,
+        "edge_minus_inf.toml": "stop_time = 1.0\n" + SQUARE + "first_edge = -inf\n",
+        "nan_time.toml": "stop_time = 1.0\n" + SQUARE + '[disturbance]\ntype = "step"\n'
+                         "time = nan\nforce = 10.0\n",
+        "bel_instance.toml": 'connections = [["reference.x_ref", "c\\u0007.x_ref"]]\n'
+                             '[components."c\\u0007"]\nfmu = "FiniteTimeAdaptiveController"\n',
+        "alias_inputs.toml": CONNECTIONS + '[components.controller]\nfmu = "alias_inputs.fmu"\n'
+                             '[components.plant]\nfmu = "ShiftActuatorPlant"\n',
+        "alias_causality.toml": CONNECTIONS + '[components.controller]\nfmu = "{controller}"\n'
+                                '[components.plant]\nfmu = "alias_causality.fmu"\n',
     }
     for name, text in texts.items():
         (d / name).write_text(text)
@@ -70,6 +84,16 @@ def _files(d, fmu_paths):
               lambda n, b: b[: len(b) // 3] if n.endswith("ShiftActuatorPlant.fmu") else b)
     _zip_edit(d / "good.ssp", d / "ssd_not_xml.ssp",
               lambda n, b: b"this is not XML" if n.endswith(".ssd") else b)
+    for name, step in (("no_step.ssp", b""), ("bad_step.ssp", b'baseStepSize="fast"')):
+        _zip_edit(d / "good.ssp", d / name, lambda n, b, step=step: b.replace(
+            b'baseStepSize="0.001"', step) if n.endswith(".ssd") else b)
+    # value references shared by two inputs (v writes x), and by an output and a parameter
+    _zip_edit(fmu_paths["FiniteTimeAdaptiveController"], d / "alias_inputs.fmu",
+              lambda n, b: b.replace(b'name="v" valueReference="4"', b'name="v" valueReference="3"')
+              if n == "modelDescription.xml" else b)
+    _zip_edit(plant, d / "alias_causality.fmu",
+              lambda n, b: b.replace(b'name="v" valueReference="3"', b'name="v" valueReference="8"')
+              if n == "modelDescription.xml" else b)
 
 
 # (id, argv after "cosim", words the one line must contain). Every case gets
@@ -145,6 +169,32 @@ CASES = [
      "shorter than two steps"),
     ("build-unwritable", ["build", "ReferenceSource", "--out", "/proc/cosim-nope"],
      "cannot create the build folder"),
+    # issue 19
+    ("toml-nested", ["run", "{d}/nested.toml"], "invalid TOML (nested too deeply)"),
+    ("toml-400-digits", ["run", "{d}/big_integer.toml"],
+     "reference.low is an integer of 401 digits, beyond the range of a double"),
+    ("name-300-characters", ["run", "{d}/long_name.toml"],
+     "scenario name of 300 bytes is too long for a file name"),
+    ("name-newline", ["run", "{d}/newline_name.toml"], "'a\\nb' holds control characters"),
+    ("name-bel", ["run", "{d}/bel_name.toml"], "'a\\x07b' holds control characters"),
+    ("instance-bel", ["run", "bench", "--system", "{d}/bel_instance.toml"],
+     "instance name 'c\\x07' holds control characters"),
+    ("first-edge-minus-inf", ["run", "{d}/edge_minus_inf.toml"],
+     "first_edge must be a finite number of seconds, got -inf"),
+    ("disturbance-time-nan", ["run", "{d}/nan_time.toml"],
+     "time must be a finite number of seconds, got nan"),
+    ("stop-1e-12", ["run", "bench", "--stop-time", "1e-12"], "less than one step of 0.001 s"),
+    ("stop-not-multiple-relative", ["run", "bench", "--step", "1e-9", "--stop-time", "1.4e-9"],
+     "not a whole number of steps of 1e-09 s"),
+    ("rtf-5e-324", ["run", "bench", "--realtime", "--rtf", "5e-324", "--stop-time", "0.01"],
+     "real-time factor must be at least"),
+    ("ssp-no-step", ["run", "{d}/no_step.ssp"], "FixedStepAlgorithm's baseStepSize is missing"),
+    ("ssp-step-not-a-number", ["run", "{d}/bad_step.ssp"],
+     "baseStepSize must be a number, got 'fast'"),
+    ("alias-inputs", ["run", "bench", "--system", "{d}/alias_inputs.toml"],
+     "variables 'x' (input), 'v' (input) share the Real value reference 3"),
+    ("alias-causality", ["run", "bench", "--system", "{d}/alias_causality.toml"],
+     "variables 'v' (output), 'R_a' (parameter) share the Real value reference 8"),
 ]
 
 

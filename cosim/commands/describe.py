@@ -3,17 +3,24 @@ modelDescription, so it shows exactly what an importer sees."""
 
 from pathlib import Path
 
-from ..engine.instance import FmuError, load
+from ..engine.instance import FmuError, description
 from ..setup import fmus
+
+
+def range_text(lo, hi):
+    """FMI min/max as an interval: inclusive where given (FMI 2.0 bounds are), open
+    at an infinity that is not ('[0.0, inf)': inf itself is not a valid value)."""
+    if lo is None and hi is None:
+        return ""
+    return (f"[{lo}" if lo is not None else "(-inf") + ", " + \
+        (f"{hi}]" if hi is not None else "inf)")
 
 
 def markdown(md):
     rows = ["| name | causality | unit | default | range | description |",
             "|---|---|---|---|---|---|"]
     for v in md.modelVariables:
-        lo, hi = v.min, v.max
-        rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]" \
-            if (lo is not None or hi is not None) else ""
+        rng = range_text(v.min, v.max)
         default = "" if v.start is None else f"{float(v.start):g}"
         rows.append(f"| `{v.name}` | {v.causality} | {v.unit or ''} | {default} | {rng} | "
                     f"{v.description or ''} |")
@@ -32,4 +39,4 @@ def run(args):
         path = fmus.ensure([args.fmu])[args.fmu]
     elif not path.is_file():
         raise FmuError(f"FMU file not found: {path}")
-    print(markdown(load(path)[0]))
+    print(markdown(description(path)))

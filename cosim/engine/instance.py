@@ -19,11 +19,13 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from fmpy import calloc, free, read_model_description
+from fmpy import platform as fmpy_platform
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from ..errors import CosimError
+from . import archive
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _WARNING = 1  # statuses above fmi2Warning are failures
@@ -65,36 +67,84 @@ atexit.register(_cleanup)
 
 
 def load(path):
-    """(model description, unzip dir) of a checked FMI 2.0 co-simulation FMU."""
+    """(model description, unzip dir) of a checked FMI 2.0 co-simulation FMU;
+    only the entries an importer needs are unpacked (cosim.engine.archive)."""
     path = Path(path)
     if not path.is_file():
         raise FmuError(f"FMU file not found: {path}")
     key = (str(path.resolve()), path.stat().st_mtime_ns)
     if key in _EXTRACTED:
         return _EXTRACTED[key]
+    with _package(path) as pkg:
+        md = _description(pkg, path)
+        unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+        try:
+            pkg.extract([n for n in pkg.names() if n == MODEL_DESCRIPTION
+                         or n.startswith((f"binaries/{fmpy_platform}/", "resources/"))], unzipdir)
+        except BaseException:
+            shutil.rmtree(unzipdir, ignore_errors=True)
+            raise
+    _EXTRACTED[key] = (md, unzipdir)
+    return md, unzipdir
+
+
+def description(path):
+    """The checked model description of an FMU, read without unpacking it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FmuError(f"FMU file not found: {path}")
+    with _package(path) as pkg:
+        return _description(pkg, path)
+
+
+MODEL_DESCRIPTION = "modelDescription.xml"
+
+
+def _package(path):
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path} is not an FMU (not a ZIP archive)")
+    return archive.open_package(path, path, FmuError)
+
+
+def _description(pkg, path):
     try:  # the version first: an FMI 1 or 3 description need not parse as FMI 2
-        with zipfile.ZipFile(path) as zf:
-            version = ElementTree.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
+        version = ElementTree.fromstring(pkg.read(MODEL_DESCRIPTION)).get("fmiVersion")
     except KeyError:
-        raise FmuError(f"{path}: no modelDescription.xml in the archive") from None
+        raise FmuError(f"{path}: no {MODEL_DESCRIPTION} in the archive") from None
     except (zipfile.BadZipFile, ElementTree.ParseError) as exc:
-        raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
+        raise FmuError(f"{path}: unreadable {MODEL_DESCRIPTION} ({exc})") from None
     if version != "2.0":
         raise FmuError(f"{path}: FMI {version} FMU; this master runs FMI 2.0 "
                        "co-simulation FMUs")
-    try:
+    try:   # fmpy reads the entry again: its size was checked above
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare Exceptions for bad XML
-        raise FmuError(f"{path}: unreadable modelDescription.xml ({exc})") from None
+        raise FmuError(f"{path}: unreadable {MODEL_DESCRIPTION} ({exc})") from None
     if md.coSimulation is None:
         raise FmuError(f"{path}: Model Exchange only; this master needs a co-simulation FMU")
-    unzipdir = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
-    with zipfile.ZipFile(path) as zf:
-        zf.extractall(unzipdir)
-    _EXTRACTED[key] = (md, unzipdir)
-    return md, unzipdir
+    _check_variables(md, path)
+    return md
+
+
+def _check_variables(md, path):
+    """Names fit for CSV headers and messages; no value reference shared by
+    variables of different causality, or by two inputs or parameters. FMI 2.0
+    lets variables of one type share a value reference only as aliases of one
+    value, of which at most one may be set: a shared reference that breaks
+    this (say, the velocity input aliasing the position input) would let one
+    connection silently overwrite another."""
+    shared = {}
+    for v in md.modelVariables:
+        if not v.name.isprintable():
+            raise FmuError(f"{path}: variable name {v.name!r} holds control characters")
+        shared.setdefault((v.type, v.valueReference), []).append(v)
+    for (kind, vr), group in shared.items():
+        settable = [v for v in group if v.causality in ("input", "parameter")]
+        if len(group) > 1 and (len({v.causality for v in group}) > 1 or len(settable) > 1):
+            names = ", ".join(f"{v.name!r} ({v.causality})" for v in group)
+            raise FmuError(f"{path}: variables {names} share the {kind} value reference {vr}; "
+                           "an FMU whose value references alias variables of different "
+                           "causality, or inputs or parameters, is refused")
 
 
 def lookup(inst, md, name, causalities=None):
@@ -232,7 +282,11 @@ class FmuInstance(Component):
         exitInitializationMode.
         """
         first = len(self.messages)
-        self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
+        try:
+            self.fmu.instantiate(False, self._callbacks, True)
+        except Exception:   # fmpy raises a bare Exception for a NULL instance
+            raise FmuError(f"{self.name}: fmi2Instantiate failed"
+                           + (f": {self.last_error()}" if self.last_error() else "")) from None
         self._instantiated = True
         self._component = ctypes.c_void_p(self.fmu.component)
         self.call("fmi2SetupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)

@@ -10,6 +10,10 @@ never hidden.
 import math
 import time
 
+# The slowest pace: deadlines (t - t0) / rtf stay far inside what the clock and
+# sleep can represent (1 / 5e-324 is inf; a sleep past about 292 years overflows).
+MIN_RTF = 1e-9
+
 
 class Pacer:
     """Holds each communication point back until its deadline (see module doc).
@@ -18,6 +22,10 @@ class Pacer:
     def __init__(self, rtf=1.0, clock=time.perf_counter, sleep=time.sleep):
         if not (isinstance(rtf, (int, float)) and math.isfinite(rtf) and rtf > 0):
             raise ValueError(f"real-time factor must be a positive number, got {rtf!r}")
+        if rtf < MIN_RTF:
+            raise ValueError(f"real-time factor must be at least {MIN_RTF:g} (a simulated "
+                             f"second may take at most {1 / MIN_RTF:g} s, about 30 years, of "
+                             f"wall time), got {rtf!r}")
         self.rtf = float(rtf)
         self.clock, self.sleep = clock, sleep
         self.steps = 0

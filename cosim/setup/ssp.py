@@ -15,7 +15,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import reference as reference_mod
 
-from ..engine import instance
+from ..engine import archive, instance
 
 from . import system as system_mod
 from .scenario import SOURCE_SIGNALS, Scenario, signal_table
@@ -85,21 +85,30 @@ class SspSystem:
             raise SspError(f"{self.path} is not an SSP archive (not a ZIP file)")
         self.dir = Path(tempfile.mkdtemp(prefix=f"cosim_ssp_{self.path.stem}_"))
         _EXTRACTED.append(self.dir)
-        try:
-            with zipfile.ZipFile(self.path) as zf:
-                zf.extractall(self.dir)
-        except (zipfile.BadZipFile, OSError, EOFError) as exc:
-            raise SspError(f"{self.path}: unreadable archive ({exc})") from None
-        ssd = self.dir / SSD_NAME
-        if not ssd.is_file():
-            raise SspError(f"{self.path}: no {SSD_NAME} in the archive")
-        try:
-            errors = schema_errors(ssd.read_bytes())
-        except SyntaxError as exc:  # lxml's XMLSyntaxError: not XML at all
-            raise SspError(f"{self.path}: {SSD_NAME} is not XML ({exc})") from None
-        if errors:
-            raise SspError(f"{self.path}: {SSD_NAME} is not valid SSP 1.0: {errors[0]}")
-        self._parse(ET.parse(ssd).getroot())
+        # only the SSD is read, and only the FMUs it names are unpacked, within the
+        # limits of cosim.engine.archive
+        with archive.open_package(self.path, self.path, SspError) as self._pkg:
+            try:
+                ssd = self._pkg.read(SSD_NAME)
+            except KeyError:
+                raise SspError(f"{self.path}: no {SSD_NAME} in the archive") from None
+            try:
+                errors = schema_errors(ssd)
+            except SyntaxError as exc:  # lxml's XMLSyntaxError: not XML at all
+                raise SspError(f"{self.path}: {SSD_NAME} is not XML ({exc})") from None
+            if errors:
+                raise SspError(f"{self.path}: {SSD_NAME} is not valid SSP 1.0: {errors[0]}")
+            self._parse(ET.fromstring(ssd))
+
+    def _member(self, inst, source):
+        """The archive entry ``source`` of component ``inst``, unpacked."""
+        source = source or ""
+        parts = archive.safe_parts(source)
+        name = "/".join(parts)
+        if name not in self._pkg.infos or name != source.removeprefix("./"):
+            raise self._error(f"component {inst!r}: source {source!r} is not in the archive")
+        self._pkg.extract([name], self.dir)
+        return self.dir.joinpath(*parts)
 
     def _error(self, msg):
         return SspError(f"{self.path}: {msg}")
@@ -111,9 +120,7 @@ class SspSystem:
         connectors = {}
         for comp in sysnode.iterfind("ssd:Elements/ssd:Component", NS):
             inst, source = comp.get("name"), comp.get("source")
-            path = (self.dir / source).resolve()
-            if self.dir.resolve() not in path.parents or not path.is_file():
-                raise self._error(f"component {inst!r}: source {source!r} is not in the archive")
+            path = self._member(inst, source)
             try:
                 md = instance.load(path)[0]
             except instance.FmuError as exc:
@@ -133,7 +140,8 @@ class SspSystem:
                     if real is None:
                         raise self._error(f"{inst}.{p.get('name')}: only Real parameters are "
                                           "supported")
-                    values[p.get("name")] = float(real.get("value"))
+                    values[p.get("name")] = self._number(real.get("value"),
+                                                         f"{inst}.{p.get('name')}")
             self.parameters[inst] = values
         self.connections = []
         for c in sysnode.iterfind("ssd:Connections/ssd:Connection", NS):
@@ -149,12 +157,22 @@ class SspSystem:
                 ends.append(f"{elem}.{conn}")
             self.connections.append(tuple(ends))
         exp = root.find("ssd:DefaultExperiment", NS)
-        self.start_time = float(exp.get("startTime", 0.0)) if exp is not None else 0.0
+        start = exp.get("startTime") if exp is not None else None
+        self.start_time = 0.0 if start is None else self._number(start, "startTime")
         stop = exp.get("stopTime") if exp is not None else None
-        self.stop_time = None if stop is None else float(stop)
+        self.stop_time = None if stop is None else self._number(stop, "stopTime")
         step = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/osp:Algorithm/"
                          "osp:FixedStepAlgorithm", NS)
-        self.step = None if step is None else float(step.get("baseStepSize"))
+        self.step = None if step is None else self._number(
+            step.get("baseStepSize"), "the FixedStepAlgorithm's baseStepSize")
+
+    def _number(self, text, what):
+        """A number the SSD gives as text (the schema leaves annotations unchecked)."""
+        try:
+            return float(text)
+        except (TypeError, ValueError):
+            raise self._error(f"{what} must be a number, got {text!r}"
+                              if text is not None else f"{what} is missing") from None
 
     def source_instance(self):
         """Name of the ReferenceSource component, or None."""

@@ -90,6 +90,10 @@ class System:
         if clash:
             raise SystemDescriptionError(f"{source}: instance name(s) {', '.join(clash)} are "
                                          "reserved for the master's source signals")
+        unprintable = [i for i in components if not i.isprintable()]
+        if unprintable:
+            raise SystemDescriptionError(f"{source}: instance name {unprintable[0]!r} holds "
+                                         "control characters")
         self.components = components      # instance -> FMU name, in execution order
         self.connections = connections    # [(from "inst.var", to "inst.var")]
         self.source = str(source)
