@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from _fmu_harness import DISCARD, OK, Harness, fmu_path
-from cosim.setup import fmus
+from cosim.setup import flavours, fmus
 from cosim.setup.system import SYSTEM_DIR
 from cosim.engine.instance import FmuError, FmuInstance
 from shiftact.interface import PARAMETER
@@ -85,10 +85,10 @@ def test_every_parameter_range_is_enforced(name):
 
 @pytest.mark.parametrize("name,param,value,valid", [
     ("ShiftActuatorPlant", "R_a", -1.0, "(0.0, inf)"),
-    ("ShiftActuatorPlant", "h", 0.0, "(0.0, inf)"),
+    ("ShiftActuatorPlant", "h", 0.0, "[1e-100, 1e+100]"),
     ("FiniteTimeAdaptiveController", "beta", 0.5, "(0.5, 1.0]"),
     ("FiniteTimeAdaptiveController", "beta", 1.01, "(0.5, 1.0]"),
-    ("FiniteTimeAdaptiveController", "h", 0.0, "(0.0, inf)"),
+    ("FiniteTimeAdaptiveController", "h", 0.0, "[1e-100, 1e+100]"),
     ("FiniteTimeAdaptiveController", "k1", math.nan, "(0.0, inf)"),
 ])
 def test_bad_parameter_statuses(name, param, value, valid):
@@ -305,9 +305,44 @@ def test_an_unknown_value_reference_is_rejected():
     dut.close()
 
 
-def test_parameters_the_model_cannot_be_built_from_are_rejected():
-    """In range, but the C1 polynomial's coefficients overflow: an error, not a fatal."""
+def test_a_delta_the_c1_polynomial_overflows_at_is_outside_the_range():
+    """delta = 1e-300 overflowed the C1 polynomial's coefficients (delta^(p - 3))
+    although it was in the declared range (0, inf); the range now ends where
+    they stay finite, and the refusal says so."""
     fi = FmuInstance("controller", fmu_path("FiniteTimeAdaptiveController"))
-    with pytest.raises(FmuError, match="cannot build the model from its parameters: OverflowError"):
+    with pytest.raises(FmuError, match=r"parameter delta = 1e-300 is outside its valid range "
+                                       r"\[1e-100, inf\)"):
         fi.initialize(0.0, None, {"delta": 1e-300})
     fi.close()
+
+
+def _range_ends(name):
+    """(parameter, value) at each finite end of every declared range (the closed
+    form, as the modelDescription's min/max carry it)."""
+    for var in Harness.interface_of(name).variables:
+        if var.causality == PARAMETER:
+            for end in var.closed():
+                if end is not None:
+                    yield var.name, end
+
+
+@pytest.mark.parametrize("flavour", ["python", "native"])
+@pytest.mark.parametrize("name", NAMES)
+def test_every_declared_range_end_builds_the_model(name, flavour):
+    """Declared and enforced ranges are one set (issue 19): at each end of its
+    range a parameter is accepted, or refused only by a rule that ties it to
+    another parameter (x_min < x_max, a whole number of samples, ...), never
+    with "cannot build the model" (5e-324 for sensor_resolution, delta, L_a,
+    K_t overflowed or divided by zero) nor with a non-finite output."""
+    path = flavours.ensure([name], flavour)[name]
+    for param, value in _range_ends(name):
+        fi = FmuInstance("dut", path)
+        try:
+            fi.initialize(0.0, None, {param: value})
+            outputs = fi.port(fi.names("output")).get()
+            assert all(map(math.isfinite, outputs)), (param, value, outputs)
+        except FmuError as exc:
+            assert "cannot build the model" not in str(exc), (param, value, str(exc))
+            assert "outside its valid range" not in str(exc), (param, value, str(exc))
+        finally:
+            fi.close()

@@ -48,8 +48,9 @@ def test_declared_range_is_the_enforced_range(name, fmu_paths):
             continue
         # describe prints the modelDescription's range, and the README shows that row
         row = next(r for r in table.splitlines() if r.startswith(f"| `{var.name}` |"))
-        shown = ["-inf" if lo is None else repr(lo), "inf" if hi is None else repr(hi)]
-        assert f"[{shown[0]}, {shown[1]}]" in row
+        # an infinite end is open: inf itself is refused (issue 19)
+        shown = ["(-inf" if lo is None else f"[{lo!r}", "inf)" if hi is None else f"{hi!r}]"]
+        assert f"{shown[0]}, {shown[1]}" in row
         if name in IN_README:
             assert row in README, f"README row of {name}.{var.name} is stale"
         if var.causality != PARAMETER:

@@ -451,10 +451,39 @@ static int build_model(Instance *s)
     return 0;
 }
 
+/* The names of the outputs that are not finite, comma-separated; their number. */
+static int nonfinite_outputs(const Instance *s, char *names, size_t size)
+{
+    size_t len = 0;
+    int j, n = 0;
+    names[0] = '\0';
+    for (j = 0; j < NOUTPUTS; j++)
+        if (!isfinite(s->g.v[OUTPUT_VRS[j]])) {
+            n++;
+            if (len + 64 < size)
+                len += (size_t)snprintf(names + len, size - len, "%s%s", len ? ", " : "",
+                                        VAR_NAME[OUTPUT_VRS[j]]);
+        }
+    return n;
+}
+
+/* Parameters in their ranges whose model starts with a non-finite output
+   (e.g. a = NaN) are refused here, not left to the first doStep. */
+static int check_initial_outputs(Instance *s)
+{
+    char names[MSG_SIZE];
+    if (!nonfinite_outputs(s, names, sizeof names))
+        return 0;
+    refuse(s, "cannot build the model from its parameters: outputs %s are not finite at "
+           "initialization", names);
+    memcpy(s->failure, s->msg, sizeof s->failure);
+    return 1;
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     ENTER("fmi2ExitInitializationMode", ST_INIT);
-    if (build_model(s) != 0) {
+    if (build_model(s) != 0 || check_initial_outputs(s) != 0) {
         s->g.state = ST_ERROR;
         return fmi2Error;
     }
@@ -648,21 +677,15 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h,
             s->g.v[OUTPUT_VRS[k]] = s->saved[k];
         return fail(s, "step at t = %s failed: %s", REPR(t, a), reason);
     }
-    for (k = 0; k < NOUTPUTS; k++)
-        if (!isfinite(s->g.v[OUTPUT_VRS[k]])) {
-            char names[MSG_SIZE];
-            size_t len = 0;
-            int j;
-            names[0] = '\0';
-            for (j = 0; j < NOUTPUTS; j++)
-                if (!isfinite(s->g.v[OUTPUT_VRS[j]]) && len + 64 < sizeof names)
-                    len += (size_t)snprintf(names + len, sizeof names - len, "%s%s",
-                                            len ? ", " : "", VAR_NAME[OUTPUT_VRS[j]]);
-            for (j = 0; j < NOUTPUTS; j++)
-                s->g.v[OUTPUT_VRS[j]] = s->saved[j];
+    {
+        char names[MSG_SIZE];
+        if (nonfinite_outputs(s, names, sizeof names)) {
+            for (k = 0; k < NOUTPUTS; k++)
+                s->g.v[OUTPUT_VRS[k]] = s->saved[k];
             return fail(s, "outputs %s became non-finite in the step from t = %s", names,
                         REPR(t, a));
         }
+    }
     s->g.time = t + h;
     return fmi2OK;
 }

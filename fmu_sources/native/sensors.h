@@ -75,7 +75,8 @@ typedef struct {
     double queue[SENSOR_DELAY_MAX + 1][2];
 } Sensors;
 
-/* Sensors._read; 1 with Python's exception text where math.floor raises */
+/* Sensors._read (quantise: v itself where v/r overflows); 1 with Python's
+   exception text where math.floor raises */
 static int sensor_read(const Sensors *q, int k, double value, double draw, double *out,
                        char *msg, size_t n)
 {
@@ -88,11 +89,8 @@ static int sensor_read(const Sensors *q, int k, double value, double draw, doubl
             snprintf(msg, n, "ValueError: cannot convert float NaN to integer");
             return 1;
         }
-        if (isinf(f)) {
-            snprintf(msg, n, "OverflowError: cannot convert float infinity to integer");
-            return 1;
-        }
-        value = floor(f) * res;
+        if (!isinf(f))
+            value = floor(f) * res;
     }
     *out = value;
     return 0;

@@ -42,7 +42,7 @@ Standard library only: this module ships inside the FMU's resources.
 import math
 
 from . import matrix as mx
-from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
+from .interface import HUGE, INPUT, OUTPUT, PARAMETER, TINY, Interface, Var
 
 TWO_PI = 2.0 * math.pi
 KALMAN, LEVANT = 0.0, 1.0
@@ -71,17 +71,19 @@ def _variables():
             lo=0.0, hi=1.0),
         Var("x0", PARAMETER, 0.0164, "m", "Position reported before the first sample"),
         Var("sigma_x", PARAMETER, 5.8e-6, "m",
-            "Position measurement noise, standard deviation (Kalman filter)", lo=0.0,
-            lo_open=True),
+            "Position measurement noise, standard deviation (Kalman filter)", lo=TINY,
+            hi=HUGE),
         Var("sigma_i", PARAMETER, 0.05, "A",
-            "Current measurement noise, standard deviation (Kalman filter)", lo=0.0, lo_open=True),
+            "Current measurement noise, standard deviation (Kalman filter)", lo=TINY,
+            hi=HUGE),
         Var("use_current", PARAMETER, 1.0, "1",
             "1: the Kalman filter also corrects with i_meas, 0: position only", lo=0.0, hi=1.0),
         Var("q_voltage", PARAMETER, 0.05, "V",
-            "Armature voltage white noise, V per sqrt(Hz) (Kalman filter)", lo=0.0),
+            "Armature voltage white noise, V per sqrt(Hz) (Kalman filter)", lo=0.0,
+            hi=HUGE),
         Var("q_load", PARAMETER, 50.0, "N",
             "Load force random-walk intensity, N/s per sqrt(Hz) (Kalman filter)",
-            lo=0.0, lo_open=True),
+            lo=TINY, hi=HUGE),
         Var("L_jerk", PARAMETER, 5000.0, "m/s3",
             "Bound of |d3x/dt3| (Levant differentiator)", lo=0.0, lo_open=True),
     ] + nominal

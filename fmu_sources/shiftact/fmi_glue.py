@@ -194,6 +194,12 @@ class Fmi2Slave(_PythonFmuSlave):
         if core is not None:
             self.core = core
             self._refresh_outputs()
+            # in range, but the model starts from a non-finite output (e.g. a = NaN)
+            bad = [n for vr, n in zip(self._output_vrs, self._output_names)
+                   if not math.isfinite(self.values[vr])]
+            if bad:
+                self._fail(f"cannot build the model from its parameters: outputs "
+                           f"{', '.join(bad)} are not finite at initialization")
 
     def check_parameters(self, params):
         """Cross-parameter checks of a model (messages); none by default."""

@@ -22,7 +22,7 @@ Standard library only: this module ships inside the FMU's resources.
 
 import math
 
-from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
+from .interface import INPUT, OUTPUT, PARAMETER, TINY, Interface, Var
 
 TWO_PI = 2.0 * math.pi
 
@@ -80,7 +80,7 @@ def _controller_variables():
             "conventional adaptive controller", lo=0.5, hi=1.0, lo_open=True),
         Var("delta", PARAMETER, 1e-4, "1",
             "Half-width of the C1 polynomial replacing sig(z)^p near z = 0 (SI units of each z)",
-            lo=0.0, lo_open=True),
+            lo=TINY),
         Var("u_max", PARAMETER, 1.0, "1", "Duty limit", lo=0.0, hi=1.0, lo_open=True),
         Var("theta_max", PARAMETER, 0.9, "1",
             "Largest relative deviation of a1^, a2^ from their priors", lo=0.0, lo_open=True),

@@ -6,6 +6,12 @@ Standard library only: this module ships inside every FMU's resources.
 
 import math
 
+# Declared bounds of the positive parameters that divide or multiply in a
+# model's constants (1/L_a, lead/eta, the C1 cubic's delta^(p - 3), ...): within
+# them, each such constant is a finite double whatever the one parameter's value,
+# so every value in the declared range is accepted (docs/robustness.md).
+TINY, HUGE = 1e-100, 1e100
+
 PARAMETER = "parameter"
 INPUT = "input"
 OUTPUT = "output"

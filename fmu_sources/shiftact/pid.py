@@ -37,7 +37,7 @@ import cmath
 import math
 
 from . import ftac
-from .interface import OUTPUT, PARAMETER, Interface, Var
+from .interface import OUTPUT, PARAMETER, TINY, Interface, Var
 from .law_slave import INPUTS
 from .plant import INTERFACE as PLANT
 
@@ -101,7 +101,7 @@ INTERFACE = Interface("PIDController", (
         Var("u_i", OUTPUT, unit="1", description="Integral part of the duty"),
         Var("Kp", PARAMETER, _KP, "1/m", f"Proportional gain (duty per metre; default: "
             f"crossover {_WC:.1f} rad/s, 60 deg phase margin)", lo=0.0),
-        Var("Ti", PARAMETER, _TI, "s", "Integral time", lo=0.0, lo_open=True),
+        Var("Ti", PARAMETER, _TI, "s", "Integral time", lo=TINY),
         Var("Td", PARAMETER, _TD, "s", "Derivative time", lo=0.0),
         Var("N", PARAMETER, TUNE_N, "1", "Derivative filter ratio (filter time constant Td/N)",
             lo=0.0, lo_open=True),

@@ -26,7 +26,7 @@ Standard library only: this module ships inside the FMU's resources.
 import math
 
 from . import loads
-from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
+from .interface import HUGE, INPUT, OUTPUT, PARAMETER, TINY, Interface, Var
 from .sensors import Sensors
 
 TWO_PI = 2.0 * math.pi
@@ -71,19 +71,18 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("omega", OUTPUT, unit="rad/s", description="Motor (screw) angular velocity"),
     Var("F_fork", OUTPUT, unit="N", description="Axial load on the nut (resists +x motion)"),
     Var("R_a", PARAMETER, 0.4933, "Ohm", "Armature resistance (Table 1)", lo=0.0, lo_open=True),
-    Var("L_a", PARAMETER, 0.005, "H", "Armature inductance (Table 1)", lo=0.0, lo_open=True),
+    Var("L_a", PARAMETER, 0.005, "H", "Armature inductance (Table 1)", lo=TINY),
     Var("K_e", PARAMETER, 0.0189, "V.s/rad", "Back-EMF constant (Table 1)", lo=0.0, lo_open=True),
-    Var("K_t", PARAMETER, 0.0187, "N.m/A", "Torque constant (Table 1)", lo=0.0, lo_open=True),
+    Var("K_t", PARAMETER, 0.0187, "N.m/A", "Torque constant (Table 1)", lo=TINY),
     Var("J_equ", PARAMETER, 2.5e-5, "kg.m2", "Motor + coupling inertia (Table 1)", lo=0.0, lo_open=True),
     Var("B_equ", PARAMETER, 0.0012, "N.m.s/rad", "Equivalent viscous damping (Table 1)", lo=0.0),
-    Var("h", PARAMETER, 0.004, "m", "Ball-screw lead (Table 1)", lo=0.0, lo_open=True),
+    Var("h", PARAMETER, 0.004, "m", "Ball-screw lead (Table 1)", lo=TINY, hi=HUGE),
     Var("V_bat", PARAMETER, 24.0, "V", "Supply voltage (not in the paper; 24 V commercial-vehicle AMT)",
-        lo=0.0, lo_open=True),
+        lo=TINY),
     Var("J_s", PARAMETER, 2e-6, "kg.m2", "Ball-screw inertia (not in the paper; 12 mm x 100 mm steel screw)",
         lo=0.0),
     Var("m", PARAMETER, 0.5, "kg", "Nut + fork + sleeve mass (not in the paper)", lo=0.0),
-    Var("eta", PARAMETER, 0.9, "1", "Ball-screw efficiency (not in the paper)", lo=0.0, hi=1.0,
-        lo_open=True),
+    Var("eta", PARAMETER, 0.9, "1", "Ball-screw efficiency (not in the paper)", lo=TINY, hi=1.0),
     Var("F_c", PARAMETER, 20.0, "N", "Coulomb friction force on the fork", lo=0.0),
     Var("c_v", PARAMETER, 50.0, "N.s/m", "Viscous friction coefficient on the fork", lo=0.0),
     Var("v_eps", PARAMETER, 1e-3, "m/s", "Velocity scale of the tanh friction regularisation",

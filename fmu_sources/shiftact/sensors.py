@@ -65,8 +65,13 @@ class Xoshiro256:
 
 
 def quantise(value, resolution):
-    """Nearest multiple of ``resolution`` (ties upwards: floor(v/r + 1/2) r)."""
-    return math.floor(value / resolution + 0.5) * resolution
+    """Nearest multiple of ``resolution`` (ties upwards: floor(v/r + 1/2) r). A
+    resolution so fine that v/r overflows (any r > 0 is in the declared range)
+    is finer than the double v itself: v is its own nearest multiple."""
+    q = value / resolution + 0.5
+    if math.isinf(q):
+        return value
+    return math.floor(q) * resolution
 
 
 class Sensors:
