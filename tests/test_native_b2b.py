@@ -498,14 +498,17 @@ def test_random_real_plant_sequences(cores):
 
 def test_plausibility_and_sensor_messages(cores):
     """The step errors of the real plant: plausibility limits, math.floor's of a
-    quantiser fed with a non-finite or overflowing value (at build and in a step), the
-    current limit's division by a band that underflowed to 0."""
+    quantiser fed with a non-finite value, the current limit's division by a band
+    that underflowed to 0. A resolution so fine that v/r overflows (5e-324, in the
+    declared range) is no error: both twins read the value itself (issue 19)."""
     cases = [({"i_ratio": 0.2}, "ImplausibleState: armature current i = "),
              ({"x_margin": 1e-4, "x_max": 0.017}, "ImplausibleState: fork position x = "),
-             ({"sensor_resolution": 5e-324}, "OverflowError: cannot convert float infinity"),
-             ({"current_resolution": 5e-324}, "OverflowError: cannot convert float infinity"),
              ({"sensor_resolution": 1e-6, "F_s": 1.0}, "ValueError: cannot convert float NaN"),
              ({"I_max": 1e-323}, "ZeroDivisionError: float division by zero")]   # band = 0
+    for params in ({"sensor_resolution": 5e-324}, {"current_resolution": 5e-324}):
+        _, err = back_to_back(cores, "ShiftActuatorPlant", params, [(1.0, 0.0)] * 300,
+                              [1e-3] * 300, label=str(params))
+        assert err is None, (params, err)
     for params, text in cases:
         F = 1e308 if "F_s" in params else 0.0
         _, err = back_to_back(cores, "ShiftActuatorPlant", params, [(1.0, F)] * 300, [1e-3] * 300,
