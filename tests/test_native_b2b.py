@@ -854,7 +854,7 @@ def test_fmus_lead_squared_is_libms_pow(both_flavours):
 @pytest.mark.parametrize("name, params, steps", [
     ("ShiftActuatorPlant", {"L_a": 1e-12}, 1),
     ("ShiftActuatorPlant", {"x_min": 0.05, "sync_end": 0.01, "x_gear2": 0.0}, 0),
-    ("FiniteTimeAdaptiveController", {"delta": 1e-200}, 0),
+    ("FiniteTimeAdaptiveController", {"J_equ": 5e-324, "J_s": 0.0, "m": 0.0}, 0),   # J_t L_a = 0
     ("ReferenceSource", {"shape": 2.0, "t_end": 0.5}, 0),
 ])
 def test_fmus_log_the_same_errors(both_flavours, name, params, steps):

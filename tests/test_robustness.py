@@ -188,6 +188,8 @@ CASES = [
      "not a whole number of steps of 1e-09 s"),
     ("rtf-5e-324", ["run", "bench", "--realtime", "--rtf", "5e-324", "--stop-time", "0.01"],
      "real-time factor must be at least"),
+    ("tune-stop-1e300", ["tune", "ftac", "bench", "--stop-time", "1e300", "--budget", "1",
+                         "--out", "{d}/out-tune-stop-1e300"], "more than 1e+08 steps"),
     ("ssp-no-step", ["run", "{d}/no_step.ssp"], "FixedStepAlgorithm's baseStepSize is missing"),
     ("ssp-step-not-a-number", ["run", "{d}/bad_step.ssp"],
      "baseStepSize must be a number, got 'fast'"),

@@ -5,7 +5,9 @@ import shlex
 import sys
 from pathlib import Path
 
+from ..analysis.runs import MAX_STEPS
 from ..engine.interrupts import Interrupted
+from ..engine.master import steps_for
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..errors import UsageError
 from ..setup.system import CONTROLLERS
@@ -90,6 +92,9 @@ def run(args):
     space, fmu, preset, start = controller_space(args.controller)
     scen = scenario_mod.load(args.scenario)
     stop = scen.stop_time if args.stop_time is None else args.stop_time
+    if steps_for(0.0, stop, scen.step) > MAX_STEPS:   # before the edges up to stop are listed
+        raise UsageError(f"--stop-time {stop:g}: more than {MAX_STEPS:.0e} steps of "
+                         f"{scen.step:g} s in each trial's runs")
     objective_mod.check_scenario(scen, stop)
     variants, dists, skipped = study_mod.draw_variants(
         [args.controller], scen, args.samples, args.seed, args.uncertainty, args.system,
