@@ -64,6 +64,20 @@ def check_size(exp, n_columns, decimate=1, force=False, writes_csv=True):
                          "or --force")
 
 
+def _summary(frame, scen, result):
+    """The trace's metrics, or None. A signal while they are computed abandons
+    them at once (they are pure Python and numpy over the finished trace): the
+    run is then published as interrupted, without a summary."""
+    if not (len(frame) > 1 and "plant.x" in frame):
+        return None
+    try:
+        with interrupts.prompt():
+            return summarise(frame, scen, result.parameters)
+    except interrupts.Interrupted as exc:
+        result.status, result.reason = "interrupted", str(exc)
+        return None
+
+
 def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
                  algorithm="gauss-seidel", overrides=None, out_dir=None, system_file=None,
                  keep=True, progress=False, fmu_paths=None, pacer=None, decimate=1,
@@ -124,9 +138,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
             result.realtime = pacer.report()
         try:   # the summary and the JSON: on any failure no temporary file stays
             frame = rec.frame()
-            summary = None
-            if len(frame) > 1 and "plant.x" in frame:
-                summary = summarise(frame, scen, result.parameters)
+            summary = _summary(frame, scen, result)
             if not keep:
                 frame = None
             if out_dir:
