@@ -1,13 +1,56 @@
-"""Shared fixtures: FMUs built once per session (the builder skips up-to-date ones)."""
+"""Shared fixtures. Every FMU of both flavours is built (or found up to date)
+once, after collection and before the first test, so that no test's time
+holds a build (CONTRIBUTING.md, "Test tiers")."""
+
+import time
 
 import pytest
 
-from cosim.setup import fmus
+from cosim.setup import fmus, native_fmus
+
+_BUILT = pytest.StashKey[dict]()
+
+
+def pytest_collection_finish(session):
+    """Build both flavours for the selected tests (the builders skip what is
+    up to date); a build error is kept for the fixtures to report, so only the
+    tests that need FMUs fail."""
+    if session.config.option.collectonly or not session.items:
+        return
+    start, built = time.perf_counter(), {}
+    for flavour, ensure in (("python", lambda: fmus.ensure(fmus.available())),
+                            ("native", native_fmus.ensure)):
+        try:
+            built[flavour] = ensure()
+        except fmus.BuildError as exc:
+            built[flavour] = exc
+    session.config.stash[_BUILT] = built
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        counts = ", ".join(f"{len(v)} {k}" if isinstance(v, dict) else f"{k} failed"
+                           for k, v in built.items())
+        reporter.write_line(f"FMUs ({counts}) ready in {time.perf_counter() - start:.1f} s")
+
+
+def _built(config, flavour, ensure):
+    found = config.stash.get(_BUILT, {}).get(flavour)
+    if found is None:          # a run without the collection hook (e.g. a plugin's own)
+        found = ensure()
+    if isinstance(found, Exception):
+        pytest.fail(f"building the {flavour} FMUs failed: {found}", pytrace=False)
+    return found
 
 
 @pytest.fixture(scope="session")
-def fmu_paths():
-    return fmus.ensure(fmus.available())
+def fmu_paths(pytestconfig):
+    """{name: path} of the pythonfmu FMUs in build/fmus/."""
+    return _built(pytestconfig, "python", lambda: fmus.ensure(fmus.available()))
+
+
+@pytest.fixture(scope="session")
+def native_fmu_paths(pytestconfig):
+    """{name: path} of the native FMUs in build/fmus/native/."""
+    return _built(pytestconfig, "native", native_fmus.ensure)
 
 
 @pytest.fixture

@@ -178,6 +178,7 @@ def test_ftac_on_the_real_actuator_meets_the_shift_and_hold_limits(shift, fmu_pa
     assert np.ptp(frame["plant.x"] - frame["plant.x_fork"]) > 0
 
 
+@pytest.mark.slow
 def test_compare_and_tune_take_the_actuator(tmp_path, shift, fmu_paths, capsys):
     out = tmp_path / "cmp"
     assert main(["compare", str(shift.source), "--controllers", "ftac,pid", "--sensing",

@@ -256,6 +256,7 @@ def test_bad_connection_names_get_one_clear_line(tmp_path, connection, expect):
     assert expect in line, line
 
 
+@pytest.mark.slow
 def test_two_identical_runs_give_bit_identical_files(tmp_path):
     csvs = []
     for k in range(2):

@@ -126,6 +126,7 @@ def bench_run(gains, load=0.0):
     return summary["steps"], frame
 
 
+@pytest.mark.slow
 def test_high_gain_pid_settles_without_overshoot_and_removes_a_load_offset(fmu_paths):
     """Kp 300/m, Td 15 ms: every bench shift settles in <= 0.18 s with <= 0.5 mm
     overshoot, the integral stays bounded through the saturated shifts (back-

@@ -71,6 +71,7 @@ def test_guid_is_deterministic(tmp_path):
     assert read(a) == read(b)
 
 
+@pytest.mark.slow
 def test_build_fmus_py_and_cosim_build_are_one_command_line(fmu_paths):
     """Same options, same output: both parse with cosim.setup.build.add_arguments."""
     repo = Path(__file__).resolve().parents[1]

@@ -57,9 +57,18 @@ def test_compare_rejects_an_unknown_controller(tmp_path, capsys):
     assert len(err) == 1 and "nope" in err[0]
 
 
-def test_report_is_one_self_contained_page(tmp_path):
-    out = tmp_path / "rep"
+@pytest.fixture(scope="module")
+def python_report(tmp_path_factory):
+    """The folder of one short report over the Python FMUs, which both report
+    tests read (it is the module's longest run)."""
+    out = tmp_path_factory.mktemp("report") / "python"
     assert cli.main(["report", "--stop-time", "0.3", "--samples", "2", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_report_is_one_self_contained_page(python_report):
+    out = python_report
     page = (out / "report.html").read_text()
     srcs = re.findall(r"src='([^']*)'", page)
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
@@ -102,13 +111,13 @@ def test_claim_verdict_rules():
     assert report._smaller(1e-3, 2e-3, 0.03) and not report._smaller(1e-6, 2e-6, 0.03)
 
 
-def test_report_over_the_native_fmus_is_the_same_page(tmp_path):
-    pages = {}
-    for flavour in ("python", "native"):
-        out = tmp_path / flavour
-        assert cli.main(["report", "--stop-time", "0.3", "--fmus", flavour, "--samples", "2",
-                         "--out", str(out)]) == 0
-        pages[flavour] = (out / "report.html").read_text()
+@pytest.mark.slow
+def test_report_over_the_native_fmus_is_the_same_page(tmp_path, python_report):
+    out = tmp_path / "native"
+    assert cli.main(["report", "--stop-time", "0.3", "--fmus", "native", "--samples", "2",
+                     "--out", str(out)]) == 0
+    pages = {"python": (python_report / "report.html").read_text(),
+             "native": (out / "report.html").read_text()}
     assert "cosim report --stop-time 0.3 --fmus native --samples 2" in pages["native"]
     same = {f: re.sub(r"<code>cosim report[^<]*</code>", "", p) for f, p in pages.items()}
     assert same["native"] == same["python"]

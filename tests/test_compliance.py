@@ -13,6 +13,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from _fmu_harness import Harness, fmu_path
+from _tiers import first_fast
 from cosim.setup import fmus
 
 NAMES = fmus.available()
@@ -47,7 +48,7 @@ def test_state_restore_reruns_bit_identical(name):
     dut.close()
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", first_fast(NAMES))
 def test_serialized_state_restores_in_a_fresh_process(name, tmp_path):
     dut = Harness(name)
     dut.run(5.0)

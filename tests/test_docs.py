@@ -27,6 +27,8 @@ def outputs():
     return {}
 
 
+@pytest.mark.slow
+@pytest.mark.docs
 @pytest.mark.parametrize("path,kind,command,text", [q for q in QUOTED
                                                     if not refresh_docs.timed(q[2])],
                          ids=lambda v: v.name if isinstance(v, Path) else str(v))

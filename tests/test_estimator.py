@@ -307,6 +307,7 @@ def test_ftac_with_position_sensing_still_tracks(ideal_exact, method):
         assert np.ptp(tr["x"][m]) < 5e-5
 
 
+@pytest.mark.slow
 def test_ftac_with_kalman_on_the_real_actuator_tracks():
     tr = loop.run(6.5, dict(REAL_LOADS, **REAL_SENSORS, seed=1), {})
     steps, _ = loop.summary(tr, EDGES)

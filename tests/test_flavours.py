@@ -40,6 +40,7 @@ def bench_runs(tmp_path_factory, fmu_paths):
     return out
 
 
+@pytest.mark.slow
 def test_cosim_run_bench_is_bit_identical_in_both_flavours(bench_runs):
     csv = {f: (bench_runs[f] / "bench.csv").read_bytes() for f in FLAVOURS}
     assert csv["native"] == csv["python"]           # every value of every row, 25 s
@@ -78,6 +79,7 @@ def test_the_csv_writer_is_savetxts_text_for_awkward_values():
     assert new.getvalue() == old.getvalue()
 
 
+@pytest.mark.slow
 def test_validate_and_compare_take_the_flag(tmp_path, capsys, fmu_paths):
     printed = {}
     for flavour in FLAVOURS:
@@ -138,6 +140,7 @@ def scheduler():
         yield client.scheduler.address
 
 
+@pytest.mark.slow
 def test_montecarlo_and_sweep_take_the_flag(tmp_path, capsys, scheduler, fmu_paths):
     tables = {}
     for flavour in FLAVOURS:
@@ -154,6 +157,7 @@ def test_montecarlo_and_sweep_take_the_flag(tmp_path, capsys, scheduler, fmu_pat
         pd.testing.assert_frame_equal(tables[kind, "native"], tables[kind, "python"])
 
 
+@pytest.mark.slow
 def test_a_study_from_before_the_flag_resumes(tmp_path, scheduler, capsys, fmu_paths):
     out = tmp_path / "mc"
     argv = ["montecarlo", "bench", "--stop-time", "0.2", "--samples", "1", "--scheduler",

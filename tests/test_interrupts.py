@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod
 
 COSIM = [sys.executable, "-m", "cosim"]
@@ -75,6 +76,7 @@ def _check_run(out_dir, signum, rc, err):
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_run_interrupted_at_random_times_leaves_a_complete_trace(tmp_path, fmu_paths, signum):
     """Most signals come a random 0-1.5 s after the run began writing its trace
@@ -96,11 +98,11 @@ def test_run_interrupted_at_random_times_leaves_a_complete_trace(tmp_path, fmu_p
         assert all(pool.map(one, range(REPEATS))), "a signal in the loop left no trace"
 
 
-@pytest.mark.parametrize("command, signum", [
+@pytest.mark.parametrize("command, signum", first_fast([
     (["compare", "bench"], signal.SIGINT),
     (["validate", "bench"], signal.SIGTERM),
     (["report", "--stop-time", "3"], signal.SIGINT),
-])
+], unpack=True))
 def test_commands_writing_whole_results_leave_none_when_interrupted(tmp_path, fmu_paths,
                                                                      command, signum):
     out = tmp_path / "out"
@@ -122,6 +124,7 @@ def _wait_for(predicate, timeout=120):
     raise AssertionError("timed out")
 
 
+@pytest.mark.slow
 def test_study_interrupted_keeps_finished_runs_and_resumes(tmp_path, fmu_paths):
     text = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
     scen = tmp_path / "short.toml"

@@ -8,6 +8,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 COSIM = [sys.executable, "-m", "cosim"]
 # One child per measurement: RUSAGE_CHILDREN's maxrss is the largest child so far.
 PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
@@ -22,6 +24,7 @@ def peak_kib(stop, out):
     return int(proc.stdout)
 
 
+@pytest.mark.slow
 def test_long_run_peak_memory_stays_near_a_short_one(tmp_path, fmu_paths):
     short = peak_kib(2, tmp_path / "short")
     long = peak_kib(100, tmp_path / "long")

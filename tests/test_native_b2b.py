@@ -38,12 +38,15 @@ import numpy as np
 import pytest
 
 import _native_cores as nc
+from _tiers import first_fast
 from cosim.engine.master import steps_for
 from cosim.engine.recording import Recorder
 from cosim.setup import scenario as scenario_mod, system as system_mod
 from cosim.setup.experiment import prepare
 from cosim.setup.parameters import merge
 from shiftact import adaptive, estimator, ftac, pid, plant, reference
+
+pytestmark = pytest.mark.native   # the C FMUs or their cores
 
 SEEDS = range(20)
 RANDOM_STEPS = 300
@@ -174,9 +177,9 @@ def test_output_layout_used_by_the_closed_loop():
 
 # the paper's gains chatter at 1 ms (docs/deviations.md): a bang-bang loop that would
 # amplify any last-bit difference, with the leakage k4..k7 = 1000 active
-@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid", "ftac-paper",
-                                        "adaptive-paper"])
-@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+@pytest.mark.parametrize("controller", first_fast(["ftac", "adaptive", "pid", "ftac-paper",
+                                                   "adaptive-paper"]))
+@pytest.mark.parametrize("scenario_name", first_fast(["bench", "square", "slope"]))
 def test_closed_loop_bit_identical(cores, scenario_name, controller):
     py = closed_loop(scenario_name, controller, nc.PyTwin)
     c = closed_loop(scenario_name, controller,
@@ -187,7 +190,7 @@ def test_closed_loop_bit_identical(cores, scenario_name, controller):
     assert_bit_identical(py, c, names, f"{scenario_name}/{controller}")
 
 
-@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+@pytest.mark.parametrize("scenario_name", first_fast(["bench", "square", "slope"]))
 def test_reference_source_over_the_scenarios(cores, scenario_name):
     scen = scenario_mod.load(scenario_name)
     params = reference.to_parameters(scen.reference, scen.disturbance)
@@ -602,8 +605,8 @@ def sensing(scenario_name, method):
     return {"method": method} | ({} if x0 is None else {"x0": x0})
 
 
-@pytest.mark.parametrize("method", [estimator.KALMAN, estimator.LEVANT])
-@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+@pytest.mark.parametrize("method", first_fast([estimator.KALMAN, estimator.LEVANT]))
+@pytest.mark.parametrize("scenario_name", first_fast(["bench", "square", "slope"]))
 def test_real_closed_loop_bit_identical(cores, scenario_name, method):
     """REAL_LOADS and REAL_SENSORS, position sensing through the estimator, FTAC."""
     est = sensing(scenario_name, method)
@@ -751,8 +754,8 @@ def master_trace(paths, scenario_name, controller, stop_time=FMU_STOP, **options
     return rec.frame()
 
 
-@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid"])
-@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
+@pytest.mark.parametrize("controller", first_fast(["ftac", "adaptive", "pid"]))
+@pytest.mark.parametrize("scenario_name", first_fast(["bench", "square", "slope"]))
 def test_fmus_closed_loop_bit_identical(both_flavours, scenario_name, controller):
     """The master over the native pair gives the trace of the Python pair, every column."""
     py = master_trace(both_flavours["python"], scenario_name, controller)

@@ -14,6 +14,8 @@ from fmpy import read_model_description
 from cosim.setup import native_fmus, native_header
 from shiftact.interface import OUTPUT
 
+pytestmark = pytest.mark.native   # the C FMUs or their cores
+
 NAMES = native_fmus.available()
 CAUSALITY = {0: "parameter", 1: "input", 2: "output", 3: "local"}
 

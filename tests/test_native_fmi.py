@@ -23,6 +23,8 @@ from cosim.setup import native_fmus, native_header
 from shiftact.interface import INPUT, OUTPUT, PARAMETER
 from shiftact.plant import check_geometry
 
+pytestmark = pytest.mark.native   # the C FMUs or their cores
+
 NAMES = native_fmus.available()
 OK, DISCARD, ERROR = 0, 2, 3
 DO_STEP_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = 0, 2, 3  # fmi2StatusKind

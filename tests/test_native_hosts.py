@@ -19,6 +19,8 @@ from fmpy import read_model_description, simulate_fmu
 from cosim.setup import native_fmus, native_header
 from test_hosts import EXERCISE, HOST_SOURCE, STEP, STOP
 
+pytestmark = pytest.mark.native   # the C FMUs or their cores
+
 NAMES = native_fmus.available()
 LOOP_SOURCE = Path(HOST_SOURCE).with_name("loop.c")
 BARE_ENV = {"PATH": "/usr/bin:/bin"}      # env -i PATH=/usr/bin:/bin: no LD_PRELOAD, no PYTHONHOME
@@ -199,6 +201,8 @@ def _worst_relative(a, b):
 WINE_TOLERANCE = {("FiniteTimeAdaptiveController", "u"): 2e-12}
 
 
+@pytest.mark.slow
+@pytest.mark.wine
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_win64_dlls_under_wine_match_the_linux_bench(wine, loop_exe, unzipped, linux_loops,
                                                      controller):

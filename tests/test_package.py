@@ -6,6 +6,8 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -23,6 +25,7 @@ def expected_files():
     return out
 
 
+@pytest.mark.slow
 def test_the_wheel_holds_every_module_and_fmu_source(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "-q",
                            "-w", str(tmp_path)], capture_output=True, text=True, timeout=600)

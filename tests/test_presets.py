@@ -31,6 +31,7 @@ def test_one_set_one_effort(names):
         "FiniteTimeAdaptiveController", "AdaptiveController", "PIDController"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for names in SETS.values() for n in names])
 def test_the_recorded_trial_comes_back(name, tmp_path, fmu_paths):
     """Trial 0 of a tuning run that starts from the preset is the preset's gains
@@ -47,6 +48,7 @@ def test_the_recorded_trial_comes_back(name, tmp_path, fmu_paths):
         assert trial[key] == pytest.approx(rec[key], rel=1e-12, abs=1e-15), key
 
 
+@pytest.mark.slow
 def test_the_ideal_set_meets_its_constraints_in_compare_bench(tmp_path):
     """Nominal plant, ideal sensing, loads off, with and without one sample of
     delay: overshoot <= 0.5 mm, < 1 % of hold samples at the limit, every

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod, system as system_mod
 
 COSIM = [sys.executable, "-m", "cosim"]
@@ -152,7 +153,11 @@ WITH_OUT = ("run", "compare", "report", "sweep", "montecarlo")
 
 
 @pytest.fixture(scope="module")
-def replayed(tmp_path_factory, fmu_paths):
+def replayed(request, tmp_path_factory, fmu_paths):
+    """Replays the cases the session selected (all but one are slow)."""
+    selected = {item.callspec.params["name"] for item in request.session.items
+                if item.module is request.module
+                and item.originalname == "test_malformed_input_gets_one_line_and_exit_2"}
     d = tmp_path_factory.mktemp("robustness")
     _files(d, fmu_paths)
 
@@ -167,11 +172,12 @@ def replayed(tmp_path_factory, fmu_paths):
         return name, (proc, out)
 
     with ThreadPoolExecutor(4) as pool:
-        results = dict(pool.map(one, CASES))
+        results = dict(pool.map(one, [c for c in CASES if c[0] in selected]))
     return d, results
 
 
-@pytest.mark.parametrize("name, argv, words", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize("name, argv, words", first_fast(CASES, unpack=True),
+                         ids=[c[0] for c in CASES])
 def test_malformed_input_gets_one_line_and_exit_2(replayed, name, argv, words):
     d, results = replayed
     proc, out = results[name]

@@ -139,6 +139,7 @@ def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
     assert (tmp_path / "results.parquet").exists() and (tmp_path / "sensitivity.png").exists()
 
 
+@pytest.mark.slow
 def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
     seen = []
 
@@ -164,6 +165,7 @@ def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
         execute(mc_study(3, seed=8), tmp_path, client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_killed_worker_loses_no_sample(client, tmp_path):
     pids = client.run(os.getpid)
     killed = []
@@ -183,6 +185,7 @@ def test_killed_worker_loses_no_sample(client, tmp_path):
     client.wait_for_workers(2, timeout=60)
 
 
+@pytest.mark.slow
 def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
     text = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
     text = text.replace("stop_time = 25.0", "stop_time = 1.3").replace(
@@ -204,6 +207,7 @@ def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
         assert (out / name).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
     """The workers (other processes, started before the file existed) run the
     file's gains: the same table as a study of the shipped preset with those

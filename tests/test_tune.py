@@ -324,6 +324,7 @@ def test_cli_tune_bad_input(argv, message, capsys, tmp_path):
     assert message in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_cli_tune_takes_the_fmus_flag(tmp_path, capsys, fmu_paths):
     """One trial (the preset's gains) per flavour: the same metrics bit for bit,
     the flavour in tune.json, in the preset's record and in its reproduce line."""
@@ -345,6 +346,7 @@ def test_cli_tune_takes_the_fmus_flag(tmp_path, capsys, fmu_paths):
     assert metrics and trials["native"][metrics].equals(trials["python"][metrics])
 
 
+@pytest.mark.slow
 def test_cli_tune_on_an_existing_scheduler_gives_the_local_trials(tmp_path, capsys, fmu_paths):
     """--scheduler: the runs go to a cluster this process did not start (its
     workers read no preset and no scenario file) and the trials are the ones
