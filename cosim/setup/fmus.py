@@ -37,9 +37,13 @@ ROOT = REPO or PACKAGE_ROOT.parent   # paths enter the build hash relative to th
 
 def _inputs_hash(name):
     import pythonfmu
+    from shiftact import model_description
+
     from . import fmu_docs
-    # The documentation names the building Python's version and library.
-    digest = hashlib.sha256(repr((pythonfmu.__version__, fmu_docs.host_requirements())).encode())
+    # The documentation names the building Python's version and library; the
+    # modelDescription the package's version (from its metadata, not a file).
+    digest = hashlib.sha256(repr((pythonfmu.__version__, fmu_docs.host_requirements(),
+                                  model_description.VERSION)).encode())
     docs = [p for p in (DOC_GENERATOR, fmu_docs.deviations_file(name)) if p.is_file()]
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
         p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs

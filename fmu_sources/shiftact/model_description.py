@@ -2,19 +2,43 @@
 
 pythonfmu's own writer leaves out units, ranges and InitialUnknowns; the slave
 base class returns this instead, so the XML and the code share one table.
-The native C twin of an FMU (cosim.native_fmus) gets the same description
+The native C twin of an FMU (cosim.setup.native_fmus) gets the same description
 with the capabilities of its flavour and its <SourceFiles>.
 """
 
 import hashlib
+import importlib.metadata
+import re
 import uuid
+from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 from .interface import INPUT, OUTPUT, PARAMETER, UNITS
 
 AUTHOR = "shift-actuator-cosim contributors"
 LICENSE = "MIT"
-VERSION = "0.1.0"
+DISTRIBUTION = "shift-actuator-cosim"
+_PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"   # in a checkout
+
+
+def _version():
+    """The version pyproject.toml gives the distribution, its one source: from
+    the installed metadata, else (a checkout on sys.path, not installed) from
+    the file itself. An FMU's copy of this package may run where neither
+    exists; its modelDescription was written at build time, so the
+    placeholder then stands only in an attribute no host reads."""
+    try:
+        return importlib.metadata.version(DISTRIBUTION)
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    try:
+        found = re.search(r'^version\s*=\s*"([^"]+)"', _PYPROJECT.read_text(), re.M)
+    except OSError:
+        found = None
+    return found.group(1) if found else "0+unknown"
+
+
+VERSION = _version()
 LOG_CATEGORIES = {
     "logStatusWarning": "Messages with fmi2Warning status.",
     "logStatusDiscard": "Messages with fmi2Discard status.",
