@@ -3,7 +3,7 @@
 Each FMU is the shared FMI glue (fmu_sources/native/fmi2_glue.c), the model's
 core (fmu_sources/native/<module>.c, where shiftact.<module> holds the
 model's Interface) and the header generated from that Interface
-(cosim.native_header), cross-compiled with zig cc (PyPI ``ziglang``) for
+(cosim.setup.native_header), cross-compiled with zig cc (PyPI ``ziglang``) for
 linux64 (glibc 2.17: only libc and libm), win64 (no runtime DLLs) and darwin64
 (x86_64, plus arm64 in one universal file when an llvm-lipo is installed).
 Without ziglang the system ``cc`` builds linux64 only. The sources travel in

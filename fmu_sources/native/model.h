@@ -3,7 +3,7 @@
  * Python slave's hooks do (shiftact.fmi_glue: make_core, core_step,
  * core_outputs, check_parameters).
  *
- * model_vars.h is generated per FMU by cosim/native_header.py from the model's
+ * model_vars.h is generated per FMU by cosim/setup/native_header.py from the model's
  * Interface table (the build puts the model's one on the include path): VR_<name>
  * is the value reference of a variable, i.e. its index in v.
  *
