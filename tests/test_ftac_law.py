@@ -7,6 +7,7 @@ import random
 import pytest
 import sympy as sp
 
+from _tiers import first_fast
 from shiftact.ftac import DEFAULT_GAINS, PAPER_GAINS, FTACLaw, SigPower, virtual_controls
 
 X1, X2, XD, XD1, XD2 = sp.symbols("x1 x2 xd xd1 xd2", real=True)
@@ -45,7 +46,8 @@ def random_points(n, rng, near_zero):
                xd, rng.uniform(-0.01, 0.01), rng.uniform(-0.1, 0.1))
 
 
-@pytest.mark.parametrize("gains", [DEFAULT_GAINS, PAPER_GAINS, dict(DEFAULT_GAINS, beta=0.85)],
+@pytest.mark.parametrize("gains", first_fast([DEFAULT_GAINS, PAPER_GAINS,
+                                               dict(DEFAULT_GAINS, beta=0.85)]),
                          ids=["default", "paper", "beta0.85"])
 @pytest.mark.parametrize("near_zero", [False, True], ids=["large-error", "near-zero-error"])
 def test_derivatives_match_sympy(gains, near_zero):

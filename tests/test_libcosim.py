@@ -43,6 +43,7 @@ def test_libcosim_equals_our_jacobi_trace(flavour):
     assert np.array_equal(ours, theirs)     # in fact bit for bit
 
 
+@pytest.mark.slow
 def test_at_1ms_the_only_difference_is_libcosims_clock(request):
     """libcosim steps from t_k = k*1e6 ns / 1e9 with h_k = t_(k+1) - t_k, which
     differs from our k*0.001 and 0.001 in the last bits; the closed loop

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from _fmu_harness import DISCARD, OK, Harness
+from _tiers import first_fast
 from cosim.engine.instance import FmuError, FmuInstance
 from cosim.setup import fmus
 
@@ -77,7 +78,7 @@ def test_reset_forgets_parameters(name):
     dut.close()
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", first_fast(NAMES))
 def test_100_instantiate_free_cycles_without_crash_or_growth(name):
     proc = subprocess.run([sys.executable, str(HARNESS), "cycles", name, "100"],
                           capture_output=True, text=True, timeout=300)

@@ -827,6 +827,7 @@ fmu = "ShiftActuatorPlant"
 """
 
 
+@pytest.mark.slow
 def test_fmus_real_position_sensing_loop(both_flavours, tmp_path):
     """The master over plant, StateEstimator (Kalman) and FTAC, REAL_LOADS and
     REAL_SENSORS, in either flavour: every column of the trace, bit for bit."""
@@ -913,7 +914,7 @@ def _fma_compilers():
     return out
 
 
-@pytest.mark.parametrize("label, command", _fma_compilers())
+@pytest.mark.parametrize("label, command", first_fast(_fma_compilers(), unpack=True))
 def test_sources_fuse_no_multiply_add(tmp_path, label, command):
     """model.h turns contraction off in the source, so the FMU's sources/ keep the
     operation order even when a host compiles them without -ffp-contract=off.

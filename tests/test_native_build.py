@@ -97,6 +97,7 @@ def test_package_contents(paths, name):
     assert "native C twin" in doc and 'id="interface"' in doc and "pythonfmu 0.7" not in doc
 
 
+@pytest.mark.slow
 def test_rebuild_only_on_change_and_the_guid_follows_the_sources(tmp_path):
     name = "ReferenceSource"
     first = native_fmus.build(name, base=tmp_path, quiet=True)

@@ -19,6 +19,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from fmpy.validation import validate_fmu
 
 from _fmu_harness import deserialize, serialize
+from _tiers import first_fast
 from cosim.setup import native_fmus, native_header
 from shiftact.interface import INPUT, OUTPUT, PARAMETER
 from shiftact.plant import check_geometry
@@ -510,7 +511,7 @@ def test_fmpy_validator_and_declared_capabilities(paths, name):
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy builds source FMUs with cmake")
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", first_fast(NAMES))
 def test_fmpy_builds_the_shipped_sources_into_the_same_fmu(paths, unzipped, name, tmp_path):
     """sources/ alone suffices: fmpy's own source-FMU build (cmake, the system
     compiler) gives a binary whose trace is the shipped binary's, bit for bit."""

@@ -223,6 +223,7 @@ def _energy_terms(params, F_dist, n=60000, h=1e-6):
     return work - stored - copper - viscous - friction, work
 
 
+@pytest.mark.slow
 def test_back_driving_creates_no_energy():
     base = {"x0": NEUTRAL, "F_sync": 0.0}
     loss, work = _energy_terms(dict(base, eta_back=REAL_LOADS["eta_back"]), 150.0)

@@ -70,6 +70,7 @@ def _table(path):
         return {row["controller"]: row for row in csv.DictReader(fh)}
 
 
+@pytest.mark.slow
 def test_compare_scorecard_equals_separate_runs(tmp_path):
     """Each scorecard column against a separate command over the same case:
     the delay columns against `cosim run --algorithm jacobi`, the load step

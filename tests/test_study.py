@@ -116,6 +116,7 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
 
 
+@pytest.mark.slow
 def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
     # R_a < 0 is refused at initialization; F_c = 1e306 N makes the plant ODE so
     # stiff that its integrator gives up within the first step (the FMU refuses it)
@@ -238,8 +239,8 @@ def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
     (["sweep", "bench", "--grid", "plant.nope=1,2"], "has no parameter 'nope'"),
     (["sweep", "bench", "--grid", "disturbance.force=1,2"], "has no such field"),
     (["montecarlo", "bench", "--samples", "0"], "--samples must be >= 1"),
-    (["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
-     "cannot reach the Dask scheduler"),
+    pytest.param(["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
+                 "cannot reach the Dask scheduler", marks=pytest.mark.slow),   # its connect timeout
 ])
 def test_cli_errors_are_one_line(argv, message, tmp_path):
     proc = subprocess.run([*COSIM, *argv, "--out", str(tmp_path)],
