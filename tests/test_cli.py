@@ -7,6 +7,7 @@ import sys
 import pandas as pd
 import pytest
 
+from _tiers import first_fast
 from cosim.cli import main
 
 
@@ -27,13 +28,13 @@ def test_run_writes_trace_and_sidecar(tmp_path, fmu_paths, capsys):
     assert side["algorithm"] == "gauss-seidel" and side["step"] == 0.001
 
 
-@pytest.mark.parametrize("args,needle", [
+@pytest.mark.parametrize("args,needle", first_fast([
     (["run", "nosuch"], "unknown scenario 'nosuch'"),
     (["run", "bench", "--set", "plant.F_c=abc"], "is not a number"),
     (["run", "bench", "--set", "plant.nosuch=1"], "has no variable 'nosuch'"),
     (["run", "bench", "--set", "controller.u=1"], "has causality 'output'"),
     (["run", "bench", "--step", "0.0007"], "not a whole number of steps"),
-])
+], unpack=True))
 def test_bad_input_is_one_line(args, needle, fmu_paths, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cosim", *args, "--out", str(tmp_path)],
                           capture_output=True, text=True)

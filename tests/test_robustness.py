@@ -208,6 +208,7 @@ def test_a_run_that_cannot_start_leaves_the_earlier_results(tmp_path, fmu_paths)
     assert json.loads((out / "bench.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_default_folder_names_what_makes_the_run_different(tmp_path, fmu_paths):
     """Variants of a run never overwrite each other's results."""
     base = ["run", "bench", "--stop-time", "0.2", "--quiet"]
@@ -227,6 +228,7 @@ def test_default_folder_names_what_makes_the_run_different(tmp_path, fmu_paths):
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == sorted(variants)
 
 
+@pytest.mark.slow
 def test_every_run_of_a_study_failing_exits_1(tmp_path, fmu_paths):
     scen = tmp_path / "short.toml"
     scen.write_text(BENCH.replace("stop_time = 25.0", "stop_time = 0.05"))

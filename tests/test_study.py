@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod
 from cosim.studies import report as study_report, sampling
 from cosim.errors import UsageError
@@ -234,11 +235,12 @@ def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
     assert (shipped["settling_time_max"] < file["settling_time_max"]).all()
 
 
-@pytest.mark.parametrize("argv, message", [
+@pytest.mark.parametrize("argv, message", first_fast([
     (["sweep", "bench", "--grid", "plant.R_a=1,x"], "not a comma-separated list"),
     (["sweep", "bench", "--grid", "plant.nope=1,2"], "has no parameter 'nope'"),
     (["sweep", "bench", "--grid", "disturbance.force=1,2"], "has no such field"),
     (["montecarlo", "bench", "--samples", "0"], "--samples must be >= 1"),
+], unpack=True) + [
     pytest.param(["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
                  "cannot reach the Dask scheduler", marks=pytest.mark.slow),   # its connect timeout
 ])

@@ -236,6 +236,7 @@ x0 = 0.0164
 """
 
 
+@pytest.mark.slow
 def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     scen = tmp_path / "short.toml"
     scen.write_text(SHORT)
