@@ -176,7 +176,8 @@ def replayed(request, tmp_path_factory, fmu_paths):
     return d, results
 
 
-@pytest.mark.parametrize("name, argv, words", first_fast(CASES, unpack=True),
+# the inner loop replays the first case and the last, the only one of `cosim build`
+@pytest.mark.parametrize("name, argv, words", first_fast(CASES[:-1], unpack=True) + CASES[-1:],
                          ids=[c[0] for c in CASES])
 def test_malformed_input_gets_one_line_and_exit_2(replayed, name, argv, words):
     d, results = replayed
