@@ -2,6 +2,7 @@
 today (scripts/refresh_docs.py regenerates it; timing figures excepted)."""
 
 import importlib.util
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -22,9 +23,22 @@ def test_the_figures_the_issue_names_are_quoted():
     assert {"cosim compare bench", "cosim compare bench --fmus native"} & commands
 
 
+def _replay(command):
+    try:
+        return refresh_docs.run(command)
+    except Exception as exc:     # reported by the test of that command alone
+        return exc
+
+
 @pytest.fixture(scope="module")
-def outputs():
-    return {}
+def outputs(request):
+    """What each command the session selected prints: the replays run two at a
+    time (each is a subprocess; the longest, the compare, overlaps the rest)."""
+    commands = sorted({item.callspec.params["command"] for item in request.session.items
+                       if item.module is request.module and hasattr(item, "callspec")
+                       and "command" in item.callspec.params})
+    with ThreadPoolExecutor(2) as pool:
+        return dict(zip(commands, pool.map(_replay, commands)))
 
 
 @pytest.mark.slow
@@ -33,8 +47,8 @@ def outputs():
                                                     if not refresh_docs.timed(q[2])],
                          ids=lambda v: v.name if isinstance(v, Path) else str(v))
 def test_quoted_output_equals_the_command_output(path, kind, command, text, fmu_paths, outputs):
-    if command not in outputs:
-        outputs[command] = refresh_docs.run(command)
+    if isinstance(outputs[command], Exception):
+        raise outputs[command]
     fresh = refresh_docs.quote(kind, outputs[command])
     assert refresh_docs.masked(text) == refresh_docs.masked(fresh), (
         f"{path.name}: the output of `{command}` changed: run python scripts/refresh_docs.py")
