@@ -14,6 +14,8 @@ from fmpy import read_model_description
 from cosim.setup import native_fmus, native_header
 from shiftact.interface import OUTPUT
 
+pytestmark = pytest.mark.native   # the C FMUs or their cores
+
 NAMES = native_fmus.available()
 CAUSALITY = {0: "parameter", 1: "input", 2: "output", 3: "local"}
 
@@ -95,6 +97,7 @@ def test_package_contents(paths, name):
     assert "native C twin" in doc and 'id="interface"' in doc and "pythonfmu 0.7" not in doc
 
 
+@pytest.mark.slow
 def test_rebuild_only_on_change_and_the_guid_follows_the_sources(tmp_path):
     name = "ReferenceSource"
     first = native_fmus.build(name, base=tmp_path, quiet=True)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod, system as system_mod
 
 COSIM = [sys.executable, "-m", "cosim"]
@@ -204,7 +205,11 @@ WITH_OUT = ("run", "compare", "report", "sweep", "montecarlo")
 
 
 @pytest.fixture(scope="module")
-def replayed(tmp_path_factory, fmu_paths):
+def replayed(request, tmp_path_factory, fmu_paths):
+    """Replays the cases the session selected (all but one are slow)."""
+    selected = {item.callspec.params["name"] for item in request.session.items
+                if item.module is request.module
+                and item.originalname == "test_malformed_input_gets_one_line_and_exit_2"}
     d = tmp_path_factory.mktemp("robustness")
     _files(d, fmu_paths)
 
@@ -219,11 +224,13 @@ def replayed(tmp_path_factory, fmu_paths):
         return name, (proc, out)
 
     with ThreadPoolExecutor(4) as pool:
-        results = dict(pool.map(one, CASES))
+        results = dict(pool.map(one, [c for c in CASES if c[0] in selected]))
     return d, results
 
 
-@pytest.mark.parametrize("name, argv, words", CASES, ids=[c[0] for c in CASES])
+# the inner loop replays the first case and the last, the only one of `cosim build`
+@pytest.mark.parametrize("name, argv, words", first_fast(CASES[:-1], unpack=True) + CASES[-1:],
+                         ids=[c[0] for c in CASES])
 def test_malformed_input_gets_one_line_and_exit_2(replayed, name, argv, words):
     d, results = replayed
     proc, out = results[name]
@@ -254,6 +261,7 @@ def test_a_run_that_cannot_start_leaves_the_earlier_results(tmp_path, fmu_paths)
     assert json.loads((out / "bench.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_default_folder_names_what_makes_the_run_different(tmp_path, fmu_paths):
     """Variants of a run never overwrite each other's results."""
     base = ["run", "bench", "--stop-time", "0.2", "--quiet"]
@@ -273,6 +281,7 @@ def test_default_folder_names_what_makes_the_run_different(tmp_path, fmu_paths):
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == sorted(variants)
 
 
+@pytest.mark.slow
 def test_every_run_of_a_study_failing_exits_1(tmp_path, fmu_paths):
     scen = tmp_path / "short.toml"
     scen.write_text(BENCH.replace("stop_time = 25.0", "stop_time = 0.05"))

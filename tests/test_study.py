@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod
 from cosim.studies import report as study_report, sampling
 from cosim.errors import UsageError
@@ -116,6 +117,7 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
 
 
+@pytest.mark.slow
 def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
     # R_a < 0 is refused at initialization; F_c = 1e306 N makes the plant ODE so
     # stiff that its integrator gives up within the first step (the FMU refuses it)
@@ -139,6 +141,7 @@ def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
     assert (tmp_path / "results.parquet").exists() and (tmp_path / "sensitivity.png").exists()
 
 
+@pytest.mark.slow
 def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
     seen = []
 
@@ -164,6 +167,7 @@ def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
         execute(mc_study(3, seed=8), tmp_path, client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_killed_worker_loses_no_sample(client, tmp_path):
     pids = client.run(os.getpid)
     killed = []
@@ -183,6 +187,7 @@ def test_killed_worker_loses_no_sample(client, tmp_path):
     client.wait_for_workers(2, timeout=60)
 
 
+@pytest.mark.slow
 def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
     text = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
     text = text.replace("stop_time = 25.0", "stop_time = 1.3").replace(
@@ -204,6 +209,7 @@ def test_cli_montecarlo_on_an_existing_scheduler(client, tmp_path):
         assert (out / name).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
     """The workers (other processes, started before the file existed) run the
     file's gains: the same table as a study of the shipped preset with those
@@ -229,13 +235,14 @@ def test_a_preset_file_reaches_workers_that_never_read_it(client, tmp_path):
     assert (shipped["settling_time_max"] < file["settling_time_max"]).all()
 
 
-@pytest.mark.parametrize("argv, message", [
+@pytest.mark.parametrize("argv, message", first_fast([
     (["sweep", "bench", "--grid", "plant.R_a=1,x"], "not a comma-separated list"),
     (["sweep", "bench", "--grid", "plant.nope=1,2"], "has no parameter 'nope'"),
     (["sweep", "bench", "--grid", "disturbance.force=1,2"], "has no such field"),
     (["montecarlo", "bench", "--samples", "0"], "--samples must be >= 1"),
-    (["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
-     "cannot reach the Dask scheduler"),
+], unpack=True) + [
+    pytest.param(["montecarlo", "bench", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9"],
+                 "cannot reach the Dask scheduler", marks=pytest.mark.slow),   # its connect timeout
 ])
 def test_cli_errors_are_one_line(argv, message, tmp_path):
     proc = subprocess.run([*COSIM, *argv, "--out", str(tmp_path)],
