@@ -18,6 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cosim.compliance import driver  # noqa: E402
 from cosim.setup import fmus  # noqa: E402
 from cosim.engine.instance import FmuInstance  # noqa: E402
 
@@ -142,19 +143,12 @@ class Harness:
 
 def serialize(raw, state):
     """The bytes of an FMU state; ``raw(fname, *args)`` calls the FMU's function."""
-    size = ctypes.c_size_t()
-    assert raw("fmi2SerializedFMUstateSize", state, ctypes.byref(size)) == OK
-    buf = (ctypes.c_char * size.value)()
-    assert raw("fmi2SerializeFMUstate", state, buf, size) == OK
-    return bytes(buf)
+    status, data = driver.serialize(raw, state)
+    assert status == OK
+    return data
 
 
-def deserialize(raw, data):
-    """(status, state) of fmi2DeSerializeFMUstate: a refusal is the caller's to judge."""
-    state = ctypes.c_void_p()
-    status = raw("fmi2DeSerializeFMUstate", ctypes.create_string_buffer(data, len(data)),
-                 len(data), ctypes.byref(state))
-    return status, state
+deserialize = driver.deserialize   # (status, state): a refusal is the caller's to judge
 
 
 def _rss_kib():

@@ -9,16 +9,15 @@ import math
 import shutil
 import threading
 import zipfile
-from urllib.parse import quote
 
 import numpy as np
 import pytest
-from fmpy import calloc, free, read_model_description, simulate_fmu
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from _fmu_harness import deserialize, serialize
+from cosim.compliance.driver import Callbacks, uri_forms
 from cosim.setup import native_fmus, native_header
 from shiftact.interface import INPUT, OUTPUT, PARAMETER
 from shiftact.plant import check_geometry
@@ -41,37 +40,6 @@ def unzipped(paths, tmp_path_factory):
         with zipfile.ZipFile(path) as zf:
             zf.extractall(out[name])
     return out
-
-
-class Callbacks:
-    """fmi2CallbackFunctions that record messages and count allocations."""
-
-    def __init__(self):
-        self.messages = []          # (status, category, text)
-        self.live = {}              # address -> size
-        self.allocations = 0
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode().replace("%%", "%")))
-
-        def allocate(n, size):
-            p = calloc(n, size)
-            self.live[p] = n * size
-            self.allocations += 1
-            return p
-
-        def release(p):
-            if p is not None:
-                self.live.pop(p)
-                free(p)
-
-        self.struct = fmi2CallbackFunctions()
-        self._keep = (fmi2CallbackLoggerTYPE(log), fmi2CallbackAllocateMemoryTYPE(allocate),
-                      fmi2CallbackFreeMemoryTYPE(release))
-        self.struct.logger, self.struct.allocateMemory, self.struct.freeMemory = self._keep
-
-    def errors(self):
-        return [text for status, _, text in self.messages if status == ERROR]
 
 
 class Dut:
@@ -339,20 +307,10 @@ def test_debug_logging_switch_and_categories(make):
 
 # ---- instantiation and resource locations -----------------------------------
 
-def _uri_forms(folder):
-    p = folder.as_posix()
-    return {"file:///": folder.as_uri(),
-            "file:/": "file:" + quote(p),
-            "file://localhost/": "file://localhost" + quote(p),
-            "FILE://LOCALHOST/": "FILE://LOCALHOST" + quote(p),
-            "every byte escaped": "file://" + "".join(
-                "/" if c == "/" else "".join(f"%{b:02X}" for b in c.encode()) for c in p)}
-
-
 def test_every_fmi2_resource_uri_form_is_understood(make, tmp_path):
     folder = tmp_path / "res dir %20 ü#x"   # the URI must be decoded, not taken literally
     plain = tmp_path / "no escapes ü"         # a sloppy host's unescaped URI works too
-    forms = dict(_uri_forms(folder), unescaped=(plain, "file://" + plain.as_posix()))
+    forms = dict(uri_forms(folder), unescaped=(plain, "file://" + plain.as_posix()))
     for form, uri in forms.items():
         folder_given, uri = uri if isinstance(uri, tuple) else (folder, uri)
         dut = make("ShiftActuatorPlant", resources=uri)

@@ -16,26 +16,16 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
+from cosim.compliance.loading import BARE_ENV, FMI2_CS
 from cosim.setup import native_fmus, native_header
 from test_hosts import EXERCISE, HOST_SOURCE, STEP, STOP
 
 NAMES = native_fmus.available()
 LOOP_SOURCE = Path(HOST_SOURCE).with_name("loop.c")
-BARE_ENV = {"PATH": "/usr/bin:/bin"}      # env -i PATH=/usr/bin:/bin: no LD_PRELOAD, no PYTHONHOME
 CONTROLLERS = ("FiniteTimeAdaptiveController", "AdaptiveController", "PIDController")
 BENCH_STOP = 25.0                         # the defaults of all three FMUs are the bench
 ALLOWED_SO = {"libc.so.6", "libm.so.6"}
 MAX_GLIBC = (2, 17)
-FMI2_CS = ("fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
-           "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
-           "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal",
-           "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger",
-           "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
-           "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
-           "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
-           "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep",
-           "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-           "fmi2GetBooleanStatus", "fmi2GetStringStatus")
 
 
 @pytest.fixture(scope="module")

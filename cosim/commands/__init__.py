@@ -10,6 +10,7 @@ COMMANDS = {
     "run": "co-simulate a scenario and write CSV + JSON",
     "build": "build the FMUs into build/fmus/ (only what changed)",
     "describe": "print an FMU's interface table (Markdown)",
+    "check": "run the FMI 2.0 co-simulation compliance probes on FMU files",
     "export-ssp": "write the system as an SSP 1.0 package (.ssp)",
     "compare": "run every controller on a scenario; metrics + figures",
     "report": "run all scenarios and sweeps; write an HTML results report",

@@ -1,0 +1,65 @@
+"""FMI 2.0 co-simulation compliance probes for any FMU (``cosim check``).
+
+Each probe family is one module (description, loading, lifecycle, resources,
+instances, states, fuzz, traces, sanitize); a probe is a function registered
+with :func:`probe` that takes a :class:`Context` and returns a
+:class:`Result`. The suite (cosim.compliance.suite) runs them per FMU in a
+child process, so a probe that crashes the FMU is reported, not fatal. The
+test suite uses the same probes on this project's FMUs.
+"""
+
+from dataclasses import dataclass, field
+
+PASS, FAIL, NA = "pass", "fail", "n.a."
+
+PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary), in run order
+FAMILIES = ("description", "loading", "lifecycle", "resources", "instances", "states", "fuzz",
+            "traces")
+
+
+def registered():
+    """PROBES, once every family module has registered its probes (in FAMILIES order)."""
+    import importlib
+    for family in FAMILIES:
+        importlib.import_module(f"{__name__}.{family}")
+    return PROBES
+
+
+@dataclass
+class Result:
+    probe: str
+    outcome: str
+    why: str = ""
+    section: str = ""
+
+    def as_dict(self):
+        return {"probe": self.probe, "outcome": self.outcome, "why": self.why,
+                "section": self.section}
+
+
+def probe(name, section):
+    """Register a probe: ``fn(ctx) -> (outcome, why)`` under ``name``, citing
+    the FMI 2.0 section it checks."""
+    def register(fn):
+        PROBES[name] = (fn, section, (fn.__doc__ or "").strip().splitlines()[0])
+        return fn
+    return register
+
+
+@dataclass
+class Context:
+    """What a probe gets: the FMU file, its unzipped folder and description
+    (cosim.compliance.driver.Fmu), and the suite's options."""
+    path: str
+    fmu: object
+    fuzz: int = 20
+    seed: int = 0
+    input_csv: str = None
+    scratch: str = None
+    notes: dict = field(default_factory=dict)
+
+
+def failures(checks):
+    """(outcome, why) of a list of (ok, what) checks: every failed ``what``."""
+    bad = [what for ok, what in checks if not ok]
+    return (FAIL, "; ".join(bad)) if bad else (PASS, f"{len(checks)} checks")

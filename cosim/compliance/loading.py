@@ -1,0 +1,139 @@
+"""Loading probes: the binary for this platform, its exported fmi2 functions,
+the shared libraries it needs (a Python-runtime FMU is named as such), and a
+run in a separate plain C host process with no Python in its environment."""
+
+import ctypes
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+from . import FAIL, NA, PASS, probe
+from ..setup.paths import HOSTS
+
+PLATFORM = "linux64"
+BARE_ENV = {"PATH": "/usr/bin:/bin"}   # no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH
+FMI2_CS = ("fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
+           "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+           "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal",
+           "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger",
+           "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
+           "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
+           "fmi2DeSerializeFMUstate", "fmi2GetDirectionalDerivative",
+           "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep",
+           "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+           "fmi2GetBooleanStatus", "fmi2GetStringStatus")
+_SYSTEM = re.compile(r"^(libc|libm|libdl|libpthread|librt|libgcc_s|libstdc\+\+|ld-linux.*)\.so")
+
+
+def binary(fmu):
+    return Path(fmu.unzipdir) / "binaries" / PLATFORM / f"{fmu.model}.so"
+
+
+@probe("binary", "FMI 2.0 §2.4 (binaries/<platform>/<modelIdentifier>)")
+def has_binary(ctx):
+    """A binary for this platform (linux64) named after the modelIdentifier."""
+    so = binary(ctx.fmu)
+    if not so.is_file():
+        present = sorted(p.name for p in (Path(ctx.fmu.unzipdir) / "binaries").glob("*"))
+        return FAIL, f"no binaries/{PLATFORM}/{so.name} (platforms present: {present or 'none'})"
+    return PASS, f"binaries/{PLATFORM}/{so.name}"
+
+
+@probe("exports", "FMI 2.0 §2.1, §4.2 (the co-simulation function set)")
+def exports(ctx):
+    """The binary exports every fmi2 function of the co-simulation interface."""
+    so = binary(ctx.fmu)
+    if not so.is_file():
+        return NA, "no binary for this platform"
+    lib = ctypes.CDLL(str(so))
+    missing = [f for f in FMI2_CS if not hasattr(lib, f)]
+    return (FAIL, f"missing: {', '.join(missing)}") if missing else \
+        (PASS, f"all {len(FMI2_CS)} fmi2 functions")
+
+
+def needs(so):
+    """(NEEDED libraries, undefined Python C-API symbols) of an ELF shared object."""
+    dynamic = subprocess.run(["readelf", "-dW", str(so)], capture_output=True, text=True,
+                             timeout=60).stdout
+    needed = re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", dynamic)
+    symbols = subprocess.run(["readelf", "--dyn-syms", "-W", str(so)], capture_output=True,
+                             text=True, timeout=60).stdout
+    python = sorted({m for m in re.findall(r"\bUND\s+(Py\w+)", symbols)})
+    return needed, python
+
+
+@probe("runtime", "FMI 2.0 §2.4 (self-contained binaries), §4.3.1 (needsExecutionTool)")
+def runtime(ctx):
+    """The shared libraries it needs: the C runtime only, or named (Python, others)."""
+    so = binary(ctx.fmu)
+    if not so.is_file():
+        return NA, "no binary for this platform"
+    if shutil.which("readelf") is None:
+        return NA, "readelf (binutils) not found"
+    needed, python = needs(so)
+    foreign = [n for n in needed if not _SYSTEM.match(n)]
+    ctx.notes["python"] = bool(python or any(n.startswith("libpython") for n in needed))
+    if ctx.notes["python"]:
+        return FAIL, (f"needs a Python runtime the host must provide ({len(python)} Python C-API "
+                      f"symbols undefined, e.g. {', '.join(python[:3])}; not declared by "
+                      "needsExecutionTool)")
+    if foreign:
+        return FAIL, f"needs libraries outside the C runtime: {', '.join(foreign)}"
+    return PASS, f"needs {', '.join(needed) or 'nothing'}"
+
+
+def compiler():
+    """A C compiler command: gcc, cc, or zig cc from the ziglang package; None."""
+    for cc in ("gcc", "cc"):
+        if shutil.which(cc):
+            return [cc]
+    import importlib.util
+    import sys
+    if importlib.util.find_spec("ziglang") is not None:
+        return [sys.executable, "-m", "ziglang", "cc"]
+    return None
+
+
+def build_host(folder):
+    """Compile fmu_sources/hosts/host.c into ``folder``; the executable, or None."""
+    cc = compiler()
+    if cc is None:
+        return None
+    exe = Path(folder) / "host"
+    if not exe.is_file():
+        subprocess.run(cc + ["-std=c11", "-O1", "-o", str(exe), str(HOSTS / "host.c"), "-ldl"],
+                       check=True, capture_output=True, timeout=300)
+    return exe
+
+
+def host_trace(ctx, steps):
+    """(returncode, stdout, stderr) of the C host over ``steps`` steps of the
+    FMU's grid, every Real output printed, Real inputs at their start values."""
+    f = ctx.fmu
+    exe = build_host(ctx.scratch)
+    if exe is None:
+        return None
+    starts = [f"{v.valueReference}={float(v.start)!r}" for v in f.inputs if v.start is not None]
+    argv = [str(exe), f.unzipdir, f.model, f.md.guid, repr(f.start + steps * f.step),
+            repr(f.step), ",".join(str(v.valueReference) for v in f.outputs)] + starts
+    proc = subprocess.run(argv, capture_output=True, text=True, env=BARE_ENV, timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@probe("c-host", "FMI 2.0 §2.1 (C API, any importer)")
+def c_host(ctx):
+    """Runs in a plain C host process (fmu_sources/hosts/host.c), no Python in its environment."""
+    if not binary(ctx.fmu).is_file():
+        return NA, "no binary for this platform"
+    if ctx.fmu.start != 0.0:
+        return NA, "the C host starts at t = 0"
+    ran = host_trace(ctx, 10)
+    if ran is None:
+        return NA, "no C compiler (gcc, cc or the ziglang package)"
+    code, out, err = ran
+    if code != 0:
+        last = (err.strip().splitlines() or [f"exit status {code}"])[-1]
+        return FAIL, f"the host failed (exit {code}): {last[:200]}"
+    ctx.notes["c-host"] = out
+    return PASS, f"{len(out.splitlines())} rows with an empty environment"

@@ -1,0 +1,92 @@
+"""``cosim check``: every probe on every FMU, each FMU's probes in a child
+process (cosim.compliance.runner) so a crash or hang is a failed probe, and
+the rows as a table, JSON or HTML."""
+
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+
+from . import FAIL, NA, PASS, Result, registered
+
+TIMEOUT = 600        # seconds for one child process (all the probes of one FMU)
+
+
+def _signal_name(code):
+    try:
+        return signal.Signals(-code).name
+    except ValueError:
+        return f"signal {-code}"
+
+
+def check_file(path, fuzz=20, seed=0, env=None, prefix=""):
+    """The Results of every probe on one FMU file (checked as FMI 2.0 CS by the caller)."""
+    probes = registered()
+    done, results = set(), []
+    with tempfile.TemporaryDirectory(prefix="cosim_check_") as scratch:
+        while len(done) < len(probes):     # each pass ends at least one more probe
+            argv = [sys.executable, "-m", "cosim.compliance.runner", str(path), scratch,
+                    str(fuzz), str(seed), ",".join(sorted(done))]
+            proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, env=env)
+            try:
+                out, err = proc.communicate(timeout=TIMEOUT)
+                hung = False
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                out, err = proc.communicate()
+                hung = True
+            running = None
+            for line in out.splitlines():
+                try:
+                    msg = json.loads(line)
+                except ValueError:
+                    continue
+                if "start" in msg:
+                    running = msg["start"]
+                else:
+                    r = Result(**msg["result"])
+                    r.probe = prefix + r.probe
+                    results.append(r)
+                    done.add(msg["result"]["probe"])
+                    running = None
+            if running is None and proc.returncode == 0:
+                break
+            if running is None:        # died outside a probe: loading itself failed
+                tail = (err.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+                results.append(Result(prefix + "load", FAIL, tail[:300]))
+                break
+            why = (f"no answer within {TIMEOUT} s (hang)" if hung else
+                   f"the process died ({_signal_name(proc.returncode)})"
+                   if proc.returncode < 0 else f"the process exited ({proc.returncode})")
+            stderr_tail = [ln for ln in err.strip().splitlines() if ln][-1:]
+            results.append(Result(prefix + running, FAIL, why + (f": {stderr_tail[0][:200]}"
+                                                                 if stderr_tail else ""),
+                                  probes[running][1]))
+            done.add(running)
+    order = {name: k for k, name in enumerate(probes)}
+    return sorted(results, key=lambda r: order.get(r.probe[len(prefix):], -1))
+
+
+def table(rows):
+    """The report: one line per (FMU, probe)."""
+    width = max([len(r["probe"]) for r in rows] + [5])
+    fmu_w = max([len(r["fmu"]) for r in rows] + [3])
+    lines = [f"{'fmu':<{fmu_w}}  {'probe':<{width}}  result  why"]
+    for r in rows:
+        lines.append(f"{r['fmu']:<{fmu_w}}  {r['probe']:<{width}}  {r['outcome']:<6}  {r['why']}")
+    return "\n".join(lines)
+
+
+def html(rows):
+    from html import escape
+    colour = {PASS: "#dfd", FAIL: "#fdd", NA: "#eee"}
+    body = "".join(
+        f"<tr style='background:{colour.get(r['outcome'], '#fff')}'><td>{escape(r['fmu'])}</td>"
+        f"<td>{escape(r['probe'])}</td><td>{r['outcome']}</td><td>{escape(r['section'])}</td>"
+        f"<td>{escape(r['why'])}</td></tr>" for r in rows)
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>cosim check</title></head>"
+            "<body><h1>FMI 2.0 co-simulation compliance</h1><table border='1' cellpadding='4' "
+            "style='border-collapse:collapse'><tr><th>FMU</th><th>probe</th><th>result</th>"
+            f"<th>FMI 2.0</th><th>why</th></tr>{body}</table></body></html>\n")

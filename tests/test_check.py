@@ -1,0 +1,110 @@
+"""cosim check: the compliance probes (cosim.compliance) pass on every native
+FMU, flag a pythonfmu FMU for what it is, and fail, probe by probe, on a
+deliberately broken FMU built here (tests/broken_fmu/broken.c)."""
+
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.compliance import registered
+from cosim.setup import fmus, native_fmus
+
+BROKEN_SOURCE = Path(__file__).with_name("broken_fmu") / "broken.c"
+
+
+def _check(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cosim", "check", *map(str, args)],
+                          capture_output=True, text=True, timeout=900, cwd=cwd)
+
+
+def _failed(rows):
+    return {r["probe"] for r in rows if r["outcome"] == "fail"}
+
+
+def test_every_native_fmu_passes_every_probe(tmp_path):
+    paths = list(native_fmus.ensure().values())
+    out = tmp_path / "check.json"
+    proc = _check(*paths, "--json", out, "--fuzz", 10)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
+    rows = json.loads(out.read_text())
+    probes = list(registered())
+    assert [r["probe"] for r in rows] == probes * len(paths)     # one row per probe and FMU
+    assert {r["outcome"] for r in rows} <= {"pass", "n.a."}
+    # what may not apply is what the FMUs lack: resources (all), Real inputs (the source)
+    assert {(r["fmu"], r["probe"]) for r in rows if r["outcome"] == "n.a."} == \
+        {(p.name, "resource-uris") for p in paths} | {("ReferenceSource.fmu", "non-finite-inputs")}
+    table = proc.stdout.splitlines()
+    assert table[0].split() == ["fmu", "probe", "result", "why"]
+    assert len(table) == 2 + len(rows) and "all pass or do not apply" in table[-1]
+
+
+def test_a_pythonfmu_fmu_is_flagged_for_its_python_runtime_and_state_machine(tmp_path):
+    out = tmp_path / "check.json"
+    proc = _check(fmus.ensure(["PIDController"])["PIDController"], "--json", out, "--fuzz", 5)
+    assert proc.returncode == 1
+    rows = {r["probe"]: r for r in json.loads(out.read_text())}
+    assert "needs a Python runtime" in rows["runtime"]["why"]
+    assert "undefined symbol: _Py" in rows["c-host"]["why"]
+    # pythonfmu 0.7 accepts calls out of order and any GUID
+    assert "fmi2ExitInitializationMode in instantiated returned fmi2OK" in rows["call-order"]["why"]
+    assert "a wrong GUID returned an instance" in rows["instantiate-arguments"]["why"]
+    assert {"runtime", "c-host", "call-order", "instantiate-arguments", "fuzz"} <= _failed(
+        rows.values())
+    # what it does right still passes
+    assert {"model-description", "reset", "state-get-set", "state-serialization",
+            "two-instances"} <= {p for p, r in rows.items() if r["outcome"] == "pass"}
+
+
+@pytest.fixture(scope="module")
+def broken_fmu(tmp_path_factory):
+    """PIDController's modelDescription over the binary of tests/broken_fmu/broken.c."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found: the broken FMU is compiled with gcc")
+    folder = tmp_path_factory.mktemp("broken")
+    with zipfile.ZipFile(native_fmus.ensure()["PIDController"]) as zf:
+        md = zf.read("modelDescription.xml")
+    so = folder / "PIDController.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-fvisibility=hidden", "-O1", "-o", str(so),
+                    str(BROKEN_SOURCE)], check=True)
+    fmu = folder / "Broken.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", md)
+        zf.write(so, "binaries/linux64/PIDController.so")
+    return fmu
+
+
+def test_a_broken_fmu_fails_the_probes_of_its_defects(broken_fmu, tmp_path):
+    out, page = tmp_path / "check.json", tmp_path / "check.html"
+    proc = _check(broken_fmu, "--json", out, "--html", page, "--fuzz", 5)
+    assert proc.returncode == 1
+    rows = {r["probe"]: r for r in json.loads(out.read_text())}
+    assert _failed(rows.values()) == {
+        "declared-files",          # the sources the description lists are not in the archive
+        "exports",                 # no FMU-state, status, Integer/Boolean/String functions
+        "call-order", "step-arguments", "non-finite-inputs", "instantiate-arguments",
+        "fuzz",                    # accepts every call
+        "two-instances", "threads", "reset", "resource-uris",    # one global instance
+        "state-get-set", "state-serialization",     # not exported
+        "trace-fmpy-vs-c-host"}    # fmpy needs every function
+    assert "fmi2GetFMUstate" in rows["exports"]["why"]
+    assert "fmi2DoStep with h = 0 returned fmi2OK" in rows["step-arguments"]["why"]
+    assert "fmi2DoStep in terminated returned fmi2OK" in rows["call-order"]["why"]
+    assert rows["c-host"]["outcome"] == "pass"      # it loads and steps: it is not refused
+    for name in _failed(rows.values()):
+        assert f"Broken.fmu  {name}" in proc.stdout.replace(" " * 2, "  ")
+    assert page.read_text().count("<tr") == len(rows) + 1
+
+
+def test_a_file_that_is_not_an_fmu_is_exit_2_and_nothing_written(tmp_path):
+    bad = tmp_path / "notes.fmu"
+    bad.write_text("not a zip")
+    out = tmp_path / "check.json"
+    proc = _check(native_fmus.ensure()["PIDController"], bad, "--json", out)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"cosim: error: {bad} is not an FMU (not a ZIP archive)"
+    assert proc.stdout == "" and not out.exists()
