@@ -18,7 +18,8 @@ def add_parser(sub):
     p = sub.add_parser("run", description="Co-simulate plant and controller FMUs on a scenario "
                        f"(built-in: {', '.join(scenario_mod.builtin())}, or a .toml file).")
     p.add_argument("scenario", help="scenario name, .toml file, or .ssp package (its system, "
-                   "parameters, reference and default experiment)")
+                   "parameters, reference and default experiment), or one FMU file (.fmu) "
+                   "run on its own as fmpy's simulate does")
     p.add_argument("--controller", default=None, type=controller_arg,
                    help=f"controller FMU and preset: {', '.join(sorted(CONTROLLERS))} or a "
                    "preset .toml file (default: ftac; ftac-paper is the paper's parameter "
@@ -27,6 +28,8 @@ def add_parser(sub):
     p.add_argument("--stop-time", type=float, default=None, help="s (default: scenario's)")
     p.add_argument("--step", type=float, default=None,
                    help="communication step in s (default: scenario's, 0.001)")
+    p.add_argument("--input", default=None, metavar="IN.csv",
+                   help="with FILE.fmu: input signals in the FMI Cross-Check _in.csv format")
     p.add_argument("--algorithm", default="gauss-seidel", choices=ALGORITHMS)
     p.add_argument("--set", action="append", default=[], metavar="INSTANCE.PARAM=VALUE",
                    help="override a parameter, e.g. controller.k2=150 (repeatable)")
@@ -106,7 +109,29 @@ def _pacer(args):
         raise UsageError(f"--rtf: {exc}") from None
 
 
+def run_fmu(args):
+    """cosim run FILE.fmu: the FMU alone (cosim.analysis.single), its outputs to
+    OUT/<Model>_out.csv (default OUT: results/<file stem>)."""
+    from ..analysis import single
+    out = Path(args.out or Path("results") / Path(args.scenario).stem)
+    csv_path = out / f"{Path(args.scenario).stem}_out.csv"
+    status, reason, steps, wall = single.simulate(args.scenario, csv_path, args.stop_time,
+                                                  args.step, args.input, args.set)
+    if not args.quiet or status != "ok":
+        print(f"status: {status}" + (f" ({reason})" if reason else "")
+              + f"; {steps} steps in {wall:.2f} s wall")
+        print(f"csv: {csv_path}")
+    if status != "ok":
+        print(f"cosim: error: run {status}: {reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def run(args):
+    if args.scenario.endswith(".fmu"):
+        return run_fmu(args)
+    if args.input:
+        raise UsageError("--input applies to a single FMU (cosim run FILE.fmu)")
     pacer = _pacer(args)
     package = is_ssp(args.scenario) or is_ssp(args.system)
     if package and args.controller:

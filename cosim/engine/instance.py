@@ -221,7 +221,7 @@ class FmuInstance(Component):
         reason = self.last_error()
         return FmuError(f"{self.name}: {what} failed ({exc})" + (f": {reason}" if reason else ""))
 
-    def initialize(self, start_time, stop_time, parameters):
+    def initialize(self, start_time, stop_time, parameters, typed=()):
         """Instantiate, set parameters, and run the initialization mode.
 
         The parameter names were checked against the model description before
@@ -229,7 +229,8 @@ class FmuInstance(Component):
         applied. Logging is switched on (pythonfmu forwards no message
         otherwise), and an error the FMU logged during initialization fails it
         even though pythonfmu FMUs can only return fmi2OK from
-        exitInitializationMode.
+        exitInitializationMode. ``typed``: (variables, values) pairs of any type,
+        set in initialization mode after the Real parameters.
         """
         first = len(self.messages)
         self.call("fmi2Instantiate", self.fmu.instantiate, False, self._callbacks, True)
@@ -241,6 +242,8 @@ class FmuInstance(Component):
             names = list(parameters)
             self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
                       [float(parameters[n]) for n in names])
+        for variables, values in typed:
+            TypedPort(self, variables).set(values)
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
         errors = [text for label, text in self.messages[first:] if label in ("error", "fatal")]
         if errors:
@@ -318,3 +321,71 @@ class Port:
         status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
         if status > _WARNING:
             inst.check("fmi2SetReal", "fmi2SetReal", status)
+
+
+# fmi2 getter/setter suffix and ctypes element type of each modelDescription type
+_TYPED = {"Real": ("Real", ctypes.c_double), "Integer": ("Integer", ctypes.c_int),
+          "Enumeration": ("Integer", ctypes.c_int), "Boolean": ("Boolean", ctypes.c_int),
+          "String": ("String", ctypes.c_char_p)}
+
+
+def typed_value(variable, text):
+    """A value for ``variable`` from a string (a --set value, a CSV cell, a start
+    attribute): float, int, bool (true/false/1/0) or str by its type."""
+    kind = _TYPED[variable.type][0]
+    try:
+        if kind == "Real":
+            return float(text)
+        if kind == "Integer":
+            number = float(text)        # "3", "3.0" and "3e0" are all the integer 3
+            if not number.is_integer():
+                raise ValueError(text)
+            return int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+        if kind == "Boolean":
+            low = str(text).strip().lower()
+            if low in ("true", "1", "1.0"):
+                return True
+            if low in ("false", "0", "0.0"):
+                return False
+            raise ValueError(text)
+    except ValueError:
+        raise FmuError(f"{variable.name} is {variable.type}: cannot use {text!r}") from None
+    return str(text)
+
+
+class TypedPort:
+    """Variables of any type read or written in one call per type; values in
+    the order given (float, int, bool, str), for FMUs with Integer, Boolean
+    and String variables as well as Reals."""
+
+    def __init__(self, inst, variables):
+        self.inst, self.n = inst, len(variables)
+        groups = {}
+        for j, v in enumerate(variables):
+            groups.setdefault(_TYPED[v.type][0], []).append((j, v.valueReference))
+        self.groups = []
+        for kind, members in groups.items():
+            ctype = dict(_TYPED.values())[kind]
+            n = len(members)
+            self.groups.append((kind, [j for j, _ in members],
+                                (ctypes.c_uint * n)(*[vr for _, vr in members]),
+                                ctypes.c_size_t(n), (ctype * n)(),
+                                inst._raw(f"fmi2Get{kind}"), inst._raw(f"fmi2Set{kind}")))
+
+    def get(self):
+        out = [None] * self.n
+        inst = self.inst
+        for kind, index, vrs, n, buf, getter, _ in self.groups:
+            inst.check(f"fmi2Get{kind}", f"fmi2Get{kind}", getter(inst._component, vrs, n, buf))
+            for j, value in zip(index, buf):
+                out[j] = (value.decode("utf-8", "replace") if kind == "String" else
+                          bool(value) if kind == "Boolean" else value)
+        return out
+
+    def set(self, values):
+        inst = self.inst
+        for kind, index, vrs, n, buf, _, setter in self.groups:
+            for slot, j in enumerate(index):
+                v = values[j]
+                buf[slot] = v.encode() if kind == "String" else int(v) if kind != "Real" else v
+            inst.check(f"fmi2Set{kind}", f"fmi2Set{kind}", setter(inst._component, vrs, n, buf))

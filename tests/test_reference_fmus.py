@@ -1,0 +1,96 @@
+"""The Modelica Reference FMUs (FMI 2.0 co-simulation), built from their
+source with cmake, run through ``cosim run FILE.fmu`` and match their
+``*_out.csv`` within fmpy's cross-check tolerance (fmpy.cross_check's
+validate_result); ``cosim check`` reports on them what it finds.
+
+The sources are not on PyPI or in Debian: the test needs a checkout of
+github.com/modelica/Reference-FMUs named by REFERENCE_FMUS_SRC and skips
+without one."""
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.cross_check import validate_result
+
+SRC = os.environ.get("REFERENCE_FMUS_SRC")
+MODELS = ("BouncingBall", "Dahlquist", "Feedthrough", "Resource", "Stair", "VanDerPol")
+
+pytestmark = [
+    pytest.mark.skipif(not SRC, reason="REFERENCE_FMUS_SRC (a checkout of "
+                       "modelica/Reference-FMUs) is not set: its sources are on no package index"),
+    pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not found")]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    build, dist = tmp_path_factory.mktemp("ref_build"), tmp_path_factory.mktemp("ref_fmus")
+    subprocess.run(["cmake", SRC, "-DFMI_VERSION=2", "-DCMAKE_BUILD_TYPE=Release",
+                    f"-DCMAKE_INSTALL_PREFIX={dist}"], cwd=build, check=True, capture_output=True)
+    subprocess.run(["cmake", "--build", ".", "--target", "install"], cwd=build, check=True,
+                    capture_output=True, timeout=900)
+    return dist
+
+
+def read_numeric_csv(path):
+    """A structured array of the numeric columns (booleans as 0/1); strings left out."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    names = [h.strip().strip('"') for h in rows[0]]
+    columns = {}
+    for j, name in enumerate(names):
+        cells = [r[j].strip() for r in rows[1:]]
+        try:
+            columns[name] = [1.0 if c == "true" else 0.0 if c == "false" else float(c)
+                             for c in cells]
+        except ValueError:
+            continue
+    return np.rec.fromarrays(list(columns.values()), names=list(columns))
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_reference_fmu_runs_and_matches_its_reference(built, model, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(built / f"{model}.fmu"),
+                           "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    result = read_numeric_csv(tmp_path / f"{model}_out.csv")
+    reference = read_numeric_csv(Path(SRC) / model / f"{model}_out.csv")
+    shared = [n for n in reference.dtype.names if n in result.dtype.names]
+    assert len(shared) >= 2, (result.dtype.names, reference.dtype.names)   # time and a signal
+    t = reference[shared[0]]
+    problem = validate_result(result[shared], reference[shared], t[0], t[-1])
+    assert problem is None, problem
+
+
+def test_inputs_follow_the_cross_check_interpolation_rules(built, tmp_path):
+    """Feedthrough copies its inputs to its outputs: a continuous Real input is
+    interpolated linearly, Integer and Boolean inputs hold the last row, and of
+    two rows at one time (an event) the later one counts; the row after the
+    step from t_k holds the inputs at t_k."""
+    (tmp_path / "in.csv").write_text("time,Float64_continuous_input,Int32_input,Boolean_input\n"
+                                     "0,0,0,0\n1,1,5,0\n1,3,7,1\n2,0,9,0\n")
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(built / "Feedthrough.fmu"),
+                           "--input", str(tmp_path / "in.csv"), "--step", "0.25",
+                           "--set", "String_input=a \"quoted\" text", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "Feedthrough_out.csv", newline="") as fh:
+        rows = {round(float(r["time"]) / 0.25): r for r in csv.DictReader(fh)}
+    assert len(rows) == 9
+    expected_float = {0: 0.0, 1: 0.25, 2: 0.5, 3: 0.75, 4: 3.0, 5: 2.25, 6: 1.5, 7: 0.75}
+    expected_int = {k: 0 if k < 4 else 7 for k in range(8)}
+    expected_bool = {k: 0 if k < 4 else 1 for k in range(8)}
+    for k in range(8):          # row k + 1: the inputs applied over [t_k, t_k+1]
+        row = rows[k + 1]
+        assert float(row["Float64_continuous_output"]) == expected_float[k], k
+        assert row["Int32_output"] == str(expected_int[k]), k      # an integer, not 7.0
+        assert row["Boolean_output"] == str(expected_bool[k]), k
+        assert row["String_output"] == 'a "quoted" text'           # csv unquotes it
+    raw = (tmp_path / "Feedthrough_out.csv").read_text().splitlines()
+    assert '"a ""quoted"" text"' in raw[1]                        # strings quoted in the file
