@@ -3,6 +3,7 @@ FMU, flag a pythonfmu FMU for what it is, and fail, probe by probe, on a
 deliberately broken FMU built here (tests/broken_fmu/broken.c)."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -62,12 +63,15 @@ def test_a_pythonfmu_fmu_is_flagged_for_its_python_runtime_and_state_machine(tmp
 
 @pytest.fixture(scope="module")
 def broken_fmu(tmp_path_factory):
-    """PIDController's modelDescription over the binary of tests/broken_fmu/broken.c."""
+    """PIDController's modelDescription over the binary of tests/broken_fmu/broken.c,
+    which it carries as its one source file."""
     if shutil.which("gcc") is None:
         pytest.skip("gcc not found: the broken FMU is compiled with gcc")
     folder = tmp_path_factory.mktemp("broken")
     with zipfile.ZipFile(native_fmus.ensure()["PIDController"]) as zf:
-        md = zf.read("modelDescription.xml")
+        md = zf.read("modelDescription.xml").decode()
+    md = re.sub(r"<SourceFiles>.*?</SourceFiles>", '<SourceFiles><File name="broken.c"/>'
+                "</SourceFiles>", md, flags=re.S)
     so = folder / "PIDController.so"
     subprocess.run(["gcc", "-shared", "-fPIC", "-fvisibility=hidden", "-O1", "-o", str(so),
                     str(BROKEN_SOURCE)], check=True)
@@ -75,6 +79,7 @@ def broken_fmu(tmp_path_factory):
     with zipfile.ZipFile(fmu, "w") as zf:
         zf.writestr("modelDescription.xml", md)
         zf.write(so, "binaries/linux64/PIDController.so")
+        zf.write(BROKEN_SOURCE, "sources/broken.c")
     return fmu
 
 
@@ -84,7 +89,6 @@ def test_a_broken_fmu_fails_the_probes_of_its_defects(broken_fmu, tmp_path):
     assert proc.returncode == 1
     rows = {r["probe"]: r for r in json.loads(out.read_text())}
     assert _failed(rows.values()) == {
-        "declared-files",          # the sources the description lists are not in the archive
         "exports",                 # no FMU-state, status, Integer/Boolean/String functions
         "call-order", "step-arguments", "non-finite-inputs", "instantiate-arguments",
         "fuzz",                    # accepts every call
@@ -108,3 +112,30 @@ def test_a_file_that_is_not_an_fmu_is_exit_2_and_nothing_written(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"cosim: error: {bad} is not an FMU (not a ZIP archive)"
     assert proc.stdout == "" and not out.exists()
+
+
+def test_sanitize_rebuilds_the_sources_and_catches_the_overflow(broken_fmu, tmp_path):
+    out = tmp_path / "check.json"
+    proc = _check(broken_fmu, "--sanitize", "--json", out, "--fuzz", 2)
+    assert proc.returncode == 1
+    rows = {r["probe"]: r for r in json.loads(out.read_text())}
+    if rows["sanitize-build"]["outcome"] == "n.a.":
+        pytest.skip(rows["sanitize-build"]["why"])
+    assert "-fsanitize=address" in rows["sanitize-build"]["why"]
+    # the first probe that steps it dies of the sanitizer's report of the write past the
+    # array, naming the line
+    lines = BROKEN_SOURCE.read_text().splitlines()
+    line = 1 + next(k for k, text in enumerate(lines) if "one past the end" in text) + 1
+    died = [r for p, r in rows.items() if p.startswith("sanitized:")
+            and ("died" in r["why"] or "exited" in r["why"])]
+    assert died and f"broken.c:{line}:" in died[0]["why"], died[:1]
+    assert "runtime error" in died[0]["why"] or "buffer-overflow" in died[0]["why"]
+
+
+def test_sanitize_passes_on_a_native_fmu(tmp_path):
+    out = tmp_path / "check.json"
+    proc = _check(native_fmus.ensure()["ShiftActuatorPlant"], "--sanitize", "--json", out,
+                  "--fuzz", 5)
+    rows = json.loads(out.read_text())
+    assert proc.returncode == 0, [r for r in rows if r["outcome"] == "fail"]
+    assert sum(r["probe"].startswith("sanitized:") for r in rows) == 12

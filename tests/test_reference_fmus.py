@@ -8,6 +8,7 @@ github.com/modelica/Reference-FMUs named by REFERENCE_FMUS_SRC and skips
 without one."""
 
 import csv
+import json
 import os
 import shutil
 import subprocess
@@ -94,3 +95,29 @@ def test_inputs_follow_the_cross_check_interpolation_rules(built, tmp_path):
         assert row["String_output"] == 'a "quoted" text'           # csv unquotes it
     raw = (tmp_path / "Feedthrough_out.csv").read_text().splitlines()
     assert '"a ""quoted"" text"' in raw[1]                        # strings quoted in the file
+
+
+def test_cosim_check_reports_what_the_reference_fmus_do(built, tmp_path):
+    """Pinned findings (Reference-FMUs at the fetched revision): they run in the
+    C host and fmpy alike and their states round-trip, but fmi2GetReal before
+    initialization (after setupExperiment), setReal of fixed parameters after it and an altered
+    serialized state are accepted, and Resource does not understand
+    file://localhost/ URIs."""
+    out = tmp_path / "check.json"
+    fmus = [built / f"{m}.fmu" for m in ("Dahlquist", "Resource")]
+    proc = subprocess.run([sys.executable, "-m", "cosim", "check", *map(str, fmus), "--json",
+                           str(out), "--fuzz", "5"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1
+    rows = {(r["fmu"], r["probe"]): r for r in json.loads(out.read_text())}
+    for model in ("Dahlquist", "Resource"):
+        for passing in ("model-description", "exports", "runtime", "c-host", "reset",
+                        "state-get-set", "state-serialization", "two-instances", "threads"):
+            assert rows[(f"{model}.fmu", passing)]["outcome"] == "pass", (model, passing)
+        assert rows[(f"{model}.fmu", "state-corruption")]["outcome"] == "fail"
+    assert "fmi2SetReal of the fixed parameter k in step mode returned fmi2OK" in \
+        rows[("Dahlquist.fmu", "call-order")]["why"]
+    # refused straight after instantiation, but accepted after fmi2SetupExperiment or a reset
+    assert rows[("Dahlquist.fmu", "fuzz")]["why"].endswith(
+        "silent fmi2OK on misuse: getReal(outputs) in instantiated returned fmi2OK")
+    assert rows[("Dahlquist.fmu", "trace-fmpy-vs-c-host")]["outcome"] == "pass"
+    assert "file://localhost/" in rows[("Resource.fmu", "resource-uris")]["why"]

@@ -11,6 +11,7 @@ import tempfile
 from . import FAIL, NA, PASS, Result, registered
 
 TIMEOUT = 600        # seconds for one child process (all the probes of one FMU)
+SANITIZER_REPORT = "Sanitizer"
 
 
 def _signal_name(code):
@@ -20,10 +21,11 @@ def _signal_name(code):
         return f"signal {-code}"
 
 
-def check_file(path, fuzz=20, seed=0, env=None, prefix=""):
-    """The Results of every probe on one FMU file (checked as FMI 2.0 CS by the caller)."""
+def check_file(path, fuzz=20, seed=0, env=None, prefix="", skip=()):
+    """The Results of every probe (but ``skip``) on one FMU file, checked as an
+    FMI 2.0 co-simulation FMU by the caller; ``env``: the child's environment."""
     probes = registered()
-    done, results = set(), []
+    done, results = set(skip), []
     with tempfile.TemporaryDirectory(prefix="cosim_check_") as scratch:
         while len(done) < len(probes):     # each pass ends at least one more probe
             argv = [sys.executable, "-m", "cosim.compliance.runner", str(path), scratch,
@@ -60,7 +62,10 @@ def check_file(path, fuzz=20, seed=0, env=None, prefix=""):
             why = (f"no answer within {TIMEOUT} s (hang)" if hung else
                    f"the process died ({_signal_name(proc.returncode)})"
                    if proc.returncode < 0 else f"the process exited ({proc.returncode})")
-            stderr_tail = [ln for ln in err.strip().splitlines() if ln][-1:]
+            lines = [ln for ln in err.strip().splitlines() if ln]
+            # a sanitizer's report says what went wrong in its first line, not its last
+            stderr_tail = [ln for ln in lines if SANITIZER_REPORT in ln or "runtime error:" in ln][:1] \
+                or lines[-1:]
             results.append(Result(prefix + running, FAIL, why + (f": {stderr_tail[0][:200]}"
                                                                  if stderr_tail else ""),
                                   probes[running][1]))

@@ -1,8 +1,9 @@
 /* A deliberately non-compliant FMI 2.0 co-simulation binary for the tests of
  * `cosim check` (tests/test_check.py): it accepts every call in every state,
  * any GUID and NULL callbacks, holds 256 Reals that nothing computes, keeps
- * one global instance (two instances share it), and exports no FMU-state or
- * status functions. Each defect is one probe that must fail. */
+ * one global instance (two instances share it), exports no FMU-state or
+ * status functions, and its step writes one element past its array (what
+ * `cosim check --sanitize` must catch). Each defect is one probe that fails. */
 #include <stddef.h>
 #include <string.h>
 
@@ -53,7 +54,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, double t, double h, int no_prior)
 {
     (void)c; (void)no_prior;
     now = t + h;                 /* no check of t or h */
-    for (int i = 0; i < 256; i++)   /* a state every instance shares */
+    for (int i = 0; i <= 256; i++)  /* a state every instance shares; one past the end */
         values[i] += h;
     return 0;
 }

@@ -1,0 +1,98 @@
+"""``cosim check --sanitize``: the FMU's sources/ built with AddressSanitizer
+and UBSan (gcc; zig cc of the ziglang package gives UBSan in trap mode only,
+having no ASan runtime), packed into a copy of the FMU, and the run-time
+probes rerun against that build with the sanitizer runtime preloaded. A
+sanitizer report aborts the child process: the probe running then fails with
+the report's first line."""
+
+import os
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+from . import FAIL, NA, PASS, Result, registered
+
+# the XML-only and process-launching families are not rerun: the C host and
+# fmpy's own loader cannot load a binary that needs the sanitizer runtime
+RERUN = ("lifecycle", "resources", "instances", "states", "fuzz")
+PREFIX = "sanitized:"
+
+
+def _sources(unzipdir):
+    root = ElementTree.parse(Path(unzipdir) / "modelDescription.xml").getroot()
+    cs = root.find("CoSimulation")
+    return cs.get("modelIdentifier"), [f.get("name") for f in cs.iter("File")]
+
+
+def _compiler():
+    """(command, flags, runtime to preload or None) of the best sanitizer build here."""
+    gcc = shutil.which("gcc")
+    if gcc:
+        lib = subprocess.run([gcc, "-print-file-name=libasan.so"], capture_output=True,
+                             text=True).stdout.strip()
+        if os.path.isabs(lib) and Path(lib).exists():
+            return [gcc], ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
+                           "-fno-omit-frame-pointer"], lib
+    import importlib.util
+    import sys
+    if importlib.util.find_spec("ziglang") is not None:
+        return [sys.executable, "-m", "ziglang", "cc"], ["-fsanitize=undefined",
+                                                         "-fsanitize-trap=undefined"], None
+    return None
+
+
+def build(path, folder):
+    """(sanitized FMU path, None) or (None, why not)."""
+    from ..engine.instance import load
+    _, unzipdir = load(path)
+    model, files = _sources(unzipdir)
+    src = Path(unzipdir) / "sources"
+    if not files or not all((src / f).is_file() for f in files):
+        return None, "no sources/ for the declared source files"
+    cc = _compiler()
+    if cc is None:
+        return None, "no compiler (gcc, or the ziglang package)"
+    command, flags, _ = cc
+    copy = Path(folder) / "fmu"
+    shutil.copytree(unzipdir, copy)
+    so = copy / "binaries" / "linux64" / f"{model}.so"
+    so.parent.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run(command + ["-shared", "-fPIC", "-g", "-O1", *flags, f"-I{src}",
+                                     "-DFMI_VERSION=2", "-o", str(so)]
+                          + [str(src / f) for f in files] + ["-lm"],
+                          capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        errors = [ln for ln in proc.stderr.splitlines() if "error" in ln] or ["?"]
+        return None, "the build failed: " + errors[0][:200]
+    fmu = Path(folder) / Path(path).name
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for p in sorted(copy.rglob("*")):
+            zf.write(p, p.relative_to(copy).as_posix())
+    return fmu, None
+
+
+def check(path, fuzz=20, seed=0):
+    """The sanitize-build row, then the rerun probes' rows (prefixed 'sanitized:')."""
+    from .suite import check_file
+    with tempfile.TemporaryDirectory(prefix="cosim_sanitize_") as folder:
+        fmu, why = build(path, folder)
+        if fmu is None:
+            return [Result("sanitize-build", NA if "no " in why[:3] else FAIL, why,
+                           "FMI 2.0 §2.4 (sources/)")]
+        _, flags, runtime = _compiler()
+        env = dict(os.environ, ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+                   UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+        if runtime:
+            env["LD_PRELOAD"] = runtime
+        probes = registered()
+        skip = [name for name, (fn, _, _) in probes.items()
+                if fn.__module__.rsplit(".", 1)[-1] not in RERUN]
+        rows = check_file(fmu, fuzz=fuzz, seed=seed, env=env, prefix=PREFIX, skip=skip)
+    built = Result("sanitize-build", PASS, " ".join(flags), "FMI 2.0 §2.4 (sources/)")
+    return [built] + rows
+
+
+
