@@ -11,7 +11,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "cosim"
 # Lowest first: a module may import its own layer and the ones before it.
-LAYERS = ["errors", "engine", "setup", "analysis", "studies", "commands", "cli"]
+LAYERS = ["errors", "engine", "setup", "analysis", "compliance", "studies", "commands", "cli"]
 HEAVY = ("matplotlib", "pandas", "scipy", "dask", "distributed")
 
 

@@ -121,3 +121,16 @@ def test_cosim_check_reports_what_the_reference_fmus_do(built, tmp_path):
         "silent fmi2OK on misuse: getReal(outputs) in instantiated returned fmi2OK")
     assert rows[("Dahlquist.fmu", "trace-fmpy-vs-c-host")]["outcome"] == "pass"
     assert "file://localhost/" in rows[("Resource.fmu", "resource-uris")]["why"]
+
+
+def test_cross_check_results_pass_for_every_reference_fmu(built, tmp_path):
+    from fmpy.cross_check.validate_vendor_repo import validate_repo
+    out = tmp_path / "vendor"
+    proc = subprocess.run([sys.executable, "-m", "cosim", "cross-check", str(out), "--import",
+                           str(built)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert sorted(proc.stdout.count(f"results: {m}: passed") for m in MODELS) == [1] * 6
+    fmus, results, problems = validate_repo(str(out))
+    assert problems == [] and results == len(MODELS) and fmus == 6 + len(MODELS)
+    passed = list((out / "results").rglob("passed"))
+    assert sorted(p.parent.name for p in passed) == sorted(MODELS)

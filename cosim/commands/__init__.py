@@ -11,6 +11,7 @@ COMMANDS = {
     "build": "build the FMUs into build/fmus/ (only what changed)",
     "describe": "print an FMU's interface table (Markdown)",
     "check": "run the FMI 2.0 co-simulation compliance probes on FMU files",
+    "cross-check": "write the FMI Cross-Check layout: our FMUs and the ones we import",
     "export-ssp": "write the system as an SSP 1.0 package (.ssp)",
     "compare": "run every controller on a scenario; metrics + figures",
     "report": "run all scenarios and sweeps; write an HTML results report",
