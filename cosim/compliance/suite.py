@@ -39,7 +39,7 @@ def check_file(path, fuzz=20, seed=0, env=None, prefix="", skip=()):
                 proc.kill()
                 out, err = proc.communicate()
                 hung = True
-            running = None
+            running, reported = None, 0
             for line in out.splitlines():
                 try:
                     msg = json.loads(line)
@@ -52,12 +52,20 @@ def check_file(path, fuzz=20, seed=0, env=None, prefix="", skip=()):
                     r.probe = prefix + r.probe
                     results.append(r)
                     done.add(msg["result"]["probe"])
-                    running = None
+                    running, reported = None, reported + 1
             if running is None and proc.returncode == 0:
                 break
-            if running is None:        # died outside a probe: loading itself failed
-                tail = (err.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
-                results.append(Result(prefix + "load", FAIL, tail[:300]))
+            if running is None:        # died outside a probe: loading, or at exit
+                code = _signal_name(proc.returncode) if proc.returncode < 0 else \
+                    f"exit status {proc.returncode}"
+                tail = (err.strip().splitlines() or [code])[-1]
+                if reported and len(done) == len(probes):
+                    results.append(Result(prefix + "process-exit", FAIL,
+                                          f"the process crashed at exit ({code}), after "
+                                          "every probe had reported",
+                                          "FMI 2.0 §2.1.5 (fmi2FreeInstance)"))
+                else:
+                    results.append(Result(prefix + "load", FAIL, tail[:300]))
                 break
             why = (f"no answer within {TIMEOUT} s (hang)" if hung else
                    f"the process died ({_signal_name(proc.returncode)})"
@@ -71,7 +79,9 @@ def check_file(path, fuzz=20, seed=0, env=None, prefix="", skip=()):
                                   probes[running][1]))
             done.add(running)
     order = {name: k for k, name in enumerate(probes)}
-    return sorted(results, key=lambda r: order.get(r.probe[len(prefix):], -1))
+    last = {"load": -1, "process-exit": len(order)}
+    return sorted(results, key=lambda r: order.get(r.probe[len(prefix):],
+                                                   last.get(r.probe[len(prefix):], -1)))
 
 
 def table(rows):
