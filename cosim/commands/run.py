@@ -113,6 +113,15 @@ def run_fmu(args):
     """cosim run FILE.fmu: the FMU alone (cosim.analysis.single), its outputs to
     OUT/<Model>_out.csv (default OUT: results/<file stem>)."""
     from ..analysis import single
+    given = [flag for flag, used in (("--controller", args.controller), ("--system", args.system),
+                                     ("--realtime", args.realtime), ("--rtf", args.rtf),
+                                     ("--algorithm", args.algorithm != "gauss-seidel"),
+                                     ("--decimate", args.decimate != 1),
+                                     ("--fmus", args.fmus not in (None, "python")))
+             if used]
+    if given:
+        raise UsageError(f"{', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply "
+                         "to a single FMU (cosim run FILE.fmu runs it alone)")
     out = Path(args.out or Path("results") / Path(args.scenario).stem)
     csv_path = out / f"{Path(args.scenario).stem}_out.csv"
     status, reason, steps, wall = single.simulate(args.scenario, csv_path, args.stop_time,
