@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 PASS, FAIL, NA = "pass", "fail", "n.a."
 
-PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary), in run order
+PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary)
 FAMILIES = ("description", "loading", "lifecycle", "resources", "instances", "states", "fuzz",
             "traces")
 
@@ -22,7 +22,10 @@ def registered():
     import importlib
     for family in FAMILIES:
         importlib.import_module(f"{__name__}.{family}")
-    return PROBES
+    # in FAMILIES order whichever module was imported first (a test may import one alone)
+    rank = {family: k for k, family in enumerate(FAMILIES)}
+    return dict(sorted(PROBES.items(),
+                       key=lambda item: rank[item[1][0].__module__.rsplit(".", 1)[-1]]))
 
 
 @dataclass
