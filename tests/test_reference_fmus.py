@@ -134,3 +134,34 @@ def test_cross_check_results_pass_for_every_reference_fmu(built, tmp_path):
     assert problems == [] and results == len(MODELS) and fmus == 6 + len(MODELS)
     passed = list((out / "results").rglob("passed"))
     assert sorted(p.parent.name for p in passed) == sorted(MODELS)
+
+
+def test_a_system_of_reference_fmus_runs_typed_without_the_scenarios_sources(built, tmp_path):
+    """A --system of other FMUs: no reference or disturbance source unless
+    connected, no scenario parameters for a plant it does not have; Integer
+    outputs recorded as integers and connected Integer to Integer (Stair's
+    counter through Feedthrough), a Real-Integer connection refused."""
+    for m in ("Stair", "Feedthrough"):
+        shutil.copy(built / f"{m}.fmu", tmp_path / f"{m}.fmu")
+    system = tmp_path / "system.toml"
+    wire = '["stair.counter", "feed.{}"]'
+    text = ('connections = [{}]\n\n[components.stair]\nfmu = "Stair.fmu"\n\n'
+            '[components.feed]\nfmu = "Feedthrough.fmu"\n')
+    system.write_text(text.format(wire.format("Float64_continuous_input")))
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", "bench", "--system", str(system),
+                           "--out", str(tmp_path / "bad")], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2
+    assert "Integer output to Real input" in proc.stderr
+    system.write_text(text.format(wire.format("Int32_input")))
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", "bench", "--system", str(system),
+                           "--stop-time", "3", "--step", "0.2", "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "run" / "bench.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert not any(c.startswith(("reference.", "disturbance.")) for c in rows[0])
+    counters = [r["stair.counter"] for r in rows]
+    assert counters[0] == "1" and counters[-1] == "4" and all(c.isdigit() for c in counters)
+    # Gauss-Seidel in the system's order: feed reads the counter stair produced this step
+    assert [r["feed.Int32_output"] for r in rows[1:]] == counters[1:]

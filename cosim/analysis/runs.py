@@ -110,7 +110,7 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
             result.realtime = pacer.report()
         frame = rec.frame()
         summary = None
-        if len(frame) > 1 and "plant.x" in frame:
+        if len(frame) > 1 and "plant.x" in frame and "reference.x_ref" in frame:
             summary = summarise(frame, scen, result.parameters)
         if not keep:
             frame = None

@@ -130,8 +130,11 @@ class Component:
     def vr(self, name, causalities=None):
         return lookup(self.name, self.md, name, causalities).valueReference
 
-    def names(self, causality):
-        return [v.name for v in self.md.modelVariables if v.causality == causality]
+    def names(self, causality, numeric=False):
+        """The variables of a causality; ``numeric``: without String variables
+        (a system's trace and connections carry numbers)."""
+        return [v.name for v in self.md.modelVariables if v.causality == causality
+                and not (numeric and v.type == "String")]
 
     def start_values(self, causality="parameter"):
         return start_values(self.md, causality)
@@ -250,13 +253,20 @@ class FmuInstance(Component):
             raise FmuError(f"{self.name}: initialization rejected: {'; '.join(errors)}")
 
     def port(self, names):
-        """A fixed set of variables for fast repeated get/set."""
-        return Port(self, [self.vr(n) for n in names])
+        """A fixed set of variables for fast repeated get/set: a Port of Reals,
+        or a NumericPort when Integer, Enumeration or Boolean variables are among them."""
+        variables = [lookup(self.name, self.md, n) for n in names]
+        if all(v.type == "Real" for v in variables):
+            return Port(self, [v.valueReference for v in variables])
+        return NumericPort(self, variables)
 
     def stepper(self, iport, gather, oport, h):
         """Component.stepper as one closure over the raw calls (the master's
         per-step path): three ctypes calls, a status check each, no method
-        lookups. Binds the calls when made, after initialize."""
+        lookups. Binds the calls when made, after initialize. Ports of other
+        types take Component's generic path."""
+        if not isinstance(oport, Port) or (iport is not None and not isinstance(iport, Port)):
+            return super().stepper(iport, gather, oport, h)
         comp, set_real, do_step, get_real = self._component, self._setReal, self._doStep, \
             self._getReal
         out_vrs, out_n, out_buf = oport.vrs, oport._n, oport.buf
@@ -389,3 +399,18 @@ class TypedPort:
                 v = values[j]
                 buf[slot] = v.encode() if kind == "String" else int(v) if kind != "Real" else v
             inst.check(f"fmi2Set{kind}", f"fmi2Set{kind}", setter(inst._component, vrs, n, buf))
+
+
+class NumericPort(TypedPort):
+    """A TypedPort whose values are floats (Booleans 0.0/1.0), for the master's
+    numeric connections and trace; a String variable has no place in it."""
+
+    def __init__(self, inst, variables):
+        strings = [v.name for v in variables if v.type == "String"]
+        if strings:
+            raise FmuError(f"{inst.name}.{strings[0]} is a String variable: the co-simulation "
+                           "trace holds numbers (cosim run FILE.fmu records strings)")
+        super().__init__(inst, variables)
+
+    def get(self):
+        return [float(v) for v in super().get()]

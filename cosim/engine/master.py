@@ -98,7 +98,7 @@ class CoSimulation:
         # read from slots by index.
         self.columns, out_ports = [], {}
         for inst, comp in self.instances.items():
-            outs = comp.names("output")
+            outs = comp.names("output", numeric=True)
             out_ports[inst] = (comp.port(outs), len(self.columns))
             self.columns += [f"{inst}.{n}" for n in outs]
         slot = {c: i for i, c in enumerate(self.columns)}

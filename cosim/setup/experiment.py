@@ -34,9 +34,16 @@ class Experiment:
                              f"shorter than two steps of {step!r} s: the square wave cannot be "
                              "sampled")
 
+    def sources(self):
+        """The scenario's source components the system connects (a system of
+        other FMUs needs no reference or disturbance)."""
+        used = {src.split(".", 1)[0] for src, _ in self.system.connections}
+        return [inst for inst in scenario_mod.SOURCE_COMPONENTS if inst in used]
+
     def components(self):
-        """{instance: Component}: the scenario's sources, then the FMU instances."""
-        comps = self.scenario.components()
+        """{instance: Component}: the scenario's connected sources, then the FMU instances."""
+        comps = {inst: comp for inst, comp in self.scenario.components().items()
+                 if inst in self.sources()}
         try:
             for inst, path in self.fmu_files().items():
                 comps[inst] = instance.FmuInstance(inst, path)
@@ -53,7 +60,7 @@ class Experiment:
     def order(self):
         """Execution order: the system's, then the sources, so that in Gauss-Seidel
         every component reads the sources' values of t_k during step k."""
-        return list(self.system.components) + list(scenario_mod.SOURCE_COMPONENTS)
+        return list(self.system.components) + self.sources()
 
     def simulation(self):
         return CoSimulation(self.components(), self.system.connections, self.parameters,
@@ -74,14 +81,19 @@ def resolve_fmus(systems, flavour=flavours.DEFAULT):
 
 
 def check_connections(connections, descriptions, fmu_instances):
-    """Every connection from an output to an FMU instance's input."""
+    """Every connection from an output to an FMU instance's input of the same
+    type (Enumeration counts as Integer: both travel through fmi2Get/SetInteger)."""
     for src, dst in connections:
         inst, var = src.split(".", 1)
-        instance.lookup(inst, descriptions[inst], var, ("output",))
+        out = instance.lookup(inst, descriptions[inst], var, ("output",))
         inst, var = dst.split(".", 1)
         if inst not in fmu_instances:
             raise params_mod.ParameterError(f"connection target {dst!r} is not a component input")
-        instance.lookup(inst, descriptions[inst], var, ("input",))
+        into = instance.lookup(inst, descriptions[inst], var, ("input",))
+        kinds = {t: "Integer" if t == "Enumeration" else t for t in (out.type, into.type)}
+        if kinds[out.type] != kinds[into.type]:
+            raise params_mod.ParameterError(f"connection {src} -> {dst}: {out.type} output to "
+                                            f"{into.type} input (connect variables of one type)")
 
 
 def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_time=None,
@@ -128,7 +140,10 @@ def prepare(scenario, controller="ftac", system_file=None, overrides=None, stop_
     descriptions.update({inst: instance.load(paths[fmu])[0]
                          for inst, fmu in system.components.items()})
     check_connections(system.connections, descriptions, system.components)
-    given = params_mod.merge(first, scen.parameters, overrides or {})
+    # the scenario's parameters for the instances this system has (a system of other
+    # FMUs has no plant to give them to); --set is checked against every instance
+    scenario_values = {inst: v for inst, v in scen.parameters.items() if inst in descriptions}
+    given = params_mod.merge(first, scenario_values, overrides or {})
     full = params_mod.full_set(given, descriptions, system.components)
     return Experiment(scen, system, paths, full,
                       scen.stop_time if stop_time is None else float(stop_time),
