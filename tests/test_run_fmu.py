@@ -55,3 +55,19 @@ def test_what_does_not_apply_is_one_line_and_exit_2(args, message, tmp_path):
     assert proc.stderr.startswith("cosim: error: ") and message in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())
+
+
+def test_a_system_without_sources_runs_without_them(tmp_path):
+    """A --system that connects no reference or disturbance gets neither; the
+    scenario's parameters still reach the plant it has."""
+    import shutil
+    shutil.copy(native_fmus.ensure()["ShiftActuatorPlant"], tmp_path / "plant.fmu")
+    (tmp_path / "system.toml").write_text('connections = []\n\n[components.plant]\n'
+                                          'fmu = "plant.fmu"\n')
+    proc = _cosim("run", "square", "--system", tmp_path / "system.toml", "--stop-time", "0.01",
+                  "--set", "plant.x0=0.02", "--out", tmp_path / "run")
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "run" / "square.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0])[0] == "time" and all(c.startswith("plant.") for c in list(rows[0])[1:])
+    assert float(rows[0]["plant.x"]) == 0.02 and len(rows) == 11
