@@ -38,7 +38,9 @@ class Experiment:
         """The scenario's source components the system connects (a system of
         other FMUs needs no reference or disturbance)."""
         used = {src.split(".", 1)[0] for src, _ in self.system.connections}
-        return [inst for inst in scenario_mod.SOURCE_COMPONENTS if inst in used]
+        # an FMU instance of that name (an .ssp's ReferenceSource) is not the master's source
+        return [inst for inst in scenario_mod.SOURCE_COMPONENTS
+                if inst in used and inst not in self.system.components]
 
     def components(self):
         """{instance: Component}: the scenario's connected sources, then the FMU instances."""
