@@ -68,7 +68,7 @@ def _summary(frame, scen, result):
     """The trace's metrics, or None. A signal while they are computed abandons
     them at once (they are pure Python and numpy over the finished trace): the
     run is then published as interrupted, without a summary."""
-    if not (len(frame) > 1 and "plant.x" in frame):
+    if not (len(frame) > 1 and "plant.x" in frame and "reference.x_ref" in frame):
         return None
     try:
         with interrupts.prompt():
@@ -136,32 +136,6 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
             sim.close()
         if pacer:
             result.realtime = pacer.report()
-        try:   # the summary and the JSON: on any failure no temporary file stays
-            frame = rec.frame()
-            summary = _summary(frame, scen, result)
-            if not keep:
-                frame = None
-            if out_dir:
-                write_sidecar(files["json"], result, scenario=scen.name,
-                              scenario_file=scen.source, controller=exp.controller,
-                              fmus=exp.flavour,
-                              actuator=exp.actuator.record() if exp.actuator else None,
-                              system_file=exp.system.source,
-                              components=exp.system.components,
-                              connections=exp.system.connections, algorithm=algorithm,
-                              step=exp.step, stop_time=exp.stop_time, rows=rec.rows_written,
-                              trace={"file": files[trace_format].name,
-                                     "format": trace_format},
-                              columns=rec.columns,
-                              **({"decimate": decimate} if decimate != 1 else {}),
-                              summary=summary,
-                              **({"realtime": result.realtime} if result.realtime else {}))
-                publish(files[trace_format], files["json"])
-        except BaseException as exc:
-            discard(*files.values())
-            if isinstance(exc, OSError) and files:   # writing the JSON
-                raise files_mod.WriteError(files["json"], exc) from None
-            raise
     return result, frame, summary, files
 
 

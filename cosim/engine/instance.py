@@ -213,8 +213,11 @@ class Component:
     def vr(self, name, causalities=None):
         return lookup(self.name, self.md, name, causalities).valueReference
 
-    def names(self, causality):
-        return [v.name for v in self.md.modelVariables if v.causality == causality]
+    def names(self, causality, numeric=False):
+        """The variables of a causality; ``numeric``: without String variables
+        (a system's trace and connections carry numbers)."""
+        return [v.name for v in self.md.modelVariables if v.causality == causality
+                and not (numeric and v.type == "String")]
 
     def start_values(self, causality="parameter"):
         return start_values(self.md, causality)
@@ -305,7 +308,7 @@ class FmuInstance(Component):
         reason = self.last_error()
         return FmuError(f"{self.name}: {what} failed ({exc})" + (f": {reason}" if reason else ""))
 
-    def initialize(self, start_time, stop_time, parameters):
+    def initialize(self, start_time, stop_time, parameters, typed=()):
         """Instantiate, set parameters, and run the initialization mode.
 
         The parameter names were checked against the model description before
@@ -315,7 +318,8 @@ class FmuInstance(Component):
         even though pythonfmu FMUs can only return fmi2OK from
         exitInitializationMode. An instance that ran before (reusable()) is
         reset with fmi2Reset; if the FMU refuses, it is freed and instantiated
-        anew.
+        anew. ``typed``: (variables, values) pairs of any type, set in
+        initialization mode after the Real parameters.
         """
         if self._instantiated:
             try:
@@ -338,19 +342,28 @@ class FmuInstance(Component):
             names = list(parameters)
             self.call("fmi2SetReal", self.fmu.setReal, [self.vr(n) for n in names],
                       [float(parameters[n]) for n in names])
+        for variables, values in typed:
+            TypedPort(self, variables).set(values)
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
         errors = [text for label, text in self.messages if label in ("error", "fatal")]
         if errors:
             raise FmuError(f"{self.name}: initialization rejected: {'; '.join(errors)}")
 
     def port(self, names):
-        """A fixed set of variables for fast repeated get/set."""
-        return Port(self, [self.vr(n) for n in names])
+        """A fixed set of variables for fast repeated get/set: a Port of Reals,
+        or a NumericPort when Integer, Enumeration or Boolean variables are among them."""
+        variables = [lookup(self.name, self.md, n) for n in names]
+        if all(v.type == "Real" for v in variables):
+            return Port(self, [v.valueReference for v in variables])
+        return NumericPort(self, variables)
 
     def stepper(self, iport, gather, oport, h):
         """Component.stepper as one closure over the raw calls (the master's
         per-step path): three ctypes calls, a status check each, no method
-        lookups. Binds the calls when made, after initialize."""
+        lookups. Binds the calls when made, after initialize. Ports of other
+        types take Component's generic path."""
+        if not isinstance(oport, Port) or (iport is not None and not isinstance(iport, Port)):
+            return super().stepper(iport, gather, oport, h)
         comp, set_real, do_step, get_real = self._component, self._setReal, self._doStep, \
             self._getReal
         out_vrs, out_n, out_buf = oport.vrs, oport._n, oport.buf
@@ -422,3 +435,86 @@ class Port:
         status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
         if status > _WARNING:
             inst.check("fmi2SetReal", "fmi2SetReal", status)
+
+
+# fmi2 getter/setter suffix and ctypes element type of each modelDescription type
+_TYPED = {"Real": ("Real", ctypes.c_double), "Integer": ("Integer", ctypes.c_int),
+          "Enumeration": ("Integer", ctypes.c_int), "Boolean": ("Boolean", ctypes.c_int),
+          "String": ("String", ctypes.c_char_p)}
+
+
+def typed_value(variable, text):
+    """A value for ``variable`` from a string (a --set value, a CSV cell, a start
+    attribute): float, int, bool (true/false/1/0) or str by its type."""
+    kind = _TYPED[variable.type][0]
+    try:
+        if kind == "Real":
+            return float(text)
+        if kind == "Integer":
+            number = float(text)        # "3", "3.0" and "3e0" are all the integer 3
+            if not number.is_integer():
+                raise ValueError(text)
+            return int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+        if kind == "Boolean":
+            low = str(text).strip().lower()
+            if low in ("true", "1", "1.0"):
+                return True
+            if low in ("false", "0", "0.0"):
+                return False
+            raise ValueError(text)
+    except ValueError:
+        raise FmuError(f"{variable.name} is {variable.type}: cannot use {text!r}") from None
+    return str(text)
+
+
+class TypedPort:
+    """Variables of any type read or written in one call per type; values in
+    the order given (float, int, bool, str), for FMUs with Integer, Boolean
+    and String variables as well as Reals."""
+
+    def __init__(self, inst, variables):
+        self.inst, self.n = inst, len(variables)
+        groups = {}
+        for j, v in enumerate(variables):
+            groups.setdefault(_TYPED[v.type][0], []).append((j, v.valueReference))
+        self.groups = []
+        for kind, members in groups.items():
+            ctype = dict(_TYPED.values())[kind]
+            n = len(members)
+            self.groups.append((kind, [j for j, _ in members],
+                                (ctypes.c_uint * n)(*[vr for _, vr in members]),
+                                ctypes.c_size_t(n), (ctype * n)(),
+                                inst._raw(f"fmi2Get{kind}"), inst._raw(f"fmi2Set{kind}")))
+
+    def get(self):
+        out = [None] * self.n
+        inst = self.inst
+        for kind, index, vrs, n, buf, getter, _ in self.groups:
+            inst.check(f"fmi2Get{kind}", f"fmi2Get{kind}", getter(inst._component, vrs, n, buf))
+            for j, value in zip(index, buf):
+                out[j] = (value.decode("utf-8", "replace") if kind == "String" else
+                          bool(value) if kind == "Boolean" else value)
+        return out
+
+    def set(self, values):
+        inst = self.inst
+        for kind, index, vrs, n, buf, _, setter in self.groups:
+            for slot, j in enumerate(index):
+                v = values[j]
+                buf[slot] = v.encode() if kind == "String" else int(v) if kind != "Real" else v
+            inst.check(f"fmi2Set{kind}", f"fmi2Set{kind}", setter(inst._component, vrs, n, buf))
+
+
+class NumericPort(TypedPort):
+    """A TypedPort whose values are floats (Booleans 0.0/1.0), for the master's
+    numeric connections and trace; a String variable has no place in it."""
+
+    def __init__(self, inst, variables):
+        strings = [v.name for v in variables if v.type == "String"]
+        if strings:
+            raise FmuError(f"{inst.name}.{strings[0]} is a String variable: the co-simulation "
+                           "trace holds numbers (cosim run FILE.fmu records strings)")
+        super().__init__(inst, variables)
+
+    def get(self):
+        return [float(v) for v in super().get()]
