@@ -416,6 +416,11 @@ def random_real_plant(rng, seed):
     p, inputs, hs = random_plant(rng)
     on = [k for k in plant.LOAD_SWITCHES if rng.random() < 0.6] or [
         plant.LOAD_SWITCHES[seed % len(plant.LOAD_SWITCHES)]]
+    on += [k for k in plant.MOTOR_SWITCHES if rng.random() < 0.5]
+    if "T_c" in on:
+        p["T_c"] = _scale(rng, 4e-3, 0.7)
+    if "V_drop" in on:
+        p.update(V_drop=_scale(rng, 0.6, 0.7), i_drop=_scale(rng, 1.0, 0.7))
     if "F_s" in on:
         p.update(F_s=_scale(rng, 15.0, 0.7), v_s=_scale(rng, 5e-3, 0.7))
     if "F_det" in on:
@@ -469,6 +474,8 @@ def real_plant_probe(reached):
                                                 zip(c.released, y[3:5])),
             "back-driving": p["eta_back"] > 0 and F * dy[2] < 0 and abs(dy[2]) > p["v_eps"],
             "current limit": p["I_max"] > 0 and abs(y[0]) > 0.95 * p["I_max"],
+            "motor friction": p["T_c"] > 0 and abs(v) > p["v_eps"],
+            "brush drop": p["V_drop"] > 0 and abs(y[0]) > p["i_drop"],
             "release": p["J_sync"] > 0 and any(r and not was for r, was in
                                                zip(c.released, last.get(id(c), c.released))),
             "re-arm": p["J_sync"] > 0 and any(was and not r for r, was in
@@ -615,6 +622,19 @@ def test_real_closed_loop_bit_identical(cores, scenario_name, method):
     assert x.max() - x.min() > 0.004
     assert np.any(py[:, names.index("plant.x_meas")] != x)   # the sensor is not exact
     assert_bit_identical(py, c, names, f"real {scenario_name}/method {method}")
+
+
+def test_catalogue_closed_loop_bit_identical(cores):
+    """The catalogue plant (CATALOGUE, CATALOGUE_LOADS) under the real loads and sensors."""
+    params = dict(REAL_PLANT, **plant.CATALOGUE, **plant.CATALOGUE_LOADS)
+    est = sensing("bench", estimator.KALMAN)
+    py = closed_loop("bench", "ftac", nc.PyTwin, params, est, REAL_STOP)
+    c = closed_loop("bench", "ftac", lambda fmu, params: cores[fmu].instance(params), params,
+                    est, REAL_STOP)
+    names = loop_names("ftac", sensing=True)
+    x = py[:, names.index("plant.x_fork")]
+    assert x.max() - x.min() > 0.004
+    assert_bit_identical(py, c, names, "catalogue bench")
 
 
 # ---- messages ------------------------------------------------------------------

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from shiftact.plant import INTERFACE, REAL_LOADS, ActuatorPlant
+from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, INTERFACE, REAL_LOADS, ActuatorPlant
 
 H = 1e-3
 NEUTRAL = 0.5 * (0.0164 + 0.0466)
@@ -73,7 +73,7 @@ def reference_rhs(p, released):
 
     def f(t, y, u, F_dist):
         i, w, x = y[0], y[1], y[2]
-        e = u * p["V_bat"] - p["R_a"] * i - p["K_e"] * w
+        e = u * p["V_bat"] - p["R_a"] * i - p["K_e"] * w - p["V_drop"] * math.tanh(i / p["i_drop"])
         I_max = p["I_max"]
         if I_max > 0:
             onset = 0.95 * I_max
@@ -96,7 +96,8 @@ def reference_rhs(p, released):
             c = 1 + s * ((1 / p["eta"] - 1) * (1 + s) / 2 + (1 - p["eta_back"]) * (1 - s) / 2)
         else:
             c = 1 / p["eta"]
-        dw = (p["K_t"] * i - p["B_equ"] * w - F * lead * c) / J_t
+        T_m = p["K_t"] * i - p["B_equ"] * w - p["T_c"] * math.tanh(v / p["v_eps"])
+        dw = (T_m - F * lead * c) / J_t
         return [e / p["L_a"], dw, v, pushes[0], pushes[1]] + extra
 
     return f
@@ -166,6 +167,8 @@ LOAD_CASES = {
     # from neutral: the shift meets gear 2's blocker at ~ 0.1 s
     "blocking": dict(OFF, x0=NEUTRAL, J_sync=REAL_LOADS["J_sync"]),
     "all real loads": dict(REAL_LOADS, x0=NEUTRAL),
+    "catalogue motor": dict(CATALOGUE, x0=0.0164),
+    "catalogue, all real loads": {**CATALOGUE, **REAL_LOADS, **CATALOGUE_LOADS, "x0": NEUTRAL},
 }
 
 

@@ -5,6 +5,7 @@ beta and s1 sweeps, the paper's figures, metrics tables and a claims table
 import base64
 import html
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from ..engine import interrupts
@@ -51,35 +52,38 @@ def _stop(scen, stop_time, cap=None):
     return stop if cap is None else min(stop, cap)
 
 
-def collect(stop_time=None, log=None, flavour=None):
+def collect(stop_time=None, log=None, flavour=None, plant="paper"):
+    """Every run of the page, on the plant parameter set ``plant`` (--plant)."""
+    base = Actuator(plant=plant)
     runs = {}
     for name in SCENARIOS:
         scen = scenario_mod.load(name)
         runs[name] = comparison.run_cases(scen, comparison.controller_cases(),
                                           stop_time=_stop(scen, stop_time), log=log,
-                                          flavour=flavour)
+                                          flavour=flavour, actuator=base)
     sweep = scenario_mod.load(SWEEP_SCENARIO)
     stop = _stop(sweep, stop_time, SWEEP_STOP)
     beta = [comparison.run_cases(sweep, [(f"beta = {b:g}", ftac, {"beta": b}) for b in BETAS],
-                                 stop_time=stop, log=log, flavour=flavour)
+                                 stop_time=stop, log=log, flavour=flavour, actuator=base)
             for _, ftac, _ in PRESETS]
     s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
-                               stop_time=stop, log=log, flavour=flavour)
+                               stop_time=stop, log=log, flavour=flavour, actuator=base)
           for _, ftac, _ in PRESETS]
-    return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log, flavour))
+    return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log, flavour, plant))
 
 
 def actuator_label(actuator, algorithm):
     return actuator.label() + (", one sample of delay" if algorithm == "jacobi" else "")
 
 
-def collect_actuators(stop_time=None, log=None, flavour=None):
+def collect_actuators(stop_time=None, log=None, flavour=None, plant="paper"):
     """The FTAC on each entry of ACTUATORS (bench, first ACTUATOR_STOP seconds)."""
     bench = scenario_mod.load("bench")
     stop = _stop(bench, stop_time, ACTUATOR_STOP)
     return [run for actuator, algorithm in ACTUATORS for run in comparison.run_cases(
-        bench, [(actuator_label(actuator, algorithm), "ftac", {})], stop_time=stop, log=log,
-        flavour=flavour, actuator=actuator, algorithm=algorithm)]
+        bench, [(actuator_label(replace(actuator, plant=plant), algorithm), "ftac", {})],
+        stop_time=stop, log=log, flavour=flavour, actuator=replace(actuator, plant=plant),
+        algorithm=algorithm)]
 
 
 # ---------------------------------------------------------------- claims

@@ -5,7 +5,7 @@ import sys
 
 from ..analysis import report
 from ..analysis.runs import check_out_dir
-from ..setup import flavours, scenario as scenario_mod
+from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 
 
@@ -19,6 +19,9 @@ def add_parser(sub):
                    help="cap every run at this many seconds (for quick checks; the claims "
                    "then cover less)")
     flavours.add_argument(p)
+    p.add_argument("--plant", default="paper", choices=actuator_mod.PLANTS,
+                   help="the plant parameter set of every run: paper (default) or catalogue "
+                   "(docs/model.md)")
     p.add_argument("--samples", type=int, default=scorecard.SAMPLES,
                    help="Monte Carlo plant variants per controller (default %(default)s; 0: none)")
     p.add_argument("--seed", type=int, default=scorecard.SEED,
@@ -29,15 +32,17 @@ def run(args):
     scorecard.check_args(args.samples, args.seed)
     cmd = "cosim report" + (f" --stop-time {args.stop_time:g}" if args.stop_time else "") \
         + (f" --fmus {args.fmus}" if args.fmus else "") \
+        + (f" --plant {args.plant}" if args.plant != "paper" else "") \
         + (f" --samples {args.samples}" if args.samples != scorecard.SAMPLES else "") \
         + (f" --seed {args.seed}" if args.seed != scorecard.SEED else "") \
         + f" --out {shlex.quote(args.out)}"
     out = check_out_dir(args.out)
-    data = report.collect(args.stop_time, log=sys.stderr, flavour=args.fmus)
+    data = report.collect(args.stop_time, log=sys.stderr, flavour=args.fmus, plant=args.plant)
     bench = scenario_mod.load("bench")
     stop = bench.stop_time if args.stop_time is None else min(args.stop_time, bench.stop_time)
     card, _ = scorecard.collect(bench, data.runs["bench"], stop, out / "robustness",
                                 args.samples, args.seed, flavour=args.fmus, log=sys.stderr,
+                                actuator=actuator_mod.Actuator(plant=args.plant),
                                 square=data.runs["square"])
     page = report.write(out, data, command=cmd,
                         scorecard_html=scorecard.html_section(card, args.samples, args.seed))

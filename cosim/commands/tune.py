@@ -190,6 +190,7 @@ def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
                "--samples", str(args.samples), "--seed", str(args.seed), "--batch",
                str(args.batch), "--sensing", args.sensing, "--loads", args.loads]
     command += ["--estimator", args.estimator] if args.sensing == "position" else []
+    command += ["--plant", args.plant] if args.plant != "paper" else []
     command += ["--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),

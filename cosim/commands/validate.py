@@ -64,8 +64,9 @@ def run(args):
     if args.tol != args.tol or args.tol < 0:
         raise UsageError(f"--tol must be a non-negative number, got {args.tol!r}")
     if not actuator_mod.from_args(args).ideal:
-        raise UsageError("cannot validate --sensing position or --loads real: the monolithic "
-                         "reference models the idealised plant with exact x, v, a only")
+        raise UsageError("cannot validate --sensing position or --loads real (or --plant "
+                         "catalogue): the monolithic reference models the paper's idealised "
+                         "plant with exact x, v, a only")
 
     def say(msg):
         print(msg, file=sys.stderr, flush=True)

@@ -1,25 +1,27 @@
-"""Which actuator a run simulates: how the controller senses the plant
-(``--sensing``), which loads the plant sees (``--loads``) and, with position
-sensing, which state estimator runs (``--estimator``).
+"""Which actuator a run simulates: which motor, screw and bridge values the
+plant has (``--plant``), how the controller senses the plant (``--sensing``),
+which loads the plant sees (``--loads``) and, with position sensing, which
+state estimator runs (``--estimator``).
 
 An Actuator picks a system description (cosim/systems/position.toml wires
 plant.x_meas -> estimator -> controller x, v, a) and gives one layer of the
-parameter pipeline (cosim.setup.parameters): REAL_LOADS and REAL_SENSORS on
-the plant, defined once in shiftact.plant, and the estimator's method. The
-default is the idealised bench (exact x, v, a; the FMUs' start values), which
-adds nothing to a run.
+parameter pipeline (cosim.setup.parameters): CATALOGUE, REAL_LOADS and
+REAL_SENSORS on the plant, defined once in shiftact.plant, and the estimator's
+method. The default is the paper's plant on the idealised bench (exact x, v, a;
+the FMUs' start values), which adds nothing to a run.
 """
 
 from dataclasses import dataclass
 
 from shiftact.estimator import KALMAN, LEVANT
-from shiftact.plant import REAL_LOADS, REAL_SENSORS
+from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, REAL_LOADS, REAL_SENSORS
 
 from ..errors import UsageError
 from .system import SYSTEM_DIR
 
 SENSING = ("ideal", "position")
 LOADS = ("ideal", "real")
+PLANTS = ("paper", "catalogue")
 ESTIMATORS = {"kalman": KALMAN, "levant": LEVANT}
 POSITION_SYSTEM = SYSTEM_DIR / "position.toml"
 # The estimator as position sensing runs it (docs/studies.md, "The real
@@ -35,29 +37,34 @@ POSITION_ESTIMATOR = {"use_current": 0.0, "q_load": 10.0}
 
 @dataclass(frozen=True)
 class Actuator:
-    """sensing, loads and estimator of a run."""
+    """sensing, loads, estimator and plant parameter set of a run."""
 
     sensing: str = "ideal"
     loads: str = "ideal"
     estimator: str = "kalman"
+    plant: str = "paper"
 
     def __post_init__(self):
         for flag, value, allowed in (("--sensing", self.sensing, SENSING),
                                      ("--loads", self.loads, LOADS),
-                                     ("--estimator", self.estimator, ESTIMATORS)):
+                                     ("--estimator", self.estimator, ESTIMATORS),
+                                     ("--plant", self.plant, PLANTS)):
             if value not in allowed:
                 raise UsageError(f"{flag} must be one of {', '.join(allowed)}, got {value!r}")
 
     @property
     def ideal(self):
-        return self.sensing == "ideal" and self.loads == "ideal"
+        return self.sensing == "ideal" and self.loads == "ideal" and self.plant == "paper"
 
     def record(self):
         """What the JSON sidecar and study records store (the estimator only with
-        position sensing, where it runs)."""
+        position sensing, where it runs; the plant only when not the paper's, so
+        the records of paper-plant runs and studies stay what they were)."""
         out = {"sensing": self.sensing, "loads": self.loads}
         if self.sensing == "position":
             out["estimator"] = self.estimator
+        if self.plant != "paper":
+            out["plant"] = self.plant
         return out
 
     @classmethod
@@ -67,15 +74,18 @@ class Actuator:
     def label(self):
         """Short text for tables and figure legends, e.g. 'position (kalman), real loads'."""
         sensing = "exact x, v, a" if self.sensing == "ideal" else f"position ({self.estimator})"
-        return f"{sensing}, {self.loads} loads"
+        plant = "" if self.plant == "paper" else f", {self.plant} plant"
+        return f"{sensing}, {self.loads} loads{plant}"
 
     def suffix(self):
         """Default output folder suffix: '' for the idealised bench, else e.g.
-        '-position-real' (so runs of different actuators do not overwrite)."""
+        '-position-real' or '-ideal-real-catalogue' (so runs of different
+        actuators do not overwrite)."""
         if self.ideal:
             return ""
         tail = "-levant" if self.estimator == "levant" else ""
-        return f"-{self.sensing}{tail}-{self.loads}"
+        plant = "" if self.plant == "paper" else f"-{self.plant}"
+        return f"-{self.sensing}{tail}-{self.loads}{plant}"
 
     def system_file(self, given=None):
         """The system description: ``given`` (--system) if any, else the built-in
@@ -86,10 +96,15 @@ class Actuator:
 
     def layer(self, instances):
         """{instance: {parameter: value}} this actuator sets, for a system with
-        ``instances``: the plant's real loads and sensor, the estimator's method."""
+        ``instances``: the plant's parameter set, real loads and sensor, the
+        estimator's method."""
         out = {}
-        plant = dict(REAL_LOADS if self.loads == "real" else {},
-                     **(REAL_SENSORS if self.sensing == "position" else {}))
+        catalogue = self.plant == "catalogue"
+        plant = dict(CATALOGUE if catalogue else {})
+        if self.loads == "real":
+            plant.update(REAL_LOADS, **(CATALOGUE_LOADS if catalogue else {}))
+        if self.sensing == "position":
+            plant.update(REAL_SENSORS)
         if plant and "plant" in instances:
             out["plant"] = plant
         if self.sensing == "position":
@@ -104,7 +119,11 @@ IDEAL = Actuator()
 
 
 def add_arguments(p):
-    """--sensing, --loads, --estimator on a command's parser (next to --controller)."""
+    """--plant, --sensing, --loads, --estimator on a command's parser (next to --controller)."""
+    p.add_argument("--plant", default="paper", choices=PLANTS,
+                   help="the motor, screw and bridge values: paper (Table 1 of the paper, "
+                   "default) or catalogue (a 24 V catalogue motor with brush drop and motor "
+                   "friction, K_t = K_e: docs/model.md)")
     p.add_argument("--sensing", default="ideal", choices=SENSING,
                    help="what the controller measures: ideal (the plant's exact x, v, a; "
                    "default) or position (the plant's position sensor x_meas through a "
@@ -122,5 +141,5 @@ def from_args(args):
     """The Actuator of parsed options (refusing --estimator without position sensing)."""
     if args.estimator != "kalman" and args.sensing != "position":
         raise UsageError(f"--estimator {args.estimator} needs --sensing position")
-    return Actuator(args.sensing, args.loads, args.estimator)
+    return Actuator(args.sensing, args.loads, args.estimator, args.plant)
 

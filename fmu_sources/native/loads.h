@@ -110,4 +110,10 @@ static double coupling_force(double half, const Contact *ct, double gap, double 
     return 0.0;
 }
 
+/* loads.brush_drop */
+static double brush_drop(double V_drop, double i_drop, double i)
+{
+    return V_drop * tanh(i / i_drop);
+}
+
 #endif /* LOADS_H */

@@ -58,7 +58,8 @@ struct ModelData {
     double err_for_max_growth;                 /* (0.9 / 5.0) ** 5 */
     /* the extended model (any real load on): which loads, their constants */
     int extended, two_mass, ns;                /* ns: 5, or 7 with the fork */
-    int stiction, detents, blockers, screw, limit;
+    int stiction, detents, blockers, screw, limit, drop, friction;
+    double T_c, V_drop, i_drop;
     double F_s, v_s, detent_scale, w_det, block_at, J_sync, up, down, inv_eta;
     double onset, band, half, m_fork;
     Contact block, fork;
@@ -128,8 +129,10 @@ static double fork_load(const ModelData *m, double x, double v, double F_dist, d
 /* _extended_rhs's rhs: dy[ns] and dy[ns] = F on the nut */
 static void xrhs(ModelData *m, const double *y, double uV, double F_dist, double *dy)
 {
-    double i = y[0], w = y[1], x = y[2], e, v, F, c, pushes[2];
+    double i = y[0], w = y[1], x = y[2], e, v, F, c, torque, pushes[2];
     e = uV - m->R_a * i - m->K_e * w;
+    if (m->drop)
+        e -= brush_drop(m->V_drop, m->i_drop, i);
     if (m->limit)
         e = current_limit(m->onset, m->band, i, e, &m->zero_division);
     v = m->lead * w;
@@ -148,8 +151,11 @@ static void xrhs(ModelData *m, const double *y, double uV, double F_dist, double
         F = fork_load(m, x, v, F_dist, pushes);
     }
     c = m->screw ? screw_factor(m->up, m->down, m->v_eps, F, v) : m->inv_eta;
+    torque = m->K_t * i - m->B_equ * w;
+    if (m->friction)
+        torque -= m->T_c * tanh(v / m->v_eps);
     dy[0] = e / m->L_a;
-    dy[1] = (m->K_t * i - m->B_equ * w - F * m->lead * c) / m->J_t;
+    dy[1] = (torque - F * m->lead * c) / m->J_t;
     dy[2] = v;
     dy[3] = pushes[0];
     dy[4] = pushes[1];
@@ -288,6 +294,11 @@ static void derive_extended(ModelData *m, const double *v)
     m->fork.c = v[VR_c_fork];
     m->fork.r = v[VR_stop_ramp];
     m->m_fork = v[VR_m_fork];
+    m->drop = v[VR_V_drop] > 0.0;
+    m->V_drop = v[VR_V_drop];
+    m->i_drop = v[VR_i_drop];
+    m->friction = v[VR_T_c] > 0.0;
+    m->T_c = v[VR_T_c];
     for (k = 0; k < 7; k++)
         m->xweights[k] = 1.0 / EXTENDED_BOUNDS[k];
 }
@@ -347,7 +358,8 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->sx = 1.0 / 1e-12;
     /* every real load off: today's model and integrator, operation for operation */
     m->extended = v[VR_F_s] > 0.0 || v[VR_F_det] > 0.0 || v[VR_backlash] > 0.0
-                  || v[VR_J_sync] > 0.0 || v[VR_eta_back] > 0.0 || v[VR_I_max] > 0.0;
+                  || v[VR_J_sync] > 0.0 || v[VR_eta_back] > 0.0 || v[VR_I_max] > 0.0
+                  || v[VR_T_c] > 0.0 || v[VR_V_drop] > 0.0;
     if (m->extended) {
         derive_extended(m, v);
         if (m->two_mass)

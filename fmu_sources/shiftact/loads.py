@@ -129,3 +129,15 @@ def coupling(backlash, contact):
         return 0.0
 
     return force
+
+
+def brush_drop(V_drop, i_drop):
+    """Voltage lost across the brush contacts: V_drop tanh(i/i_drop), a near-constant
+    drop against the current once |i| exceeds a few i_drop, smooth (and dissipative,
+    drop * i >= 0) through zero current."""
+    tanh = math.tanh
+
+    def drop(i):
+        return V_drop * tanh(i / i_drop)
+
+    return drop

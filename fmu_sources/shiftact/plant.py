@@ -145,6 +145,13 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("i_ratio", PARAMETER, 3.0, "1",
         "Plausibility: the step fails when abs(i) exceeds i_ratio V_bat/R_a (the stall current)",
         lo=0.0, lo_open=True),
+    # ---- the motor's own losses beyond R_a and B_equ (docs/model.md, "Catalogue plant");
+    # start values 0 switch them off, CATALOGUE holds a catalogue motor's values.
+    Var("T_c", PARAMETER, 0.0, "N.m",
+        "Motor-side Coulomb friction torque: brushes, bearings (0: off)", lo=0.0),
+    Var("V_drop", PARAMETER, 0.0, "V", "Brush contact voltage drop (0: off)", lo=0.0),
+    Var("i_drop", PARAMETER, 1.0, "A", "Current scale of the brush drop's tanh regularisation",
+        lo=0.0, lo_open=True),
 ])
 
 
@@ -167,6 +174,24 @@ REAL_SENSORS = {
 }
 # Parameters of the extended model; all 0 (the start values) gives today's ideal model.
 LOAD_SWITCHES = ("F_s", "F_det", "backlash", "J_sync", "eta_back", "I_max")
+# The motor's losses beyond the paper's R_a and B_equ: switches of the extended model too.
+MOTOR_SWITCHES = ("T_c", "V_drop")
+# `--plant catalogue`: a 24 V, 150 W class brushed motor, bridge and ball screw from
+# public catalogues instead of the paper's Table 1 (docs/model.md, "Catalogue plant",
+# gives the source of every value). One motor constant: K_t = K_e in SI.
+CATALOGUE = {
+    "R_a": 0.317,            # 0.299 ohm terminal resistance + 0.018 ohm bridge R_on
+    "L_a": 8.2e-5,           # terminal inductance
+    "K_t": 0.0302, "K_e": 0.0302,   # 30.2 mN m/A = 30.2 mV s/rad
+    "J_equ": 1.42e-5,        # rotor inertia 142 g cm^2
+    "B_equ": 1.2e-5,         # viscous drag of a motor of this size
+    "T_c": 4.1e-3,           # friction torque K_t I_0 (I_0 = 137 mA no-load current)
+    "V_drop": 0.6, "i_drop": 1.0,   # brush contact drop of graphite brushes
+    "h": 0.004,              # 12 x 4 mm ball screw
+    "eta": 0.955,            # tan(lambda)/tan(lambda + rho), mu = 0.005
+}
+# The real loads' values that the catalogue screw changes (applied after REAL_LOADS).
+CATALOGUE_LOADS = {"eta_back": 0.952}   # tan(lambda - rho)/tan(lambda), mu = 0.005
 
 
 def _is_integer(value):
@@ -289,6 +314,10 @@ def _extended_rhs(p, lead, J_t, gears, sync_width):
     screw = loads.screw_factor(p["eta"], p["eta_back"], veps) if p["eta_back"] > 0.0 else None
     inv_eta = 1.0 / p["eta"]
     limit = loads.current_limit(p["I_max"]) if p["I_max"] > 0.0 else None
+    drop = loads.brush_drop(p["V_drop"], p["i_drop"]) if p["V_drop"] > 0.0 else None
+    T_c = p["T_c"]
+    friction = T_c > 0.0
+    tanh = math.tanh
     no_push = [0.0, 0.0]
 
     def fork_load(x, v, F_dist, released):
@@ -326,12 +355,17 @@ def _extended_rhs(p, lead, J_t, gears, sync_width):
     def rhs(y, uV, F_dist, released):
         i, w, x = y[0], y[1], y[2]
         e = uV - R_a * i - K_e * w
+        if drop is not None:
+            e -= drop(i)
         if limit is not None:
             e = limit(i, e)
         v = lead * w
         F, pushes, fork = nut_load(y, x, v, F_dist, released)
         c = inv_eta if screw is None else screw(F, v)
-        dy = [e / L_a, (K_t * i - B_equ * w - F * lead * c) / J_t, v, pushes[0], pushes[1]]
+        torque = K_t * i - B_equ * w
+        if friction:
+            torque -= T_c * tanh(v / veps)
+        dy = [e / L_a, (torque - F * lead * c) / J_t, v, pushes[0], pushes[1]]
         return dy + fork, F
 
     return rhs
@@ -399,7 +433,7 @@ class ActuatorPlant:
         self._rhs = _rhs_function(p, self.lead, self.torque_per_force, self.J_t, self.fork_force)
         self._error_weights = tuple(1.0 / e for e in ERROR_BOUNDS)
         # every real load off: today's model and integrator, operation for operation
-        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES)
+        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES + MOTOR_SWITCHES)
         if self.extended:
             self.two_mass = p["backlash"] > 0.0
             if self.two_mass:
