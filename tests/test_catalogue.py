@@ -49,13 +49,16 @@ def test_catalogue_no_load_current_and_electrical_time_constant():
     out = no_load_current(CATALOGUE)
     stall = p["V_bat"] / p["R_a"]
     assert out["i"] < 0.15 * stall
-    # independently: the steady state of V = R i + V_drop tanh(i/i_drop) + K w,
-    # K i = B w + T_c tanh(v/v_eps), solved for w by root finding
+    # independently: the steady state of V_bat - R_bat i = R i + V_drop tanh(i/i_drop) + K w,
+    # K i = B w + T_c tanh(v/v_eps), solved for w by root finding (R at the winding's
+    # temperature, which the 0.06 W copper loss barely raises)
     K, lead = p["K_t"], p["h"] / (2 * math.pi)
+    R = p["R_a"] * (1 + p["alpha_R"] * (out["T_winding"] - p["T_ref"]))
 
     def residual(w):
         i = (p["B_equ"] * w + p["T_c"] * math.tanh(lead * w / p["v_eps"])) / K
-        return p["V_bat"] - p["R_a"] * i - p["V_drop"] * math.tanh(i / p["i_drop"]) - K * w
+        return (p["V_bat"] - p["R_bat"] * i - R * i - p["V_drop"] * math.tanh(i / p["i_drop"])
+                - K * w)
 
     w = brentq(residual, 1.0, p["V_bat"] / K)
     assert out["omega"] == pytest.approx(w, rel=1e-6)

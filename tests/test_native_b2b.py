@@ -235,6 +235,9 @@ def random_plant(rng):
     n = RANDOM_STEPS
     u = _piecewise(rng, n, lambda: float(rng.uniform(-1.5, 1.5)))
     F = _piecewise(rng, n, lambda: 0.0 if rng.random() < 0.3 else float(rng.uniform(-400, 400)))
+    if rng.random() < 0.5:   # a motor off its reference temperature, of another magnet batch
+        p.update(T_amb=float(rng.uniform(-40.0, 125.0)), K_factor=_scale(rng, 1.0, 0.2),
+                 alpha_K=float(rng.uniform(-0.003, 0.0)), alpha_R=float(rng.uniform(0.003, 0.004)))
     return p, list(zip(u, F)), _steps(rng)
 
 
@@ -416,7 +419,11 @@ def random_real_plant(rng, seed):
     p, inputs, hs = random_plant(rng)
     on = [k for k in plant.LOAD_SWITCHES if rng.random() < 0.6] or [
         plant.LOAD_SWITCHES[seed % len(plant.LOAD_SWITCHES)]]
-    on += [k for k in plant.MOTOR_SWITCHES if rng.random() < 0.5]
+    on += [k for k in plant.MOTOR_SWITCHES + plant.SUPPLY_SWITCHES if rng.random() < 0.5]
+    if "R_th" in on:   # a small heat capacity: the winding warms within the run
+        p.update(R_th=_scale(rng, 1.93, 0.7), C_th=_scale(rng, 0.5, 0.7))
+    if "R_bat" in on:
+        p["R_bat"] = _scale(rng, 0.05, 1.0)
     if "T_c" in on:
         p["T_c"] = _scale(rng, 4e-3, 0.7)
     if "V_drop" in on:
@@ -476,6 +483,8 @@ def real_plant_probe(reached):
             "current limit": p["I_max"] > 0 and abs(y[0]) > 0.95 * p["I_max"],
             "motor friction": p["T_c"] > 0 and abs(v) > p["v_eps"],
             "brush drop": p["V_drop"] > 0 and abs(y[0]) > p["i_drop"],
+            "self-heating": p["R_th"] > 0 and y[c.i_T] > p["T_amb"] + 0.1,
+            "supply sag": p["R_bat"] > 0 and abs(c.u * y[0]) > 5.0,
             "release": p["J_sync"] > 0 and any(r and not was for r, was in
                                                zip(c.released, last.get(id(c), c.released))),
             "re-arm": p["J_sync"] > 0 and any(was and not r for r, was in

@@ -71,9 +71,15 @@ def reference_rhs(p, released):
     m_nut = p["m"] - p["m_fork"] if two_mass else p["m"]
     J_t = p["J_equ"] + p["J_s"] + m_nut * lead ** 2
 
+    dT = p["T_amb"] - p["T_ref"]
+    K_t, K_e = (k * p["K_factor"] * (1 + p["alpha_K"] * dT) for k in (p["K_t"], p["K_e"]))
+
     def f(t, y, u, F_dist):
         i, w, x = y[0], y[1], y[2]
-        e = u * p["V_bat"] - p["R_a"] * i - p["K_e"] * w - p["V_drop"] * math.tanh(i / p["i_drop"])
+        T = y[-1] if p["R_th"] > 0 else p["T_amb"]          # the winding's temperature
+        R = p["R_a"] * (1 + p["alpha_R"] * (T - p["T_ref"]))
+        V = p["V_bat"] - p["R_bat"] * u * i                  # supply sag under its current u i
+        e = u * V - R * i - K_e * w - p["V_drop"] * math.tanh(i / p["i_drop"])
         I_max = p["I_max"]
         if I_max > 0:
             onset = 0.95 * I_max
@@ -96,8 +102,10 @@ def reference_rhs(p, released):
             c = 1 + s * ((1 / p["eta"] - 1) * (1 + s) / 2 + (1 - p["eta_back"]) * (1 - s) / 2)
         else:
             c = 1 / p["eta"]
-        T_m = p["K_t"] * i - p["B_equ"] * w - p["T_c"] * math.tanh(v / p["v_eps"])
+        T_m = K_t * i - p["B_equ"] * w - p["T_c"] * math.tanh(v / p["v_eps"])
         dw = (T_m - F * lead * c) / J_t
+        if p["R_th"] > 0:
+            extra.append((R * i ** 2 - (T - p["T_amb"]) / p["R_th"]) / p["C_th"])
         return [e / p["L_a"], dw, v, pushes[0], pushes[1]] + extra
 
     return f
@@ -107,7 +115,8 @@ def reference_trace(params, duty, force):
     """Fork positions at every communication point; sync releases as solve_ivp events."""
     p = INTERFACE.parameters(params)
     x0 = p["x0"]
-    y = [0.0, 0.0, x0, 0.0, 0.0] + ([x0, 0.0] if p["backlash"] > 0 else [])
+    y = [0.0, 0.0, x0, 0.0, 0.0] + ([x0, 0.0] if p["backlash"] > 0 else []) \
+        + ([p["T_amb"]] if p["R_th"] > 0 else [])
     released = [dirn * (g - x0) < p["block_at"] for g, dirn in GEARS]
     xs = [x0]
     for u, F in zip(duty, force):
@@ -168,6 +177,11 @@ LOAD_CASES = {
     "blocking": dict(OFF, x0=NEUTRAL, J_sync=REAL_LOADS["J_sync"]),
     "all real loads": dict(REAL_LOADS, x0=NEUTRAL),
     "catalogue motor": dict(CATALOGUE, x0=0.0164),
+    # a small heat capacity: the winding warms by kelvins within the 0.4 s
+    "hot catalogue motor, sagging supply": dict(CATALOGUE, T_amb=125.0, C_th=0.2, x0=0.0164,
+                                                x_max=0.07),   # (the stop is not its subject)
+    "cold paper motor, self-heating, sag": dict(OFF, T_amb=-40.0, K_factor=1.1, R_th=1.93,
+                                                C_th=0.2, R_bat=0.05),
     "catalogue, all real loads": {**CATALOGUE, **REAL_LOADS, **CATALOGUE_LOADS, "x0": NEUTRAL},
 }
 

@@ -69,10 +69,13 @@ def test_sampling_is_seeded_per_sample_and_within_spread():
     a, b = sampling.draw(dists, 50, seed=3), sampling.draw(dists, 20, seed=3)
     pd.testing.assert_frame_equal(a.iloc[:20], b)  # sample i does not depend on N
     assert not np.allclose(sampling.draw(dists, 20, seed=4).to_numpy(), b.to_numpy())
-    nominal = {"plant.R_a": 0.4933, "plant.V_bat": 24.0, "plant.F_sync": 250.0}
-    for name, nom in nominal.items():
-        assert a[name].between(0.8 * nom, 1.2 * nom).all()
-        assert a[name].min() < 0.9 * nom and a[name].max() > 1.1 * nom
+    # each within its declared bounds, reaching into the outer quarter of each side
+    bounds = {"plant.R_a": (0.9 * 0.4933, 1.1 * 0.4933), "plant.V_bat": (22.0, 32.0),
+              "plant.F_sync": (0.8 * 250.0, 1.2 * 250.0), "plant.T_amb": (-40.0, 125.0)}
+    for name, (lo, hi) in bounds.items():
+        assert a[name].between(lo, hi).all()
+        quarter = 0.25 * (hi - lo)
+        assert a[name].min() < lo + quarter and a[name].max() > hi - quarter
 
 
 def test_normal_and_absolute_entries(tmp_path):

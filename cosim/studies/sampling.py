@@ -18,6 +18,9 @@ UNCERTAINTY_DIR = Path(__file__).resolve().parents[1] / "uncertainty"
 DEFAULT_UNCERTAINTY = UNCERTAINTY_DIR / "default.toml"
 SCENARIO_SECTIONS = ("reference", "disturbance")  # sampled in the scenario, not an FMU
 DISTRIBUTIONS = ("uniform", "normal")
+# K_t and K_e are one motor constant in SI: drawing either alone, or both apart,
+# makes motors that create or destroy energy. plant.K_factor scales both.
+ONE_MOTOR_CONSTANT = ("plant.K_t", "plant.K_e")
 
 
 class Dist:
@@ -63,6 +66,9 @@ def load_uncertainty(path=None):
         if not isinstance(entry, dict):
             raise UsageError(f"{path}: {name} must be a table, e.g. {{ spread = 0.2 }}")
         _split_name(name, f"{path}: parameter")
+        if name in ONE_MOTOR_CONSTANT:
+            raise UsageError(f"{path}: {name}: K_t and K_e are one motor constant in SI and "
+                             "are never drawn apart; draw plant.K_factor (both together)")
         full = dict(defaults, **entry)
         if "low" in entry or "high" in entry:
             full.pop("spread", None)

@@ -43,8 +43,12 @@
 #define E6 (22.0 / 525.0)
 #define E7 (-1.0 / 40.0)
 
-/* the extended model's error bounds: ERROR_BOUNDS + (J_1, J_2, x_f, v_f) */
-static const double EXTENDED_BOUNDS[7] = {1e-9, 1e-7, 1e-12, 1e-9, 1e-9, 1e-12, 1e-9};
+/* the extended model's error bounds: EXTENDED_BOUNDS (i, w, x, J_1, J_2),
+ * FORK_BOUNDS (x_f, v_f) with backlash, WINDING_BOUND (T_w) with R_th */
+#define NS_MAX 8
+static const double EXTENDED_BOUNDS[5] = {1e-9, 1e-7, 1e-12, 1e-9, 1e-9};
+static const double FORK_BOUNDS[2] = {1e-12, 1e-9};
+#define WINDING_BOUND 1e-6
 
 struct ModelData {
     /* parameters and derived constants */
@@ -57,19 +61,21 @@ struct ModelData {
     double si, sw, sx;                         /* 1 / ERROR_BOUNDS */
     double err_for_max_growth;                 /* (0.9 / 5.0) ** 5 */
     /* the extended model (any real load on): which loads, their constants */
-    int extended, two_mass, ns;                /* ns: 5, or 7 with the fork */
+    int extended, two_mass, ns;                /* ns: 5, + 2 with the fork, + 1 with R_th */
+    int thermal, sag, i_T;                     /* R_th > 0 (T_w = y[i_T]), R_bat > 0 */
+    double R_ref, alpha_R, T_ref, T_amb, R_th, C_th, R_bat;
     int stiction, detents, blockers, screw, limit, drop, friction;
     double T_c, V_drop, i_drop;
     double F_s, v_s, detent_scale, w_det, block_at, J_sync, up, down, inv_eta;
     double onset, band, half, m_fork;
     Contact block, fork;
-    double xweights[7];
+    double xweights[NS_MAX];
     /* plausibility bounds */
     double x_lo, x_hi, i_bound, x_margin, i_ratio;
     /* state */
     double i, w, x, u, F_dist, h_try;
     double end[4];                             /* rhs at the end of the last ideal step */
-    double y[7], xend[8];                      /* extended state; its rhs (dy, F) */
+    double y[NS_MAX], xend[NS_MAX + 1];        /* extended state; its rhs (dy, F) */
     int released[2];
     int zero_division;                         /* a division by 0 Python raises on */
     Sensors sensors;
@@ -127,10 +133,18 @@ static double fork_load(const ModelData *m, double x, double v, double F_dist, d
 }
 
 /* _extended_rhs's rhs: dy[ns] and dy[ns] = F on the nut */
-static void xrhs(ModelData *m, const double *y, double uV, double F_dist, double *dy)
+static void xrhs(ModelData *m, const double *y, double u, double F_dist, double *dy)
 {
-    double i = y[0], w = y[1], x = y[2], e, v, F, c, torque, pushes[2];
-    e = uV - m->R_a * i - m->K_e * w;
+    double i = y[0], w = y[1], x = y[2], e, v, F, c, torque, pushes[2], uV, R, T = 0.0;
+    /* the bridge sees V_bat less the sag of the supply current u i across R_bat */
+    uV = m->sag ? u * (m->V_bat - m->R_bat * (u * i)) : u * m->V_bat;
+    if (m->thermal) {
+        T = y[m->i_T];
+        R = m->R_ref * (1.0 + m->alpha_R * (T - m->T_ref));
+    } else {
+        R = m->R_a;
+    }
+    e = uV - R * i - m->K_e * w;
     if (m->drop)
         e -= brush_drop(m->V_drop, m->i_drop, i);
     if (m->limit)
@@ -159,6 +173,8 @@ static void xrhs(ModelData *m, const double *y, double uV, double F_dist, double
     dy[2] = v;
     dy[3] = pushes[0];
     dy[4] = pushes[1];
+    if (m->thermal)   /* copper loss into the winding, out through R_th to the housing */
+        dy[m->i_T] = (i * i * R - (T - m->T_amb) / m->R_th) / m->C_th;
     dy[m->ns] = F;
 }
 
@@ -187,6 +203,8 @@ static void write_outputs(const ModelData *m, double *v)
     }
     v[VR_i] = m->i;
     v[VR_omega] = m->w;
+    v[VR_T_winding] = m->extended && m->thermal ? m->y[m->i_T] : m->T_amb;
+    v[VR_V_bridge] = m->extended && m->sag ? m->V_bat - m->R_bat * (m->u * m->i) : m->V_bat;
     v[VR_x_fork] = x_fork;
     v[VR_x_meas] = q->exact ? x_fork : q->queue[q->head][0];
     v[VR_i_meas] = q->exact ? m->i : q->queue[q->head][1];
@@ -269,7 +287,16 @@ static void derive_extended(ModelData *m, const double *v)
 {
     int k;
     m->two_mass = v[VR_backlash] > 0.0;
-    m->ns = m->two_mass ? 7 : 5;
+    m->thermal = v[VR_R_th] > 0.0;
+    m->i_T = m->two_mass ? 7 : 5;
+    m->ns = m->i_T + (m->thermal ? 1 : 0);
+    m->sag = v[VR_R_bat] > 0.0;
+    m->R_bat = v[VR_R_bat];
+    m->R_ref = v[VR_R_a];
+    m->alpha_R = v[VR_alpha_R];
+    m->T_ref = v[VR_T_ref];
+    m->R_th = v[VR_R_th];
+    m->C_th = v[VR_C_th];
     m->stiction = v[VR_F_s] > 0.0;
     m->F_s = v[VR_F_s];
     m->v_s = v[VR_v_s];
@@ -299,8 +326,13 @@ static void derive_extended(ModelData *m, const double *v)
     m->i_drop = v[VR_i_drop];
     m->friction = v[VR_T_c] > 0.0;
     m->T_c = v[VR_T_c];
-    for (k = 0; k < 7; k++)
+    for (k = 0; k < 5; k++)
         m->xweights[k] = 1.0 / EXTENDED_BOUNDS[k];
+    if (m->two_mass)
+        for (k = 0; k < 2; k++)
+            m->xweights[5 + k] = 1.0 / FORK_BOUNDS[k];
+    if (m->thermal)
+        m->xweights[m->i_T] = 1.0 / WINDING_BOUND;
 }
 
 /* Sensors(params).reset(x_fork, i) */
@@ -316,14 +348,18 @@ static int reset_sensors(ModelData *m, const double *v, char *msg, size_t n)
 int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 {
     int overflow = 0, k;
-    double g1 = v[VR_x_gear1], g2 = v[VR_x_gear2], neutral;
+    double g1 = v[VR_x_gear1], g2 = v[VR_x_gear2], neutral, dT, kK;
     (void)t0;
     if (n)
         msg[0] = '\0';
-    m->R_a = v[VR_R_a];
+    /* _at_ambient: R_a, K_t, K_e at T_amb, times K_factor (x 1.0 is exact) */
+    dT = v[VR_T_amb] - v[VR_T_ref];
+    kK = v[VR_K_factor] * (1.0 + v[VR_alpha_K] * dT);
+    m->R_a = v[VR_R_a] * (1.0 + v[VR_alpha_R] * dT);
     m->L_a = v[VR_L_a];
-    m->K_e = v[VR_K_e];
-    m->K_t = v[VR_K_t];
+    m->K_e = v[VR_K_e] * kK;
+    m->K_t = v[VR_K_t] * kK;
+    m->T_amb = v[VR_T_amb];
     m->B_equ = v[VR_B_equ];
     m->V_bat = v[VR_V_bat];
     m->F_c = v[VR_F_c];
@@ -359,7 +395,8 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     /* every real load off: today's model and integrator, operation for operation */
     m->extended = v[VR_F_s] > 0.0 || v[VR_F_det] > 0.0 || v[VR_backlash] > 0.0
                   || v[VR_J_sync] > 0.0 || v[VR_eta_back] > 0.0 || v[VR_I_max] > 0.0
-                  || v[VR_T_c] > 0.0 || v[VR_V_drop] > 0.0;
+                  || v[VR_T_c] > 0.0 || v[VR_V_drop] > 0.0 || v[VR_R_th] > 0.0
+                  || v[VR_R_bat] > 0.0;
     if (m->extended) {
         derive_extended(m, v);
         if (m->two_mass)
@@ -380,11 +417,13 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->F_dist = 0.0;
     m->h_try = m->max_substep;
     if (m->extended) {
-        for (k = 0; k < 7; k++)
+        for (k = 0; k < NS_MAX; k++)
             m->y[k] = 0.0;
         m->y[2] = m->x;
         if (m->two_mass)
             m->y[5] = m->x;
+        if (m->thermal)
+            m->y[m->i_T] = m->T_amb;
         /* a gear whose blocker the fork is already past is engaged: synchronised */
         for (k = 0; k < 2; k++)
             m->released[k] = m->win_dir[k] * (m->win_gear[k] - m->x) < m->block_at;
@@ -392,7 +431,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     if (reset_sensors(m, v, msg, n))
         return 1;
     if (m->extended) {
-        xrhs(m, m->y, m->u * m->V_bat, m->F_dist, m->xend);
+        xrhs(m, m->y, m->u, m->F_dist, m->xend);
         if (zero_division(m, msg, n))
             return 1;
     } else {
@@ -514,7 +553,7 @@ static int step_ideal(ModelData *m, double u, double F_dist, double h, char *msg
 
 /* _combine: y + dt * sum(c k_j) over the tableau row (js, cs), state by state */
 static void combine(const ModelData *m, const double *y, double dt, const int *js,
-                    const double *cs, int nterms, double ks[7][8], double *out)
+                    const double *cs, int nterms, double ks[7][NS_MAX + 1], double *out)
 {
     int s, j;
     for (s = 0; s < m->ns; s++) {
@@ -568,7 +607,7 @@ static int sync_events(ModelData *m, double *y)
 
 /* ActuatorPlant._step_extended: Dormand-Prince 5(4) on the extended state, with
  * the synchroniser events */
-static int step_extended(ModelData *m, double uV, double F_dist, double h, char *msg,
+static int step_extended(ModelData *m, double u, double F_dist, double h, char *msg,
                          size_t n)
 {
     static const int AJ[5][5] = {{0}, {0, 1}, {0, 1, 2}, {0, 1, 2, 3}, {0, 1, 2, 3, 4}};
@@ -578,14 +617,15 @@ static int step_extended(ModelData *m, double uV, double F_dist, double h, char 
     static const double BC[5] = {B1, B3, B4, B5, B6};
     static const int EJ[6] = {0, 2, 3, 4, 5, 6};
     static const double EC[6] = {E1, E3, E4, E5, E6, E7};
-    static const double ZERO[7] = {0.0};
-    double h_max = m->max_substep, y[7], yn[7], tmp[7], ks[7][8], end[8], errs[7];
+    static const double ZERO[NS_MAX] = {0.0};
+    double h_max = m->max_substep, y[NS_MAX], yn[NS_MAX], tmp[NS_MAX], ks[7][NS_MAX + 1];
+    double end[NS_MAX + 1], errs[NS_MAX];
     double t = 0.0, h_try, cut = 0.0;
     int ns = m->ns, have_cut = 0, s;
     long steps = 0;
-    for (s = 0; s < 7; s++)
+    for (s = 0; s < NS_MAX; s++)
         y[s] = m->y[s];
-    xrhs(m, y, uV, F_dist, ks[0]);
+    xrhs(m, y, u, F_dist, ks[0]);
     h_try = h_max < m->h_try ? h_max : m->h_try;
     for (;;) {
         double dt, err, grow;
@@ -599,10 +639,10 @@ static int step_extended(ModelData *m, double uV, double F_dist, double h, char 
         }
         for (row = 0; row < 5; row++) {
             combine(m, y, dt, AJ[row], AC[row], row + 1, ks, tmp);
-            xrhs(m, tmp, uV, F_dist, ks[row + 1]);
+            xrhs(m, tmp, u, F_dist, ks[row + 1]);
         }
         combine(m, y, dt, BJ, BC, 5, ks, yn);
-        xrhs(m, yn, uV, F_dist, end);
+        xrhs(m, yn, u, F_dist, end);
         for (s = 0; s <= ns; s++)
             ks[6][s] = end[s];
         if (zero_division(m, msg, n))
@@ -633,7 +673,7 @@ static int step_extended(ModelData *m, double uV, double F_dist, double h, char 
             h_try = h_new < h_max ? h_new : h_max;
             have_cut = 0;
             if (sync_events(m, y)) {
-                xrhs(m, y, uV, F_dist, end);
+                xrhs(m, y, u, F_dist, end);
                 for (s = 0; s <= ns; s++)
                     ks[0][s] = end[s];
                 if (zero_division(m, msg, n))
@@ -688,7 +728,7 @@ int model_step(ModelData *m, double *v, double t_comm, double h, char *msg, size
     u = u < -1.0 ? -1.0 : (u > 1.0 ? 1.0 : u);
     m->u = u;
     m->F_dist = F_dist;
-    if (m->extended ? step_extended(m, u * m->V_bat, F_dist, h, msg, n)
+    if (m->extended ? step_extended(m, u, F_dist, h, msg, n)
                     : step_ideal(m, u, F_dist, h, msg, n))
         return 1;
     if (check_plausible(m, msg, n))

@@ -152,6 +152,28 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("V_drop", PARAMETER, 0.0, "V", "Brush contact voltage drop (0: off)", lo=0.0),
     Var("i_drop", PARAMETER, 1.0, "A", "Current scale of the brush drop's tanh regularisation",
         lo=0.0, lo_open=True),
+    # ---- temperature and supply (docs/model.md, "Temperature and supply"); the start
+    # values (T_amb = T_ref, R_th = 0, R_bat = 0, K_factor = 1) leave the plant unchanged.
+    Var("T_winding", OUTPUT, unit="degC", description="Armature winding temperature"),
+    Var("V_bridge", OUTPUT, unit="V",
+        description="Bridge supply voltage: V_bat less the sag across R_bat"),
+    Var("T_amb", PARAMETER, 25.0, "degC",
+        "Ambient temperature: housing and magnets, and the winding at the start",
+        lo=-50.0, hi=150.0),
+    Var("T_ref", PARAMETER, 25.0, "degC", "Temperature at which R_a, K_t and K_e are given",
+        lo=-50.0, hi=150.0),
+    Var("alpha_R", PARAMETER, 0.00393, "1/K", "Temperature coefficient of R_a (copper)",
+        lo=0.0, hi=0.004),
+    Var("alpha_K", PARAMETER, -0.002, "1/K",
+        "Temperature coefficient of K_t and K_e (magnet at T_amb; ferrite)", lo=-0.003, hi=0.0),
+    Var("K_factor", PARAMETER, 1.0, "1",
+        "Motor-constant factor on K_t and K_e together (magnet tolerance, ageing)",
+        lo=0.0, lo_open=True),
+    Var("R_th", PARAMETER, 0.0, "K/W",
+        "Winding-to-housing thermal resistance (0: no self-heating, winding at T_amb)", lo=0.0),
+    Var("C_th", PARAMETER, 21.6, "J/K", "Heat capacity of the winding", lo=0.0, lo_open=True),
+    Var("R_bat", PARAMETER, 0.0, "Ohm",
+        "Supply source resistance: battery and harness (0: a stiff supply)", lo=0.0),
 ])
 
 
@@ -176,6 +198,8 @@ REAL_SENSORS = {
 LOAD_SWITCHES = ("F_s", "F_det", "backlash", "J_sync", "eta_back", "I_max")
 # The motor's losses beyond the paper's R_a and B_equ: switches of the extended model too.
 MOTOR_SWITCHES = ("T_c", "V_drop")
+# Self-heating of the winding and the supply's sag: switches of the extended model.
+SUPPLY_SWITCHES = ("R_th", "R_bat")
 # `--plant catalogue`: a 24 V, 150 W class brushed motor, bridge and ball screw from
 # public catalogues instead of the paper's Table 1 (docs/model.md, "Catalogue plant",
 # gives the source of every value). One motor constant: K_t = K_e in SI.
@@ -189,6 +213,9 @@ CATALOGUE = {
     "V_drop": 0.6, "i_drop": 1.0,   # brush contact drop of graphite brushes
     "h": 0.004,              # 12 x 4 mm ball screw
     "eta": 0.955,            # tan(lambda)/tan(lambda + rho), mu = 0.005
+    "alpha_K": -0.0012,      # NdFeB magnets
+    "R_th": 1.93, "C_th": 21.6,     # winding-housing 1.93 K/W, winding time constant 41.6 s
+    "R_bat": 0.05,           # two 12 V batteries in series and 2 x 3 m of 2.5 mm^2 copper
 }
 # The real loads' values that the catalogue screw changes (applied after REAL_LOADS).
 CATALOGUE_LOADS = {"eta_back": 0.952}   # tan(lambda - rho)/tan(lambda), mu = 0.005
@@ -293,15 +320,23 @@ def _rhs_function(p, lead, torque_per_force, J_t, fork_force):
 # ---- the extended model: the real loads (shiftact.loads), with states beyond (i, w, x)
 # State vector y = [i, w, x, J_1, J_2] + [x_fork, v_fork] with backlash: J_g is the sync
 # impulse on gear g's blocker. Integrated by _dopri_extended; its error bounds:
-EXTENDED_BOUNDS = ERROR_BOUNDS + (1e-9, 1e-9, 1e-12, 1e-9)   # J_1, J_2 [N s], x_f [m], v_f [m/s]
+EXTENDED_BOUNDS = ERROR_BOUNDS + (1e-9, 1e-9)   # J_1, J_2 [N s]
+FORK_BOUNDS = (1e-12, 1e-9)                     # x_f [m], v_f [m/s] (with backlash)
+WINDING_BOUND = 1e-6                            # T_w [K] (with R_th)
 SYNC_TOLERANCE = 1e-9   # N s: the release lands within this impulse of J_sync
 
 
-def _extended_rhs(p, lead, J_t, gears, sync_width):
-    """rhs(y, u V_bat, F_dist, released) -> (dy/dt, F on the nut), every load of
-    shiftact.loads that is switched on, composed around today's fork force."""
+def _extended_rhs(p, lead, J_t, gears, sync_width, R_ref):
+    """rhs(y, u, F_dist, released) -> (dy/dt, F on the nut), every load of
+    shiftact.loads that is switched on, composed around today's fork force; ``p``
+    holds R_a, K_t, K_e at T_amb (_at_ambient), R_ref is R_a at T_ref."""
     R_a, K_e, L_a, K_t, B_equ = p["R_a"], p["K_e"], p["L_a"], p["K_t"], p["B_equ"]
     two_mass = p["backlash"] > 0.0
+    V_bat, R_bat = p["V_bat"], p["R_bat"]
+    sag = R_bat > 0.0
+    thermal = p["R_th"] > 0.0
+    i_T = 7 if two_mass else 5   # the winding temperature's place in y, with R_th
+    alpha_R, T_ref, T_amb, R_th, C_th = p["alpha_R"], p["T_ref"], p["T_amb"], p["R_th"], p["C_th"]
     # with backlash the end stops act on the nut, the other loads on the fork
     on_fork = dict(p, x_min=-math.inf, x_max=math.inf) if two_mass else p
     base = _force_function(on_fork, gears, sync_width)
@@ -352,9 +387,16 @@ def _extended_rhs(p, lead, J_t, gears, sync_width):
             F, pushes = fork_load(x, v, F_dist, released)
             return F, pushes, []
 
-    def rhs(y, uV, F_dist, released):
+    def rhs(y, u, F_dist, released):
         i, w, x = y[0], y[1], y[2]
-        e = uV - R_a * i - K_e * w
+        # the bridge sees V_bat less the sag of the supply current u i across R_bat
+        uV = u * (V_bat - R_bat * (u * i)) if sag else u * V_bat
+        if thermal:
+            T = y[i_T]
+            R = R_ref * (1.0 + alpha_R * (T - T_ref))
+        else:
+            R = R_a
+        e = uV - R * i - K_e * w
         if drop is not None:
             e -= drop(i)
         if limit is not None:
@@ -365,8 +407,10 @@ def _extended_rhs(p, lead, J_t, gears, sync_width):
         torque = K_t * i - B_equ * w
         if friction:
             torque -= T_c * tanh(v / veps)
-        dy = [e / L_a, (torque - F * lead * c) / J_t, v, pushes[0], pushes[1]]
-        return dy + fork, F
+        dy = [e / L_a, (torque - F * lead * c) / J_t, v, pushes[0], pushes[1]] + fork
+        if thermal:   # copper loss into the winding, out through R_th to the housing
+            dy.append((i * i * R - (T - T_amb) / R_th) / C_th)
+        return dy, F
 
     return rhs
 
@@ -390,6 +434,14 @@ def _combine(y, dt, terms, ks):
                 acc += c * ks[j][n]
         out.append(y_n + dt * acc)
     return out
+
+
+def _at_ambient(p):
+    """The parameters with R_a, K_t and K_e at T_amb and times K_factor: the very
+    values of p at T_amb = T_ref and K_factor = 1 (x 1.0 is exact)."""
+    dT = p["T_amb"] - p["T_ref"]
+    k = p["K_factor"] * (1.0 + p["alpha_K"] * dT)
+    return dict(p, R_a=p["R_a"] * (1.0 + p["alpha_R"] * dT), K_t=p["K_t"] * k, K_e=p["K_e"] * k)
 
 
 def _internal_step(steps, h, t, h_try):
@@ -430,17 +482,22 @@ class ActuatorPlant:
         self.gears = ((g1, -1.0 if g1 < neutral else 1.0), (g2, 1.0 if g2 > neutral else -1.0))
         self.sync_width = p["sync_start"] - p["sync_end"]
         self.fork_force = _force_function(p, self.gears, self.sync_width)
-        self._rhs = _rhs_function(p, self.lead, self.torque_per_force, self.J_t, self.fork_force)
+        q = _at_ambient(p)
+        self._rhs = _rhs_function(q, self.lead, self.torque_per_force, self.J_t, self.fork_force)
         self._error_weights = tuple(1.0 / e for e in ERROR_BOUNDS)
         # every real load off: today's model and integrator, operation for operation
-        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES + MOTOR_SWITCHES)
+        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES + MOTOR_SWITCHES + SUPPLY_SWITCHES)
         if self.extended:
             self.two_mass = p["backlash"] > 0.0
+            self.thermal = p["R_th"] > 0.0
+            self.i_T = 7 if self.two_mass else 5   # the winding temperature in y
             if self.two_mass:
                 self.J_t = p["J_equ"] + p["J_s"] + (p["m"] - p["m_fork"]) * self.lead ** 2
-            self._xrhs = _extended_rhs(p, self.lead, self.J_t, self.gears, self.sync_width)
-            n = 7 if self.two_mass else 5
-            self._xweights = tuple(1.0 / e for e in EXTENDED_BOUNDS[:n])
+            self._xrhs = _extended_rhs(q, self.lead, self.J_t, self.gears, self.sync_width,
+                                       p["R_a"])
+            bounds = (EXTENDED_BOUNDS + (FORK_BOUNDS if self.two_mass else ())
+                      + ((WINDING_BOUND,) if self.thermal else ()))
+            self._xweights = tuple(1.0 / e for e in bounds)
         self._x_bounds = (p["x_min"] - p["x_margin"], p["x_max"] + p["x_margin"])
         self._i_bound = p["i_ratio"] * p["V_bat"] / p["R_a"]
 
@@ -454,7 +511,8 @@ class ActuatorPlant:
         self._end = None   # (i, w, x, u, F_dist, rhs there) left by the last step
         if self.extended:
             x = self.x
-            self.y = [0.0, 0.0, x, 0.0, 0.0] + ([x, 0.0] if self.two_mass else [])
+            self.y = ([0.0, 0.0, x, 0.0, 0.0] + ([x, 0.0] if self.two_mass else [])
+                      + ([self.params["T_amb"]] if self.thermal else []))
             # a gear whose blocker the fork is already past is engaged: synchronised
             self.released = [direction * (gear - x) < self.params["block_at"]
                              for gear, direction in self.gears]
@@ -495,7 +553,7 @@ class ActuatorPlant:
         u = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)
         self.u, self.F_dist = u, F_dist
         if self.extended:
-            self._step_extended(u * self.params["V_bat"], F_dist, h)
+            self._step_extended(u, F_dist, h)
         else:
             self._step_ideal(u, F_dist, h)
         self._check_plausible()
@@ -567,7 +625,7 @@ class ActuatorPlant:
         self.i, self.w, self.x, self.h_try = i, w, x, h_try
         self._end = (i, w, x, u, F_dist, end_rhs)   # FSAL: outputs() needs this evaluation
 
-    def _step_extended(self, uV, F_dist, h):
+    def _step_extended(self, u, F_dist, h):
         """Adaptive Dormand-Prince 5(4) on the extended state, as _step_ideal, plus the
         synchroniser events: a step that would carry a sync impulse past J_sync is cut
         (secant) to land on it; after each accepted step a gear releases once its
@@ -577,7 +635,7 @@ class ActuatorPlant:
         h_max = self.params["max_substep"]
         weights = self._xweights
         y = self.y
-        k1 = f(y, uV, F_dist, released)[0]
+        k1 = f(y, u, F_dist, released)[0]
         t = 0.0
         steps = 0
         h_try = h_max if h_max < self.h_try else self.h_try
@@ -589,9 +647,9 @@ class ActuatorPlant:
                 dt, last = cut, False
             ks = [k1]
             for row in _A_ROWS:
-                ks.append(f(_combine(y, dt, row, ks), uV, F_dist, released)[0])
+                ks.append(f(_combine(y, dt, row, ks), u, F_dist, released)[0])
             yn = _combine(y, dt, _B_ROW, ks)
-            end = f(yn, uV, F_dist, released)
+            end = f(yn, u, F_dist, released)
             ks.append(end[0])
             err = 0.0
             for n, e in enumerate(_combine([0.0] * len(y), dt, _E_ROW, ks)):
@@ -612,7 +670,7 @@ class ActuatorPlant:
                 h_try = h_new if h_new < h_max else h_max
                 cut = None
                 if self._sync_events(y):
-                    end = f(y, uV, F_dist, released)
+                    end = f(y, u, F_dist, released)
                     k1 = end[0]
                 if last:
                     break
@@ -653,14 +711,16 @@ class ActuatorPlant:
             x_meas, i_meas = self.x_fork(), self.i
         else:
             x_meas, i_meas = self.sensors.reading()
+        p = self.params
         if self.extended:
             if self._xend is None:
-                self._xend = self._xrhs(self.y, self.u * self.params["V_bat"], self.F_dist,
-                                        self.released)
+                self._xend = self._xrhs(self.y, self.u, self.F_dist, self.released)
             dy, F = self._xend
+            sag = p["V_bat"] - p["R_bat"] * (self.u * self.i) if p["R_bat"] > 0.0 else p["V_bat"]
             return {"x": self.x, "v": dy[2], "a": self.lead * dy[1], "i": self.i,
                     "omega": self.w, "F_fork": F, "x_fork": self.x_fork(), "x_meas": x_meas,
-                    "i_meas": i_meas}
+                    "i_meas": i_meas, "T_winding": self.y[self.i_T] if self.thermal else p["T_amb"],
+                    "V_bridge": sag}
         e = self._end
         if (e and e[0] is self.i and e[1] is self.w and e[2] is self.x and e[3] is self.u
                 and e[4] is self.F_dist):   # the very objects the last step left: its rhs holds
@@ -669,7 +729,8 @@ class ActuatorPlant:
             _, dw, v, F = self._rhs(self.i, self.w, self.x, self.u * self.params["V_bat"],
                                     self.F_dist)
         return {"x": self.x, "v": v, "a": self.lead * dw, "i": self.i, "omega": self.w,
-                "F_fork": F, "x_fork": self.x, "x_meas": x_meas, "i_meas": i_meas}
+                "F_fork": F, "x_fork": self.x, "x_meas": x_meas, "i_meas": i_meas,
+                "T_winding": p["T_amb"], "V_bridge": p["V_bat"]}
 
     def get_state(self):
         extra = [list(self.y), list(self.released)] if self.extended else None
