@@ -1,9 +1,10 @@
 """The catalogue plant's cost against the paper plant's: `cosim run bench
 --plant catalogue --loads real` beside `--plant paper`, timed side by side
 (alternating, best of --reps), and the plant's internal Dormand-Prince steps per
-1 ms communication step, counted by replaying each run's held inputs through
-the Python plant (which the native one equals bit for bit; the replay checks
-that it lands on the recorded positions).
+1 ms communication step, counted by replaying each run's recorded duty and
+disturbance through the Python plant (the last column: how far the replayed
+positions came from the recorded ones, so how closely the counts are those of
+the run itself).
 
     python benchmarks/plant_stiffness.py --reps 3 --fmus native
 
@@ -53,7 +54,7 @@ def internal_steps(frame, params):
     try:
         p = plant_mod.ActuatorPlant(params)
         u = frame["controller.u"].to_numpy()
-        F = frame["plant.F_dist"].to_numpy() if "plant.F_dist" in frame else np.zeros(len(u))
+        F = frame["disturbance.F"].to_numpy() if "disturbance.F" in frame else np.zeros(len(u))
         xs = []
         for k in range(len(frame) - 1):
             counts.append(0)

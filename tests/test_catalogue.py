@@ -31,12 +31,22 @@ def test_paper_is_the_default_and_adds_nothing():
     assert a.suffix() == "" and Actuator(plant="catalogue").suffix() == "-ideal-ideal-catalogue"
 
 
+SYSTEM = {"plant": "ShiftActuatorPlant", "estimator": "StateEstimator",
+          "controller": "FiniteTimeAdaptiveController", "reference": "ReferenceSource"}
+
+
 def test_catalogue_layer_under_real_loads_and_sensors():
-    layer = Actuator("position", "real", plant="catalogue").layer({"plant", "estimator"})
+    layer = Actuator("position", "real", plant="catalogue").layer(SYSTEM)
     want = {**CATALOGUE, **REAL_LOADS, **CATALOGUE_LOADS}
     assert {k: layer["plant"][k] for k in want} == want
-    assert Actuator(plant="catalogue").layer({"plant"}) == {"plant": CATALOGUE}
     assert set(CATALOGUE) <= set(INTERFACE.defaults())
+    # the model-based law and the estimator are designed on the motor they drive
+    for inst in ("controller", "estimator"):
+        assert all(layer[inst][k] == CATALOGUE[k] for k in ("R_a", "L_a", "K_t", "K_e", "J_equ"))
+    assert layer["estimator"]["method"] == 0.0 and "reference" not in layer
+    pid = Actuator(plant="catalogue").layer({"plant": "ShiftActuatorPlant",
+                                             "controller": "PIDController"})
+    assert pid == {"plant": CATALOGUE}                      # no nominal model to set
 
 
 def test_one_motor_constant():

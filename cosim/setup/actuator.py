@@ -96,8 +96,9 @@ class Actuator:
 
     def layer(self, instances):
         """{instance: {parameter: value}} this actuator sets, for a system with
-        ``instances``: the plant's parameter set, real loads and sensor, the
-        estimator's method."""
+        ``instances`` ({instance: FMU name}): the plant's parameter set, real loads
+        and sensor, the estimator's method, and with the catalogue plant the
+        nominal model of the laws and the estimator."""
         out = {}
         catalogue = self.plant == "catalogue"
         plant = dict(CATALOGUE if catalogue else {})
@@ -112,10 +113,30 @@ class Actuator:
                 raise UsageError("--sensing position needs a system with an 'estimator' "
                                  "instance (the built-in one has it; this --system has not)")
             out["estimator"] = dict(POSITION_ESTIMATOR, method=float(ESTIMATORS[self.estimator]))
+        if catalogue:   # the laws' and the estimator's nominal model is the catalogue motor's
+            for inst, values in _nominal_layer(instances).items():
+                out[inst] = dict(out.get(inst, {}), **values)
         return out
 
 
 IDEAL = Actuator()
+
+
+def _nominal_layer(instances):
+    """{instance: CATALOGUE values} for every instance but the plant whose FMU has
+    nominal-model parameters of those names (the FTAC, the adaptive law and the
+    estimator design on the motor they drive; the PID has none)."""
+    from .native_header import interfaces
+    tables = interfaces()
+    out = {}
+    for inst, fmu in instances.items():
+        if inst == "plant" or fmu not in tables:
+            continue
+        names = tables[fmu][1].by_name
+        values = {k: v for k, v in CATALOGUE.items() if k in names}
+        if values:
+            out[inst] = values
+    return out
 
 
 def add_arguments(p):
