@@ -9,6 +9,7 @@ from ..engine import interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.system import CONTROLLERS
+from . import bound as bound_mod, shift
 from .runs import run_scenario
 
 # The equal-effort tuned presets first, then the shipped defaults, the paper's set last.
@@ -68,6 +69,8 @@ def _nanmax(values):
     return max(values) if values and not any(math.isnan(v) for v in values) else float("nan")
 
 
+TIE_STEPS = 2   # settling differences under this many communication steps are ties
+
 # (column, unit, scale, description); the table's columns in order.
 COLUMNS = [
     ("settling_mean", "s", 1.0, "mean 2 % settling time per step (NaN if one never settles)"),
@@ -89,7 +92,27 @@ COLUMNS = [
     ("hold_at_limit_share", "%", 100.0, "hold-phase samples at the duty limit"),
     ("hold_u_std_max", "1", 1.0, "largest std(u) of a hold phase"),
     ("hold_ripple_max", "mm", 1e3, "largest peak-to-peak fork position of a hold phase"),
+    ("settling_above_bound", "%", 1.0, "mean settling time above the time-optimal bound's "
+     f"(cosim.analysis.bound); differences under {TIE_STEPS} communication steps are ties"),
+    ("shift_time_mean", "s", 1.0, "mean time from the reference edge to engagement (the fork "
+     f"within {shift.ENGAGE_DIST * 1e3:g} mm of the gear; cosim.analysis.shift)"),
+    ("engage_speed_max", "m/s", 1.0, "largest sleeve (fork) speed at engagement"),
+    ("peak_force_max", "N", 1.0, "largest |axial force| on nut or fork in a shift phase"),
+    ("second_bump_ratio_max", "1", 1.0, "largest peak force after synchronisation over the "
+     "synchronising force's peak"),
+    ("energy_mean", "J", 1.0, "mean electrical energy from the supply per shift phase"),
+    ("copper_loss_mean", "J", 1.0, "mean winding (copper) loss per shift phase"),
+    ("peak_current_max", "A", 1.0, "largest |armature current| in a shift phase"),
+    ("temp_rise_max", "K", 1.0, "largest winding temperature rise in a shift phase (n/a: the "
+     "plant has no thermal model)"),
 ]
+# Per-shift metrics (cosim.analysis.shift.KEYS) -> (table column, aggregate over the shifts).
+SHIFT_COLUMNS = {"shift_time": ("shift_time_mean", "mean"), "engage_speed": ("engage_speed_max",
+                 "max"), "peak_force": ("peak_force_max", "max"),
+                 "second_bump_ratio": ("second_bump_ratio_max", "max"),
+                 "energy": ("energy_mean", "mean"), "copper_loss": ("copper_loss_mean", "mean"),
+                 "peak_current": ("peak_current_max", "max"), "temp_rise": ("temp_rise_max", "max")}
+BOUND_LABEL = "time-optimal bound"
 
 
 def summary_row(run):
@@ -107,13 +130,66 @@ def summary_row(run):
         "hold_u_std_max": max((h["u_std"] for h in m["hold"]), default=float("nan")),
         "hold_ripple_max": max((h["ripple"] for h in m["hold"]), default=float("nan")),
     }
+    for key, (column, how) in SHIFT_COLUMNS.items():
+        values = [s.get(key, float("nan")) for s in steps]
+        row[column] = _nanmean(values) if how == "mean" else _nanmax(values)
+    if "bound" in m:
+        row["settling_above_bound"] = 100.0 * (row["settling_mean"] / m["bound"]["settling_mean"]
+                                               - 1.0)
     row.update(m["run"])
     return row
 
 
-def table(runs):
-    """[(label, {column: value in display units})] for finished runs."""
-    out = []
+def add_bound(runs):
+    """Attach the time-optimal bound (cosim.analysis.bound) of the runs' plant
+    and shifts to each run's metrics (the runs share plant and scenario, as
+    compare's do); returns the bound's table row (label, SI values), or None."""
+    done = [r for r in runs if r.metrics and r.metrics["steps"]]
+    if not done:
+        return None
+    first = done[0]
+    t = first.col("time")
+    per_step = bound_mod.bounds(first.parameters.get("plant", {}), first.metrics["steps"],
+                                step=float(t[1] - t[0]))
+    settle = [b["settling_time"] for b in per_step]
+    summary = {"settling_mean": sum(settle) / len(settle), "settling_max": max(settle),
+               "per_step": per_step}
+    for r in done:
+        r.metrics["bound"] = summary
+    return (BOUND_LABEL, {"settling_mean": summary["settling_mean"],
+                          "settling_max": summary["settling_max"], "settling_above_bound": 0.0})
+
+
+def bound_note(rows, runs):
+    """One line: which controllers settle within TIE_STEPS communication steps
+    of the bound (ties with it), and the nearest one otherwise."""
+    if not rows or rows[0][0] != BOUND_LABEL:
+        return "No time-optimal bound: no run settled a shift."
+    ref = rows[0][1]["settling_mean"]
+    tie = tie_step(runs)
+    others = [(label, v["settling_mean"]) for label, v in rows[1:]
+              if not math.isnan(v["settling_mean"])]
+    tied = [label for label, v in others if v - ref < tie]
+    text = (f"Time-optimal bound (full duty, one reversal, this plant): {ref:.4g} s mean "
+            f"settling per shift; ties (within {TIE_STEPS} communication steps, "
+            f"{tie * 1e3:g} ms): {', '.join(tied) or 'none'}")
+    if others and not tied:
+        label, v = min(others, key=lambda lv: lv[1])
+        text += f"; nearest: {label}, {v - ref:.4g} s ({100 * (v / ref - 1):.3g} %) above it"
+    return text + "."
+
+
+def tie_step(runs):
+    """TIE_STEPS communication steps of the runs, in s."""
+    t = next(r for r in runs if r.metrics).col("time")
+    return TIE_STEPS * float(t[1] - t[0])
+
+
+def table(runs, bound=None):
+    """[(label, {column: value in display units})] for finished runs, after the
+    ``bound`` row (add_bound) if given."""
+    out = [] if bound is None else [(bound[0], {c: bound[1].get(c, float("nan")) * scale
+                                                for c, _, scale, _ in COLUMNS})]
     for run in runs:
         row = summary_row(run) if run.metrics else {}
         out.append((run.label, {c: row.get(c, float("nan")) * scale

@@ -8,6 +8,8 @@ use the trapezoid rule.
 
 import numpy as np
 
+from . import shift
+
 BAND = 0.02          # settling band, fraction of the step size
 HOLD_DELAY = 1.0     # s after a shift before its hold phase starts
 SS_WINDOW = 0.5      # s at the end of a step's segment that give its steady-state error
@@ -175,7 +177,32 @@ def position_column(frame):
 
 # The trace columns summarise() reads: all a long run keeps in memory.
 SUMMARY_COLUMNS = ("time", "plant.x", "plant.x_fork", "reference.x_ref", "controller.u",
-                   "plant.i")
+                   "plant.i", "plant.F_fork") + shift.OPTIONAL
+
+
+def shift_phases(frame, steps, edges, plant):
+    """Add the shift-quality metrics (cosim.analysis.shift) of each step's shift
+    phase, from its edge for HOLD_DELAY or to the next edge (both samples
+    included: the duty recorded at the end was held up to it), to its dict."""
+    t = frame["time"].to_numpy()
+    need = ("controller.u", "plant.i", "plant.F_fork")
+    if not all(c in frame for c in need):
+        return
+    cols = {c: frame[c].to_numpy() for c in need + shift.OPTIONAL if c in frame}
+    x = frame[position_column(frame)].to_numpy()
+    for s in steps:
+        k = s["index"]
+        end = min(s["t_edge"] + HOLD_DELAY, edges[k + 1] if k + 1 < len(edges) else np.inf)
+        i0 = int(np.searchsorted(t, s["t_edge"] - 1e-9))
+        i1 = int(np.searchsorted(t, end + 1e-9))
+        if i1 - i0 < 2:
+            continue
+        w = slice(i0, i1)
+        force = [cols["plant.F_fork"][w]] + ([cols["plant.F_nut"][w]]
+                                              if "plant.F_nut" in cols else [])
+        s.update(shift.shift_quality(
+            t[w], x[w], cols["controller.u"][w], cols["plant.i"][w], force, s["to"],
+            s["to"] - s["from"], plant, {c: cols[c][w] for c in shift.OPTIONAL if c in cols}))
 
 
 def summarise(frame, scen, parameters):
@@ -189,6 +216,7 @@ def summarise(frame, scen, parameters):
     plant = parameters.get("plant", {})
     u_max = parameters.get("controller", {}).get("u_max", 1.0)
     summary = {"steps": step_metrics(t, x, xr, edges, x_initial=plant.get("x0", x[0]))}
+    shift_phases(frame, summary["steps"], edges, plant)
     if "controller.u" in frame:
         u = frame["controller.u"].to_numpy()
         summary["hold"] = hold_metrics(t, u, edges, u_max=u_max, x=x)

@@ -13,6 +13,8 @@ from ..setup.actuator import Actuator
 from . import comparison, figures, metrics
 
 SCENARIOS = ("slope", "square", "bench")
+# The scenarios whose references step (a bound is a step's; slope is a ramp).
+BOUND_SCENARIOS = ("square", "bench")
 SWEEP_SCENARIO = "square"
 SWEEP_STOP = 9.5           # s: one step up, one down, the disturbance from 6 s
 BETAS = (0.85, 0.9, 0.95)
@@ -41,6 +43,9 @@ class Data:
     def __init__(self, runs, beta, s1, stop_time, actuators=()):
         self.runs, self.beta, self.s1, self.stop_time = runs, beta, s1, stop_time
         self.actuators = list(actuators)   # one FTAC run per entry of ACTUATORS
+        # the time-optimal bound's row of each stepping scenario (comparison.add_bound)
+        self.bounds = {name: comparison.add_bound(runs[name]) for name in BOUND_SCENARIOS
+                       if name in runs}
 
     def by(self, scenario, label):
         return next(r for r in self.runs[scenario] if r.label == label)
@@ -335,7 +340,10 @@ def make_figures(data, fig_dir):
 # ---------------------------------------------------------------- HTML
 CHATTER_COLS = ("hold_at_limit_share", "hold_u_std_max", "u_tv_per_s", "saturated_fraction",
                 "control_effort", "electrical_energy")
-BENCH_COLS = ("settling_mean", "settling_max", "rise_mean", "overshoot_max", "ss_error_max", "IAE")
+BENCH_COLS = ("settling_mean", "settling_max", "settling_above_bound", "overshoot_max",
+              "ss_error_max", "IAE", "shift_time_mean", "engage_speed_max", "peak_force_max",
+              "second_bump_ratio_max", "energy_mean", "copper_loss_mean", "peak_current_max",
+              "temp_rise_max")
 ACTUATOR_COLS = ("settling_max", "overshoot_max", "hold_at_limit_share", "hold_u_std_max",
                  "hold_ripple_max", "u_tv_per_s")
 ACTUATOR_NOTES = f"""<p>The shipped FTAC on the bench's first shift and the hold after it
@@ -375,6 +383,11 @@ def claims_table(rows):
     return f"<table>{head}{''.join(body)}</table>"
 
 
+def _with_bound(data, scenario):
+    """The scenario's table, the time-optimal bound first where it has one."""
+    return comparison.table(data.runs[scenario], data.bounds.get(scenario))
+
+
 def _img(png):
     data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
     return f"<img src='data:image/png;base64,{data}' alt='{html.escape(Path(png).stem)}'>"
@@ -388,7 +401,7 @@ def render(data, figs, command, notes_html="", scorecard_html=""):
              "co-simulation (plant and controller FMUs, fmpy master, Gauss-Seidel, 1 ms "
              "communication step; the controller's duty is held over each step).</p>",
              "<h2>Bench: settling / overshoot / IAE</h2>",
-             html_table(comparison.table(data.runs["bench"]), BENCH_COLS),
+             html_table(_with_bound(data, "bench"), BENCH_COLS),
              scorecard_html,
              "<h2>Claims</h2>", claims_table(claims(data)),
              "<p>Thresholds: a time matches the paper's when within "
@@ -408,7 +421,7 @@ def render(data, figs, command, notes_html="", scorecard_html=""):
         if key == "actuator":
             parts += [ACTUATOR_NOTES, html_table(comparison.table(data.actuators), ACTUATOR_COLS)]
         if key in data.runs:
-            parts.append(html_table(comparison.table(data.runs[key])))
+            parts.append(html_table(_with_bound(data, key)))
         if key == "sweeps":
             for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
                 parts += [f"<h3>{html.escape(preset)}</h3>",
@@ -428,52 +441,45 @@ def write(out_dir, data, command="cosim report", scorecard_html=""):
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures")
         page = out_dir / "report.html"
-        page.write_text(render(data, figs, command, NOTES, scorecard_html))
+        page.write_text(render(data, figs, command, notes(data), scorecard_html))
     interrupts.check()
     return page
 
 
-NOTES = """<h2>How to read this</h2><ul>
-<li><b>Equal-effort tuning</b> (<code>ftac-tuned</code>, <code>adaptive-tuned</code>,
-<code>pid-tuned</code>): each controller's declared gains searched by <code>cosim tune</code>
-on the bench with the same method (Optuna TPE), budget, seed, plant variants and hard
-constraints (overshoot, hold chatter, steady error under 100 N, each with and without one
-sample of delay); the preset files in <code>cosim/presets/</code> state the budget, seed and
-command. This is the fair comparison; the shipped defaults and the paper's set are shown
-for the record (docs/tuning.md).</li>
-<li><b>Conventional adaptive controller</b> (<code>adaptive</code>, FMU AdaptiveController):
-the paper says its parameters are the same as the FTAC's, so it is the same law with
-beta = 1: every sig(z)^(2 beta - 1) becomes z and k_j acts as a linear gain next to s_j.
-Both presets use one law implementation (shiftact.ftac.FTACLaw).</li>
-<li><b>Paper's set vs shipped defaults.</b> <code>ftac-paper</code>/<code>adaptive-paper</code>
-use the paper's gains (k2 = k3 = 2000, k4..k7 = 1000, gamma = 0.5) at our 1 ms step. The
-inner loop is then too fast for the sample time (acceleration feedback ~1.7 duty per m/s^2
-against ~2.3 m/s^2 of acceleration per held step of duty: a loop gain per step near 4), so
-the duty limit-cycles between the limits while holding a gear. The shipped defaults
-lower k2 = k3 to 200 and switch off the finite-time leakage k4..k7 (at 1000 it pins the
-estimates to their priors). The paper's continuous-time simulation cannot show this.</li>
-<li><b>PID</b> (<code>pid</code>, FMU PIDController): tuned on the nominal linear model
-b/(s(s^2 - a2 s - a1)) plus half a sample of hold delay: crossover sqrt(-a1)/3, 60 deg
-phase margin, integral corner at a twentieth of the crossover, derivative on the measurement
-with filter Td/10, conditional integration (the integral is held outside the proportional
-band and while it would push the duty further into its limit). It feeds back position only (the adaptive
-controllers also use the measured velocity and acceleration, which are ideal here: no
-sensor noise is modelled, which flatters them). The loop is type 2, so steps overshoot.</li>
-<li><b>Disturbance</b>: the paper gives no amplitude; our square scenario applies a 100 N
-step force on the fork from t = 6 s. Without integral action the beta = 1 law keeps a
-steady error under it, which is why its later square-wave steps may not settle in the
-2 % band.</li>
-<li><b>s1</b> hardly matters in SI units: at a 5 mm error the finite-time term
-k1 |z1|^0.8 asks for 0.19 m/s, s1 z1 for 0.005-0.025 m/s, and the duty is at its limit
-for most of the move; the paper's growing overshoot with s1 does not appear.</li>
-<li><b>beta</b>: smaller beta means a larger gain near zero error; at 1 ms, beta = 0.85
-with the shipped defaults settles fastest but limit-cycles while holding a gear.</li>
-<li><b>Hold ripple of the shipped FTAC</b>: no hold sample is at the duty limit, but the
-duty alternates by about +-0.004 from one sample to the next (a 500 Hz, +-0.1 V limit
-cycle; u_tv_per_s about 9 /s; see the duty figure). Inside |z| &lt; delta = 1e-4 the C1
-patch of sig(z)^0.8 has slope ~7, so near zero error the finite-time terms act as a gain
-~7 k on z2 and z3, too high for 1 ms. With <code>--set controller.delta=0.001</code> the
-ripple vanishes on the bench and the settling time stays 0.155 s (checked with
-<code>cosim run bench --set controller.delta=0.001</code>; not one of this page's runs).</li>
-<li><b>Overshoot</b> differences below 0.1 % of the step are treated as equal.</li>
-</ul>"""
+def notes(data):
+    """The "How to read this" section, from the runs' numbers: the bound, each
+    tuned controller's distance to it, and what the presets are."""
+    bench = data.bounds.get("bench")
+    tie = comparison.TIE_STEPS
+    if bench is None:
+        where = "<p>No bench shift settled: no time-optimal bound.</p>"
+    else:
+        ref = bench[1]["settling_mean"]
+        rows = {label: v for label, v in comparison.table(data.runs["bench"])}
+        parts = []
+        for name in PRESET_FIGURES[0][1]:
+            v = rows.get(name, {}).get("settling_mean", math.nan)
+            if math.isnan(v):
+                parts.append(f"{html.escape(name)} does not settle every shift")
+            elif v - ref < tie * 1e-3:
+                parts.append(f"{html.escape(name)} ties with it ({v:.4g} s)")
+            else:
+                parts.append(f"{html.escape(name)} {v:.4g} s ({100 * (v / ref - 1):.3g} % above)")
+        where = (f"<p>On the bench the fastest any law with |u| &lt;= 1 can settle a shift "
+                 f"(full duty, one reversal, the plant's own limits) is {ref:.4g} s; "
+                 + "; ".join(parts) + f". Settling differences under {tie} communication "
+                 "steps are ties.</p>")
+    return ("<h2>How to read this</h2>" + where + "<ul>"
+            "<li><b>Equal-effort tuning</b> (the <code>-tuned</code> presets): each "
+            "controller's declared gains searched by <code>cosim tune</code> with the same "
+            "method, budget, seed, plant variants and hard constraints; the preset files in "
+            "<code>cosim/presets/</code> state how. This is the fair comparison; the shipped "
+            "defaults and the paper's set are shown for the record (docs/tuning.md).</li>"
+            "<li><b>The conventional adaptive controller</b> is the FTAC law with beta = 1 "
+            "(one implementation, shiftact.ftac.FTACLaw), so the FTAC's search space "
+            "contains it.</li>"
+            "<li><b>Shift quality</b> (shift time, engagement speed, peak force, second bump, "
+            "energy, copper loss, peak current, temperature rise): per shift phase, defined "
+            "in cosim.analysis.shift and the metric definitions below.</li>"
+            "<li><b>Overshoot</b> differences below 0.1 % of the step are treated as equal."
+            "</li></ul>")

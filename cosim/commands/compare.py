@@ -9,8 +9,9 @@ from ..engine import interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 
-SHORT = ("settling_mean", "rise_mean", "overshoot_max", "ss_error_max", "IAE",
-         "saturated_fraction", "u_tv_per_s", "hold_at_limit_share", "hold_ripple_max")
+SHORT = ("settling_mean", "settling_above_bound", "overshoot_max", "ss_error_max", "IAE",
+         "hold_at_limit_share", "hold_ripple_max", "shift_time_mean", "engage_speed_max",
+         "peak_force_max", "energy_mean", "peak_current_max", "temp_rise_max")
 
 
 def add_parser(sub):
@@ -41,9 +42,9 @@ def add_parser(sub):
 def write(runs, scen, out, stop):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = comparison.table(runs)
+    rows = comparison.table(runs, comparison.add_bound(runs))
     comparison.write_csv(rows, out / "metrics.csv")
-    md = comparison.markdown(rows)
+    md = comparison.markdown(rows) + "\n\n" + comparison.bound_note(rows, runs)
     (out / "metrics.md").write_text(f"# {scen.name}: {scen.description}\n\n{md}\n\n"
                                     f"{comparison.legend()}\n")
     win = figures.zoom_windows(scen, stop)
@@ -103,7 +104,7 @@ def run(args):
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     with interrupts.deferred():   # a signal now waits for the files to be complete
         rows, files = write([r for r in runs if r.metrics], scen, out, stop)
-    print(comparison.markdown(rows, SHORT))
+    print(comparison.markdown(rows, SHORT) + "\n\n" + comparison.bound_note(rows, runs))
     if not args.no_scorecard:
         card, extra = scorecard.collect(scen, runs, stop, out / "robustness", args.samples,
                                         args.seed, flavour=args.fmus, actuator=actuator,

@@ -1,5 +1,6 @@
 """cosim run: one co-simulation of a scenario, with a short summary."""
 
+import math
 import sys
 from pathlib import Path
 
@@ -83,6 +84,8 @@ def print_summary(result, summary, files):
             print(f"{s['index'] + 1:5d} {s['t_edge']:7.3f} {s['from'] * 1e3:7.2f}->{s['to'] * 1e3:<7.2f}"
                   f" {s['settling_time']:14.3f} {s['overshoot'] * 1e3:15.4f}"
                   f" {s['max_error_after_0.5s'] * 1e3:21.4f}")
+        if any("shift_time" in s for s in summary["steps"]):
+            print_shift_quality(summary["steps"])
         for h in summary.get("hold", []):
             print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
                   f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s,"
@@ -93,6 +96,23 @@ def print_summary(result, summary, files):
         print(describe(result.realtime))
     for kind, path in files.items():
         print(f"{kind}: {path}")
+
+
+# (key, heading, format) of the shift-quality table (cosim.analysis.shift; SI units).
+SHIFT_TABLE = (("shift_time", "shift [s]", "9.3f"), ("engage_speed", "engage [m/s]", "12.4f"),
+               ("peak_force", "peak F [N]", "10.1f"), ("second_bump_ratio", "2nd bump", "8.3f"),
+               ("energy", "energy [J]", "10.2f"), ("copper_loss", "Cu loss [J]", "11.2f"),
+               ("peak_current", "peak i [A]", "10.2f"), ("temp_rise", "dT [K]", "7.2f"))
+
+
+def print_shift_quality(steps):
+    """One row per shift; n/a where a metric does not apply (see cosim.analysis.shift)."""
+    width = [int(fmt.split(".")[0]) for _, _, fmt in SHIFT_TABLE]
+    print(f"{'shift':>5} " + " ".join(f"{head:>{w}}" for (_, head, _), w in zip(SHIFT_TABLE, width)))
+    for s in steps:
+        cells = [f"{'n/a':>{w}}" if s.get(key, math.nan) != s.get(key, math.nan)
+                 else f"{s[key]:{fmt}}" for (key, _, fmt), w in zip(SHIFT_TABLE, width)]
+        print(f"{s['index'] + 1:5d} " + " ".join(cells))
 
 
 def _pacer(args):

@@ -1,9 +1,12 @@
 """cosim tune: equal-effort black-box tuning of a controller's gains on Dask."""
 
+import math
 import re
 import shlex
 import sys
 from pathlib import Path
+
+from shiftact import adaptive, ftac
 
 from ..engine.interrupts import Interrupted
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
@@ -54,6 +57,17 @@ def add_parser(sub):
     p.add_argument("--force", action="store_true",
                    help="start over in --out even if it holds a run with other settings")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    for name, (metric, unit) in objective_mod.SHIFT_CONSTRAINTS.items():
+        p.add_argument(f"--max-{name.replace('_', '-')}", type=float, default=None,
+                       metavar=unit.upper().replace("/", "_"),
+                       help=f"hard constraint: {name.replace('_', ' ')} of every shift, "
+                       f"every variant, with and without the delay, at most this many {unit} "
+                       "(cosim.analysis.shift; default: not constrained)")
+    p.add_argument("--seed-from", default=None, metavar="PRESET",
+                   help="also try this preset's gains first (a conventional preset seeds an "
+                   "FTAC with beta = 1, the same law), so the result is never worse than it "
+                   "on this objective; default for an FTAC: adaptive-tuned (adaptive-tuned-real "
+                   "on the real actuator) if registered; 'none': no seed")
 
 
 def _check(args):
@@ -68,6 +82,16 @@ def _check(args):
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", args.name):
         raise UsageError(f"--name {args.name!r}: use letters, digits, '.', '_' and '-'")
+    for name in objective_mod.SHIFT_CONSTRAINTS:
+        value = getattr(args, f"max_{name}")
+        if value is not None and not value > 0:
+            raise UsageError(f"--max-{name.replace('_', '-')} must be > 0, got {value}")
+
+
+def shift_bounds(args):
+    """{constraint name: bound} of the --max-* options given."""
+    return {name: getattr(args, f"max_{name}") for name in objective_mod.SHIFT_CONSTRAINTS
+            if getattr(args, f"max_{name}") is not None}
 
 
 def _clear(out):
@@ -88,6 +112,7 @@ def run(args):
     _check(args)
     actuator = actuator_mod.from_args(args)
     space, fmu, preset, start = controller_space(args.controller)
+    seed = seed_gains(args.seed_from, fmu, space, preset, actuator)
     scen = scenario_mod.load(args.scenario)
     stop = scen.stop_time if args.stop_time is None else args.stop_time
     objective_mod.check_scenario(scen, stop)
@@ -103,12 +128,57 @@ def run(args):
                 "fmus": flavours.check(args.fmus)}
     if not actuator.ideal:   # (an idealised run keeps the identity it had before)
         settings.update(actuator.record())
-    with engine.Tuner(out, space, objective_mod.OBJECTIVE, objective_mod.CONSTRAINTS,
-                      seed=args.seed, batch=args.batch, settings=settings,
-                      start=start if space.contains(start) else None, force=args.force) as tuner:
+    starts = [g for g in (start, seed and seed[1]) if g and space.contains(g)]
+    if seed:
+        settings["seed_from"] = seed[0]
+    with engine.Tuner(out, space, objective_mod.OBJECTIVE,
+                      objective_mod.constraints(**shift_bounds(args)), seed=args.seed,
+                      batch=args.batch, settings=settings,
+                      start=starts[0] if len(starts) == 1 else (starts or None),
+                      force=args.force) as tuner:
         if args.force:
             _clear(out)
         return _tune(args, tuner, scen, variants, skipped, stop, out, actuator)
+
+
+def default_seed(fmu, actuator):
+    """The conventional optimum an FTAC search starts from: the shipped
+    adaptive-tuned preset of the actuator (the -real one off the idealised
+    bench), if registered; None for other controllers."""
+    if fmu != "FiniteTimeAdaptiveController":
+        return None
+    name = "adaptive-tuned" if actuator.ideal else "adaptive-tuned-real"
+    return name if name in CONTROLLERS else None
+
+
+def seed_gains(name, fmu, space, preset, actuator):
+    """(preset name, gains) of --seed-from (or its default), None without one.
+    The seed's values of the searched gains; a conventional (AdaptiveController)
+    preset seeds an FTAC with beta = 1, which is the same law. Refused when the
+    seed preset's other parameters differ from the tuned preset's: the seed
+    would then not be that preset's law."""
+    name = default_seed(fmu, actuator) if name is None else name
+    if name in (None, "none"):
+        return None
+    if name not in CONTROLLERS:
+        raise UsageError(f"--seed-from: unknown preset {name!r} (have: {', '.join(CONTROLLERS)})")
+    seed_fmu, seed_preset = CONTROLLERS[name]
+    if seed_fmu not in (fmu, "AdaptiveController") or (
+            seed_fmu == "AdaptiveController" and fmu != "FiniteTimeAdaptiveController"):
+        raise UsageError(f"--seed-from {name}: a {seed_fmu} preset cannot seed a {fmu} search")
+    own = (ftac if fmu == "FiniteTimeAdaptiveController" else adaptive).INTERFACE.parameters(
+        preset)
+    theirs = dict(own, **adaptive.FIXED) if seed_fmu != fmu else dict(own)
+    theirs.update((adaptive if seed_fmu == "AdaptiveController" else ftac).INTERFACE.parameters(
+        seed_preset))
+    gains = {g: theirs[g] for g in space.names}
+    differ = [k for k in own if k not in space.names and k != "delta" and own[k] != theirs[k]]
+    if differ:
+        raise UsageError(f"--seed-from {name}: its {', '.join(sorted(differ))} differ from "
+                         f"{fmu}'s preset here, so its gains would not be its law")
+    if not space.contains(gains):
+        raise UsageError(f"--seed-from {name}: its gains {gains} lie outside the search space")
+    return name, gains
 
 
 def _tune(args, tuner, scen, variants, skipped, stop, out, actuator):
@@ -142,7 +212,7 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuato
     def on_trial(rec, best, n, budget):
         if args.quiet:
             return
-        bad = [c.name for c in objective_mod.CONSTRAINTS if rec[f"violation_{c.name}"] > 0]
+        bad = [c.name for c in tuner.constraints if rec[f"violation_{c.name}"] > 0]
         best_text = f"{best['objective'] * 1e3:.1f} ms (trial {best['trial']})" if best else "none"
         bar.write(f"trial {rec['trial']:4d} ({n}/{budget}): settle "
                   f"{rec['objective'] * 1e3:7.1f} ms, "
@@ -186,6 +256,10 @@ def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
     record.update({k: best[k] for k in (
         "settling_mean", "settling_max_ideal", "settling_mean_delay", "overshoot_max",
         "hold_at_limit_max", "steady_error_max")})
+    record.update({m: best[m] for m, _ in objective_mod.SHIFT_CONSTRAINTS.values()
+                   if math.isfinite(best.get(m, math.nan))})
+    if "seed_from" in tuner.identity["settings"]:
+        record["seed_from"] = tuner.identity["settings"]["seed_from"]
     command = ["cosim", "tune", args.controller, args.scenario, "--budget", str(args.budget),
                "--samples", str(args.samples), "--seed", str(args.seed), "--batch",
                str(args.batch), "--sensing", args.sensing, "--loads", args.loads]
@@ -193,8 +267,10 @@ def _report(args, tuner, records, scen, out, stop, actuator, interrupted=False):
     command += ["--out", str(out)]
     command += ["--stop-time", f"{stop:g}"] if args.stop_time is not None else []
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
-                        ("--name", name), ("--fmus", args.fmus)):
+                        ("--name", name), ("--fmus", args.fmus), ("--seed-from", args.seed_from)):
         command += [flag, value] if value else []
+    for key, bound in shift_bounds(args).items():
+        command += [f"--max-{key.replace('_', '-')}", f"{bound:g}"]
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, args.controller, gains, record,
         [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",

@@ -60,7 +60,10 @@ COLUMNS = [
      f"actuator), overshoot <= {study_report.SPEC_OVERSHOOT * 1e3:g} mm, < {SPEC_HOLD:.0%} of "
      "hold samples at the limit"),
     ("mc_settling_p95", "s", 1.0, "95th percentile over the variants of the worst settling time"),
-]
+] + [c for c in comparison.COLUMNS if c[0] in (
+    "settling_above_bound", "shift_time_mean", "engage_speed_max", "peak_force_max",
+    "second_bump_ratio_max", "energy_mean", "copper_loss_mean", "peak_current_max",
+    "temp_rise_max")]
 
 
 def load_step(scen, stop):
@@ -194,8 +197,10 @@ def display(rows):
 
 HIGHER_IS_BETTER = {"mc_meets_spec"}
 TIE = 0.02        # relative: values within 2 % of the best tie with it
-FLOOR = {"mm": 1e-3, "mm.s": 1e-3, "%": 1e-6, "s": 1e-4}   # display units: differences
-                                                            # below these are equal
+# display units: differences below these are equal; times: two communication
+# steps (comparison.TIE_STEPS at the default 1 ms step)
+FLOOR = {"mm": 1e-3, "mm.s": 1e-3, "%": 1e-6, "s": comparison.TIE_STEPS * 1e-3, "m/s": 1e-3,
+         "N": 1.0, "J": 0.1, "A": 0.1, "K": 0.01, "1": 0.01}
 
 
 def chatters(row):
@@ -213,6 +218,8 @@ def best(rows):
     ranked = [(label, row) for label, row in rows if not chatters(row)]
     out = []
     for c, unit, scale, _ in COLUMNS:
+        if c == "settling_above_bound":   # ranks as settling_mean does
+            continue
         sign = -1.0 if c in HIGHER_IS_BETTER else 1.0
         vals = {label: sign * scale * row.get(c, math.nan) for label, row in ranked}
         finite = {k: v for k, v in vals.items() if not math.isnan(v)}

@@ -22,7 +22,8 @@ from . import sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "steady_error_max", "n_shifts", "n_unsettled", "hold_at_limit_max",
-           "hold_u_tv_mean", "hold_ripple_max")
+           "hold_u_tv_mean", "hold_ripple_max", "engage_speed_max", "peak_force_max",
+           "energy_max")
 
 
 def run_metrics(summary):
@@ -48,7 +49,15 @@ def run_metrics(summary):
         "hold_at_limit_max": max((h["at_limit_share"] for h in hold), default=nan),
         "hold_u_tv_mean": float(np.mean([h["u_tv_per_s"] for h in hold])) if hold else nan,
         "hold_ripple_max": max((h.get("ripple", nan) for h in hold), default=nan),
+        # shift quality (cosim.analysis.shift): worst shift of the run
+        **{f"{k}_max": _worst([s.get(k, nan) for s in steps])
+           for k in ("engage_speed", "peak_force", "energy")},
     }
+
+
+def _worst(values):
+    """Largest value, NaN if there is none or one is NaN (a shift without the metric)."""
+    return max(values) if values and not any(math.isnan(v) for v in values) else float("nan")
 
 
 def empty_row(job, status, error):

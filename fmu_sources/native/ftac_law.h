@@ -11,6 +11,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "hold_gate.h"
 #include "model.h"
 #include "pyfloat.h"
 
@@ -31,6 +32,7 @@ struct ModelData {
     int have_grad;                 /* _grad is not None */
     double grad[4];
     double out[9];                 /* u, z1, z2, z3, alpha1, a1_hat, a2_hat, kappa_hat, D_hat */
+    HoldGate gate;
 };
 
 const size_t MODEL_DATA_SIZE = sizeof(ModelData);
@@ -135,6 +137,7 @@ static int law_init(ModelData *m, double *v, double beta, double delta, char *ms
     m->hi[0] = m->hi[1] = v[VR_theta_max];
     m->lo[2] = v[VR_kappa_min_ratio] - 1.0;
     m->hi[2] = v[VR_kappa_max_ratio] - 1.0;
+    hold_gate_init(&m->gate, v);
     m->lo[3] = 0.0;
     m->hi[3] = v[VR_D_max] / m->b_0;
     /* reset */
@@ -193,6 +196,15 @@ static void law_compute(ModelData *m, double xd, double xd1, double xd2, double 
     m->out[8] = est[3];
 }
 
+/* FTACLaw.hold */
+static void law_hold(ModelData *m, double xd, double x1, double h)
+{
+    if (hold_gate_closed(&m->gate, xd, x1, h)) {
+        m->out[0] = 0.0;
+        m->have_grad = 0;
+    }
+}
+
 /* _leak */
 static double law_leak(const SigPower *phi, double theta, double rate, double k, double s)
 {
@@ -227,6 +239,7 @@ int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
 {
     (void)t;
     law_compute(m, v[VR_x_ref], v[VR_x_ref_dot], v[VR_x_ref_ddot], v[VR_x], v[VR_v], v[VR_a]);
+    law_hold(m, v[VR_x_ref], v[VR_x], h);
     law_adapt(m, h);
     law_write_outputs(m, v);
     if (n)

@@ -3,6 +3,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "hold_gate.h"
 #include "model.h"
 #include "pyfloat.h"
 
@@ -11,6 +12,7 @@ struct ModelData {
     /* state */
     double i, d, y_prev;
     int have_y_prev;   /* y_prev is not None */
+    HoldGate gate;
 };
 
 const size_t MODEL_DATA_SIZE = sizeof(ModelData);
@@ -35,6 +37,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->d = 0.0;
     m->y_prev = 0.0;
     m->have_y_prev = 0;
+    hold_gate_init(&m->gate, v);
     v[VR_u] = 0.0;
     v[VR_z1] = 0.0;
     v[VR_u_i] = 0.0;
@@ -47,6 +50,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
 int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
 {
     double kp = m->Kp, td = m->Td, nn = m->N, xd = v[VR_x_ref], x = v[VR_x];
+    int off = hold_gate_closed(&m->gate, xd, x, h);   /* de-energised holding */
     double e = xd - x, y_prev = m->have_y_prev ? m->y_prev : x, den, pe, vv, u, lo;
     (void)t;
     den = td + nn * h;
@@ -62,8 +66,11 @@ int model_step(ModelData *m, double *v, double t, double h, char *msg, size_t n)
     u = vv < m->u_max ? vv : m->u_max;
     lo = -m->u_max;
     u = u > lo ? u : lo;
-    /* conditional integration: abs(pe) < u_max and (u == v or e * v < 0.0) */
-    if (fabs(pe) < m->u_max && (u == vv || e * vv < 0.0))
+    /* duty 0 with the integral held; else conditional integration:
+     * abs(pe) < u_max and (u == v or e * v < 0.0) */
+    if (off)
+        u = 0.0;
+    else if (fabs(pe) < m->u_max && (u == vv || e * vv < 0.0))
         m->i += h * (kp / m->Ti * e);
     m->y_prev = x;
     m->have_y_prev = 1;

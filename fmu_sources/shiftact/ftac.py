@@ -22,6 +22,7 @@ Standard library only: this module ships inside the FMU's resources.
 
 import math
 
+from . import hold
 from .interface import INPUT, OUTPUT, PARAMETER, Interface, Var
 
 TWO_PI = 2.0 * math.pi
@@ -97,7 +98,7 @@ def _controller_variables():
         v.append(Var(name, PARAMETER, pv.start, pv.unit, "Nominal " + pv.description[0].lower()
                      + pv.description[1:], lo=pv.lo, hi=pv.hi, lo_open=pv.lo_open,
                      hi_open=pv.hi_open))
-    return v
+    return v + hold.VARIABLES
 
 
 INTERFACE = Interface("FiniteTimeAdaptiveController", (
@@ -206,9 +207,11 @@ class FTACLaw:
         self._bounds = ((-p["theta_max"], p["theta_max"]), (-p["theta_max"], p["theta_max"]),
                         (p["kappa_min_ratio"] - 1.0, p["kappa_max_ratio"] - 1.0),
                         (0.0, p["D_max"] / self.b_0))
+        self.gate = hold.HoldGate(p)
         self.reset()
 
     def reset(self):
+        self.gate.reset()
         self.theta = [0.0, 0.0, 0.0, 0.0]   # relative deviations of a1^, a2^, kappa^; D^/b_0
         self.out = {"u": 0.0, "z1": 0.0, "z2": 0.0, "z3": 0.0, "alpha1": 0.0}
         self._grad = None
@@ -243,6 +246,13 @@ class FTACLaw:
                     "a2_hat": a2_hat, "kappa_hat": kappa_hat, "D_hat": D_hat}
         return u
 
+    def hold(self, xd, x1, h):
+        """De-energised holding (shiftact.hold): once the gear is in, duty 0 over
+        the next step and, as while saturated, no gradient step."""
+        if self.gate.closed(xd, x1, h):
+            self.out["u"] = 0.0
+            self._grad = None
+
     def adapt(self, h):
         """Advance the estimates by h: gradient (unless saturated), leakage, projection."""
         t = self.theta
@@ -256,10 +266,11 @@ class FTACLaw:
 
     def get_state(self):
         return list(self.theta) + [self.out[k] for k in ("u", "z1", "z2", "z3", "alpha1")] + [
-            None if self._grad is None else list(self._grad)]
+            None if self._grad is None else list(self._grad), self.gate.get_state()]
 
     def set_state(self, state):
         self.theta = list(state[:4])
         self.out = dict(zip(("u", "z1", "z2", "z3", "alpha1"), state[4:9]))
         self._grad = None if state[9] is None else tuple(state[9])
+        self.gate.set_state(state[10])
         self.out.update(self.estimates())

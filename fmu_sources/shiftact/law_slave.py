@@ -1,6 +1,7 @@
 """FMI hooks shared by the slaves whose core is the sampled backstepping law
 shiftact.ftac.FTACLaw: doStep(t_k, h) samples the inputs at t_k, outputs u_k
-(held by the plant over the next step) and advances the estimates to t_k + h.
+(held by the plant over the next step; 0 once de-energised holding has taken
+over, shiftact.hold) and advances the estimates to t_k + h.
 Mixed in before shiftact.fmi_glue.Fmi2Slave.
 
 Standard library only: this module ships inside the FMU's resources.
@@ -18,7 +19,9 @@ class SampledLawHooks:
         get = type(self)._inputs
         if get is None:
             get = type(self)._inputs = itemgetter(*[self.INTERFACE.vr(n) for n in INPUTS])
-        self.core.compute(*get(self.values))
+        inputs = get(self.values)
+        self.core.compute(*inputs)
+        self.core.hold(inputs[0], inputs[3], h)
         self.core.adapt(h)
 
     def core_outputs(self):

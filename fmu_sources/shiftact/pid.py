@@ -36,7 +36,7 @@ Standard library only: this module ships inside the FMU's resources.
 import cmath
 import math
 
-from . import ftac
+from . import ftac, hold
 from .interface import OUTPUT, PARAMETER, Interface, Var
 from .law_slave import INPUTS
 from .plant import INTERFACE as PLANT
@@ -106,7 +106,7 @@ INTERFACE = Interface("PIDController", (
         Var("N", PARAMETER, TUNE_N, "1", "Derivative filter ratio (filter time constant Td/N)",
             lo=0.0, lo_open=True),
         Var("u_max", PARAMETER, 1.0, "1", "Duty limit", lo=0.0, hi=1.0, lo_open=True),
-    ])
+    ] + hold.VARIABLES)
 
 # Gains `cosim tune` searches: name -> (low, high, scale). Log scales over the
 # decades around the linear-model defaults (Kp ~ 97/m, Ti ~ 0.72 s, Td ~ 4 ms):
@@ -125,26 +125,32 @@ class PIDLaw:
 
     def __init__(self, params=None):
         self.params = INTERFACE.parameters(params)
-        self.set_state([0.0, 0.0, None, 0.0, 0.0])
+        self.gate = hold.HoldGate(self.params)
+        self.set_state([0.0, 0.0, None, 0.0, 0.0, [None, 0.0, False]])
 
     def step(self, xd, x, h):
         p = self.params
         kp, td, n, u_max = p["Kp"], p["Td"], p["N"], p["u_max"]
+        off = self.gate.closed(xd, x, h)   # de-energised holding (shiftact.hold)
         e = xd - x
         y_prev = x if self.y_prev is None else self.y_prev
         self.d = (td * self.d - kp * td * n * (x - y_prev)) / (td + n * h)
         pe = kp * e
         v = pe + self.i + self.d
         u = max(-u_max, min(u_max, v))
-        if abs(pe) < u_max and (u == v or e * v < 0.0):   # conditional integration
+        if off:            # duty 0, the integral held
+            u = 0.0
+        elif abs(pe) < u_max and (u == v or e * v < 0.0):   # conditional integration
             self.i += h * (kp / p["Ti"] * e)
         self.y_prev = x
         self.out = {"u": u, "z1": -e, "u_i": self.i}
         return u
 
     def get_state(self):
-        return [self.i, self.d, self.y_prev, self.out["u"], self.out["z1"]]
+        return [self.i, self.d, self.y_prev, self.out["u"], self.out["z1"],
+                self.gate.get_state()]
 
     def set_state(self, state):
         self.i, self.d, self.y_prev = state[0], state[1], state[2]
         self.out = {"u": state[3], "z1": state[4], "u_i": self.i}
+        self.gate.set_state(state[5])

@@ -71,6 +71,13 @@ def _lock(folder):
     return fh
 
 
+def _starts(start):
+    """The start gain sets of Tuner(start=...): none, one dict or a list."""
+    if start is None:
+        return []
+    return list(start) if isinstance(start, (list, tuple)) else [start]
+
+
 def _canonical(value):
     return json.dumps(value, sort_keys=True)
 
@@ -82,14 +89,17 @@ def trial_seed(seed, number):
 class Tuner:
     """One tuning run in ``out_dir``: identity in tune.json, Optuna's journal
     beside it. ``settings`` (JSON) joins the identity: whatever else decides
-    the metrics (scenario, variants, ...). ``start``: gains to try first."""
+    the metrics (scenario, variants, ...). ``start``: gains to try first, or a
+    list of gain sets to try first in that order (e.g. the preset's, then the
+    conventional optimum an FTAC search must contain: docs/tuning.md)."""
 
     def __init__(self, out_dir, space, objective, constraints, seed=0, batch=4, settings=None,
                  start=None, n_startup=N_STARTUP, force=False):
         if batch < 1:
             raise UsageError(f"--batch must be >= 1, got {batch}")
-        if start is not None and not space.contains(start):
-            raise UsageError(f"start gains {start} lie outside the search space")
+        for gains in _starts(start):
+            if not space.contains(gains):
+                raise UsageError(f"start gains {gains} lie outside the search space")
         self.dir = Path(out_dir)
         self._lock = _lock(self.dir)
         self.space, self.objective, self.constraints = space, objective, list(constraints)
@@ -133,8 +143,9 @@ class Tuner:
         storage = JournalStorage(JournalFileBackend(str(journal)))
         study = optuna.load_study(storage=storage, study_name=STUDY_NAME) if exists else \
             optuna.create_study(storage=storage, study_name=STUDY_NAME, direction="minimize")
-        if self.start is not None and not study.get_trials(deepcopy=False):
-            study.enqueue_trial(dict(self.start))
+        if not study.get_trials(deepcopy=False):
+            for gains in _starts(self.start):
+                study.enqueue_trial(dict(gains))
         return study
 
     def _sampler(self, number):

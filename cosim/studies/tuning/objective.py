@@ -34,6 +34,20 @@ CONSTRAINTS = (
     Constraint("steady_error", "steady_error_max", 0.1e-3),    # m, under LOAD_FORCE
     Constraint("bad_runs", "bad_runs", 0.0),   # failed runs and shifts that never settle
 )
+# Optional shift-quality constraints (cosim.analysis.shift), on every shift of
+# every run without the load, with and without the delay: name -> (metric, unit).
+SHIFT_CONSTRAINTS = {"engage_speed": ("engage_speed_max", "m/s"),
+                     "peak_force": ("peak_force_max", "N"), "energy": ("energy_max", "J")}
+
+
+def constraints(**bounds):
+    """CONSTRAINTS plus a shift-quality Constraint for each of SHIFT_CONSTRAINTS
+    given a bound (keyword = name, value in SI units; None: not constrained)."""
+    unknown = set(bounds) - set(SHIFT_CONSTRAINTS)
+    if unknown:
+        raise ValueError(f"no shift-quality constraint {sorted(unknown)}")
+    return CONSTRAINTS + tuple(Constraint(name, SHIFT_CONSTRAINTS[name][0], bound)
+                               for name, bound in bounds.items() if bound is not None)
 
 
 def check_scenario(scenario, stop_time):
@@ -122,9 +136,12 @@ def aggregate(tables):
         out[f"overshoot_max{tag}"] = _max(rows.loc[~load, "overshoot_max"])
         out[f"hold_at_limit_max{tag}"] = _max(rows["hold_at_limit_max"])
         out[f"steady_error_max{tag}"] = _max(rows.loc[load, "steady_error_max"])
+        for metric, _ in SHIFT_CONSTRAINTS.values():
+            out[f"{metric}{tag}"] = _max(rows.loc[~load, metric]) if metric in rows else math.nan
         out[f"run_wall_time_mean{tag}"] = float(rows["wall_time"].mean())
     out[OBJECTIVE] = out["settling_mean_ideal"]
-    for name in ("overshoot_max", "hold_at_limit_max", "steady_error_max"):
+    for name in ("overshoot_max", "hold_at_limit_max", "steady_error_max") + tuple(
+            m for m, _ in SHIFT_CONSTRAINTS.values()):
         out[name] = _max([out[f"{name}_ideal"], out[f"{name}_delay"]])
     out["bad_runs"] = float(bad)
     return out
