@@ -126,8 +126,7 @@ class Instance:
 
 # ---- the Python twins, driven as their slaves (fmu_sources/<Name>.py) drive them ----
 def _law_step(law, x, t, h):          # shiftact.law_slave.SampledLawHooks.core_step
-    law.compute(*x)
-    law.adapt(h)
+    law.step(*x, h)
 
 
 PY_CORES = {   # FMU -> (make_core(params, t0), core_step(core, inputs, t, h), outputs(core))

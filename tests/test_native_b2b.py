@@ -117,7 +117,7 @@ X_MEAS, I_MEAS = PLANT_OUT.index("x_meas"), PLANT_OUT.index("i_meas")
 
 
 def closed_loop(scenario_name, controller, twin_factory, plant_params=None, sensing=None,
-                stop_time=None):
+                stop_time=None, controller_params=None):
     """Rows of (controller outputs, plant outputs[, estimator outputs]) of the
     Gauss-Seidel loop: the controller samples the sources and the plant at t_k (or,
     with ``sensing`` = StateEstimator parameters, the estimator that has just read
@@ -125,7 +125,8 @@ def closed_loop(scenario_name, controller, twin_factory, plant_params=None, sens
     holds its duty over the step."""
     scen = scenario_mod.load(scenario_name)
     fmu, preset = system_mod.CONTROLLERS[controller]
-    params = merge({"controller": preset}, scen.parameters, {"plant": plant_params or {}})
+    params = merge({"controller": dict(preset, **(controller_params or {}))}, scen.parameters,
+                   {"plant": plant_params or {}})
     ctrl = twin_factory(fmu, params.get("controller", {}))
     plnt = twin_factory("ShiftActuatorPlant", params.get("plant", {}))
     est = None if sensing is None else twin_factory("StateEstimator", sensing)
@@ -615,6 +616,27 @@ def test_real_closed_loop_bit_identical(cores, scenario_name, method):
     assert x.max() - x.min() > 0.004
     assert np.any(py[:, names.index("plant.x_meas")] != x)   # the sensor is not exact
     assert_bit_identical(py, c, names, f"real {scenario_name}/method {method}")
+
+
+HOLD_OFF = {"hold_off": 1.0, "hold_band": 2e-4, "hold_settle": 0.02}
+
+
+@pytest.mark.parametrize("controller", ["ftac", "adaptive", "pid"])
+def test_deenergised_hold_closed_loop_bit_identical(cores, controller):
+    """De-energised holding (shiftact.hold, native/hold_gate.h) on the real
+    actuator with position sensing: the bench's shift, the bridge off once the
+    gear is in, the next shift energising it again."""
+    est = sensing("bench", estimator.KALMAN)
+    run = [closed_loop("bench", controller, twin, REAL_PLANT, est, 10.3, HOLD_OFF)
+           for twin in (nc.PyTwin, lambda fmu, params: cores[fmu].instance(params))]
+    names = loop_names(controller, sensing=True)
+    u = run[0][:, names.index("controller.u")]
+    t = np.arange(len(u)) * 1e-3
+    off = (t > 5.0) & (t < 10.0) & (u == 0.0)
+    assert 1.0 < off.sum() * 1e-3 < 4.9             # de-energised for part of the hold
+    assert np.all(u[(t > 9.0) & (t < 10.0)] == 0.0)  # until the next shift ...
+    assert np.any(u[(t > 10.0) & (t < 10.3)] != 0.0)  # ... energises it again
+    assert_bit_identical(run[0], run[1], names, f"hold_off/{controller}")
 
 
 # ---- messages ------------------------------------------------------------------

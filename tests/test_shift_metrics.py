@@ -116,7 +116,7 @@ def test_winding_temperature_and_bridge_voltage_when_the_plant_has_them():
 def test_peak_force_and_the_second_bump():
     t = grid(1.0)
     x = constant_speed_fork(t, 0.0, 0.1)
-    block = G2 - shift.BLOCK_AT
+    block = G2 - shift.SYNC_END
     F = np.where(x < block, 400.0 * np.sin(math.pi * (x - G1) / (block - G1)), 0.0)
     F = F + np.where(x >= block, 120.0 * np.exp(-((x - G2 + 0.0015) / 2e-4) ** 2), 0.0)
     nut = 1.1 * F

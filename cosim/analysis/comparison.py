@@ -75,6 +75,8 @@ TIE_STEPS = 2   # settling differences under this many communication steps are t
 COLUMNS = [
     ("settling_mean", "s", 1.0, "mean 2 % settling time per step (NaN if one never settles)"),
     ("settling_max", "s", 1.0, "largest 2 % settling time"),
+    ("settling_above_bound", "%", 1.0, "mean settling time above the time-optimal bound's "
+     f"(cosim.analysis.bound); differences under {TIE_STEPS} communication steps are ties"),
     ("rise_mean", "s", 1.0, "mean 10-90 % rise time"),
     ("overshoot_max", "mm", 1e3, "largest overshoot"),
     ("overshoot_pct_max", "%", 1.0, "largest overshoot, % of the step"),
@@ -92,8 +94,8 @@ COLUMNS = [
     ("hold_at_limit_share", "%", 100.0, "hold-phase samples at the duty limit"),
     ("hold_u_std_max", "1", 1.0, "largest std(u) of a hold phase"),
     ("hold_ripple_max", "mm", 1e3, "largest peak-to-peak fork position of a hold phase"),
-    ("settling_above_bound", "%", 1.0, "mean settling time above the time-optimal bound's "
-     f"(cosim.analysis.bound); differences under {TIE_STEPS} communication steps are ties"),
+    ("hold_rattle_max", "mm", 1e3, "largest peak to peak of the nut's position relative to "
+     "the fork's (plant.x - plant.x_fork: its rattle across the backlash) of a hold phase"),
     ("shift_time_mean", "s", 1.0, "mean time from the reference edge to engagement (the fork "
      f"within {shift.ENGAGE_DIST * 1e3:g} mm of the gear; cosim.analysis.shift)"),
     ("engage_speed_max", "m/s", 1.0, "largest sleeve (fork) speed at engagement"),
@@ -129,6 +131,8 @@ def summary_row(run):
                              if not math.isnan(s["steady_state_error"])), default=float("nan")),
         "hold_u_std_max": max((h["u_std"] for h in m["hold"]), default=float("nan")),
         "hold_ripple_max": max((h["ripple"] for h in m["hold"]), default=float("nan")),
+        "hold_rattle_max": max((h.get("rattle", float("nan")) for h in m["hold"]),
+                               default=float("nan")),
     }
     for key, (column, how) in SHIFT_COLUMNS.items():
         values = [s.get(key, float("nan")) for s in steps]

@@ -108,11 +108,13 @@ def _at_limit(u, u_max):
     return np.abs(u) >= u_max * (1 - _LIMIT_TOL)
 
 
-def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
+def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None, x_nut=None):
     """Duty statistics while holding a gear: from ``delay`` after each shift to
     the next one (the last hold phase ends with the trace). Share of samples at
     the limit, standard deviation, total variation per second; with the
-    position ``x``, its ripple (peak to peak)."""
+    position ``x``, its ripple (peak to peak); with the nut's position
+    ``x_nut`` too (a plant with backlash), the nut's rattle across the play:
+    the peak to peak of x_nut - x, which the fork's ripple does not show."""
     out = []
     for k, t_from, t_to, mask in _hold_masks(t, edges, delay):
         seg = u[mask]
@@ -125,6 +127,8 @@ def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
         })
         if x is not None:
             out[-1]["ripple"] = float(np.ptp(x[mask]))
+        if x is not None and x_nut is not None:
+            out[-1]["rattle"] = float(np.ptp(x_nut[mask] - x[mask]))
     return out
 
 
@@ -219,7 +223,9 @@ def summarise(frame, scen, parameters):
     shift_phases(frame, summary["steps"], edges, plant)
     if "controller.u" in frame:
         u = frame["controller.u"].to_numpy()
-        summary["hold"] = hold_metrics(t, u, edges, u_max=u_max, x=x)
+        summary["hold"] = hold_metrics(
+            t, u, edges, u_max=u_max, x=x,
+            x_nut=frame["plant.x"].to_numpy() if "plant.x_fork" in frame else None)
         summary["run"] = run_metrics(
             t, x, xr, edges, u=u, i=frame["plant.i"].to_numpy() if "plant.i" in frame else None,
             V_bat=plant.get("V_bat"), u_max=u_max)

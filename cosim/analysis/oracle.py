@@ -17,7 +17,7 @@ def closed_loop(scenario, plant, law, steps, h, record, t0=0.0, delay=False):
     plant outputs at t0 and after each step (``law.out`` holds the law's).
 
     ``plant`` has step(u, F_dist, h) and outputs() (a dict with x, v, a);
-    ``law`` has compute(x_ref, x_ref_dot, x_ref_ddot, x, v, a) -> u and adapt(h).
+    ``law`` has step(x_ref, x_ref_dot, x_ref_ddot, x, v, a, h) -> u (shiftact.ftac.FTACLaw).
     """
     reference, disturbance = scenario.reference, scenario.disturbance
     out = plant.outputs()
@@ -26,8 +26,7 @@ def closed_loop(scenario, plant, law, steps, h, record, t0=0.0, delay=False):
     for k in range(steps):
         t = t0 + k * h
         xr, xr1, xr2 = reference(t)
-        u = law.compute(xr, xr1, xr2, out["x"], out["v"], out["a"])
-        law.adapt(h)
+        u = law.step(xr, xr1, xr2, out["x"], out["v"], out["a"], h)
         plant.step(u_prev if delay else u, disturbance(t), h)
         u_prev = u
         out = plant.outputs()

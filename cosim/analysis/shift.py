@@ -21,8 +21,9 @@ metrics.hold_metrics begins) or the next edge, whichever comes first:
   the peak before it (the synchronising force); a synchroniser design asks
   for at most 1/3. Synchronisation ends where |plant.dw_sync| (the speed
   difference, when the plant has a driveline) first falls to SYNC_DONE of
-  its largest value in the shift, else where the fork passes the blocking
-  position (parameter block_at before the gear), i.e. the blocker releases.
+  its largest value in the shift, else where the fork passes the end of the
+  synchroniser window (parameter sync_end before the gear): past the blocker
+  (block_at, further out), so the blocker has released.
 - ``energy``: electrical energy from the supply, integral of V u i with the
   duty u held over each sample interval and V the bridge supply
   (plant.V_bridge, after the source-resistance sag) or the parameter V_bat.
@@ -46,7 +47,7 @@ ENGAGE_DIST = 1e-3     # m before the gear: the sleeve is in the dog teeth
 SYNC_DONE = 0.01       # |dw_sync| at this share of its peak: synchronised
 ALPHA_CU = 0.00393     # 1/K, copper's temperature coefficient of resistance
 T_REF = 25.0           # degC, reference temperature of R_a (catalogue data)
-BLOCK_AT = 0.003       # m, the plant's default blocking position (parameter block_at)
+SYNC_END = 0.002       # m, the plant's default end of the synchroniser window (sync_end)
 
 KEYS = ("shift_time", "engage_speed", "peak_force", "second_bump_ratio", "energy",
         "copper_loss", "peak_current", "temp_rise")
@@ -73,7 +74,7 @@ def engagement(t, x_fork, target, direction):
     return float(t[j - 1] + frac * dt - t[0]), float(abs(x_fork[j] - x_fork[j - 1]) / dt)
 
 
-def sync_end(x_fork, target, direction, block_at, dw_sync=None):
+def sync_end(x_fork, target, direction, window_end, dw_sync=None):
     """Index of the first sample after synchronisation (None: never)."""
     if dw_sync is not None:
         mag = np.abs(dw_sync)
@@ -82,7 +83,7 @@ def sync_end(x_fork, target, direction, block_at, dw_sync=None):
             return None
         after = np.flatnonzero(mag[peak:] <= SYNC_DONE * mag[peak])
         return peak + int(after[0]) if after.size else None
-    return _first_at_or_past(direction * (x_fork - (target - direction * block_at)))
+    return _first_at_or_past(direction * (x_fork - (target - direction * window_end)))
 
 
 def _trapz(y, t):
@@ -94,7 +95,7 @@ def shift_quality(t, x_fork, u, i, force, target, size, plant, extra=None):
     reference edge on, the fork position, the held duty, the current, the
     axial force(s) (``force``: a list of arrays, F_fork first) and the
     optional signals ``extra`` ({column: array} of OPTIONAL); ``plant``: the
-    run's plant parameters (R_a, V_bat, block_at, T_ref)."""
+    run's plant parameters (R_a, V_bat, sync_end, T_ref)."""
     extra = extra or {}
     direction = 1.0 if size > 0 else -1.0
     nan = float("nan")
@@ -102,7 +103,7 @@ def shift_quality(t, x_fork, u, i, force, target, size, plant, extra=None):
     if abs(size) > ENGAGE_DIST:
         out["shift_time"], out["engage_speed"] = engagement(t, x_fork, target, direction)
     out["peak_force"] = float(max(np.max(np.abs(f)) for f in force))
-    k = sync_end(x_fork, target, direction, plant.get("block_at", BLOCK_AT),
+    k = sync_end(x_fork, target, direction, plant.get("sync_end", SYNC_END),
                  extra.get("plant.dw_sync"))
     f_fork = np.abs(force[0])
     if k is not None and 0 < k < len(t) - 1:

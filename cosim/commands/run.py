@@ -89,7 +89,8 @@ def print_summary(result, summary, files):
         for h in summary.get("hold", []):
             print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
                   f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s,"
-                  f" ripple {h['ripple'] * 1e3:.4f} mm")
+                  f" ripple {h['ripple'] * 1e3:.4f} mm"
+                  + (f", nut rattle {h['rattle'] * 1e3:.4f} mm" if "rattle" in h else ""))
     print(f"status: {result.status}" + (f" ({result.reason})" if result.reason else "")
           + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
     if result.realtime:

@@ -7,6 +7,9 @@ the nominal run's metrics:
   time back within RECOVERY_BAND), and the square scenario's own force
   (peak |e| and IAE over SQUARE_WINDOW; not run when the runs are capped
   before the window ends);
+- holding de-energised (controller.hold_off = 1, shiftact.hold): whether the
+  gear stays in under a DISENGAGE_FORCE towards neutral, one second into the
+  first hold; and the nut's rattle across the backlash while holding;
 - sensitivity to delay: the scenario with one sample of delay (Jacobi);
 - robustness: the share of Monte Carlo plant variants that meet the spec
   (settling, overshoot, hold chatter), drawn with a seed other than the
@@ -18,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..analysis import comparison, metrics, report
+from ..analysis import comparison, metrics, report, shift
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.scenario import Scenario
@@ -34,6 +37,8 @@ SPEC_HOLD = 0.01            # share of hold samples at the duty limit, < this
 # controller on the idealised bench, and what issue 13 asks of the real
 # actuator (position sensing or real loads).
 SPEC_SETTLE = {"ideal": 0.18, "real": 0.25}   # s
+DISENGAGE_FORCE = 50.0      # N towards neutral on a de-energised hold: above the real
+                            # actuator's 40 N detent peak, below detent + friction
 SAMPLES = 20                # default Monte Carlo variants per controller
 SEED = 1                    # default seed: the tuned presets were tuned on seed 0
 REAL_UNCERTAINTY = sampling.DEFAULT_UNCERTAINTY.parent / "real.toml"
@@ -52,6 +57,12 @@ COLUMNS = [
     ("square_peak", "mm", 1e3, f"square scenario, its force from 6 s: peak |e| over "
      f"{SQUARE_WINDOW[0]:g}-{SQUARE_WINDOW[1]:g} s"),
     ("square_IAE", "mm.s", 1e3, "square scenario: integral of |e| over the same window"),
+    ("deenergised_gear_in", "%", 100.0, "de-energised holding (controller.hold_off = 1): "
+     f"100 if the gear stays in (the fork within {shift.ENGAGE_DIST * 1e3:g} mm of it) under a "
+     f"{DISENGAGE_FORCE:g} N disengaging force one second into the first hold, else 0"),
+    ("deenergised_drift", "mm", 1e3, "de-energised holding: peak |e| under that force"),
+    ("hold_rattle_max", "mm", 1e3, "largest peak to peak of the nut relative to the fork "
+     "(across the backlash) of a hold, nominal run"),
     ("delay_settling_mean", "s", 1.0, "mean settling time with one sample of delay (Jacobi)"),
     ("delay_overshoot_max", "mm", 1e3, "largest overshoot with one sample of delay"),
     ("delay_hold_at_limit_share", "%", 100.0, "hold samples at the duty limit with the delay"),
@@ -80,6 +91,29 @@ def load_step(scen, stop):
             data["name"] = f"{scen.name}-load"
             return Scenario(data, scen.source), t_load
     return None
+
+
+def disengage_step(scen, stop):
+    """(the load_step scenario with DISENGAGE_FORCE pushing the fork out of the
+    gear it holds, towards neutral, t_force) or None."""
+    step = load_step(scen, stop)
+    if step is None:
+        return None
+    loaded, t_force = step
+    before, after = (scen.reference(t_force - metrics.HOLD_DELAY + d)[0] for d in (-1e-6, 0.0))
+    data = dict(loaded.data, name=f"{scen.name}-disengage")
+    data["disturbance"] = dict(data["disturbance"],
+                               force=-math.copysign(DISENGAGE_FORCE, after - before))
+    return Scenario(data, scen.source), t_force
+
+
+def deenergised_metrics(run, t_force):
+    """Does the gear stay in under the disengaging force, and how far is it pushed."""
+    t, e = run.col("time"), _error(run)
+    after = (t >= t_force - 1e-9) & (t < run.scenario.stop_time - 1e-9)
+    drift = float(np.max(np.abs(e[after])))
+    return {"deenergised_gear_in": float(drift < shift.ENGAGE_DIST),
+            "deenergised_drift": drift}
 
 
 def _error(run):
@@ -149,7 +183,7 @@ def check_args(samples, seed, workers=None):
 
 def collect(scen, runs, stop, out_dir, samples=SAMPLES, seed=SEED, flavour=None,
             actuator=None, workers=None, scheduler=None, log=None, progress=True, square=None):
-    """([(label, {column: SI value})], {"delay" | "load" | "square": [Run]}):
+    """([(label, {column: SI value})], {"delay" | "load" | "deenergised" | "square": [Run]}):
     one row per finished run of ``runs`` (the nominal runs of ``scen`` up to
     ``stop``, one per controller) and the extra runs made here; the Monte Carlo
     ones (none when ``samples`` is 0) are a resumable study in ``out_dir``.
@@ -172,6 +206,12 @@ def collect(scen, runs, stop, out_dir, samples=SAMPLES, seed=SEED, flavour=None,
     for r in extra["load"]:
         if r.metrics:
             rows[r.label].update(load_metrics(r, step[1]))
+    out = disengage_step(scen, stop)
+    extra["deenergised"] = [] if out is None else comparison.run_cases(
+        out[0], [(label, c, dict(p, hold_off=1.0)) for label, c, p in cases], **common)
+    for r in extra["deenergised"]:
+        if r.metrics:
+            rows[r.label].update(deenergised_metrics(r, out[1]))
     if square is None:
         sq = scenario_mod.load("square")
         square = [] if stop < SQUARE_WINDOW[1] else comparison.run_cases(
@@ -195,7 +235,7 @@ def display(rows):
             for label, row in rows]
 
 
-HIGHER_IS_BETTER = {"mc_meets_spec"}
+HIGHER_IS_BETTER = {"mc_meets_spec", "deenergised_gear_in"}
 TIE = 0.02        # relative: values within 2 % of the best tie with it
 # display units: differences below these are equal; times: two communication
 # steps (comparison.TIE_STEPS at the default 1 ms step)

@@ -195,7 +195,8 @@ def _leak(theta, rate, k, s, phi):
 
 
 class FTACLaw:
-    """Sampled finite-time adaptive controller: compute(), then adapt(h)."""
+    """Sampled finite-time adaptive controller: step(), i.e. compute(), hold(),
+    adapt(h)."""
 
     def __init__(self, params=None):
         self.params = p = INTERFACE.parameters(params)
@@ -245,6 +246,15 @@ class FTACLaw:
         self.out = {"u": u, "z1": z1, "z2": z2, "z3": z3, "alpha1": alpha1, "a1_hat": a1_hat,
                     "a2_hat": a2_hat, "kappa_hat": kappa_hat, "D_hat": D_hat}
         return u
+
+    def step(self, xd, xd1, xd2, x1, x2, x3, h):
+        """One communication step as the FMU takes it: the duty for the sampled
+        inputs (0 once de-energised holding has taken over), then the
+        estimates advanced by h; returns the duty."""
+        self.compute(xd, xd1, xd2, x1, x2, x3)
+        self.hold(xd, x1, h)
+        self.adapt(h)
+        return self.out["u"]
 
     def hold(self, xd, x1, h):
         """De-energised holding (shiftact.hold): once the gear is in, duty 0 over

@@ -19,10 +19,7 @@ class SampledLawHooks:
         get = type(self)._inputs
         if get is None:
             get = type(self)._inputs = itemgetter(*[self.INTERFACE.vr(n) for n in INPUTS])
-        inputs = get(self.values)
-        self.core.compute(*inputs)
-        self.core.hold(inputs[0], inputs[3], h)
-        self.core.adapt(h)
+        self.core.step(*get(self.values), h)
 
     def core_outputs(self):
         return self.core.out
