@@ -95,20 +95,23 @@ def test_derivative_on_measurement_gives_no_kick_at_a_setpoint_step():
     # would be on the error: more than the whole duty range
 
 
+IDLE_GATE = [None, 0.0, False]   # shiftact.hold.HoldGate's state before any step
+
+
 def test_integral_held_outside_the_band_and_while_pushing_into_the_limit():
     law = pid.PIDLaw()
     p = law.params
     band = p["u_max"] / p["Kp"]
     law.step(1.5 * band, 0.0, H)                  # outside the proportional band: held
     assert law.i == 0.0
-    law.set_state([0.0, 0.0, 0.0, 0.0, 0.0])
+    law.set_state([0.0, 0.0, 0.0, 0.0, 0.0, IDLE_GATE])
     law.step(0.5 * band, 0.0, H)                  # inside, free: integrates forward Euler
     assert law.i == H * (p["Kp"] / p["Ti"] * (0.5 * band))
-    law.set_state([1.8, 0.0, 0.0, 0.0, 0.0])      # an integral beyond the limit
+    law.set_state([1.8, 0.0, 0.0, 0.0, 0.0, IDLE_GATE])      # an integral beyond the limit
     assert law.step(0.5 * band, 0.0, H) == p["u_max"] and law.i == 1.8   # pushing further: held
     assert law.step(-0.5 * band, 0.0, H) == p["u_max"]                   # pulled back: integrates
     assert law.i == 1.8 + H * (p["Kp"] / p["Ti"] * (-0.5 * band))
-    law.set_state([-1.8, 0.0, 0.0, 0.0, 0.0])
+    law.set_state([-1.8, 0.0, 0.0, 0.0, 0.0, IDLE_GATE])
     assert law.step(-0.5 * band, 0.0, H) == -p["u_max"] and law.i == -1.8
 
 

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from cosim import cli
-from cosim.analysis import comparison, metrics
+from cosim.analysis import bound, comparison, metrics
 from cosim.setup import scenario
 from cosim.analysis.report import PRESETS
 
@@ -23,7 +23,13 @@ def test_compare_tabulates_each_controller_like_its_own_run(tmp_path, capsys):
     assert cli.main(["compare", "bench", "--stop-time", "5.4", "--controllers",
                      "ftac,adaptive,pid", "--no-scorecard", "--out", str(out)]) == 0
     table = _table(out / "metrics.csv")
-    assert list(table) == ["ftac", "adaptive", "pid"]
+    # the physical limit first, every controller's settling measured against it
+    assert list(table) == [comparison.BOUND_LABEL, "ftac", "adaptive", "pid"]
+    limit = bound.shift_bound({}, 0.0164, 0.0466)["settling_time"]
+    assert float(table.pop(comparison.BOUND_LABEL)["settling_mean [s]"]) == limit
+    for row in table.values():
+        assert float(row["settling_above_bound [%]"]) == pytest.approx(
+            100 * (float(row["settling_mean [s]"]) / limit - 1))
     assert "| ftac |" in capsys.readouterr().out
     md = (out / "metrics.md").read_text()
     assert md.count("\n| ") >= 3 and "settling_mean [s]" in md
