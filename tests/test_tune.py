@@ -291,6 +291,63 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     assert "different settings" in capsys.readouterr().err
 
 
+def test_ftac_tuning_contains_the_conventional_optimum(tmp_path, capsys, fmu_paths):
+    """The FTAC with beta = 1 is the conventional law: seeded with the tuned
+    conventional preset, its search runs that very law on the same variants
+    (the same objective, to the last bit) and its best can only be as good or
+    better."""
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    common = ["--budget", "3", "--samples", "1", "--workers", "1", "--seed", "3", "--quiet"]
+    assert main(["tune", "adaptive", str(scen), *common, "--seed-from", "adaptive-tuned",
+                 "--out", str(tmp_path / "conv")]) == 0
+    conv = pd.read_parquet(tmp_path / "conv" / "trials.parquet")
+    conv_best = conv[conv["feasible"]].sort_values(["objective", "trial"]).iloc[0]
+    preset = tmp_path / "conv" / "adaptive-tuned-short.toml"
+    assert main(["tune", "ftac", str(scen), *common, "--seed-from", str(preset),
+                 "--name", "ftac-seeded", "--out", str(tmp_path / "ftac")]) == 0
+    fin = pd.read_parquet(tmp_path / "ftac" / "trials.parquet")
+    seed = fin.loc[1]   # trial 0: the ftac preset's own gains, trial 1: the seed
+    assert seed["beta"] == 1.0 and all(seed[k] == conv_best[k] for k in ("k1", "k2", "k3"))
+    assert (seed["s1"], seed["s2"], seed["s3"]) == tuple(adaptive.INTERFACE.defaults()[k]
+                                                         for k in ("s1", "s2", "s3"))
+    assert seed["objective"] == conv_best["objective"] and seed["feasible"]
+    for metric in ("settling_max_ideal", "settling_mean_delay", "overshoot_max",
+                   "steady_error_max", "hold_at_limit_max"):
+        assert seed[metric] == conv_best[metric]
+    fin_best = fin[fin["feasible"]].sort_values(["objective", "trial"]).iloc[0]
+    assert fin_best["objective"] <= conv_best["objective"]
+    record = tomllib.loads((tmp_path / "ftac" / "ftac-seeded.toml").read_text())["tuning"]
+    assert record["seed_from"] == "adaptive-tuned-short"
+
+
+def test_seed_from_refuses_what_is_not_the_same_law(tmp_path, capsys):
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    assert main(["tune", "pid", str(scen), "--seed-from", "adaptive-tuned", "--out",
+                 str(tmp_path / "x")]) == 2
+    assert "cannot seed" in capsys.readouterr().err
+
+
+def test_shift_quality_constraints_join_the_identity(tmp_path):
+    cons = objective.constraints(engage_speed=0.1, peak_force=None, energy=90.0)
+    assert [c.name for c in cons] == [c.name for c in objective.CONSTRAINTS] + [
+        "engage_speed", "energy"]
+    m = {"engage_speed_max": 0.12, "energy_max": 80.0}
+    assert cons[-2].violation(m) == pytest.approx(0.2) and cons[-1].violation(m) < 0
+    with pytest.raises(ValueError):
+        objective.constraints(speed=1.0)
+    ideal = rows([0.1, 0.5, 0.2, 0.6], [1e-4] * 4, [0.0] * 4, [1e-5] * 4)
+    delay = rows([0.1, 0.5, 0.2, 0.6], [1e-4] * 4, [0.0] * 4, [1e-5] * 4)
+    ideal["engage_speed_max"] = [0.1, 9.0, 0.2, 9.0]     # load runs (odd samples) do not count
+    delay["engage_speed_max"] = [0.3, 9.0, 0.1, 9.0]
+    for t in (ideal, delay):
+        t["peak_force_max"], t["energy_max"] = 100.0, 50.0
+    agg = objective.aggregate({"gauss-seidel": ideal, "jacobi": delay})
+    assert agg["engage_speed_max"] == 0.3 and agg["engage_speed_max_ideal"] == 0.2
+    assert agg["energy_max"] == 50.0 and agg["peak_force_max"] == 100.0
+
+
 def test_preset_files_are_checked(tmp_path):
     import argparse
 

@@ -11,7 +11,7 @@ from shiftact import adaptive, ftac
 from ..engine.interrupts import Interrupted
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..errors import UsageError
-from ..setup.system import CONTROLLERS
+from ..setup.system import CONTROLLERS, controller_arg
 from ..studies import study as study_mod
 from ..studies.tuning import engine, objective as objective_mod, outputs
 from ..studies.tuning.space import controller_space
@@ -63,11 +63,17 @@ def add_parser(sub):
                        help=f"hard constraint: {name.replace('_', ' ')} of every shift, "
                        f"every variant, with and without the delay, at most this many {unit} "
                        "(cosim.analysis.shift; default: not constrained)")
-    p.add_argument("--seed-from", default=None, metavar="PRESET",
-                   help="also try this preset's gains first (a conventional preset seeds an "
-                   "FTAC with beta = 1, the same law), so the result is never worse than it "
-                   "on this objective; default for an FTAC: adaptive-tuned (adaptive-tuned-real "
-                   "on the real actuator) if registered; 'none': no seed")
+    p.add_argument("--seed-from", default=None, metavar="PRESET", type=_seed_arg,
+                   help="also try this preset's (name or .toml file) gains first, after the "
+                   "controller's own (a conventional preset seeds an FTAC with beta = 1, the "
+                   "same law), so the result is never worse than it on this objective; "
+                   "default for an FTAC: adaptive-tuned (adaptive-tuned-real off the idealised "
+                   "bench) if registered; 'none': no seed")
+
+
+def _seed_arg(value):
+    """--seed-from: 'none', a preset name or a preset .toml file (as --controller)."""
+    return value if value == "none" else controller_arg(value)
 
 
 def _check(args):
@@ -163,8 +169,8 @@ def seed_gains(name, fmu, space, preset, actuator):
     if name not in CONTROLLERS:
         raise UsageError(f"--seed-from: unknown preset {name!r} (have: {', '.join(CONTROLLERS)})")
     seed_fmu, seed_preset = CONTROLLERS[name]
-    if seed_fmu not in (fmu, "AdaptiveController") or (
-            seed_fmu == "AdaptiveController" and fmu != "FiniteTimeAdaptiveController"):
+    if not (seed_fmu == fmu or (seed_fmu, fmu) == ("AdaptiveController",
+                                                   "FiniteTimeAdaptiveController")):
         raise UsageError(f"--seed-from {name}: a {seed_fmu} preset cannot seed a {fmu} search")
     own = (ftac if fmu == "FiniteTimeAdaptiveController" else adaptive).INTERFACE.parameters(
         preset)
