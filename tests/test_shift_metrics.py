@@ -176,3 +176,18 @@ def test_a_cosimulated_shift_balances_its_energy(fmu_paths):
     assert s["energy"] > s["copper_loss"] > 0
     assert 0 < s["shift_time"] < s["settling_time"] + 0.05
     assert s["peak_current"] == pytest.approx(np.max(np.abs(i)))
+
+
+def test_cosim_run_prints_and_stores_them_under_their_names(tmp_path, capsys, fmu_paths):
+    import json
+
+    from cosim import cli
+    assert cli.main(["run", "bench", "--stop-time", "6.2", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "engage [m/s]" in out and "n/a" in out          # temp_rise: no thermal model
+    (step,) = json.loads((tmp_path / "bench.json").read_text())["summary"]["steps"]
+    assert set(shift.KEYS) <= set(step)
+    frame = pd.read_csv(tmp_path / "bench.csv")
+    t = frame["time"].to_numpy()
+    w = (t >= 5.0 - 1e-9) & (t <= 6.0 + 1e-9)
+    assert step["peak_current"] == float(np.max(np.abs(frame["plant.i"].to_numpy()[w])))

@@ -9,9 +9,10 @@ from ..engine import interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 
-SHORT = ("settling_mean", "settling_above_bound", "overshoot_max", "ss_error_max", "IAE",
-         "hold_at_limit_share", "hold_ripple_max", "hold_rattle_max", "shift_time_mean",
-         "engage_speed_max", "peak_force_max", "energy_mean", "peak_current_max", "temp_rise_max")
+SHORT = ("settling_mean", "settling_above_bound", "rise_mean", "overshoot_max", "ss_error_max",
+         "IAE", "saturated_fraction", "u_tv_per_s", "hold_at_limit_share", "hold_ripple_max",
+         "hold_rattle_max", "shift_time_mean", "engage_speed_max", "peak_force_max",
+         "energy_mean", "peak_current_max", "temp_rise_max")
 
 
 def add_parser(sub):
