@@ -20,10 +20,11 @@ VARIABLES = [
         "1: de-energise (duty 0) once the gear is in, until the reference changes; "
         "0: hold actively", lo=0.0, hi=1.0),
     Var("hold_band", PARAMETER, 2e-4, "m",
-        "De-energised holding: the gear is in when |x - x_ref| stays below this", lo=0.0,
+        "De-energised holding: the gear is in when abs(x - x_ref) stays below this", lo=0.0,
         lo_open=True),
     Var("hold_settle", PARAMETER, 0.02, "s",
-        "De-energised holding: ... for this long with the reference unchanged", lo=0.0),
+        "De-energised holding: how long the error must stay inside hold_band, with the "
+        "reference unchanged, before the duty goes to 0", lo=0.0),
 ]
 
 
