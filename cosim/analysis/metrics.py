@@ -8,6 +8,8 @@ use the trapezoid rule.
 
 import numpy as np
 
+from . import shift
+
 BAND = 0.02          # settling band, fraction of the step size
 HOLD_DELAY = 1.0     # s after a shift before its hold phase starts
 SS_WINDOW = 0.5      # s at the end of a step's segment that give its steady-state error
@@ -109,11 +111,13 @@ def _at_limit(u, u_max):
     return np.abs(u) >= u_max * (1 - _LIMIT_TOL)
 
 
-def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
+def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None, x_nut=None):
     """Duty statistics while holding a gear: from ``delay`` after each shift to
     the next one (the last hold phase ends with the trace). Share of samples at
     the limit, standard deviation, total variation per second; with the
-    position ``x``, its ripple (peak to peak)."""
+    position ``x``, its ripple (peak to peak); with the nut's position
+    ``x_nut`` too (a plant with backlash), the nut's rattle across the play:
+    the peak to peak of x_nut - x, which the fork's ripple does not show."""
     out = []
     for k, t_from, t_to, mask in _holds(t, edges, delay):
         seg = u[mask]
@@ -126,6 +130,8 @@ def hold_metrics(t, u, edges, u_max=1.0, delay=HOLD_DELAY, x=None):
         })
         if x is not None:
             out[-1]["ripple"] = float(np.ptp(x[mask]))
+        if x is not None and x_nut is not None:
+            out[-1]["rattle"] = float(np.ptp(x_nut[mask] - x[mask]))
     return out
 
 
@@ -180,7 +186,32 @@ def position_column(frame):
 
 # The trace columns summarise() reads: all a long run keeps in memory.
 SUMMARY_COLUMNS = ("time", "plant.x", "plant.x_fork", "reference.x_ref", "controller.u",
-                   "plant.i")
+                   "plant.i", "plant.F_fork") + shift.OPTIONAL
+
+
+def shift_phases(frame, steps, edges, plant):
+    """Add the shift-quality metrics (cosim.analysis.shift) of each step's shift
+    phase, from its edge for HOLD_DELAY or to the next edge (both samples
+    included: the duty recorded at the end was held up to it), to its dict."""
+    t = frame["time"].to_numpy()
+    need = ("controller.u", "plant.i", "plant.F_fork")
+    if not all(c in frame for c in need):
+        return
+    cols = {c: frame[c].to_numpy() for c in need + shift.OPTIONAL if c in frame}
+    x = frame[position_column(frame)].to_numpy()
+    for s in steps:
+        k = s["index"]
+        end = min(s["t_edge"] + HOLD_DELAY, edges[k + 1] if k + 1 < len(edges) else np.inf)
+        i0 = int(np.searchsorted(t, s["t_edge"] - 1e-9))
+        i1 = int(np.searchsorted(t, end + 1e-9))
+        if i1 - i0 < 2:
+            continue
+        w = slice(i0, i1)
+        force = [cols["plant.F_fork"][w]] + ([cols["plant.F_nut"][w]]
+                                              if "plant.F_nut" in cols else [])
+        s.update(shift.shift_quality(
+            t[w], x[w], cols["controller.u"][w], cols["plant.i"][w], force, s["to"],
+            s["to"] - s["from"], plant, {c: cols[c][w] for c in shift.OPTIONAL if c in cols}))
 
 
 def summarise(frame, scen, parameters):
@@ -194,9 +225,12 @@ def summarise(frame, scen, parameters):
     plant = parameters.get("plant", {})
     u_max = parameters.get("controller", {}).get("u_max", 1.0)
     summary = {"steps": step_metrics(t, x, xr, edges, x_initial=plant.get("x0", x[0]))}
+    shift_phases(frame, summary["steps"], edges, plant)
     if "controller.u" in frame:
         u = frame["controller.u"].to_numpy()
-        summary["hold"] = hold_metrics(t, u, edges, u_max=u_max, x=x)
+        summary["hold"] = hold_metrics(
+            t, u, edges, u_max=u_max, x=x,
+            x_nut=frame["plant.x"].to_numpy() if "plant.x_fork" in frame else None)
         summary["run"] = run_metrics(
             t, x, xr, edges, u=u, i=frame["plant.i"].to_numpy() if "plant.i" in frame else None,
             V_bat=plant.get("V_bat"), u_max=u_max)
