@@ -8,9 +8,9 @@ import os
 import sys
 
 from .commands import COMMANDS, missing_extra, module_name
+from .engine.files import WriteError
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
-from .engine.files import WriteError
 
 
 def entry():

@@ -5,7 +5,6 @@ doStep(t_k, h) samples the inputs at t_k, outputs u_k (held by the plant over
 the next step) and advances the estimates to t_k + h.
 """
 
-from operator import itemgetter
 
 from _isolated_import import isolated
 

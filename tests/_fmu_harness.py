@@ -19,8 +19,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cosim.compliance import driver  # noqa: E402
-from cosim.setup import fmus  # noqa: E402
 from cosim.engine.instance import FmuInstance  # noqa: E402
+from cosim.setup import fmus  # noqa: E402
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 
@@ -50,6 +50,7 @@ class Harness:
         """The shiftact Interface table an FMU was built from."""
         import importlib
         import pkgutil
+
         import shiftact
         for info in pkgutil.iter_modules(shiftact.__path__):
             itf = getattr(importlib.import_module(f"shiftact.{info.name}"), "INTERFACE", None)

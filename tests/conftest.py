@@ -3,7 +3,6 @@ once, after collection and before the first test, so that no test's time
 holds a build (CONTRIBUTING.md, "Test tiers")."""
 
 import time
-
 import zipfile
 
 import pytest

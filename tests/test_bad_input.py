@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 
 from _fmu_harness import DISCARD, OK, Harness, fmu_path
+from cosim.engine.instance import FmuError, FmuInstance
 from cosim.setup import flavours, fmus
 from cosim.setup.system import SYSTEM_DIR
-from cosim.engine.instance import FmuError, FmuInstance
 from shiftact.interface import PARAMETER
 
 NAMES = fmus.available()

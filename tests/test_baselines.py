@@ -12,9 +12,9 @@ import pytest
 from scipy import signal
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_sources"))
-from shiftact import adaptive, ftac, pid, plant  # noqa: E402
 from cosim.analysis.runs import run_scenario  # noqa: E402
 from cosim.setup import scenario as scenario_mod  # noqa: E402
+from shiftact import adaptive, ftac, pid, plant  # noqa: E402
 
 H = 1e-3
 

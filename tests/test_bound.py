@@ -7,11 +7,10 @@ import math
 
 import pytest
 
+from _fmu_harness import Harness
 from cosim.analysis import bound, comparison
 from cosim.setup import scenario as scenario_mod
 from shiftact.plant import REAL_LOADS
-
-from _fmu_harness import Harness
 
 G1, G2 = 0.0164, 0.0466
 

@@ -9,8 +9,8 @@ import pytest
 
 from cosim import cli
 from cosim.analysis import bound, comparison, metrics
-from cosim.setup import scenario
 from cosim.analysis.report import PRESETS
+from cosim.setup import scenario
 
 
 def _table(path):

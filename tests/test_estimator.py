@@ -13,8 +13,14 @@ from scipy.integrate import quad_vec
 
 import _position_loop as loop
 from shiftact import matrix as mx
-from shiftact.estimator import (LEVANT_GAINS, INTERFACE, KalmanEstimator, StateEstimator,
-                                discretise, kalman_gain, motor_model)
+from shiftact.estimator import (
+    INTERFACE,
+    LEVANT_GAINS,
+    KalmanEstimator,
+    StateEstimator,
+    discretise,
+    kalman_gain,
+)
 from shiftact.plant import REAL_LOADS, REAL_SENSORS, ActuatorPlant
 
 H = 1e-3

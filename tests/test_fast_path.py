@@ -5,8 +5,8 @@ import math
 import pytest
 
 from cosim import cli
-from cosim.setup.experiment import prepare
 from cosim.engine.instance import FmuError
+from cosim.setup.experiment import prepare
 
 
 @pytest.fixture()

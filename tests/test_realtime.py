@@ -2,8 +2,8 @@
 
 import pytest
 
-from cosim.engine.pacing import Pacer
 from cosim.analysis.runs import run_scenario
+from cosim.engine.pacing import Pacer
 
 
 class FakeTime:
@@ -89,6 +89,7 @@ def test_paced_run_keeps_the_results_and_the_schedule():
 
 def test_cli_reports_pacing_in_summary_and_sidecar(tmp_path, capsys):
     import json
+
     from cosim import cli
     assert cli.main(["run", "bench", "--stop-time", "0.05", "--realtime", "--rtf", "1",
                      "--out", str(tmp_path)]) == 0

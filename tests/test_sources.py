@@ -2,11 +2,11 @@
 ReferenceSource FMU that stands for them in SSP packages."""
 
 import pytest
-from shiftact import reference
 
 from cosim.engine.instance import FmuInstance
 from cosim.setup import scenario as scenario_mod, system
 from cosim.setup.ssp import SOURCE_OUTPUTS
+from shiftact import reference
 
 
 def test_scenario_sources_equal_the_reference_source_fmu(fmu_paths):

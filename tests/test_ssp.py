@@ -13,8 +13,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
-from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
 from cosim.analysis.runs import run_scenario
+from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
 from cosim.setup.system import CONTROLLERS
 from shiftact import ftac, plant, reference
 

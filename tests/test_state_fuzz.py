@@ -200,7 +200,7 @@ def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, nati
         fi = FmuInstance("dut", native_paths[name])
         try:
             fi.initialize(0.0, None, {})
-            raw = getattr(fi.fmu.dll, "fmi2DeSerializeFMUstate")
+            raw = fi.fmu.dll.fmi2DeSerializeFMUstate
             step = max(1, len(data) // 1500)
             for off in list(range(0, len(data), step)) + [len(data) - 1]:
                 if CHECKSUM_OFFSET <= off < CHECKSUM_OFFSET + 4:

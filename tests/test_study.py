@@ -14,11 +14,11 @@ import pandas as pd
 import pytest
 
 from _tiers import first_fast
-from cosim.setup import scenario as scenario_mod
-from cosim.studies import report as study_report, sampling
-from cosim.errors import UsageError
 from cosim.analysis.runs import run_scenario
+from cosim.errors import UsageError
+from cosim.setup import scenario as scenario_mod
 from cosim.setup.parameters import parse_set
+from cosim.studies import report as study_report, sampling
 from cosim.studies.study import Study, execute, local_cluster, nominal_values
 from cosim.studies.worker import run_metrics
 

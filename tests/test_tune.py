@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.setup import scenario as scenario_mod
+from cosim.analysis.runs import run_scenario
 from cosim.cli import main
 from cosim.errors import UsageError
-from cosim.analysis.runs import run_scenario
+from cosim.setup import scenario as scenario_mod
 from cosim.setup.scenario import tomllib
 from cosim.setup.system import CONTROLLERS, read_preset
 from cosim.studies.study import draw_variants

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cosim.analysis import reference
-from cosim.setup import scenario as scenario_mod
-from cosim.commands.validate import validate
 from cosim.analysis.runs import run_scenario
+from cosim.commands.validate import validate
+from cosim.setup import scenario as scenario_mod
 
 COSIM = str(Path(sys.executable).with_name("cosim"))
 

@@ -52,8 +52,7 @@ import numpy as np
 from shiftact.ftac import FTACLaw
 from shiftact.plant import ActuatorPlant
 
-from ..engine import files
-from ..engine import libcosim
+from ..engine import files, libcosim
 from ..engine.recording import Recorder, write_rows
 from ..errors import UsageError
 from ..setup import flavours, kernel_build

@@ -5,8 +5,7 @@ import csv
 import math
 import sys
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..errors import UsageError
 from ..setup import scenario as scenario_mod
 from ..setup.system import CONTROLLERS

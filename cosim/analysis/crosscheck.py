@@ -16,8 +16,6 @@ import csv
 import shutil
 from pathlib import Path
 
-
-
 from .single import experiment, simulate
 
 TOOL = "shift-actuator-cosim"
@@ -109,6 +107,7 @@ def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporte
     {model: passed?}."""
     from fmpy.cross_check import validate_result
     from fmpy.cross_check.validate_vendor_repo import read_csv
+
     from ..engine.instance import load
     verdicts = {}
     for path in fmu_paths:

@@ -2,7 +2,6 @@
 several runs, each saved as PNG (for the HTML report) and SVG (for print).
 Positions in mm, time in s."""
 
-from pathlib import Path
 
 import matplotlib
 

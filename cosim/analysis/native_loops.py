@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from shiftact import reference as reference_mod
 
 from ..engine import instance

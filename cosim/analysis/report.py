@@ -8,8 +8,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..setup import scenario as scenario_mod
 from ..setup.actuator import Actuator
 from . import comparison, figures, metrics

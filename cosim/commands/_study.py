@@ -3,13 +3,12 @@
 import sys
 from pathlib import Path
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..engine.interrupts import Interrupted
 from ..engine.master import ALGORITHMS
 from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours
-from ..setup.system import CONTROLLERS, controller_arg
+from ..setup.system import controller_arg
 from ..studies import report as study_report, study as study_mod
 
 

@@ -2,9 +2,8 @@
 
 import copy
 
-from ..engine import files
 from ..analysis import comparison, figures
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 

@@ -20,6 +20,7 @@ def add_parser(sub):
 
 def run(args):
     import importlib.metadata
+
     from ..analysis import crosscheck
     from ..setup import native_fmus
     if args.imports and not Path(args.imports).is_dir():

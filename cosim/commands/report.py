@@ -3,8 +3,8 @@
 import shlex
 import sys
 
-from ..engine import files
 from ..analysis import report
+from ..engine import files
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..studies import scorecard
 

@@ -11,8 +11,8 @@ from shiftact import adaptive, ftac
 from ..analysis.runs import MAX_STEPS
 from ..engine.interrupts import Interrupted
 from ..engine.master import steps_for
-from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..errors import UsageError
+from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..setup.system import CONTROLLERS, controller_arg
 from ..studies import study as study_mod
 from ..studies.tuning import engine, objective as objective_mod, outputs

@@ -7,7 +7,12 @@ from ..analysis import reference
 from ..analysis.runs import run_scenario
 from ..engine import interrupts
 from ..errors import UsageError
-from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod, system as system_mod
+from ..setup import (
+    actuator as actuator_mod,
+    flavours,
+    scenario as scenario_mod,
+    system as system_mod,
+)
 from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|

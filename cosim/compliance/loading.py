@@ -8,8 +8,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from . import FAIL, NA, PASS, probe
 from ..setup.paths import HOSTS
+from . import FAIL, NA, PASS, probe
 
 PLATFORM = "linux64"
 BARE_ENV = {"PATH": "/usr/bin:/bin"}   # no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH

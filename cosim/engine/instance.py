@@ -18,15 +18,18 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
-from fmpy import calloc, free, read_model_description
-from fmpy import platform as fmpy_platform
+from fmpy import calloc, free, platform as fmpy_platform, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
-from . import files
 from ..errors import CosimError
-from . import archive
+from . import archive, files
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _WARNING = 1  # statuses above fmi2Warning are failures

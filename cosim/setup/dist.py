@@ -34,8 +34,14 @@ from shiftact.plant import REAL_LOADS, REAL_SENSORS
 
 from ..engine.instance import load
 from ..errors import CosimError
-from . import actuator as actuator_mod, flavours, fmus, native_fmus, scenario as scenario_mod
-from . import ssp_export
+from . import (
+    actuator as actuator_mod,
+    flavours,
+    fmus,
+    native_fmus,
+    scenario as scenario_mod,
+    ssp_export,
+)
 from .paths import SOURCES
 from .system import CONTROLLERS
 

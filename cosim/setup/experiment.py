@@ -13,7 +13,14 @@ from pathlib import Path
 from ..engine import instance
 from ..engine.master import CoSimulation, steps_for
 from ..errors import UsageError
-from . import actuator as actuator_mod, flavours, parameters as params_mod, scenario as scenario_mod, ssp, system as system_mod
+from . import (
+    actuator as actuator_mod,
+    flavours,
+    parameters as params_mod,
+    scenario as scenario_mod,
+    ssp,
+    system as system_mod,
+)
 
 
 class Experiment:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from . import hosts
 from .paths import DOCS, PACKAGE, SOURCES
+
 PAPER = ("An improved adaptive position tracking strategy for automatic shift actuator "
          "with uncertain parameters")
 

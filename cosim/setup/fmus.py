@@ -37,6 +37,7 @@ ROOT = REPO or PACKAGE_ROOT.parent   # paths enter the build hash relative to th
 
 def _inputs_hash(name):
     import pythonfmu
+
     from shiftact import model_description
 
     from . import fmu_docs

@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .fmus import BUILD_DIR, BuildError, make_dir
+from .fmus import BUILD_DIR, make_dir
 from .paths import SOURCES
 
 SOURCE = SOURCES / "kernel" / "cosim_kernel.c"

@@ -11,8 +11,8 @@ from pathlib import Path
 from shiftact.reference import Ramp, Square, StepForce, no_force
 
 from ..engine.source import Source
-from . import signals as signals_mod
 from ..errors import CosimError
+from . import signals as signals_mod
 from .schema import NUMBER, STRING, Table, check, nearest
 
 try:

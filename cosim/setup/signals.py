@@ -6,6 +6,7 @@ They fill the stepping kernel's source tables (cosim.engine.kernel); the
 scalar forms stay the reference (the model code is stdlib only)."""
 
 import numpy as np
+
 from shiftact.reference import EDGE_TOL, Ramp, Square, StepForce, no_force
 
 

@@ -16,7 +16,6 @@ from xml.etree import ElementTree as ET
 from shiftact import reference as reference_mod
 
 from ..engine import archive, files, instance
-
 from . import system as system_mod
 from .scenario import SOURCE_SIGNALS, Scenario, signal_table
 

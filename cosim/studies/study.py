@@ -23,8 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours, system as system_mod

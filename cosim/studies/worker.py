@@ -10,9 +10,8 @@ from pathlib import Path
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from ..engine import files
 from ..analysis.runs import run_scenario
-from ..engine import instance
+from ..engine import files, instance
 from ..errors import CosimError
 from ..setup.actuator import Actuator
 from ..setup.parameters import merge
