@@ -10,11 +10,17 @@ and the caller decides when to raise (``interrupts.check()``).
 
 from contextlib import ExitStack
 
-from ..engine import files as files_mod
-from ..engine import interrupts
+from ..engine import files as files_mod, interrupts
 from ..engine.progress import Progress
-from ..engine.recording import (CSV_BYTES_PER_VALUE, FORMATS, SUFFIX, Recorder, discard,
-                                publish, write_sidecar)
+from ..engine.recording import (
+    CSV_BYTES_PER_VALUE,
+    FORMATS,
+    SUFFIX,
+    Recorder,
+    discard,
+    publish,
+    write_sidecar,
+)
 from ..errors import UsageError
 from ..setup.experiment import prepare
 from .metrics import SUMMARY_COLUMNS, summarise
@@ -136,6 +142,32 @@ def run_scenario(scenario, controller="ftac", stop_time=None, step=None,
             sim.close()
         if pacer:
             result.realtime = pacer.report()
+        try:   # the summary and the JSON: on any failure no temporary file stays
+            frame = rec.frame()
+            summary = _summary(frame, scen, result)
+            if not keep:
+                frame = None
+            if out_dir:
+                write_sidecar(files["json"], result, scenario=scen.name,
+                              scenario_file=scen.source, controller=exp.controller,
+                              fmus=exp.flavour,
+                              actuator=exp.actuator.record() if exp.actuator else None,
+                              system_file=exp.system.source,
+                              components=exp.system.components,
+                              connections=exp.system.connections, algorithm=algorithm,
+                              step=exp.step, stop_time=exp.stop_time, rows=rec.rows_written,
+                              trace={"file": files[trace_format].name,
+                                     "format": trace_format},
+                              columns=rec.columns,
+                              **({"decimate": decimate} if decimate != 1 else {}),
+                              summary=summary,
+                              **({"realtime": result.realtime} if result.realtime else {}))
+                publish(files[trace_format], files["json"])
+        except BaseException as exc:
+            discard(*files.values())
+            if isinstance(exc, OSError) and files:   # writing the JSON
+                raise files_mod.WriteError(files["json"], exc) from None
+            raise
     return result, frame, summary, files
 
 
