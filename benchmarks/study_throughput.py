@@ -17,16 +17,16 @@ import argparse
 import tempfile
 import time
 
-
-def _cpu():
-    return time.process_time()
-
 import pandas as pd
 from distributed import Client
 
 from cosim.setup import scenario as scenario_mod
 from cosim.studies import sampling
 from cosim.studies.study import Study, execute, local_cluster, nominal_values
+
+
+def _cpu():
+    return time.process_time()
 
 
 def make_study(scenario, n, seed, stop_time, controller, flavour="python"):

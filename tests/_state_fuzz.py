@@ -94,7 +94,7 @@ def field(message):
     """The field a refusal names: its text after 'not usable: ' up to the value."""
     why = message.split("not usable: ", 1)[-1]
     why = why.split("inconsistent: ", 1)[-1]
-    return re.split(r" = | is | \(|;|\[", why, 1)[0]
+    return re.split(r" = | is | \(|;|\[", why, maxsplit=1)[0]
 
 
 class Worker:

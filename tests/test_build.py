@@ -67,7 +67,10 @@ def test_a_damaged_fmu_is_rebuilt_not_called_up_to_date(tmp_path, capfd):
 def test_guid_is_deterministic(tmp_path):
     a, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "a")
     b, _ = fmus.build("ShiftActuatorPlant", build_dir=tmp_path / "b")
-    read = lambda p: ElementTree.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")
+
+    def read(p):
+        return ElementTree.fromstring(zipfile.ZipFile(p).read("modelDescription.xml")).get("guid")
+
     assert read(a) == read(b)
 
 

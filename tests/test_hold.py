@@ -35,12 +35,12 @@ def test_gate_opens_after_the_settle_time_in_band_and_closes_on_a_new_reference(
 def test_both_laws_output_zero_and_freeze_their_integrators_while_off():
     law = ftac.FTACLaw(dict(ON, s4=0.0, s5=0.0, s6=0.0, s7=0.0))   # no leakage
     pd_law = pid.PIDLaw(ON)
-    for k in range(20):
+    for _ in range(20):
         u = law.step(0.01, 0.0, 0.0, 0.01 + 5e-5, 0.0, 0.0, H)
         v = pd_law.step(0.01, 0.01 + 5e-5, H)
     assert u == 0.0 and v == 0.0
     theta, integral = list(law.theta), pd_law.i
-    for k in range(20):
+    for _ in range(20):
         law.step(0.01, 0.0, 0.0, 0.01 + 5e-5, 0.0, 0.0, H)
         pd_law.step(0.01, 0.01 + 5e-5, H)
     assert pd_law.i == integral                    # no integration while off

@@ -27,8 +27,8 @@ def reference(params, duty, force):
     y = np.array([plant.i, plant.w, plant.x])
     out = [y]
     for u, F in zip(duty, force):
-        sol = solve_ivp(lambda t, s: plant.derivatives(s[0], s[1], s[2], u, F), (0.0, H), y,
-                        method="DOP853", rtol=1e-12, atol=1e-15)
+        sol = solve_ivp(lambda t, s, u=u, F=F: plant.derivatives(s[0], s[1], s[2], u, F), (0.0, H),
+                        y, method="DOP853", rtol=1e-12, atol=1e-15)
         y = sol.y[:, -1]
         out.append(y)
     return np.array(out)

@@ -133,12 +133,15 @@ def test_study_interrupted_keeps_finished_runs_and_resumes(tmp_path, fmu_paths):
     argv = [*COSIM, "montecarlo", str(scen), "--samples", "60", "--workers", "2", "--quiet",
             "--out", str(out)]
     runs = out / "runs"
-    count = lambda: len(list(runs.glob("*.json"))) if runs.exists() else 0
+
+    def count():
+        return len(list(runs.glob("*.json"))) if runs.exists() else 0
+
     seen = 0
     for signum in (signal.SIGINT, signal.SIGTERM):
         proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
         before = seen
-        _wait_for(lambda: count() > before)
+        _wait_for(lambda before=before: count() > before)
         proc.send_signal(signum)
         err = proc.communicate(timeout=120)[1]
         assert proc.returncode == 128 + signum, err

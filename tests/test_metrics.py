@@ -72,7 +72,10 @@ def test_underdamped_overshoot_settling_rise():
     fine = np.linspace(0.0, 3.0, 300001)
     g = np.abs(second_order_error(zeta, wn, fine)) - metrics.BAND
     j = np.nonzero(np.diff(np.sign(g)))[0][-1]
-    f = lambda tt: abs(second_order_error(zeta, wn, np.array([tt]))[0]) - metrics.BAND
+
+    def f(tt):
+        return abs(second_order_error(zeta, wn, np.array([tt]))[0]) - metrics.BAND
+
     assert s["settling_time"] == pytest.approx(brentq(f, fine[j], fine[j + 1]), abs=H)
     t10 = brentq(lambda tt: 1 + second_order_error(zeta, wn, np.array([tt]))[0] - 0.1, 0.0, 0.1)
     t90 = brentq(lambda tt: 1 + second_order_error(zeta, wn, np.array([tt]))[0] - 0.9, 0.0, 0.1)

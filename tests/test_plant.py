@@ -35,7 +35,7 @@ def reference_trace(duty, x0=NEUTRAL):
     xs = []
     for k, u in enumerate(duty):
         f = disturbance(k)
-        sol = solve_ivp(lambda t, s: ref.derivatives(s[0], s[1], s[2], u, f), (0.0, H), y,
+        sol = solve_ivp(lambda t, s, u=u, f=f: ref.derivatives(s[0], s[1], s[2], u, f), (0.0, H), y,
                         method="DOP853", rtol=1e-10, atol=1e-13)
         y = sol.y[:, -1]
         xs.append(y[2])

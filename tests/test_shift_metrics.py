@@ -105,8 +105,10 @@ def test_winding_temperature_and_bridge_voltage_when_the_plant_has_them():
     exact = sum(quad(lambda tt: duty(tt) * (24.0 - 0.02 * abs(cur(tt))) * cur(tt), a, b,
                      limit=400)[0] for a, b in ((0.2, 0.3), (0.3, 1.5)))
     assert got["energy"] == pytest.approx(exact, rel=1e-5)
-    R = lambda tt: 0.5 * (1.0 + shift.ALPHA_CU * (12.0 * (1.0 - math.exp(-(tt - 0.2) / 0.3))
-                                                  + 20.0))
+
+    def R(tt):
+        return 0.5 * (1.0 + shift.ALPHA_CU * (12.0 * (1.0 - math.exp(-(tt - 0.2) / 0.3)) + 20.0))
+
     cu = quad(lambda tt: R(tt) * cur(tt) ** 2, 0.2, 1.5, limit=400)[0]
     assert got["copper_loss"] == pytest.approx(cu, rel=1e-6)
     assert got["temp_rise"] == pytest.approx(12.0 * (1.0 - math.exp(-1.3 / 0.3)), rel=1e-9)

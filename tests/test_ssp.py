@@ -127,7 +127,7 @@ def test_default_experiment_and_packaged_fmus(short):
     assert '<osp:FixedStepAlgorithm baseStepSize="0.001"' in text
     package = ssp.SspSystem(path)
     assert (package.start_time, package.stop_time, package.step) == (0.0, 0.3, 0.001)
-    for inst, (model, fmu) in package.instances.items():
+    for model, fmu in package.instances.values():
         built = read_model_description(str(fmus.fmu_path(model)), validate=False)
         assert read_model_description(str(fmu), validate=False).guid == built.guid
 

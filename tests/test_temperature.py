@@ -45,7 +45,6 @@ def _shift(params, duty, h):
     """Run the plant at held duties; integrate the power terms by the trapezoid rule."""
     plant = ActuatorPlant(dict(params, x0=X_FREE, F_sync=0.0, x_min=-1.0, x_max=1.0))
     p = plant.params
-    lead = p["h"] / (2 * math.pi)
 
     def powers(u):
         o = plant.outputs()

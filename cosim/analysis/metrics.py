@@ -58,7 +58,7 @@ def step_metrics(t, x, xr, edges, x_initial=None):
     """
     out = []
     prev_i0 = 0
-    for k, t0, t1, i0, i1 in _segments(t, edges):
+    for k, t0, _t1, i0, i1 in _segments(t, edges):
         target = xr[i0 + 1] if i0 + 1 < len(xr) else xr[i0]
         if i0 == 0:
             start = x_initial if x_initial is not None else x[0]

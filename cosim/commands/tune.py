@@ -59,7 +59,7 @@ def add_parser(sub):
     p.add_argument("--force", action="store_true",
                    help="start over in --out even if it holds a run with other settings")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary")
-    for name, (metric, unit) in objective_mod.SHIFT_CONSTRAINTS.items():
+    for name, (_metric, unit) in objective_mod.SHIFT_CONSTRAINTS.items():
         p.add_argument(f"--max-{name.replace('_', '-')}", type=float, default=None,
                        metavar=unit.upper().replace("/", "_"),
                        help=f"hard constraint: {name.replace('_', ' ')} of every shift, "
