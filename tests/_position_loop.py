@@ -46,7 +46,7 @@ def run(stop, plant=None, estimator=None, law=None, scenario="bench", disturbanc
     cols = np.array(rows).T
     names = ("t", "x", "x_ref", "u", "x_hat", "v_hat", "a_hat", "v", "a",
              "a1_hat", "a2_hat", "kappa_hat", "D_hat")
-    return dict(zip(names, cols))
+    return dict(zip(names, cols, strict=True))
 
 
 def summary(tr, edges):

@@ -62,7 +62,7 @@ def test_no_controller_settles_faster_than_the_bound(controller, fmu_paths):
     row = comparison.add_bound([run])
     steps = run.metrics["steps"]
     assert len(steps) == 2
-    for s, b in zip(steps, run.metrics["bound"]["per_step"]):
+    for s, b in zip(steps, run.metrics["bound"]["per_step"], strict=True):
         assert s["settling_time"] >= b["settling_time"] - 1e-12
     assert row[1]["settling_mean"] == pytest.approx(
         sum(b["settling_time"] for b in run.metrics["bound"]["per_step"]) / 2)

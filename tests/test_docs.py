@@ -38,7 +38,7 @@ def outputs(request):
                        if item.module is request.module and hasattr(item, "callspec")
                        and "command" in item.callspec.params})
     with ThreadPoolExecutor(2) as pool:
-        return dict(zip(commands, pool.map(_replay, commands)))
+        return dict(zip(commands, pool.map(_replay, commands), strict=True))
 
 
 @pytest.mark.slow

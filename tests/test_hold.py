@@ -58,7 +58,7 @@ def test_scorecard_judges_a_deenergised_hold_under_a_disengaging_force(fmu_paths
     assert (u[(t > 5.5) & (t < 10.0)] == 0.0).all()
     got = scorecard.deenergised_metrics(run, t_force)
     e = run.col("plant.x_fork") - run.col("reference.x_ref")
-    drift = max(abs(v) for v, tt in zip(e, t) if t_force <= tt < 10.0 - 1e-9)
+    drift = max(abs(v) for v, tt in zip(e, t, strict=True) if t_force <= tt < 10.0 - 1e-9)
     assert got["deenergised_drift"] == drift
     # the idealised plant has no detent: nothing but friction holds the gear
     assert got["deenergised_gear_in"] == float(drift < 1e-3) == 0.0

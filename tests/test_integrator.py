@@ -26,7 +26,7 @@ def reference(params, duty, force):
     plant = ActuatorPlant(params)   # only its ODE right-hand side is used
     y = np.array([plant.i, plant.w, plant.x])
     out = [y]
-    for u, F in zip(duty, force):
+    for u, F in zip(duty, force, strict=True):
         sol = solve_ivp(lambda t, s, u=u, F=F: plant.derivatives(s[0], s[1], s[2], u, F), (0.0, H),
                         y, method="DOP853", rtol=1e-12, atol=1e-15)
         y = sol.y[:, -1]
@@ -37,7 +37,7 @@ def reference(params, duty, force):
 def integrate(params, duty, force):
     plant = ActuatorPlant(params)
     out = [(plant.i, plant.w, plant.x)]
-    for u, F in zip(duty, force):
+    for u, F in zip(duty, force, strict=True):
         plant.step(float(u), float(F), H)
         out.append((plant.i, plant.w, plant.x))
     return np.array(out)

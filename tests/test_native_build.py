@@ -64,7 +64,7 @@ def test_generated_header_reads_back_as_the_interface_and_the_model_description(
     assert [int(npar), int(nin), int(nout)] == [len(itf.names(c)) for c in
                                                ("parameter", "input", "output")]
     by_vr = {v.valueReference: v for v in md.modelVariables}
-    for vr, (v, line) in enumerate(zip(itf.variables, lines[1:-2])):
+    for vr, (v, line) in enumerate(zip(itf.variables, lines[1:-2], strict=True)):
         fields, rng = line.split("|")
         cname, caus, start, lo, hi, lo_open, hi_open, unit = fields.split()
         assert cname == v.name == by_vr[vr].name

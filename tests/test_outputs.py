@@ -92,7 +92,7 @@ def test_a_second_process_on_a_folder_in_use_gets_one_line_naming_the_holder(tmp
     with _slow_run(out) as holder:
         with ThreadPoolExecutor(3) as pool:
             procs = dict(zip(others, pool.map(lambda a: _cosim(a + ["--out", out]),
-                                              others.values())))
+                                              others.values()), strict=True))
         assert holder.poll() is None   # (the refusals all came while it held the folder)
         holder.send_signal(signal.SIGINT)
     for name, proc in procs.items():

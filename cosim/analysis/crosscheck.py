@@ -56,7 +56,7 @@ def _numeric(rows, keep):
         except (ValueError, IndexError):
             continue
         columns.append([name] + cells)
-    return [list(r) for r in zip(*columns)]
+    return [list(r) for r in zip(*columns, strict=True)]
 
 
 def _write_csv(path, rows):

@@ -32,7 +32,7 @@ def _axes(windows, nrows=1, height=2.6):
 
 
 def _zoom(axes_row, windows):
-    for ax, (t0, t1) in zip(axes_row[1:], windows):
+    for ax, (t0, t1) in zip(axes_row[1:], windows, strict=True):
         ax.set_xlim(t0, t1)
         ax.set_title(f"zoom {t0:g}-{t1:g} s", fontsize=9)
 

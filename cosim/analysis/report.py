@@ -197,7 +197,7 @@ def claims(data):
             st = [r["settling_mean"] for r in rows]
             over = [r["overshoot_max"] for r in rows]
             text = "; ".join(f"{name} = {v:g}: settle {_s(s)}, IAE {i * 1e3:.3f} mm.s, "
-                             f"overshoot {o * 1e3:.4f} mm" for v, s, i, o in zip(values, st, iae, over))
+                             f"overshoot {o * 1e3:.4f} mm" for v, s, i, o in zip(values, st, iae, over, strict=True))
             res.append((text, iae, st, over, [r.get("hold_at_limit_share", 0.0) for r in rows]))
         return res
 
@@ -212,13 +212,13 @@ def claims(data):
                                     and _smaller(over[1], over[2], _step_size(runs[0])),
                                     min(iae) == iae[0],
                                     "overshoot grows with s1", "s1 = 1 has the smallest IAE")
-                    for (text, iae, _, over, _), runs in zip(s1, data.s1)]))
+                    for (text, iae, _, over, _), runs in zip(s1, data.s1, strict=True)]))
     out.append(("Bench (Fig. 14): conventional ~0.3 s per shift, FTAC ~0.2 s",
                 "0.2 s vs 0.3 s", per_preset(times("bench", 0.2, 0.3, False))))
 
     def target(f, c):
         rf, rc = _row(data.by("bench", f)), _row(data.by("bench", c))
-        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"])
+        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"], strict=True)
         ratio = min((b["settling_time"] / a["settling_time"] for a, b in pairs), default=math.nan)
         hold = rf.get("hold_at_limit_share", float("nan"))
         text = (f"smallest per-shift ratio {ratio:.2f}; overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
@@ -229,7 +229,7 @@ def claims(data):
               hold == 0.0]
         if all(ok):
             return text, "reproduced", "all three hold"
-        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok)
+        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok, strict=True)
                   if not k]
         return text, "partly" if any(ok) else "not reproduced", "fails: " + ", ".join(failed)
     out.append(("Issue target on the bench: FTAC settles each shift >= 1.4x faster than the "
@@ -300,7 +300,7 @@ def make_figures(data, fig_dir):
         figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
     win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
-    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1):
+    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1, strict=True):
         add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
             figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win), f"fig09_beta_tracking{tag}")
         add("sweeps", f"Fig. 10: beta sweep, error ({preset})",
@@ -319,7 +319,7 @@ def make_figures(data, fig_dir):
         figures.force_and_torque(be, "Fig. 15: bench, fork force / motor torque", win),
         "fig15_bench_force_torque")
     hold = win + ([(8.0, 8.05)] if b_stop > 8.05 else [])
-    for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES):
+    for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES, strict=True):
         add("chatter", f"Duty on the bench ({preset}); zooms: the first shift, and 50 ms "
             "holding gear 2", figures.duty(_pick(data, "bench", labels),
                                            f"bench: duty u ({preset})", hold),
@@ -427,7 +427,7 @@ def render(data, figs, command, notes_html="", scorecard_html=""):
         if key in data.runs:
             parts.append(html_table(_with_bound(data, key)))
         if key == "sweeps":
-            for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
+            for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1, strict=True):
                 parts += [f"<h3>{html.escape(preset)}</h3>",
                           html_table(comparison.table(beta) + comparison.table(s1))]
         parts += [f"<figure>{_img(png)}<figcaption>{html.escape(cap)}</figcaption></figure>"

@@ -56,11 +56,11 @@ class Inputs:
         self.variables = [by_name[h] for h in header[1:]]
         try:
             self.times = [float(r[0]) for r in rows[1:]]
-            self.values = [[typed_value(v, cell) for v, cell in zip(self.variables, r[1:])]
+            self.values = [[typed_value(v, cell) for v, cell in zip(self.variables, r[1:], strict=False)]
                            for r in rows[1:]]
         except (ValueError, IndexError, FmuError) as exc:
             raise UsageError(f"{path}: {exc}") from None
-        if any(b < a for a, b in zip(self.times, self.times[1:])):
+        if any(b < a for a, b in zip(self.times, self.times[1:], strict=False)):
             raise UsageError(f"{path}: the times must not decrease")
 
     def at(self, t):

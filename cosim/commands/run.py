@@ -120,10 +120,10 @@ SHIFT_TABLE = (("shift_time", "shift [s]", "9.3f"), ("engage_speed", "engage [m/
 def print_shift_quality(steps):
     """One row per shift; n/a where a metric does not apply (see cosim.analysis.shift)."""
     width = [int(fmt.split(".")[0]) for _, _, fmt in SHIFT_TABLE]
-    print(f"{'shift':>5} " + " ".join(f"{head:>{w}}" for (_, head, _), w in zip(SHIFT_TABLE, width)))
+    print(f"{'shift':>5} " + " ".join(f"{head:>{w}}" for (_, head, _), w in zip(SHIFT_TABLE, width, strict=True)))
     for s in steps:
         cells = [f"{'n/a':>{w}}" if s.get(key, math.nan) != s.get(key, math.nan)
-                 else f"{s[key]:{fmt}}" for (key, _, fmt), w in zip(SHIFT_TABLE, width)]
+                 else f"{s[key]:{fmt}}" for (key, _, fmt), w in zip(SHIFT_TABLE, width, strict=True)]
         print(f"{s['index'] + 1:5d} " + " ".join(cells))
 
 

@@ -41,7 +41,7 @@ def two_instances(ctx):
         return FAIL, "a second instance could not be initialized"
     traces = ([], [])
     for _ in range(STEPS):
-        for dut, trace in zip((a, b), traces):
+        for dut, trace in zip((a, b), traces, strict=True):
             y = dut.run(1)
             trace.extend(y if isinstance(y, list) else [y])
     a.close()

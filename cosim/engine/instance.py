@@ -494,7 +494,7 @@ class TypedPort:
         inst = self.inst
         for kind, index, vrs, n, buf, getter, _ in self.groups:
             inst.check(f"fmi2Get{kind}", f"fmi2Get{kind}", getter(inst._component, vrs, n, buf))
-            for j, value in zip(index, buf):
+            for j, value in zip(index, buf, strict=True):
                 out[j] = (value.decode("utf-8", "replace") if kind == "String" else
                           bool(value) if kind == "Boolean" else value)
         return out

@@ -88,7 +88,7 @@ class Kernel:
         """(plan, what keeps its arrays alive, [(stage struct, Source, vrs)] of the tables)."""
         keep, tables = [], []
         stages = (_Stage * len(sim.stages))()
-        for st, (comp, iport, idx, oport, base) in zip(stages, sim.stages):
+        for st, (comp, iport, idx, oport, base) in zip(stages, sim.stages, strict=True):
             out_slots = (ctypes.c_longlong * oport.n)(*range(base, base + oport.n))
             if isinstance(comp, Source):
                 out = (_Port * 1)(_Port(REAL, oport.n, None, out_slots, None))

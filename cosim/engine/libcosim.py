@@ -72,7 +72,7 @@ class Execution:
         return tuple(signals[inst][i] for inst, i, _, _ in self.feeds)
 
     def apply_sources(self, t):
-        for (_, _, slave, vr), value in zip(self.feeds, self.source_values(t)):
+        for (_, _, slave, vr), value in zip(self.feeds, self.source_values(t), strict=True):
             _check(self.manipulator.slave_real_values(slave, [vr], [value]), "setting a source")
 
     def step(self, count, t):

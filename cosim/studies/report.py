@@ -127,7 +127,7 @@ def plots(table, out_dir, parameters):
     ok = table[table["status"] == "ok"]
     groups = list(ok.groupby("controller", sort=False))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for ax, (col, label, scale) in zip(axes.flat, HEADLINE):
+    for ax, (col, label, scale) in zip(axes.flat, HEADLINE, strict=True):
         finite = ok[col][np.isfinite(ok[col])] * scale
         bins = np.histogram_bin_edges(finite, bins=30) if len(finite) else 10
         for c, g in groups:

@@ -95,7 +95,7 @@ class Study:
 
     def jobs(self):
         digests = self.digests
-        for sample, values in zip(self.samples.index, self.samples.to_dict("records")):
+        for sample, values in zip(self.samples.index, self.samples.to_dict("records"), strict=True):
             for c in self.controllers:
                 yield {"sample": int(sample), "controller": c, "values": values,
                        "preset": system_mod.CONTROLLERS[c],
@@ -352,7 +352,7 @@ def _submit_and_collect(client, study, jobs, store, progress, on_row):
         sorted(d[:12] for d in blobs)))
     token = uuid.uuid4().hex[:8]
     keys = [f"cosim-{j['sample']}-{j['controller']}-{token}" for j in jobs]
-    by_key = dict(zip(keys, jobs))
+    by_key = dict(zip(keys, jobs, strict=True))
     futures = client.map(run_sample, jobs, key=keys, retries=RETRIES, pure=False)
     failed = 0
     bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True,

@@ -172,9 +172,9 @@ class KalmanEstimator:
             return self.z
         Ad, bd, K = self.design(h)
         u = -1.0 if u < -1.0 else (1.0 if u > 1.0 else u)   # as the plant clips it
-        z = [s + b * u for s, b in zip(mx.mul_vec(Ad, self.z), bd)]
+        z = [s + b * u for s, b in zip(mx.mul_vec(Ad, self.z), bd, strict=True)]
         innovation = [x_meas - z[0]] + ([i_meas - z[2]] if self.p["use_current"] else [])
-        self.z = [s + c for s, c in zip(z, mx.mul_vec(K, innovation))]
+        self.z = [s + c for s, c in zip(z, mx.mul_vec(K, innovation), strict=True)]
         return self.z
 
     def outputs(self):

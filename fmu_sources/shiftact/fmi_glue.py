@@ -101,7 +101,7 @@ class Fmi2Slave(_PythonFmuSlave):
         if self.core is None:
             self.core = self.make_core(self.parameters())
         out = self.core_outputs()
-        for vr, name in zip(self._output_vrs, self._output_names):
+        for vr, name in zip(self._output_vrs, self._output_names, strict=True):
             self.values[vr] = out[name]
 
     # ---- FMI entry points ----------------------------------------------
@@ -139,7 +139,7 @@ class Fmi2Slave(_PythonFmuSlave):
         # inf and NaN); anything else takes the checked path of _set_one.
         own, is_input, n = self.values, self._is_input, len(self.values)
         clean = not self._bad_inputs
-        for vr, x in zip(vrs, values):
+        for vr, x in zip(vrs, values, strict=True):
             if not 0 <= vr < n:
                 self._fail(f"fmi2SetReal: no variable has value reference {vr}")
             elif clean and is_input[vr] and type(x) is float and x - x == 0.0:
@@ -195,7 +195,7 @@ class Fmi2Slave(_PythonFmuSlave):
             self.core = core
             self._refresh_outputs()
             # in range, but the model starts from a non-finite output (e.g. a = NaN)
-            bad = [n for vr, n in zip(self._output_vrs, self._output_names)
+            bad = [n for vr, n in zip(self._output_vrs, self._output_names, strict=True)
                    if not math.isfinite(self.values[vr])]
             if bad:
                 self._fail(f"cannot build the model from its parameters: outputs "
@@ -235,13 +235,13 @@ class Fmi2Slave(_PythonFmuSlave):
             return False
         new = [out[n] for n in self._output_names]
         if not all(map(math.isfinite, new)):  # the outputs keep their last finite values
-            bad = [n for n, x in zip(self._output_names, new) if not math.isfinite(x)]
+            bad = [n for n, x in zip(self._output_names, new, strict=True) if not math.isfinite(x)]
             self._fail(f"outputs {', '.join(bad)} became non-finite in the step from "
                        f"t = {current_time!r}")
             return False
         self.time = current_time + step_size
         values = self.values
-        for vr, x in zip(self._output_vrs, new):
+        for vr, x in zip(self._output_vrs, new, strict=True):
             values[vr] = x
         return True
 

@@ -67,10 +67,10 @@ def _controller_variables():
     for j in (1, 2, 3):
         v.append(_gain(f"k{j}", f"Finite-time gain of the {desc[j]} step"))
         v.append(_gain(f"s{j}", f"Linear gain of the {desc[j]} step"))
-    for j, est in zip((4, 5, 6, 7), ("a1", "a2", "kappa", "D")):
+    for j, est in zip((4, 5, 6, 7), ("a1", "a2", "kappa", "D"), strict=True):
         v.append(_gain(f"k{j}", f"Finite-time leakage gain of the {est} estimate", lo_open=False))
         v.append(_gain(f"s{j}", f"Linear leakage gain of the {est} estimate", lo_open=False))
-    for j, est in zip((1, 2, 3, 4), ("a1", "a2", "kappa", "D")):
+    for j, est in zip((1, 2, 3, 4), ("a1", "a2", "kappa", "D"), strict=True):
         v.append(Var(f"gamma{j}", PARAMETER, DEFAULT_GAINS[f"gamma{j}"], "1",
                      f"Adaptation rate of the {est} estimate (0 freezes it)", lo=0.0))
     v += [
@@ -219,7 +219,7 @@ class FTACLaw:
         self.out.update(self.estimates())
 
     def estimates(self):
-        return dict(zip(("a1_hat", "a2_hat", "kappa_hat", "D_hat"), self._estimates()))
+        return dict(zip(("a1_hat", "a2_hat", "kappa_hat", "D_hat"), self._estimates(), strict=True))
 
     def _estimates(self):
         t = self.theta
@@ -267,7 +267,7 @@ class FTACLaw:
         """Advance the estimates by h: gradient (unless saturated), leakage, projection."""
         t = self.theta
         grad, phi = self._grad, self.phi
-        for j, ((gamma, k, s), (lo, hi)) in enumerate(zip(self._rates, self._bounds)):
+        for j, ((gamma, k, s), (lo, hi)) in enumerate(zip(self._rates, self._bounds, strict=True)):
             rate = h * gamma
             x = t[j] if grad is None else t[j] + rate * grad[j]
             x = _leak(x, rate, k, s, phi)
@@ -280,7 +280,7 @@ class FTACLaw:
 
     def set_state(self, state):
         self.theta = list(state[:4])
-        self.out = dict(zip(("u", "z1", "z2", "z3", "alpha1"), state[4:9]))
+        self.out = dict(zip(("u", "z1", "z2", "z3", "alpha1"), state[4:9], strict=True))
         self._grad = None if state[9] is None else tuple(state[9])
         self.gate.set_state(state[10])
         self.out.update(self.estimates())

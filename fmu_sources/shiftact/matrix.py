@@ -22,15 +22,15 @@ def identity(n):
 
 
 def transpose(a):
-    return [list(col) for col in zip(*a)]
+    return [list(col) for col in zip(*a, strict=True)]
 
 
 def add(a, b):
-    return [[x + y for x, y in zip(ra, rb)] for ra, rb in zip(a, b)]
+    return [[x + y for x, y in zip(ra, rb, strict=True)] for ra, rb in zip(a, b, strict=True)]
 
 
 def sub(a, b):
-    return [[x - y for x, y in zip(ra, rb)] for ra, rb in zip(a, b)]
+    return [[x - y for x, y in zip(ra, rb, strict=True)] for ra, rb in zip(a, b, strict=True)]
 
 
 def scale(a, s):
@@ -39,7 +39,7 @@ def scale(a, s):
 
 def _dot(xs, ys):
     acc = 0.0
-    for x, y in zip(xs, ys):
+    for x, y in zip(xs, ys, strict=True):
         acc += x * y
     return acc
 
@@ -63,7 +63,7 @@ def mul_vec(a, v):
 def inverse(a):
     """Gauss-Jordan elimination with partial pivoting; ZeroDivisionError if singular."""
     n = len(a)
-    m = [list(row) + e for row, e in zip(a, identity(n))]
+    m = [list(row) + e for row, e in zip(a, identity(n), strict=True)]
     for c in range(n):
         p = max(range(c, n), key=lambda r: abs(m[r][c]))
         if m[p][c] == 0.0:
@@ -74,7 +74,7 @@ def inverse(a):
         for r in range(n):
             if r != c and m[r][c] != 0.0:
                 f = m[r][c]
-                m[r] = [x - f * y for x, y in zip(m[r], m[c])]
+                m[r] = [x - f * y for x, y in zip(m[r], m[c], strict=True)]
     return [row[n:] for row in m]
 
 

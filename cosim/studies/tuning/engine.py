@@ -38,7 +38,7 @@ class Constraint:
     the violation (value - bound) / |bound|: <= 0 when met, and comparable
     between constraints of different units when not."""
 
-    def __init__(self, name, metric, bound, strict=False):
+    def __init__(self, name, metric, bound, strict=True):
         self.name, self.metric, self.bound, self.strict = name, metric, float(bound), strict
 
     def violation(self, metrics):
@@ -199,7 +199,7 @@ class Tuner:
             pending = [t for t in self.study.get_trials(deepcopy=False)
                        if t.state == TrialState.RUNNING]
             results = many([dict(t.params) for t in pending])
-            for frozen, metrics in zip(pending, results):
+            for frozen, metrics in zip(pending, results, strict=True):
                 self._tell(frozen, metrics)
                 if on_trial:
                     recs = self.records()
