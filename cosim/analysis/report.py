@@ -24,15 +24,18 @@ S1S = (1.0, 3.0, 5.0)
 # claims are judged on each; equal-effort tuning (cosim tune, docs/tuning.md)
 # is the fair one.
 PRESETS = (("equal-effort tuning", "ftac-tuned", "adaptive-tuned"),
-           ("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+           ("shipped defaults", "ftac", "adaptive"),
+           ("paper's set", "ftac-paper", "adaptive-paper"))
 # Figure-name suffix and the duty figure's controllers of each entry of PRESETS.
 PRESET_FIGURES = (("_tuned", ("ftac-tuned", "adaptive-tuned", "pid-tuned")),
-                  ("", ("ftac", "adaptive", "pid")), ("_paperset", ("ftac-paper", "adaptive-paper")))
+                  ("", ("ftac", "adaptive", "pid")),
+                  ("_paperset", ("ftac-paper", "adaptive-paper")))
 # The FTAC on the bench's first shift and 2 s holding gear 2, sensing ideal vs
 # position and loads off vs on, side by side (and the real actuator with one
 # sample of delay).
 ACTUATORS = ((Actuator(), "gauss-seidel"), (Actuator("position", "ideal"), "gauss-seidel"),
-             (Actuator("ideal", "real"), "gauss-seidel"), (Actuator("position", "real"), "gauss-seidel"),
+             (Actuator("ideal", "real"), "gauss-seidel"),
+             (Actuator("position", "real"), "gauss-seidel"),
              (Actuator("position", "real"), "jacobi"))
 ACTUATOR_STOP = 8.0
 
@@ -113,7 +116,8 @@ def window(run, t0, t1):
     """IAE and max |e| of a run over [t0, t1)."""
     t = run.col("time")
     sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
-    m = metrics.run_metrics(t[sel], run.col(metrics.position_column(run.frame))[sel], run.col("reference.x_ref")[sel], [])
+    m = metrics.run_metrics(t[sel], run.col(metrics.position_column(run.frame))[sel],
+                            run.col("reference.x_ref")[sel], [])
     return m["IAE"], m["max_abs_error"]
 
 
@@ -121,7 +125,8 @@ def _times_claim(fast, slow, paper_fast, paper_slow):
     """Verdict on 'FTAC settles in paper_fast, conventional in paper_slow'."""
     if math.isnan(fast) or math.isnan(slow):
         return "not reproduced", "a controller does not settle within the 2 % band"
-    close = abs(fast - paper_fast) <= TOL * paper_fast and abs(slow - paper_slow) <= TOL * paper_slow
+    close = (abs(fast - paper_fast) <= TOL * paper_fast
+             and abs(slow - paper_slow) <= TOL * paper_slow)
     ratio = slow / fast
     if close and ratio > 1.0:
         return "reproduced", f"both within {TOL:.0%} of the paper's times; ratio {ratio:.2f}"
@@ -197,7 +202,8 @@ def claims(data):
             st = [r["settling_mean"] for r in rows]
             over = [r["overshoot_max"] for r in rows]
             text = "; ".join(f"{name} = {v:g}: settle {_s(s)}, IAE {i * 1e3:.3f} mm.s, "
-                             f"overshoot {o * 1e3:.4f} mm" for v, s, i, o in zip(values, st, iae, over, strict=True))
+                             f"overshoot {o * 1e3:.4f} mm"
+                             for v, s, i, o in zip(values, st, iae, over, strict=True))
             res.append((text, iae, st, over, [r.get("hold_at_limit_share", 0.0) for r in rows]))
         return res
 
@@ -218,19 +224,20 @@ def claims(data):
 
     def target(f, c):
         rf, rc = _row(data.by("bench", f)), _row(data.by("bench", c))
-        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"], strict=True)
+        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"],
+                    strict=True)
         ratio = min((b["settling_time"] / a["settling_time"] for a, b in pairs), default=math.nan)
         hold = rf.get("hold_at_limit_share", float("nan"))
-        text = (f"smallest per-shift ratio {ratio:.2f}; overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
-                f"{rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
+        text = (f"smallest per-shift ratio {ratio:.2f}; "
+                f"overshoot {rf['overshoot_max'] * 1e3:.4f} vs {rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
                 f"{100 * hold:.1f} %")
         ok = [ratio >= 1.4, not _smaller(rc["overshoot_max"], rf["overshoot_max"],
                                          _step_size(data.by("bench", f))),
               hold == 0.0]
         if all(ok):
             return text, "reproduced", "all three hold"
-        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok, strict=True)
-                  if not k]
+        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok,
+                                    strict=True) if not k]
         return text, "partly" if any(ok) else "not reproduced", "fails: " + ", ".join(failed)
     out.append(("Issue target on the bench: FTAC settles each shift >= 1.4x faster than the "
                 "conventional controller, no more overshoot, no chatter while holding",
@@ -300,16 +307,19 @@ def make_figures(data, fig_dir):
         figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
     win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
-    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1, strict=True):
+    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1,
+                                                  strict=True):
         add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
-            figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win), f"fig09_beta_tracking{tag}")
+            figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win),
+            f"fig09_beta_tracking{tag}")
         add("sweeps", f"Fig. 10: beta sweep, error ({preset})",
             figures.tracking_error(beta, f"Fig. 10: beta sweep ({preset})", win),
             f"fig10_beta_error{tag}")
         add("sweeps", f"Fig. 11: s1 sweep, tracking ({preset})",
             figures.tracking(s1, f"Fig. 11: s1 sweep ({preset})", win), f"fig11_s1_tracking{tag}")
         add("sweeps", f"Fig. 12: s1 sweep, error ({preset})",
-            figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win), f"fig12_s1_error{tag}")
+            figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win),
+            f"fig12_s1_error{tag}")
     be = _pick(data, "bench", MAIN)
     b_stop = stop("bench")
     win = figures.zoom_windows(scenario_mod.load("bench"), b_stop)

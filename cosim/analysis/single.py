@@ -56,7 +56,8 @@ class Inputs:
         self.variables = [by_name[h] for h in header[1:]]
         try:
             self.times = [float(r[0]) for r in rows[1:]]
-            self.values = [[typed_value(v, cell) for v, cell in zip(self.variables, r[1:], strict=False)]
+            self.values = [[typed_value(v, cell)
+                            for v, cell in zip(self.variables, r[1:], strict=False)]
                            for r in rows[1:]]
         except (ValueError, IndexError, FmuError) as exc:
             raise UsageError(f"{path}: {exc}") from None

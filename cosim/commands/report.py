@@ -10,10 +10,11 @@ from ..studies import scorecard
 
 
 def add_parser(sub):
-    p = sub.add_parser("report", description="Run every controller on slope, square and bench, the beta "
-                       "and s1 sweeps, and the scorecard (load step, delay, Monte Carlo "
+    p = sub.add_parser("report", description="Run every controller on slope, square and bench, "
+                       "the beta and s1 sweeps, and the scorecard (load step, delay, Monte Carlo "
                        "robustness) on the bench; write OUT/report.html (figures embedded; PNG and "
-                       "SVG copies in OUT/figures) with metrics and the paper's claims vs measured.")
+                       "SVG copies in OUT/figures) with metrics and the paper's claims vs "
+                       "measured.")
     p.add_argument("--out", default="results/report", help="output folder (default: %(default)s)")
     p.add_argument("--stop-time", type=float, default=None,
                    help="cap every run at this many seconds (for quick checks; the claims "

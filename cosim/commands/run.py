@@ -92,13 +92,15 @@ def print_summary(result, summary, files):
         print(f"{'shift':>5} {'t [s]':>7} {'from->to [mm]':>15} {'settle 2% [s]':>14} "
               f"{'overshoot [mm]':>15} {'|e| after 0.5 s [mm]':>21}")
         for s in summary["steps"]:
-            print(f"{s['index'] + 1:5d} {s['t_edge']:7.3f} {s['from'] * 1e3:7.2f}->{s['to'] * 1e3:<7.2f}"
+            print(f"{s['index'] + 1:5d} {s['t_edge']:7.3f}"
+                  f" {s['from'] * 1e3:7.2f}->{s['to'] * 1e3:<7.2f}"
                   f" {s['settling_time']:14.3f} {s['overshoot'] * 1e3:15.4f}"
                   f" {s['max_error_after_0.5s'] * 1e3:21.4f}")
         if any("shift_time" in s for s in summary["steps"]):
             print_shift_quality(summary["steps"])
         for h in summary.get("hold", []):
-            print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s: duty at limit {100 * h['at_limit_share']:5.1f} %,"
+            print(f"  hold {h['from']:6.2f}-{h['to']:6.2f} s:"
+                  f" duty at limit {100 * h['at_limit_share']:5.1f} %,"
                   f" std(u) {h['u_std']:.4f}, TV(u) {h['u_tv_per_s']:.2f}/s,"
                   f" ripple {h['ripple'] * 1e3:.4f} mm"
                   + (f", nut rattle {h['rattle'] * 1e3:.4f} mm" if "rattle" in h else ""))
@@ -120,10 +122,12 @@ SHIFT_TABLE = (("shift_time", "shift [s]", "9.3f"), ("engage_speed", "engage [m/
 def print_shift_quality(steps):
     """One row per shift; n/a where a metric does not apply (see cosim.analysis.shift)."""
     width = [int(fmt.split(".")[0]) for _, _, fmt in SHIFT_TABLE]
-    print(f"{'shift':>5} " + " ".join(f"{head:>{w}}" for (_, head, _), w in zip(SHIFT_TABLE, width, strict=True)))
+    print(f"{'shift':>5} " + " ".join(f"{head:>{w}}" for (_, head, _), w
+                                      in zip(SHIFT_TABLE, width, strict=True)))
     for s in steps:
         cells = [f"{'n/a':>{w}}" if s.get(key, math.nan) != s.get(key, math.nan)
-                 else f"{s[key]:{fmt}}" for (key, _, fmt), w in zip(SHIFT_TABLE, width, strict=True)]
+                 else f"{s[key]:{fmt}}"
+                 for (key, _, fmt), w in zip(SHIFT_TABLE, width, strict=True)]
         print(f"{s['index'] + 1:5d} " + " ".join(cells))
 
 

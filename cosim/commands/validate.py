@@ -22,8 +22,8 @@ def add_parser(sub):
     ftac_presets = sorted(n for n, (fmu, _) in system_mod.CONTROLLERS.items()
                           if fmu == reference.CONTROLLER_FMU)
     p = sub.add_parser(
-        "validate", description="Run the Gauss-Seidel co-simulation and a monolithic reference of the "
-        "same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
+        "validate", description="Run the Gauss-Seidel co-simulation and a monolithic reference "
+        "of the same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
         "over each step; the same FTAC law, sampled the same way), print the max and RMS "
         "difference of every signal, and exit 1 if max |dx| exceeds --tol.")
     p.add_argument("scenario", nargs="?", default="bench",

@@ -72,8 +72,8 @@ def check_file(path, fuzz=20, seed=0, env=None, prefix="", skip=()):
                    if proc.returncode < 0 else f"the process exited ({proc.returncode})")
             lines = [ln for ln in err.strip().splitlines() if ln]
             # a sanitizer's report says what went wrong in its first line, not its last
-            stderr_tail = [ln for ln in lines if SANITIZER_REPORT in ln or "runtime error:" in ln][:1] \
-                or lines[-1:]
+            stderr_tail = [ln for ln in lines
+                           if SANITIZER_REPORT in ln or "runtime error:" in ln][:1] or lines[-1:]
             results.append(Result(prefix + running, FAIL, why + (f": {stderr_tail[0][:200]}"
                                                                  if stderr_tail else ""),
                                   probes[running][1]))
