@@ -10,10 +10,11 @@ is what the command prints (stdout), fenced:
     <!-- /output -->
 
 ``<!-- table: ... -->`` quotes only the first Markdown table of the output,
-unfenced; ``<!-- table 2: ... -->`` the second, and so on. Each command runs in a scratch folder (so its default output paths
-read ``results/...``). Timing figures differ from run to run: TIMING masks
-them for the comparison in tests/test_docs.py, and the commands that print
-nothing else (TIMED, the benchmark) are rerun only with ``--timing``.
+unfenced; ``<!-- table 2: ... -->`` the second, and so on. Each command runs
+in a scratch folder (so its default output paths read ``results/...``). Timing
+figures differ from run to run: TIMING masks them for the comparison in
+tests/test_docs.py, and the commands that print nothing else (TIMED, the
+benchmark) are rerun only with ``--timing``.
 
     python scripts/refresh_docs.py [--timing] [--check]
 """

@@ -41,7 +41,8 @@ class SampledRecorder(Recorder):
             self.samples.append((t, rss_mib()))
             if len(self.samples) % 20 == 0:
                 rate = t / (time.perf_counter() - self.t_wall)
-                print(f"  t = {t:7.0f} s of {self.stop_time:.0f} s  RSS {self.samples[-1][1]:7.1f} MiB"
+                print(f"  t = {t:7.0f} s of {self.stop_time:.0f} s"
+                      f"  RSS {self.samples[-1][1]:7.1f} MiB"
                       f"  ({rate:.2f} s simulated per s)", file=sys.stderr, flush=True)
 
 

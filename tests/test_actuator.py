@@ -98,7 +98,8 @@ def test_run_records_the_actuator_and_the_wiring(tmp_path, shift, fmu_paths, cap
 @pytest.mark.parametrize("args, needle", [
     (["run", "bench", "--estimator", "levant"], "--estimator levant needs --sensing position"),
     (["validate", "bench", "--sensing", "position"], "cannot validate --sensing position"),
-    (["validate", "bench", "--loads", "real"], "cannot validate --sensing position or --loads real"),
+    (["validate", "bench", "--loads", "real"],
+     "cannot validate --sensing position or --loads real"),
     (["run", "bench", "--sensing", "position", "--system", "cosim/systems/default.toml"],
      "needs a system with an 'estimator'"),
     # the same options on every other command that runs a scenario

@@ -245,7 +245,8 @@ def test_unusable_fmu_files_get_one_clear_line(tmp_path, case, expect):
 
 @pytest.mark.parametrize("connection,expect", [
     ('["plant.position", "controller.x"]', "plant (ShiftActuatorPlant) has no variable 'position'"),
-    ('["plant.x", "controller.xx"]', "controller (FiniteTimeAdaptiveController) has no variable 'xx'"),
+    ('["plant.x", "controller.xx"]',
+     "controller (FiniteTimeAdaptiveController) has no variable 'xx'"),
     ('["motor.x", "controller.x"]', "connection end 'motor.x' names no component or source"),
     ('["plant.x", "plant.u"]', "input(s) connected more than once: plant.u"),
 ])

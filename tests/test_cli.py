@@ -18,7 +18,8 @@ def test_run_writes_trace_and_sidecar(tmp_path, fmu_paths, capsys):
     frame = pd.read_csv(tmp_path / "bench.csv")
     assert len(frame) == 5201
     assert frame["time"].iloc[-1] == pytest.approx(5.2)
-    for col in ("reference.x_ref", "plant.x", "plant.F_fork", "controller.u", "controller.kappa_hat"):
+    for col in ("reference.x_ref", "plant.x", "plant.F_fork", "controller.u",
+                "controller.kappa_hat"):
         assert col in frame
     side = json.loads((tmp_path / "bench.json").read_text())
     assert side["status"] == "ok" and side["steps_done"] == 5200

@@ -163,5 +163,6 @@ def test_decimated_csv_is_the_same_in_both_loops(tmp_path):
         texts[loop] = (tmp_path / loop / "square.csv").read_bytes()
     assert texts["python"] == texts["kernel"]
     _, full = trace("kernel", "square", "gauss-seidel", stop=3.0)
-    rows = [[float(v) for v in line.split(",")] for line in texts["kernel"].decode().splitlines()[1:]]
+    rows = [[float(v) for v in line.split(",")]
+            for line in texts["kernel"].decode().splitlines()[1:]]
     assert np.array_equal(bits(np.array(rows)), bits(full.to_numpy()[::7]))

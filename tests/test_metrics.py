@@ -28,7 +28,8 @@ def test_first_order_step_from_first_sample():
     assert s["overshoot"] == 0.0
     a, b = stop - metrics.SS_WINDOW, stop
     ss = -(tau / (b - a)) * (math.exp(-a / tau) - math.exp(-b / tau))
-    assert s["steady_state_error"] == pytest.approx(ss, rel=3e-3)  # sample mean vs integral mean: O(h / tau)
+    # sample mean vs integral mean: O(h / tau)
+    assert s["steady_state_error"] == pytest.approx(ss, rel=3e-3)
 
     r = metrics.run_metrics(t, x, xr, [0.0])
     q = math.exp(-stop / tau)

@@ -57,7 +57,8 @@ def test_generated_header_reads_back_as_the_interface_and_the_model_description(
     exe = tmp_path / "dump"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path / "sources"),
                     "-o", str(exe), str(src)], check=True)
-    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
+    lines = subprocess.run([str(exe)], capture_output=True, text=True,
+                           check=True).stdout.splitlines()
     model, token, nvars, npar, nin, nout = lines[0].split()
     assert (model, token) == (name, md.guid)
     assert int(nvars) == len(itf.variables) == len(md.modelVariables)

@@ -297,7 +297,8 @@ def test_debug_logging_switch_and_categories(make):
     dut = make("ReferenceSource", logging=False)
     assert not dut.cb.messages                    # the resource folder is debug logging
     cats = (ctypes.c_char_p * 2)(b"logAll", b"logNoSuchThing")
-    _refused(dut, dut.raw("fmi2SetDebugLogging", 1, 2, cats), 'unknown log category "logNoSuchThing"')
+    _refused(dut, dut.raw("fmi2SetDebugLogging", 1, 2, cats),
+             'unknown log category "logNoSuchThing"')
     assert dut.raw("fmi2SetDebugLogging", 1, 1, cats) == OK
     dut.initialize()
     assert dut.set({"period": 1.0}) == ERROR and dut.cb.errors()   # errors are always logged

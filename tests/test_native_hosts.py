@@ -229,7 +229,8 @@ def test_linux_binary_needs_only_libc_and_libm_of_glibc_2_17(unzipped, name):
     assert needed and needed <= ALLOWED_SO, needed
     symbols = subprocess.run(["readelf", "--dyn-syms", "-W", str(so)], capture_output=True,
                              text=True, check=True).stdout
-    versions = {tuple(int(p) for p in v.split(".")) for v in re.findall(r"@GLIBC_([0-9.]+)", symbols)}
+    versions = {tuple(int(p) for p in v.split("."))
+                for v in re.findall(r"@GLIBC_([0-9.]+)", symbols)}
     assert versions and max(versions) <= MAX_GLIBC, sorted(versions)
     # exported: the FMI functions and nothing else (the cores and the glue stay private)
     exported = {line.split()[-1] for line in symbols.splitlines()

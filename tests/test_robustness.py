@@ -25,7 +25,8 @@ SQUARE = '[reference]\ntype = "square"\nlow = 0.0\nhigh = 0.005\nperiod = 1.0\n'
 
 
 def _zip_edit(src, dst, edit):
-    """Copy the archive ``src`` to ``dst`` with each member's bytes passed through edit(name, data)."""
+    """Copy the archive ``src`` to ``dst`` with each member's bytes passed through
+    edit(name, data)."""
     with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
         for name in zi.namelist():
             zo.writestr(name, edit(name, zi.read(name)))
@@ -51,14 +52,16 @@ def _files(d, fmu_paths):
         "no_reference.toml": "stop_time = 1.0\n",
         "bad_toml.toml": "stop_time = = 1\n",
         "fmu_5.toml": CONNECTIONS + "[components.plant]\nfmu = 5\n",
-        "system_typo.toml": CONNECTIONS + '[components.plant]\nfmu = "ShiftActuatorPlant"\nfmux = 1\n',
+        "system_typo.toml":
+            CONNECTIONS + '[components.plant]\nfmu = "ShiftActuatorPlant"\nfmux = 1\n',
         "system_section.toml": CONNECTIONS + '[component.plant]\nfmu = "ShiftActuatorPlant"\n',
         "bad_lib_system.toml": CONNECTIONS + '[components.controller]\nfmu = "{controller}"\n'
                                '[components.plant]\nfmu = "bad_lib.fmu"\n',
         "uncertainty_typo.toml": '[defaults]\nspred = 0.2\n[parameters]\n"plant.R_a" = {}\n',
         "uncertainty_type.toml": '[parameters]\n"plant.R_a" = { spread = "wide" }\n',
         "nested.toml": "stop_time = 1.0\nx = " + "[" * 5000 + "]" * 5000 + "\n",
-        "big_integer.toml": "stop_time = 1.0\n" + SQUARE.replace("low = 0.0", "low = 1" + "0" * 400),
+        "big_integer.toml":
+            "stop_time = 1.0\n" + SQUARE.replace("low = 0.0", "low = 1" + "0" * 400),
         "long_name.toml": f'name = "{"a" * 300}"\nstop_time = 1.0\n' + SQUARE,
         "newline_name.toml": 'name = "a\\nb"\nstop_time = 1.0\n' + SQUARE,
         "bel_name.toml": 'name = "a\\u0007b"\nstop_time = 1.0\n' + SQUARE,
@@ -105,7 +108,8 @@ CASES = [
     ("step-zero", ["run", "bench", "--step", "0"], "step must be a positive number"),
     ("step-1e-9", ["run", "bench", "--step", "1e-9"],
      "2.5e+10 steps of 1e-09 s to 25 s is more than 1e+08 steps (CSV about "),
-    ("csv-too-large", ["run", "bench", "--stop-time", "30000"], "GB (limit 2 GB): give --decimate N"),
+    ("csv-too-large", ["run", "bench", "--stop-time", "30000"],
+     "GB (limit 2 GB): give --decimate N"),
     ("decimate-0", ["run", "bench", "--decimate", "0"], "--decimate must be a whole number"),
     ("out-is-a-file", ["run", "bench", "--out", "{d}/a_file"], "exists and is not a folder"),
     ("out-under-a-file", ["run", "bench", "--out", "{d}/a_file/sub"], "cannot write there"),
@@ -124,20 +128,23 @@ CASES = [
     ("bad-toml", ["run", "{d}/bad_toml.toml"], "invalid TOML"),
     ("section-typo", ["run", "{d}/typo_section.toml"],
      "unknown key 'paramters' (did you mean 'parameters'?)"),
-    ("key-typo", ["run", "{d}/typo_key.toml"], "unknown key 'stop_tme' (did you mean 'stop_time'?)"),
+    ("key-typo", ["run", "{d}/typo_key.toml"],
+     "unknown key 'stop_tme' (did you mean 'stop_time'?)"),
     ("reference-typo", ["run", "{d}/typo_reference.toml"],
      "[reference] unknown key 'peroid' (did you mean 'period'?)"),
     ("reference-type", ["run", "{d}/unknown_type.toml"], "got 'sqaure' (did you mean 'square'?)"),
     ("name-escapes", ["run", "{d}/escape_name.toml"], "must be usable as a file name"),
     ("period-1e-12", ["run", "{d}/fast_period.toml"], "shorter than two steps"),
-    ("fmu-5", ["run", "bench", "--system", "{d}/fmu_5.toml"], "components.plant.fmu must be a string"),
+    ("fmu-5", ["run", "bench", "--system", "{d}/fmu_5.toml"],
+     "components.plant.fmu must be a string"),
     ("system-key-typo", ["run", "bench", "--system", "{d}/system_typo.toml"],
      "unknown key 'fmux' (did you mean 'fmu'?)"),
     ("system-section-typo", ["run", "bench", "--system", "{d}/system_section.toml"],
      "unknown key 'component' (did you mean 'components'?)"),
     ("corrupt-shared-library", ["run", "bench", "--system", "{d}/bad_lib_system.toml"],
      "cannot load the FMU's shared library"),
-    ("ssp-corrupt-fmu", ["run", "{d}/bad_fmu.ssp"], "resources/ShiftActuatorPlant.fmu is not an FMU"),
+    ("ssp-corrupt-fmu", ["run", "{d}/bad_fmu.ssp"],
+     "resources/ShiftActuatorPlant.fmu is not an FMU"),
     ("ssp-ssd-not-xml", ["run", "{d}/ssd_not_xml.ssp"], "SystemStructure.ssd is not XML"),
     ("describe-truncated", ["describe", "{d}/truncated.fmu"], "is not an FMU (not a ZIP archive)"),
     ("describe-unknown", ["describe", "NoSuchFMU"], "no FMU source named 'NoSuchFMU'"),
@@ -152,12 +159,14 @@ CASES = [
     ("sweep-bad-set", ["sweep", "bench", "--grid", "controller.beta=0.9,0.95", "--set",
                        "controller.beta=0.5"], "the nominal run (ftac) cannot start"),
     ("uncertainty-typo", ["montecarlo", "bench", "--samples", "2", "--uncertainty",
-                          "{d}/uncertainty_typo.toml"], "unknown key 'spred' (did you mean 'spread'?)"),
+                          "{d}/uncertainty_typo.toml"],
+     "unknown key 'spred' (did you mean 'spread'?)"),
     ("uncertainty-type", ["montecarlo", "bench", "--samples", "2", "--uncertainty",
                           "{d}/uncertainty_type.toml"], "spread must be a number, got a string"),
     ("validate-stop-inf", ["validate", "bench", "--stop-time", "inf"], "must be a finite number"),
     ("compare-stop-inf", ["compare", "bench", "--stop-time", "inf"], "must be a finite number"),
-    ("scenario-is-a-folder", ["run", "{d}/folder.toml"], "folder.toml: cannot be read (Is a directory)"),
+    ("scenario-is-a-folder", ["run", "{d}/folder.toml"],
+     "folder.toml: cannot be read (Is a directory)"),
     ("system-is-a-folder", ["run", "bench", "--system", "{d}/folder.toml"], "cannot be read"),
     ("scenario-binary", ["run", "{d}/binary.toml"], "invalid TOML"),
     ("no-reference", ["run", "{d}/no_reference.toml"], "needs a [reference] table with type"),

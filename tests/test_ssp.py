@@ -94,11 +94,13 @@ def test_structure_read_by_fmpy(short):
     kinds = {(c.parent.name, c.name): c.kind for e in comps.values() for c in e.connectors}
     itf = {"controller": ftac.INTERFACE, "plant": plant.INTERFACE, "reference": reference.INTERFACE}
     for inst, table in itf.items():
-        assert {n for (i, n) in kinds if i == inst} == set(table.names("input") + table.names("output"))
+        assert ({n for (i, n) in kinds if i == inst}
+                == set(table.names("input") + table.names("output")))
     wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
              for c in doc.system.connections}
     assert wires == {
-        ("reference", "x_ref", "controller", "x_ref"), ("reference", "x_ref_dot", "controller", "x_ref_dot"),
+        ("reference", "x_ref", "controller", "x_ref"),
+        ("reference", "x_ref_dot", "controller", "x_ref_dot"),
         ("reference", "x_ref_ddot", "controller", "x_ref_ddot"), ("plant", "x", "controller", "x"),
         ("plant", "v", "controller", "v"), ("plant", "a", "controller", "a"),
         ("controller", "u", "plant", "u"), ("reference", "F_dist", "plant", "F_dist")}

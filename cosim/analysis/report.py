@@ -229,7 +229,8 @@ def claims(data):
         ratio = min((b["settling_time"] / a["settling_time"] for a, b in pairs), default=math.nan)
         hold = rf.get("hold_at_limit_share", float("nan"))
         text = (f"smallest per-shift ratio {ratio:.2f}; "
-                f"overshoot {rf['overshoot_max'] * 1e3:.4f} vs {rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
+                f"overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
+                f"{rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
                 f"{100 * hold:.1f} %")
         ok = [ratio >= 1.4, not _smaller(rc["overshoot_max"], rf["overshoot_max"],
                                          _step_size(data.by("bench", f))),

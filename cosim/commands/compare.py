@@ -15,7 +15,8 @@ SHORT = ("settling_mean", "settling_above_bound", "rise_mean", "overshoot_max", 
 
 def add_parser(sub):
     p = sub.add_parser("compare", description="Run each controller on the same scenario and "
-                       "write a metrics table (metrics.csv, metrics.md) and overlaid figures (PNG + SVG).")
+                       "write a metrics table (metrics.csv, metrics.md) and overlaid figures "
+                       "(PNG + SVG).")
     p.add_argument("scenario", help="scenario name or .toml file")
     p.add_argument("--controllers", default=",".join(comparison.DEFAULT_CONTROLLERS),
                    help="comma-separated controller names (default: %(default)s)")

@@ -8,7 +8,8 @@ from ..setup.system import CONTROLLERS, controller_arg
 
 def add_parser(sub):
     p = sub.add_parser("export-ssp", description="Write OUT.ssp: SystemStructure.ssd "
-                       "(controller, plant and a ReferenceSource FMU carrying the scenario's reference and disturbance, "
+                       "(controller, plant and a ReferenceSource FMU carrying the scenario's "
+                       "reference and disturbance, "
                        "their connections and every parameter value, the default experiment) "
                        "and the FMUs under resources/. Loads in SSP tools such as OSP libcosim; "
                        "`cosim run OUT.ssp` runs it again.")

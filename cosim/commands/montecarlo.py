@@ -11,7 +11,8 @@ from . import _study
 def add_parser(sub):
     p = sub.add_parser(
         "montecarlo", description="Draw N samples of the uncertain parameters "
-        "(default: plant R_a, L_a, K_t, K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the scenario's disturbance force, "
+        "(default: plant R_a, L_a, K_t, K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the "
+        "scenario's disturbance force, "
         "uniform +-20 %; see --uncertainty) and co-simulate each with every controller. With "
         "--sensing position each sample also draws the seed of the sensor noise.")
     _study.add_arguments(p)

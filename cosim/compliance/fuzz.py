@@ -68,7 +68,8 @@ def sequence(fmu, rng):
         done.append(call)
         if state not in allowed:
             if status == OK:
-                silent.append(f"{call} in {state} returned fmi2OK (after {' > '.join(done[-4:-1])})")
+                silent.append(f"{call} in {state} returned fmi2OK"
+                              f" (after {' > '.join(done[-4:-1])})")
             continue
         if status > WARNING:       # an allowed call refused: the FMU's own reason; stop here
             break

@@ -102,7 +102,8 @@ class CoSimulation:
         self.instances = dict(components)
         try:
             if algorithm not in ALGORITHMS:
-                raise MasterError(f"unknown algorithm {algorithm!r} (have: {', '.join(ALGORITHMS)})")
+                raise MasterError(f"unknown algorithm {algorithm!r}"
+                                  f" (have: {', '.join(ALGORITHMS)})")
             self.algorithm = algorithm
             self.parameters = parameters
             self._wire(connections, list(order or self.instances))

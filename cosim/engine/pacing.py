@@ -85,4 +85,5 @@ def describe(r):
     """One line for the run summary."""
     return (f"realtime x{r['rtf']:g}: {r['overruns']} of {r['steps']} steps overran "
             f"(worst {r['max_late_s'] * 1e3:.2f} ms late); lag at the end "
-            f"{r['final_lag_s'] * 1e3:.3f} ms (one step = {r['step_s'] / r['rtf'] * 1e3:g} ms wall)")
+            f"{r['final_lag_s'] * 1e3:.3f} ms"
+            f" (one step = {r['step_s'] / r['rtf'] * 1e3:g} ms wall)")

@@ -13,7 +13,8 @@ from .fmus import BUILD_DIR, BuildError, available, build
 
 def add_arguments(p):
     """The build command line, shared by ``cosim build`` and ``python build_fmus.py``."""
-    p.add_argument("names", nargs="*", help=f"FMUs to build (default: all of {', '.join(available())})")
+    p.add_argument("names", nargs="*",
+                   help=f"FMUs to build (default: all of {', '.join(available())})")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default {BUILD_DIR})")
 

@@ -79,7 +79,8 @@ def imported_modules(name):
                 continue
             for target in targets:
                 parts = target.split(".")
-                if _module_file(parts[0], name) is None and parts[0] not in ("shiftact", "pythonfmu"):
+                if (_module_file(parts[0], name) is None
+                        and parts[0] not in ("shiftact", "pythonfmu")):
                     outside.add(parts[0])
                 else:  # a package's __init__ runs too
                     todo += [".".join(parts[:i]) for i in range(1, len(parts) + 1)]

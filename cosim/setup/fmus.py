@@ -49,7 +49,8 @@ def _inputs_hash(name):
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
         p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs
     for path in files:
-        digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
+        shown = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name
+        digest.update(str(shown).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 

@@ -106,8 +106,8 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     known = interfaces()
     if len(argv) != 1 or argv[0] not in known:
-        print(f"usage: python -m cosim.setup.native_header NAME  (NAME: {', '.join(sorted(known))})",
-              file=sys.stderr)
+        print("usage: python -m cosim.setup.native_header NAME"
+              f"  (NAME: {', '.join(sorted(known))})", file=sys.stderr)
         return 2
     sys.stdout.write(render(known[argv[0]][1], "{00000000-0000-0000-0000-000000000000}"))
     return 0

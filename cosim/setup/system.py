@@ -102,7 +102,8 @@ class System:
 def load(path=None, controller="ftac"):
     """Read a system TOML; '{controller}' in an FMU name is the chosen controller's FMU."""
     if controller not in CONTROLLERS:
-        raise SystemDescriptionError(f"unknown controller {controller!r} (have: {', '.join(CONTROLLERS)})")
+        raise SystemDescriptionError(f"unknown controller {controller!r}"
+                                     f" (have: {', '.join(CONTROLLERS)})")
     path = Path(path) if path else SYSTEM_DIR / "default.toml"
     data = read_toml(path, SystemDescriptionError, "system")
     check(data, SCHEMA, path, SystemDescriptionError)
@@ -114,12 +115,13 @@ def load(path=None, controller="ftac"):
         for end in pair:
             inst = end.split(".", 1)[0]
             if "." not in end or (inst not in comps and end not in SOURCE_SIGNALS):
-                raise SystemDescriptionError(f"{path}: connection end {end!r} names no component or "
-                                   f"source (components: {', '.join(comps)}; sources: "
+                raise SystemDescriptionError(f"{path}: connection end {end!r} names no "
+                                   f"component or source (components: {', '.join(comps)}; sources: "
                                    f"{', '.join(SOURCE_SIGNALS)})")
         conns.append((pair[0], pair[1]))
     targets = [b for _, b in conns]
     dup = {b for b in targets if targets.count(b) > 1}
     if dup:
-        raise SystemDescriptionError(f"{path}: input(s) connected more than once: {', '.join(sorted(dup))}")
+        raise SystemDescriptionError(f"{path}: input(s) connected more than once: "
+                                     f"{', '.join(sorted(dup))}")
     return System(comps, conns, path)

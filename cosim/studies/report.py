@@ -146,7 +146,8 @@ def plots(table, out_dir, parameters):
         return
     # one row per parameter, one column per metric: stays readable for many parameters
     fig, axes = plt.subplots(len(parameters), len(HEADLINE), squeeze=False, sharex="row",
-                             sharey="col", figsize=(3.3 * len(HEADLINE), 2.0 * len(parameters) + 0.6))
+                             sharey="col",
+                             figsize=(3.3 * len(HEADLINE), 2.0 * len(parameters) + 0.6))
     for i, p in enumerate(parameters):
         for j, (col, label, scale) in enumerate(HEADLINE):
             ax = axes[i][j]

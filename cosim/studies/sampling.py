@@ -104,7 +104,8 @@ def resolve(entries, nominal):
             else:
                 sigma = abs(nom) * float(e["spread"])
         except KeyError as exc:
-            raise UsageError(f"{name}: needs {exc.args[0]!r} (or [defaults] {exc.args[0]})") from None
+            raise UsageError(f"{name}: needs {exc.args[0]!r}"
+                             f" (or [defaults] {exc.args[0]})") from None
         except (TypeError, ValueError):
             raise UsageError(f"{name}: spread/low/high must be numbers") from None
         if kind == "uniform":

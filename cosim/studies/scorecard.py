@@ -273,7 +273,8 @@ def best(rows):
 def best_markdown(rows):
     return (f"Best per column (ties: within 2 %; not ranked: controllers with "
             f">= {SPEC_HOLD:.0%} of hold samples at the duty limit):\n") + "\n".join(
-        f"- `{c}`: {', '.join(labels)} ({value:.4g} {unit})" for c, unit, labels, value in best(rows))
+        f"- `{c}`: {', '.join(labels)} ({value:.4g} {unit})"
+        for c, unit, labels, value in best(rows))
 
 
 def html_section(rows, samples, seed):

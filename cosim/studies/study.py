@@ -136,8 +136,8 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
                     out.setdefault(name, float(value))
                 continue
             if inst not in components:
-                raise UsageError(f"{name}: no instance {inst!r} (have: "
-                                 f"{', '.join(list(components) + list(sampling.SCENARIO_SECTIONS))})")
+                have = list(components) + list(sampling.SCENARIO_SECTIONS)
+                raise UsageError(f"{name}: no instance {inst!r} (have: {', '.join(have)})")
             if param not in exp.parameters[inst]:
                 raise UsageError(f"{name}: {components[inst]} (controller {c!r}) has no "
                                  f"parameter {param!r}")

@@ -60,7 +60,8 @@ def _controller_variables():
         Var("alpha1", OUTPUT, unit="m/s", description="Virtual velocity command (eq. 13)"),
         Var("a1_hat", OUTPUT, unit="1/s2", description="Estimate of a1"),
         Var("a2_hat", OUTPUT, unit="1/s", description="Estimate of a2"),
-        Var("kappa_hat", OUTPUT, unit="s3/m", description="Estimate of kappa = 1/b (per unit duty)"),
+        Var("kappa_hat", OUTPUT, unit="s3/m",
+            description="Estimate of kappa = 1/b (per unit duty)"),
         Var("D_hat", OUTPUT, unit="m/s3", description="Estimate of the disturbance bound D"),
     ]
     desc = {1: "position", 2: "velocity", 3: "acceleration"}
@@ -75,7 +76,8 @@ def _controller_variables():
                      f"Adaptation rate of the {est} estimate (0 freezes it)", lo=0.0))
     v += [
         Var("epsilon", PARAMETER, DEFAULT_GAINS["epsilon"], "m/s2",
-            "Smoothing width of tanh(z3/epsilon) (the paper's eps and eps_2)", lo=0.0, lo_open=True),
+            "Smoothing width of tanh(z3/epsilon) (the paper's eps and eps_2)",
+            lo=0.0, lo_open=True),
         Var("beta", PARAMETER, DEFAULT_GAINS["beta"], "1",
             "Finite-time exponent; powers are sig(z)^(2 beta - 1); beta = 1 is the "
             "conventional adaptive controller", lo=0.5, hi=1.0, lo_open=True),

@@ -69,7 +69,8 @@ def tune(a1, a2, b, wc, pm=TUNE_PM, ti_wc=TUNE_TI_WC, n=TUNE_N, delay=TUNE_SAMPL
         return cmath.phase(pid_response(wc, 1.0, ti, x / wc, n))
 
     grid = [10.0 ** (k / 50.0) for k in range(-150, 151)]
-    lo = next((x for x, y in zip(grid, grid[1:], strict=False) if phase(x) < need <= phase(y)), None)
+    lo = next((x for x, y in zip(grid, grid[1:], strict=False)
+               if phase(x) < need <= phase(y)), None)
     if lo is None:
         raise ValueError(f"no PID with Ti = {ti_wc:g}/wc reaches {math.degrees(pm):.0f} deg "
                          f"phase margin at {wc:.3g} rad/s")

@@ -38,7 +38,7 @@ class Constraint:
     the violation (value - bound) / |bound|: <= 0 when met, and comparable
     between constraints of different units when not."""
 
-    def __init__(self, name, metric, bound, strict=True):
+    def __init__(self, name, metric, bound, strict=False):
         self.name, self.metric, self.bound, self.strict = name, metric, float(bound), strict
 
     def violation(self, metrics):
