@@ -127,7 +127,8 @@ def plots(table, out_dir, parameters):
     ok = table[table["status"] == "ok"]
     groups = list(ok.groupby("controller", sort=False))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for ax, (col, label, scale) in zip(axes.flat, HEADLINE, strict=True):
+    # strict=False: the 2x2 grid shows the first four of the five HEADLINE metrics
+    for ax, (col, label, scale) in zip(axes.flat, HEADLINE, strict=False):
         finite = ok[col][np.isfinite(ok[col])] * scale
         bins = np.histogram_bin_edges(finite, bins=30) if len(finite) else 10
         for c, g in groups:
