@@ -82,7 +82,7 @@ def load_step(scen, stop):
     shift, which ends at the next shift, t_load) or None when the scenario up
     to ``stop`` has no such hold of at least 2 s."""
     edges = scen.reference.edges(stop)
-    for a, b in zip(edges, edges[1:] + [stop], strict=True):
+    for a, b in zip(edges, edges[1:] + [stop], strict=False):
         if a > 0.0 and b - a >= metrics.HOLD_DELAY + 2 * metrics.SS_WINDOW + 1.0 - 1e-9:
             t_load = a + metrics.HOLD_DELAY
             data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scen.data.items()}

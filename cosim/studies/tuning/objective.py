@@ -56,7 +56,8 @@ def check_scenario(scenario, stop_time):
     h = scenario.step
     edges = scenario.reference.edges(stop_time)
     need = max(2 * metrics_mod.SS_WINDOW, metrics_mod.HOLD_DELAY + 2 * h)
-    longest = max((b - a for a, b in zip(edges, edges[1:] + [stop_time], strict=True)), default=0.0)
+    longest = max((b - a for a, b in zip(edges, edges[1:] + [stop_time], strict=False)),
+                  default=0.0)
     if longest < need:
         raise UsageError(f"scenario {scenario.name} up to {stop_time:g} s has no step that "
                          f"holds for {need:g} s (longest: {longest:g} s): hold chatter and "
