@@ -30,8 +30,13 @@ import zlib
 from collections import Counter
 
 from fmpy import calloc, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 OK, ERROR = 0, 3
 LAST_SUCCESSFUL_TIME = 2                # fmi2StatusKind
@@ -89,7 +94,7 @@ def field(message):
     """The field a refusal names: its text after 'not usable: ' up to the value."""
     why = message.split("not usable: ", 1)[-1]
     why = why.split("inconsistent: ", 1)[-1]
-    return re.split(r" = | is | \(|;|\[", why, 1)[0]
+    return re.split(r" = | is | \(|;|\[", why, maxsplit=1)[0]
 
 
 class Worker:

@@ -35,12 +35,12 @@ def test_gate_opens_after_the_settle_time_in_band_and_closes_on_a_new_reference(
 def test_both_laws_output_zero_and_freeze_their_integrators_while_off():
     law = ftac.FTACLaw(dict(ON, s4=0.0, s5=0.0, s6=0.0, s7=0.0))   # no leakage
     pd_law = pid.PIDLaw(ON)
-    for k in range(20):
+    for _ in range(20):
         u = law.step(0.01, 0.0, 0.0, 0.01 + 5e-5, 0.0, 0.0, H)
         v = pd_law.step(0.01, 0.01 + 5e-5, H)
     assert u == 0.0 and v == 0.0
     theta, integral = list(law.theta), pd_law.i
-    for k in range(20):
+    for _ in range(20):
         law.step(0.01, 0.0, 0.0, 0.01 + 5e-5, 0.0, 0.0, H)
         pd_law.step(0.01, 0.01 + 5e-5, H)
     assert pd_law.i == integral                    # no integration while off
@@ -58,7 +58,7 @@ def test_scorecard_judges_a_deenergised_hold_under_a_disengaging_force(fmu_paths
     assert (u[(t > 5.5) & (t < 10.0)] == 0.0).all()
     got = scorecard.deenergised_metrics(run, t_force)
     e = run.col("plant.x_fork") - run.col("reference.x_ref")
-    drift = max(abs(v) for v, tt in zip(e, t) if t_force <= tt < 10.0 - 1e-9)
+    drift = max(abs(v) for v, tt in zip(e, t, strict=True) if t_force <= tt < 10.0 - 1e-9)
     assert got["deenergised_drift"] == drift
     # the idealised plant has no detent: nothing but friction holds the gear
     assert got["deenergised_gear_in"] == float(drift < 1e-3) == 0.0

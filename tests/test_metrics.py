@@ -28,7 +28,8 @@ def test_first_order_step_from_first_sample():
     assert s["overshoot"] == 0.0
     a, b = stop - metrics.SS_WINDOW, stop
     ss = -(tau / (b - a)) * (math.exp(-a / tau) - math.exp(-b / tau))
-    assert s["steady_state_error"] == pytest.approx(ss, rel=3e-3)  # sample mean vs integral mean: O(h / tau)
+    # sample mean vs integral mean: O(h / tau)
+    assert s["steady_state_error"] == pytest.approx(ss, rel=3e-3)
 
     r = metrics.run_metrics(t, x, xr, [0.0])
     q = math.exp(-stop / tau)
@@ -72,7 +73,10 @@ def test_underdamped_overshoot_settling_rise():
     fine = np.linspace(0.0, 3.0, 300001)
     g = np.abs(second_order_error(zeta, wn, fine)) - metrics.BAND
     j = np.nonzero(np.diff(np.sign(g)))[0][-1]
-    f = lambda tt: abs(second_order_error(zeta, wn, np.array([tt]))[0]) - metrics.BAND
+
+    def f(tt):
+        return abs(second_order_error(zeta, wn, np.array([tt]))[0]) - metrics.BAND
+
     assert s["settling_time"] == pytest.approx(brentq(f, fine[j], fine[j + 1]), abs=H)
     t10 = brentq(lambda tt: 1 + second_order_error(zeta, wn, np.array([tt]))[0] - 0.1, 0.0, 0.1)
     t90 = brentq(lambda tt: 1 + second_order_error(zeta, wn, np.array([tt]))[0] - 0.9, 0.0, 0.1)

@@ -57,14 +57,15 @@ def test_generated_header_reads_back_as_the_interface_and_the_model_description(
     exe = tmp_path / "dump"
     subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path / "sources"),
                     "-o", str(exe), str(src)], check=True)
-    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
+    lines = subprocess.run([str(exe)], capture_output=True, text=True,
+                           check=True).stdout.splitlines()
     model, token, nvars, npar, nin, nout = lines[0].split()
     assert (model, token) == (name, md.guid)
     assert int(nvars) == len(itf.variables) == len(md.modelVariables)
     assert [int(npar), int(nin), int(nout)] == [len(itf.names(c)) for c in
                                                ("parameter", "input", "output")]
     by_vr = {v.valueReference: v for v in md.modelVariables}
-    for vr, (v, line) in enumerate(zip(itf.variables, lines[1:-2])):
+    for vr, (v, line) in enumerate(zip(itf.variables, lines[1:-2], strict=True)):
         fields, rng = line.split("|")
         cname, caus, start, lo, hi, lo_open, hi_open, unit = fields.split()
         assert cname == v.name == by_vr[vr].name

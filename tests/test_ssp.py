@@ -13,8 +13,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
-from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
 from cosim.analysis.runs import run_scenario
+from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
 from cosim.setup.system import CONTROLLERS
 from shiftact import ftac, plant, reference
 
@@ -94,11 +94,13 @@ def test_structure_read_by_fmpy(short):
     kinds = {(c.parent.name, c.name): c.kind for e in comps.values() for c in e.connectors}
     itf = {"controller": ftac.INTERFACE, "plant": plant.INTERFACE, "reference": reference.INTERFACE}
     for inst, table in itf.items():
-        assert {n for (i, n) in kinds if i == inst} == set(table.names("input") + table.names("output"))
+        assert ({n for (i, n) in kinds if i == inst}
+                == set(table.names("input") + table.names("output")))
     wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
              for c in doc.system.connections}
     assert wires == {
-        ("reference", "x_ref", "controller", "x_ref"), ("reference", "x_ref_dot", "controller", "x_ref_dot"),
+        ("reference", "x_ref", "controller", "x_ref"),
+        ("reference", "x_ref_dot", "controller", "x_ref_dot"),
         ("reference", "x_ref_ddot", "controller", "x_ref_ddot"), ("plant", "x", "controller", "x"),
         ("plant", "v", "controller", "v"), ("plant", "a", "controller", "a"),
         ("controller", "u", "plant", "u"), ("reference", "F_dist", "plant", "F_dist")}
@@ -127,7 +129,7 @@ def test_default_experiment_and_packaged_fmus(short):
     assert '<osp:FixedStepAlgorithm baseStepSize="0.001"' in text
     package = ssp.SspSystem(path)
     assert (package.start_time, package.stop_time, package.step) == (0.0, 0.3, 0.001)
-    for inst, (model, fmu) in package.instances.items():
+    for model, fmu in package.instances.values():
         built = read_model_description(str(fmus.fmu_path(model)), validate=False)
         assert read_model_description(str(fmu), validate=False).guid == built.guid
 

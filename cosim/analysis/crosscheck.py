@@ -16,8 +16,6 @@ import csv
 import shutil
 from pathlib import Path
 
-
-
 from .single import experiment, simulate
 
 TOOL = "shift-actuator-cosim"
@@ -58,7 +56,7 @@ def _numeric(rows, keep):
         except (ValueError, IndexError):
             continue
         columns.append([name] + cells)
-    return [list(r) for r in zip(*columns)]
+    return [list(r) for r in zip(*columns, strict=True)]
 
 
 def _write_csv(path, rows):
@@ -109,6 +107,7 @@ def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporte
     {model: passed?}."""
     from fmpy.cross_check import validate_result
     from fmpy.cross_check.validate_vendor_repo import read_csv
+
     from ..engine.instance import load
     verdicts = {}
     for path in fmu_paths:

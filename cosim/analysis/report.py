@@ -8,8 +8,7 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..setup import scenario as scenario_mod
 from ..setup.actuator import Actuator
 from . import comparison, figures, metrics
@@ -25,15 +24,18 @@ S1S = (1.0, 3.0, 5.0)
 # claims are judged on each; equal-effort tuning (cosim tune, docs/tuning.md)
 # is the fair one.
 PRESETS = (("equal-effort tuning", "ftac-tuned", "adaptive-tuned"),
-           ("shipped defaults", "ftac", "adaptive"), ("paper's set", "ftac-paper", "adaptive-paper"))
+           ("shipped defaults", "ftac", "adaptive"),
+           ("paper's set", "ftac-paper", "adaptive-paper"))
 # Figure-name suffix and the duty figure's controllers of each entry of PRESETS.
 PRESET_FIGURES = (("_tuned", ("ftac-tuned", "adaptive-tuned", "pid-tuned")),
-                  ("", ("ftac", "adaptive", "pid")), ("_paperset", ("ftac-paper", "adaptive-paper")))
+                  ("", ("ftac", "adaptive", "pid")),
+                  ("_paperset", ("ftac-paper", "adaptive-paper")))
 # The FTAC on the bench's first shift and 2 s holding gear 2, sensing ideal vs
 # position and loads off vs on, side by side (and the real actuator with one
 # sample of delay).
 ACTUATORS = ((Actuator(), "gauss-seidel"), (Actuator("position", "ideal"), "gauss-seidel"),
-             (Actuator("ideal", "real"), "gauss-seidel"), (Actuator("position", "real"), "gauss-seidel"),
+             (Actuator("ideal", "real"), "gauss-seidel"),
+             (Actuator("position", "real"), "gauss-seidel"),
              (Actuator("position", "real"), "jacobi"))
 ACTUATOR_STOP = 8.0
 
@@ -114,7 +116,8 @@ def window(run, t0, t1):
     """IAE and max |e| of a run over [t0, t1)."""
     t = run.col("time")
     sel = (t >= t0 - 1e-9) & (t < t1 - 1e-9)
-    m = metrics.run_metrics(t[sel], run.col(metrics.position_column(run.frame))[sel], run.col("reference.x_ref")[sel], [])
+    m = metrics.run_metrics(t[sel], run.col(metrics.position_column(run.frame))[sel],
+                            run.col("reference.x_ref")[sel], [])
     return m["IAE"], m["max_abs_error"]
 
 
@@ -122,7 +125,8 @@ def _times_claim(fast, slow, paper_fast, paper_slow):
     """Verdict on 'FTAC settles in paper_fast, conventional in paper_slow'."""
     if math.isnan(fast) or math.isnan(slow):
         return "not reproduced", "a controller does not settle within the 2 % band"
-    close = abs(fast - paper_fast) <= TOL * paper_fast and abs(slow - paper_slow) <= TOL * paper_slow
+    close = (abs(fast - paper_fast) <= TOL * paper_fast
+             and abs(slow - paper_slow) <= TOL * paper_slow)
     ratio = slow / fast
     if close and ratio > 1.0:
         return "reproduced", f"both within {TOL:.0%} of the paper's times; ratio {ratio:.2f}"
@@ -198,7 +202,8 @@ def claims(data):
             st = [r["settling_mean"] for r in rows]
             over = [r["overshoot_max"] for r in rows]
             text = "; ".join(f"{name} = {v:g}: settle {_s(s)}, IAE {i * 1e3:.3f} mm.s, "
-                             f"overshoot {o * 1e3:.4f} mm" for v, s, i, o in zip(values, st, iae, over))
+                             f"overshoot {o * 1e3:.4f} mm"
+                             for v, s, i, o in zip(values, st, iae, over, strict=True))
             res.append((text, iae, st, over, [r.get("hold_at_limit_share", 0.0) for r in rows]))
         return res
 
@@ -213,16 +218,18 @@ def claims(data):
                                     and _smaller(over[1], over[2], _step_size(runs[0])),
                                     min(iae) == iae[0],
                                     "overshoot grows with s1", "s1 = 1 has the smallest IAE")
-                    for (text, iae, _, over, _), runs in zip(s1, data.s1)]))
+                    for (text, iae, _, over, _), runs in zip(s1, data.s1, strict=True)]))
     out.append(("Bench (Fig. 14): conventional ~0.3 s per shift, FTAC ~0.2 s",
                 "0.2 s vs 0.3 s", per_preset(times("bench", 0.2, 0.3, False))))
 
     def target(f, c):
         rf, rc = _row(data.by("bench", f)), _row(data.by("bench", c))
-        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"])
+        pairs = zip(data.by("bench", f).metrics["steps"], data.by("bench", c).metrics["steps"],
+                    strict=True)
         ratio = min((b["settling_time"] / a["settling_time"] for a, b in pairs), default=math.nan)
         hold = rf.get("hold_at_limit_share", float("nan"))
-        text = (f"smallest per-shift ratio {ratio:.2f}; overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
+        text = (f"smallest per-shift ratio {ratio:.2f}; "
+                f"overshoot {rf['overshoot_max'] * 1e3:.4f} vs "
                 f"{rc['overshoot_max'] * 1e3:.4f} mm; FTAC hold samples at the limit "
                 f"{100 * hold:.1f} %")
         ok = [ratio >= 1.4, not _smaller(rc["overshoot_max"], rf["overshoot_max"],
@@ -230,8 +237,8 @@ def claims(data):
               hold == 0.0]
         if all(ok):
             return text, "reproduced", "all three hold"
-        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok)
-                  if not k]
+        failed = [n for n, k in zip(("1.4x faster", "no more overshoot", "no hold chatter"), ok,
+                                    strict=True) if not k]
         return text, "partly" if any(ok) else "not reproduced", "fails: " + ", ".join(failed)
     out.append(("Issue target on the bench: FTAC settles each shift >= 1.4x faster than the "
                 "conventional controller, no more overshoot, no chatter while holding",
@@ -301,16 +308,19 @@ def make_figures(data, fig_dir):
         figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
     win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
-    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1):
+    for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1,
+                                                  strict=True):
         add("sweeps", f"Fig. 9: beta sweep, tracking ({preset})",
-            figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win), f"fig09_beta_tracking{tag}")
+            figures.tracking(beta, f"Fig. 9: beta sweep ({preset})", win),
+            f"fig09_beta_tracking{tag}")
         add("sweeps", f"Fig. 10: beta sweep, error ({preset})",
             figures.tracking_error(beta, f"Fig. 10: beta sweep ({preset})", win),
             f"fig10_beta_error{tag}")
         add("sweeps", f"Fig. 11: s1 sweep, tracking ({preset})",
             figures.tracking(s1, f"Fig. 11: s1 sweep ({preset})", win), f"fig11_s1_tracking{tag}")
         add("sweeps", f"Fig. 12: s1 sweep, error ({preset})",
-            figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win), f"fig12_s1_error{tag}")
+            figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win),
+            f"fig12_s1_error{tag}")
     be = _pick(data, "bench", MAIN)
     b_stop = stop("bench")
     win = figures.zoom_windows(scenario_mod.load("bench"), b_stop)
@@ -320,7 +330,7 @@ def make_figures(data, fig_dir):
         figures.force_and_torque(be, "Fig. 15: bench, fork force / motor torque", win),
         "fig15_bench_force_torque")
     hold = win + ([(8.0, 8.05)] if b_stop > 8.05 else [])
-    for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES):
+    for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES, strict=True):
         add("chatter", f"Duty on the bench ({preset}); zooms: the first shift, and 50 ms "
             "holding gear 2", figures.duty(_pick(data, "bench", labels),
                                            f"bench: duty u ({preset})", hold),
@@ -428,7 +438,7 @@ def render(data, figs, command, notes_html="", scorecard_html=""):
         if key in data.runs:
             parts.append(html_table(_with_bound(data, key)))
         if key == "sweeps":
-            for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1):
+            for (preset, _, _), beta, s1 in zip(PRESETS, data.beta, data.s1, strict=True):
                 parts += [f"<h3>{html.escape(preset)}</h3>",
                           html_table(comparison.table(beta) + comparison.table(s1))]
         parts += [f"<figure>{_img(png)}<figcaption>{html.escape(cap)}</figcaption></figure>"

@@ -7,7 +7,12 @@ from ..analysis import reference
 from ..analysis.runs import run_scenario
 from ..engine import interrupts
 from ..errors import UsageError
-from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod, system as system_mod
+from ..setup import (
+    actuator as actuator_mod,
+    flavours,
+    scenario as scenario_mod,
+    system as system_mod,
+)
 from ..setup.parameters import parse_set
 
 DEFAULT_TOL = 1e-9  # m: largest accepted |x_cosim - x_ref|
@@ -17,8 +22,8 @@ def add_parser(sub):
     ftac_presets = sorted(n for n, (fmu, _) in system_mod.CONTROLLERS.items()
                           if fmu == reference.CONTROLLER_FMU)
     p = sub.add_parser(
-        "validate", description="Run the Gauss-Seidel co-simulation and a monolithic reference of the "
-        "same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
+        "validate", description="Run the Gauss-Seidel co-simulation and a monolithic reference "
+        "of the same closed loop (plant ODE by scipy solve_ivp, DOP853, rtol 1e-10, duty held "
         "over each step; the same FTAC law, sampled the same way), print the max and RMS "
         "difference of every signal, and exit 1 if max |dx| exceeds --tol.")
     p.add_argument("scenario", nargs="?", default="bench",

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from . import hosts
 from .paths import DOCS, PACKAGE, SOURCES
+
 PAPER = ("An improved adaptive position tracking strategy for automatic shift actuator "
          "with uncertain parameters")
 
@@ -78,7 +79,8 @@ def imported_modules(name):
                 continue
             for target in targets:
                 parts = target.split(".")
-                if _module_file(parts[0], name) is None and parts[0] not in ("shiftact", "pythonfmu"):
+                if (_module_file(parts[0], name) is None
+                        and parts[0] not in ("shiftact", "pythonfmu")):
                     outside.add(parts[0])
                 else:  # a package's __init__ runs too
                     todo += [".".join(parts[:i]) for i in range(1, len(parts) + 1)]

@@ -37,6 +37,7 @@ ROOT = REPO or PACKAGE_ROOT.parent   # paths enter the build hash relative to th
 
 def _inputs_hash(name):
     import pythonfmu
+
     from shiftact import model_description
 
     from . import fmu_docs
@@ -48,7 +49,8 @@ def _inputs_hash(name):
     files = [SOURCES / f"{name}.py", LOADER] + sorted(
         p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts) + docs
     for path in files:
-        digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
+        shown = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name
+        digest.update(str(shown).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 

@@ -127,7 +127,8 @@ def plots(table, out_dir, parameters):
     ok = table[table["status"] == "ok"]
     groups = list(ok.groupby("controller", sort=False))
     fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-    for ax, (col, label, scale) in zip(axes.flat, HEADLINE):
+    # strict=False: the 2x2 grid shows the first four of the five HEADLINE metrics
+    for ax, (col, label, scale) in zip(axes.flat, HEADLINE, strict=False):
         finite = ok[col][np.isfinite(ok[col])] * scale
         bins = np.histogram_bin_edges(finite, bins=30) if len(finite) else 10
         for c, g in groups:
@@ -146,7 +147,8 @@ def plots(table, out_dir, parameters):
         return
     # one row per parameter, one column per metric: stays readable for many parameters
     fig, axes = plt.subplots(len(parameters), len(HEADLINE), squeeze=False, sharex="row",
-                             sharey="col", figsize=(3.3 * len(HEADLINE), 2.0 * len(parameters) + 0.6))
+                             sharey="col",
+                             figsize=(3.3 * len(HEADLINE), 2.0 * len(parameters) + 0.6))
     for i, p in enumerate(parameters):
         for j, (col, label, scale) in enumerate(HEADLINE):
             ax = axes[i][j]

@@ -23,8 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..engine import files
-from ..engine import interrupts
+from ..engine import files, interrupts
 from ..engine.instance import FmuError
 from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours, system as system_mod
@@ -96,7 +95,7 @@ class Study:
 
     def jobs(self):
         digests = self.digests
-        for sample, values in zip(self.samples.index, self.samples.to_dict("records")):
+        for sample, values in zip(self.samples.index, self.samples.to_dict("records"), strict=True):
             for c in self.controllers:
                 yield {"sample": int(sample), "controller": c, "values": values,
                        "preset": system_mod.CONTROLLERS[c],
@@ -137,8 +136,8 @@ def nominal_values(names, scenario, controllers, system_file=None, overrides=Non
                     out.setdefault(name, float(value))
                 continue
             if inst not in components:
-                raise UsageError(f"{name}: no instance {inst!r} (have: "
-                                 f"{', '.join(list(components) + list(sampling.SCENARIO_SECTIONS))})")
+                have = list(components) + list(sampling.SCENARIO_SECTIONS)
+                raise UsageError(f"{name}: no instance {inst!r} (have: {', '.join(have)})")
             if param not in exp.parameters[inst]:
                 raise UsageError(f"{name}: {components[inst]} (controller {c!r}) has no "
                                  f"parameter {param!r}")
@@ -353,7 +352,7 @@ def _submit_and_collect(client, study, jobs, store, progress, on_row):
         sorted(d[:12] for d in blobs)))
     token = uuid.uuid4().hex[:8]
     keys = [f"cosim-{j['sample']}-{j['controller']}-{token}" for j in jobs]
-    by_key = dict(zip(keys, jobs))
+    by_key = dict(zip(keys, jobs, strict=True))
     futures = client.map(run_sample, jobs, key=keys, retries=RETRIES, pure=False)
     failed = 0
     bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True,

@@ -199,7 +199,7 @@ class Tuner:
             pending = [t for t in self.study.get_trials(deepcopy=False)
                        if t.state == TrialState.RUNNING]
             results = many([dict(t.params) for t in pending])
-            for frozen, metrics in zip(pending, results):
+            for frozen, metrics in zip(pending, results, strict=True):
                 self._tell(frozen, metrics)
                 if on_trial:
                     recs = self.records()
