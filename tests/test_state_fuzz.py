@@ -52,14 +52,16 @@ SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-o
 class Capture:
     """A master observer that serializes every FMU instance's state at ``at``."""
 
+    per_step = True   # the master hands over one row at a time: the state is at ``at``
+
     def __init__(self, sim, at):
         self.sim, self.at, self.states = sim, at, {}
 
     def begin(self, t0, h, n, values):
         pass
 
-    def observe(self, t, values):
-        if self.states or t < self.at - 1e-9:
+    def rows(self, block):
+        if self.states or block[-1, 0] < self.at - 1e-9:
             return
         for comp in self.sim.instances.values():
             if isinstance(comp, FmuInstance):
