@@ -141,3 +141,35 @@ def brush_drop(V_drop, i_drop):
         return V_drop * tanh(i / i_drop)
 
     return drop
+
+
+def cone_factor(mu_cone, R_cone, alpha_cone):
+    """Cone torque per newton of axial force: T_cone = mu R F_axial / sin(alpha), the
+    friction torque of a cone clutch of mean radius R and half-angle alpha (the axial
+    force presses the cone with F_axial / sin(alpha) normal to its surface)."""
+    return mu_cone * R_cone / math.sin(alpha_cone)
+
+
+def dog_teeth(gears, F_dog, dog_at, dog_width, v_eps):
+    """Dog-tooth indexing after the ring has released: over the travel from dog_at to
+    dog_at - dog_width before a gear the sleeve's chamfers turn the gear's teeth into
+    the gaps, resisting the sleeve with the bump F_dog (1 - cos(2 pi s))/2,
+    s = (dog_at - d)/dog_width, gated by tanh(w)(1 + tanh(w))/2 with w = direction v/v_eps
+    (towards the gear only, dissipative) as the pre-synchronisation window is. Its peak
+    is the shift's second bump."""
+    tanh, cos = math.tanh, math.cos
+    geometry = tuple((g, d, d * F_dog) for g, d in gears)
+    start = dog_at - dog_width
+    two_pi = 2.0 * math.pi
+
+    def force(x, v):
+        F = 0.0
+        for gear, direction, push in geometry:
+            d = direction * (gear - x)
+            if start < d < dog_at:
+                s = tanh(direction * v / v_eps)
+                shape = 0.5 * (1.0 - cos(two_pi * (dog_at - d) / dog_width))
+                F += push * shape * s * 0.5 * (1.0 + s)
+        return F
+
+    return force

@@ -173,6 +173,30 @@ INTERFACE = Interface("ShiftActuatorPlant", (
     Var("C_th", PARAMETER, 21.6, "J/K", "Heat capacity of the winding", lo=0.0, lo_open=True),
     Var("R_bat", PARAMETER, 0.0, "Ohm",
         "Supply source resistance: battery and harness (0: a stiff supply)", lo=0.0),
+    # ---- the synchroniser with a driveline (docs/model.md, "Synchroniser with a
+    # driveline"); J_in = 0 (the start value) keeps the impulse blocker of J_sync.
+    Var("dw_sync", OUTPUT, unit="rad/s",
+        description="Speed difference across the cone of the gear being synchronised"),
+    Var("W_sync", OUTPUT, unit="J", description="Cone friction work since the start"),
+    Var("J_in", PARAMETER, 0.0, "kg.m2",
+        "Input-shaft and clutch-disc inertia at the synchroniser (0: no driveline)", lo=0.0),
+    Var("dw0", PARAMETER, 65.0, "rad/s", "Speed difference at the start of each synchronisation",
+        lo=0.0, lo_open=True),
+    Var("dw_tol", PARAMETER, 0.1, "rad/s", "Speed difference at which the blocker ring indexes",
+        lo=0.0, lo_open=True),
+    Var("mu_cone", PARAMETER, 0.1, "1", "Cone friction coefficient", lo=0.0, lo_open=True),
+    Var("R_cone", PARAMETER, 0.04, "m", "Mean cone radius", lo=0.0, lo_open=True),
+    Var("alpha_cone", PARAMETER, 0.12217304763960307, "1", "Cone half-angle in rad (7 deg)",
+        lo=0.0, lo_open=True, hi=1.5707963267948966),
+    Var("T_drag", PARAMETER, 0.0, "N.m",
+        "Drag torque on the input shaft, against synchronisation, while the cone is loaded",
+        lo=0.0),
+    Var("F_dog", PARAMETER, 0.0, "N", "Peak chamfer force of the dog-tooth indexing (0: none)",
+        lo=0.0),
+    Var("dog_at", PARAMETER, 0.0015, "m", "Dog-tooth chamfers begin this far before a gear",
+        lo=0.0, lo_open=True),
+    Var("dog_width", PARAMETER, 0.001, "m", "Travel over which the dog teeth index",
+        lo=0.0, lo_open=True),
 ])
 
 
@@ -199,6 +223,19 @@ LOAD_SWITCHES = ("F_s", "F_det", "backlash", "J_sync", "eta_back", "I_max")
 MOTOR_SWITCHES = ("T_c", "V_drop")
 # Self-heating of the winding and the supply's sag: switches of the extended model.
 SUPPLY_SWITCHES = ("R_th", "R_bat")
+# The synchroniser with a driveline: a documented parameter set that a user applies with
+# --set on top of --loads real (docs/model.md, "Synchroniser with a driveline", gives the
+# source of every value). Not part of REAL_LOADS: it would change every quoted result.
+SYNC_LOADS = {
+    "J_in": 0.03,            # input shaft + clutch disc at the sleeve, truck AMT
+    "dw0": 65.0,             # 620 rpm speed difference at a gear change
+    "dw_tol": 0.1,           # ring indexes (turns back) below 1 rpm
+    "mu_cone": 0.1, "R_cone": 0.04, "alpha_cone": 0.12217304763960307,   # brass cone, 7 deg
+    "T_drag": 1.0,           # churning and bearing drag on the input shaft
+    "F_dog": 200.0, "dog_at": 0.0015, "dog_width": 0.001,   # dog-tooth chamfer indexing
+}
+# The synchroniser's switch: J_in > 0 selects the extended model with the driveline.
+SYNC_SWITCHES = ("J_in",)
 # `--plant catalogue`: a 24 V, 150 W class brushed motor, bridge and ball screw from
 # public catalogues instead of the paper's Table 1 (docs/model.md, "Catalogue plant",
 # gives the source of every value). One motor constant: K_t = K_e in SI.
@@ -236,9 +273,16 @@ def check_geometry(p):
     if p["backlash"] > 0.0 and not p["m_fork"] < p["m"]:
         problems.append(f"parameter m_fork = {p['m_fork']!r} must be smaller than "
                         f"m = {p['m']!r} (the fork is part of the moving mass)")
-    if p["J_sync"] > 0.0 and not p["sync_end"] < p["block_at"] < p["sync_start"]:
+    if ((p["J_sync"] > 0.0 or p["J_in"] > 0.0)
+            and not p["sync_end"] < p["block_at"] < p["sync_start"]):
         problems.append(f"parameter block_at = {p['block_at']!r} must lie inside the "
                         f"synchroniser window ({p['sync_end']!r}, {p['sync_start']!r})")
+    if p["J_in"] > 0.0 and not p["dw_tol"] < p["dw0"]:
+        problems.append(f"parameter dw_tol = {p['dw_tol']!r} must be smaller than "
+                        f"dw0 = {p['dw0']!r}")
+    if p["J_in"] > 0.0 and not p["dog_at"] < p["block_at"]:
+        problems.append(f"parameter dog_at = {p['dog_at']!r} must be smaller than "
+                        f"block_at = {p['block_at']!r} (the teeth meet after the ring)")
     if p["sync_end"] >= p["sync_start"]:
         problems.append(f"parameter sync_end = {p['sync_end']!r} must be smaller than "
                         f"sync_start = {p['sync_start']!r}")
@@ -322,13 +366,16 @@ def _rhs_function(p, lead, torque_per_force, J_t, fork_force):
 EXTENDED_BOUNDS = ERROR_BOUNDS + (1e-9, 1e-9)   # J_1, J_2 [N s]
 FORK_BOUNDS = (1e-12, 1e-9)                     # x_f [m], v_f [m/s] (with backlash)
 WINDING_BOUND = 1e-6                            # T_w [K] (with R_th)
+DRIVELINE_BOUNDS = (1e-9, 1e-9)                 # dw [rad/s], W_sync [J] (with J_in)
 SYNC_TOLERANCE = 1e-9   # N s: the release lands within this impulse of J_sync
+SPEED_TOLERANCE = 1e-9  # rad/s: with J_in, the release lands within this of dw_tol
 
 
 def _extended_rhs(p, lead, J_t, gears, sync_width, R_ref):
     """rhs(y, u, F_dist, released) -> (dy/dt, F on the nut), every load of
     shiftact.loads that is switched on, composed around today's fork force; ``p``
-    holds R_a, K_t, K_e at T_amb (_at_ambient), R_ref is R_a at T_ref."""
+    holds R_a, K_t, K_e at T_amb (_at_ambient), R_ref is R_a at T_ref. With J_in
+    the synchroniser's (dw, W_sync) follow the winding temperature in y."""
     R_a, K_e, L_a, K_t, B_equ = p["R_a"], p["K_e"], p["L_a"], p["K_t"], p["B_equ"]
     two_mass = p["backlash"] > 0.0
     V_bat, R_bat = p["V_bat"], p["R_bat"]
@@ -342,9 +389,15 @@ def _extended_rhs(p, lead, J_t, gears, sync_width, R_ref):
     veps, ramp = p["v_eps"], p["stop_ramp"]
     stiction = loads.stiction(p["F_s"], p["v_s"], veps) if p["F_s"] > 0.0 else None
     detents = loads.detents(gears, p["F_det"], p["w_det"]) if p["F_det"] > 0.0 else None
+    synchro = p["J_in"] > 0.0
     blockers = (loads.blockers(gears, p["block_at"],
                                _stop_function(p["k_block"], p["c_block"], ramp))
-                if p["J_sync"] > 0.0 else None)
+                if p["J_sync"] > 0.0 or synchro else None)
+    dogs = (loads.dog_teeth(gears, p["F_dog"], p["dog_at"], p["dog_width"], veps)
+            if synchro and p["F_dog"] > 0.0 else None)
+    i_S = i_T + (1 if thermal else 0)   # dw in y, with J_in
+    cone = loads.cone_factor(p["mu_cone"], p["R_cone"], p["alpha_cone"])
+    J_in, T_drag = p["J_in"], p["T_drag"]
     screw = loads.screw_factor(p["eta"], p["eta_back"], veps) if p["eta_back"] > 0.0 else None
     inv_eta = 1.0 / p["eta"]
     limit = loads.current_limit(p["I_max"]) if p["I_max"] > 0.0 else None
@@ -360,6 +413,8 @@ def _extended_rhs(p, lead, J_t, gears, sync_width, R_ref):
             F += stiction(v)
         if detents is not None:
             F += detents(x)
+        if dogs is not None:
+            F += dogs(x, v)
         pushes = no_push
         if blockers is not None:
             F_b, pushes = blockers(x, v, released)
@@ -409,6 +464,12 @@ def _extended_rhs(p, lead, J_t, gears, sync_width, R_ref):
         dy = [e / L_a, (torque - F * lead * c) / J_t, v, pushes[0], pushes[1]] + fork
         if thermal:   # copper loss into the winding, out through R_th to the housing
             dy.append((i * i * R - (T - T_amb) / R_th) / C_th)
+        if synchro:   # the blocker's contact force loads the cone (docs/model.md)
+            F_ax = pushes[0] + pushes[1]
+            T_cone = cone * F_ax
+            drag = T_drag if F_ax > 0.0 else 0.0
+            dy.append((drag - T_cone) / J_in)
+            dy.append(T_cone * abs(y[i_S]))
         return dy, F
 
     return rhs
@@ -485,17 +546,21 @@ class ActuatorPlant:
         self._rhs = _rhs_function(q, self.lead, self.torque_per_force, self.J_t, self.fork_force)
         self._error_weights = tuple(1.0 / e for e in ERROR_BOUNDS)
         # every real load off: today's model and integrator, operation for operation
-        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES + MOTOR_SWITCHES + SUPPLY_SWITCHES)
+        self.extended = any(p[n] > 0.0 for n in LOAD_SWITCHES + MOTOR_SWITCHES + SUPPLY_SWITCHES
+                            + SYNC_SWITCHES)
         if self.extended:
             self.two_mass = p["backlash"] > 0.0
             self.thermal = p["R_th"] > 0.0
             self.i_T = 7 if self.two_mass else 5   # the winding temperature in y
+            self.synchro = p["J_in"] > 0.0
+            self.i_S = self.i_T + (1 if self.thermal else 0)   # dw_sync in y, with J_in
             if self.two_mass:
                 self.J_t = p["J_equ"] + p["J_s"] + (p["m"] - p["m_fork"]) * self.lead ** 2
             self._xrhs = _extended_rhs(q, self.lead, self.J_t, self.gears, self.sync_width,
                                        p["R_a"])
             bounds = (EXTENDED_BOUNDS + (FORK_BOUNDS if self.two_mass else ())
-                      + ((WINDING_BOUND,) if self.thermal else ()))
+                      + ((WINDING_BOUND,) if self.thermal else ())
+                      + (DRIVELINE_BOUNDS if self.synchro else ()))
             self._xweights = tuple(1.0 / e for e in bounds)
         self._x_bounds = (p["x_min"] - p["x_margin"], p["x_max"] + p["x_margin"])
         self._i_bound = p["i_ratio"] * p["V_bat"] / p["R_a"]
@@ -511,7 +576,8 @@ class ActuatorPlant:
         if self.extended:
             x = self.x
             self.y = ([0.0, 0.0, x, 0.0, 0.0] + ([x, 0.0] if self.two_mass else [])
-                      + ([self.params["T_amb"]] if self.thermal else []))
+                      + ([self.params["T_amb"]] if self.thermal else [])
+                      + ([self.params["dw0"], 0.0] if self.synchro else []))
             # a gear whose blocker the fork is already past is engaged: synchronised
             self.released = [direction * (gear - x) < self.params["block_at"]
                              for gear, direction in self.gears]
@@ -679,9 +745,15 @@ class ActuatorPlant:
         self.i, self.w, self.x = y[0], y[1], y[2]
 
     def _sync_landing(self, y, yn, dt):
-        """A shorter step (secant) if this one carries an impulse past J_sync + tolerance."""
-        J_sync = self.params["J_sync"]
+        """A shorter step (secant) if this one carries an impulse past J_sync + tolerance
+        or, with the driveline, the speed difference below dw_tol - tolerance."""
         best = None
+        if self.synchro:
+            w0, w1, tol = y[self.i_S], yn[self.i_S], self.params["dw_tol"]
+            if w0 > tol and w1 < tol - SPEED_TOLERANCE:
+                best = dt * (w0 - tol) / (w0 - w1)
+            return best
+        J_sync = self.params["J_sync"]
         for g in (0, 1):
             J0, J1 = y[3 + g], yn[3 + g]
             if not self.released[g] and J1 > J_sync + SYNC_TOLERANCE and J0 < J_sync:
@@ -692,17 +764,26 @@ class ActuatorPlant:
     def _sync_events(self, y):
         """Release and re-arm the blockers after an accepted step; True if any changed."""
         p = self.params
-        if not p["J_sync"] > 0.0:
+        if not (p["J_sync"] > 0.0 or self.synchro):
             return False
         x_f = y[5] if self.two_mass else y[2]
         changed = False
         for g, (gear, direction) in enumerate(self.gears):
-            if not self.released[g] and y[3 + g] >= p["J_sync"] - SYNC_TOLERANCE:
+            if not self.released[g] and self._synchronised(y, g):
                 self.released[g] = changed = True
             elif direction * (gear - x_f) > p["sync_start"] and (self.released[g] or y[3 + g]):
                 self.released[g], y[3 + g] = False, 0.0
+                if self.synchro:   # the next synchronisation starts from dw0
+                    y[self.i_S] = p["dw0"]
                 changed = True
         return changed
+
+    def _synchronised(self, y, g):
+        """The ring of gear g may index: its impulse reached J_sync or, with the
+        driveline, the cone it loads (impulse > 0) has removed the speed difference."""
+        if self.synchro:
+            return y[3 + g] > 0.0 and y[self.i_S] <= self.params["dw_tol"] + SPEED_TOLERANCE
+        return y[3 + g] >= self.params["J_sync"] - SYNC_TOLERANCE
 
     def outputs(self):
         """Output values (INTERFACE order) at the current state and held inputs."""
@@ -719,7 +800,8 @@ class ActuatorPlant:
             return {"x": self.x, "v": dy[2], "a": self.lead * dy[1], "i": self.i,
                     "omega": self.w, "F_fork": F, "x_fork": self.x_fork(), "x_meas": x_meas,
                     "i_meas": i_meas, "T_winding": self.y[self.i_T] if self.thermal else p["T_amb"],
-                    "V_bridge": sag}
+                    "V_bridge": sag, "dw_sync": self.y[self.i_S] if self.synchro else 0.0,
+                    "W_sync": self.y[self.i_S + 1] if self.synchro else 0.0}
         e = self._end
         if (e and e[0] is self.i and e[1] is self.w and e[2] is self.x and e[3] is self.u
                 and e[4] is self.F_dist):   # the very objects the last step left: its rhs holds
@@ -729,7 +811,7 @@ class ActuatorPlant:
                                     self.F_dist)
         return {"x": self.x, "v": v, "a": self.lead * dw, "i": self.i, "omega": self.w,
                 "F_fork": F, "x_fork": self.x, "x_meas": x_meas, "i_meas": i_meas,
-                "T_winding": p["T_amb"], "V_bridge": p["V_bat"]}
+                "T_winding": p["T_amb"], "V_bridge": p["V_bat"], "dw_sync": 0.0, "W_sync": 0.0}
 
     def get_state(self):
         extra = [list(self.y), list(self.released)] if self.extended else None
