@@ -516,6 +516,77 @@ def test_random_real_plant_sequences(cores):
     assert any("armature current i =" in e for e in failures), failures
 
 
+def random_sync_plant(rng, seed):
+    """random_real_plant with the synchroniser's driveline on (J_in > 0): random cone,
+    inertia, speed difference, drag and dog teeth (or none), long pushes one way then
+    the other through the blockers."""
+    p, inputs, hs = random_real_plant(rng, seed)
+    block_at = p["sync_end"] + float(rng.uniform(0.2, 0.9)) * (p["sync_start"] - p["sync_end"])
+    dog_at = float(rng.uniform(0.2, 0.9)) * block_at
+    p.update(J_in=_scale(rng, 0.01, 1.0), dw0=_scale(rng, 40.0, 0.7),
+             dw_tol=_scale(rng, 0.1, 1.0), mu_cone=_scale(rng, 0.1, 0.3),
+             R_cone=_scale(rng, 0.04, 0.3), alpha_cone=float(rng.uniform(0.1, 0.2)),
+             T_drag=0.0 if rng.random() < 0.3 else _scale(rng, 1.0, 0.7),
+             F_dog=0.0 if rng.random() < 0.3 else _scale(rng, 200.0, 0.7),
+             dog_at=dog_at, dog_width=float(rng.uniform(0.2, 1.0)) * dog_at, block_at=block_at,
+             k_block=_scale(rng, 1e7, 0.7), c_block=_scale(rng, 1000.0, 0.7),
+             x_margin=0.01, i_ratio=3.0)
+    u = _piecewise(rng, len(inputs), lambda: float(rng.choice([-1.0, 1.0])
+                                                   * rng.uniform(0.5, 1.2)), 150)
+    return p, [(a, 0.0) for a in u], hs
+
+
+def sync_probe(reached):
+    """Counts, on the Python twin after each step, of the synchroniser's phases."""
+    last = {}
+
+    def probe(twin):
+        c = twin.core
+        p, y = c.params, c.y
+        dw = y[c.i_S]
+        x_f = y[5] if c.two_mass else y[2]
+        before = last.get(id(c), (list(c.released), dw))
+        hits = {
+            "cone slipping": any(not r and J > 0 for r, J in zip(c.released, y[3:5]))
+            and dw > p["dw_tol"],
+            "ring indexed": any(r and not was for r, was in zip(c.released, before[0])),
+            "re-armed at dw0": dw == p["dw0"] and before[1] != p["dw0"],
+            "dog teeth": p["F_dog"] > 0 and any(
+                p["dog_at"] - p["dog_width"] < d * (g - x_f) < p["dog_at"] for g, d in c.gears),
+        }
+        last[id(c)] = (list(c.released), dw)
+        _accumulate(reached, {k: int(bool(h)) for k, h in hits.items()})
+
+    return probe
+
+
+def test_random_sync_plant_sequences(cores):
+    """The synchroniser with a driveline: dw_sync and W_sync bit for bit with the
+    other real loads around it, through every phase of a shift."""
+    reached = {}
+    for seed in SEEDS:
+        p, inputs, hs = random_sync_plant(np.random.default_rng(300 + seed), seed)
+        rows, err = back_to_back(cores, "ShiftActuatorPlant", p, inputs, hs, label=f"seed {seed}",
+                                 probe=sync_probe(reached))
+        assert err is None or err.startswith("ImplausibleState: "), f"seed {seed}: {err}"
+    least = {"cone slipping": 50, "ring indexed": 5, "re-armed at dw0": 5, "dog teeth": 20}
+    assert all(reached.get(k, 0) >= n for k, n in least.items()), reached
+
+
+def test_sync_closed_loop_bit_identical(cores):
+    """SYNC_LOADS on the real actuator, position sensing, FTAC: the bench's shifts."""
+    params = dict(REAL_PLANT, **plant.SYNC_LOADS)
+    est = sensing("bench", estimator.KALMAN)
+    py = closed_loop("bench", "ftac", nc.PyTwin, params, est, REAL_STOP)
+    c = closed_loop("bench", "ftac", lambda fmu, params: cores[fmu].instance(params), params,
+                    est, REAL_STOP)
+    names = loop_names("ftac", sensing=True)
+    dw = py[:, names.index("plant.dw_sync")]
+    assert dw.max() == plant.SYNC_LOADS["dw0"] and dw.min() <= plant.SYNC_LOADS["dw_tol"] + 1e-9
+    assert py[-1, names.index("plant.W_sync")] > 10.0
+    assert_bit_identical(py, c, names, "synchroniser bench")
+
+
 def test_plausibility_and_sensor_messages(cores):
     """The step errors of the real plant: plausibility limits, math.floor's of a
     quantiser fed with a non-finite value, the current limit's division by a band
@@ -609,7 +680,8 @@ def test_real_plant_check_messages(cores):
         pick = lambda: float(rng.choice(special)) if rng.random() < 0.3 else float(
             rng.uniform(-0.01, 0.06))
         p = {k: pick() for k in ("x0", "x_min", "x_max", "sync_start", "sync_end", "block_at",
-                                 "sensor_delay", "seed", "m", "m_fork", "backlash", "J_sync")}
+                                 "sensor_delay", "seed", "m", "m_fork", "backlash", "J_sync",
+                                 "J_in", "dw0", "dw_tol", "dog_at")}
         expected = plant.check_geometry(_full(plant.INTERFACE, p))
         assert cores["ShiftActuatorPlant"].check(p) == (len(expected), expected)
 

@@ -116,4 +116,21 @@ static double brush_drop(double V_drop, double i_drop, double i)
     return V_drop * tanh(i / i_drop);
 }
 
+/* loads.dog_teeth: start = dog_at - dog_width, push[k] = dir[k] F_dog */
+static double dog_force(const double gear[2], const double dir[2], const double push[2],
+                        double dog_at, double dog_width, double v_eps, double x, double v)
+{
+    double F = 0.0, start = dog_at - dog_width;
+    int k;
+    for (k = 0; k < 2; k++) {
+        double d = dir[k] * (gear[k] - x);
+        if (start < d && d < dog_at) {
+            double s = tanh(dir[k] * v / v_eps);
+            double shape = 0.5 * (1.0 - cos(2.0 * LOADS_PI * (dog_at - d) / dog_width));
+            F += push[k] * shape * s * 0.5 * (1.0 + s);
+        }
+    }
+    return F;
+}
+
 #endif /* LOADS_H */

@@ -13,6 +13,7 @@
 
 #define TWO_PI (2.0 * 3.141592653589793)   /* 2.0 * math.pi */
 #define SYNC_TOLERANCE 1e-9
+#define SPEED_TOLERANCE 1e-9
 #define MIN_STEP 1e-9
 #define MAX_STEPS 20000
 
@@ -45,11 +46,13 @@
 #define E7 (-1.0 / 40.0)
 
 /* the extended model's error bounds: EXTENDED_BOUNDS (i, w, x, J_1, J_2),
- * FORK_BOUNDS (x_f, v_f) with backlash, WINDING_BOUND (T_w) with R_th */
-#define NS_MAX 8
+ * FORK_BOUNDS (x_f, v_f) with backlash, WINDING_BOUND (T_w) with R_th,
+ * DRIVELINE_BOUNDS (dw, W_sync) with J_in */
+#define NS_MAX 10
 static const double EXTENDED_BOUNDS[5] = {1e-9, 1e-7, 1e-12, 1e-9, 1e-9};
 static const double FORK_BOUNDS[2] = {1e-12, 1e-9};
 #define WINDING_BOUND 1e-6
+static const double DRIVELINE_BOUNDS[2] = {1e-9, 1e-9};
 
 struct ModelData {
     /* parameters and derived constants */
@@ -62,7 +65,8 @@ struct ModelData {
     double si, sw, sx;                         /* 1 / ERROR_BOUNDS */
     double err_for_max_growth;                 /* (0.9 / 5.0) ** 5 */
     /* the extended model (any real load on): which loads, their constants */
-    int extended, two_mass, ns;                /* ns: 5, + 2 with the fork, + 1 with R_th */
+    int extended, two_mass, ns;                /* ns: 5, + 2 with the fork, + 1 with R_th,
+                                                  + 2 with J_in */
     int thermal, sag, i_T;                     /* R_th > 0 (T_w = y[i_T]), R_bat > 0 */
     double R_ref, alpha_R, T_ref, T_amb, R_th, C_th, R_bat;
     int stiction, detents, blockers, screw, limit, drop, friction;
@@ -70,6 +74,8 @@ struct ModelData {
     double F_s, v_s, detent_scale, w_det, block_at, J_sync, up, down, inv_eta;
     double onset, band, half, m_fork;
     Contact block, fork;
+    int synchro, dogs, i_S;                    /* J_in > 0 (dw = y[i_S]), F_dog > 0 */
+    double J_in, dw0, dw_tol, cone, T_drag, dog_push[2], dog_at, dog_width;
     double xweights[NS_MAX];
     /* plausibility bounds */
     double x_lo, x_hi, i_bound, x_margin, i_ratio;
@@ -127,6 +133,9 @@ static double fork_load(const ModelData *m, double x, double v, double F_dist, d
         F += stiction_force(m->F_s, m->v_s, m->v_eps, v);
     if (m->detents)
         F += detent_force(m->win_gear, m->detent_scale, m->w_det, x);
+    if (m->dogs)
+        F += dog_force(m->win_gear, m->win_dir, m->dog_push, m->dog_at, m->dog_width, m->v_eps,
+                       x, v);
     if (m->blockers)
         F += blocker_force(m->win_gear, m->win_dir, m->released, m->block_at, &m->block, x, v,
                            pushes);
@@ -176,6 +185,13 @@ static void xrhs(ModelData *m, const double *y, double u, double F_dist, double 
     dy[4] = pushes[1];
     if (m->thermal)   /* copper loss into the winding, out through R_th to the housing */
         dy[m->i_T] = (i * i * R - (T - m->T_amb) / m->R_th) / m->C_th;
+    if (m->synchro) {   /* the blocker's contact force loads the cone (docs/model.md) */
+        double F_ax = pushes[0] + pushes[1];
+        double T_cone = m->cone * F_ax;
+        double drag = F_ax > 0.0 ? m->T_drag : 0.0;
+        dy[m->i_S] = (drag - T_cone) / m->J_in;
+        dy[m->i_S + 1] = T_cone * fabs(y[m->i_S]);
+    }
     dy[m->ns] = F;
 }
 
@@ -206,6 +222,8 @@ static void write_outputs(const ModelData *m, double *v)
     v[VR_omega] = m->w;
     v[VR_T_winding] = m->extended && m->thermal ? m->y[m->i_T] : m->T_amb;
     v[VR_V_bridge] = m->extended && m->sag ? m->V_bat - m->R_bat * (m->u * m->i) : m->V_bat;
+    v[VR_dw_sync] = m->extended && m->synchro ? m->y[m->i_S] : 0.0;
+    v[VR_W_sync] = m->extended && m->synchro ? m->y[m->i_S + 1] : 0.0;
     v[VR_x_fork] = x_fork;
     v[VR_x_meas] = q->exact ? x_fork : q->queue[q->head][0];
     v[VR_i_meas] = q->exact ? m->i : q->queue[q->head][1];
@@ -259,13 +277,29 @@ int model_check(const double *v, char *msg, size_t n)
         append(msg, n, &used, text);
         problems++;
     }
-    if (v[VR_J_sync] > 0.0 && !(v[VR_sync_end] < v[VR_block_at]
-                                && v[VR_block_at] < v[VR_sync_start])) {
+    if ((v[VR_J_sync] > 0.0 || v[VR_J_in] > 0.0)
+        && !(v[VR_sync_end] < v[VR_block_at] && v[VR_block_at] < v[VR_sync_start])) {
         py_repr(v[VR_block_at], ra, sizeof ra);
         py_repr(v[VR_sync_end], rb, sizeof rb);
         py_repr(v[VR_sync_start], rc, sizeof rc);
         snprintf(text, sizeof text, "parameter block_at = %s must lie inside the synchroniser "
                  "window (%s, %s)", ra, rb, rc);
+        append(msg, n, &used, text);
+        problems++;
+    }
+    if (v[VR_J_in] > 0.0 && !(v[VR_dw_tol] < v[VR_dw0])) {
+        py_repr(v[VR_dw_tol], ra, sizeof ra);
+        py_repr(v[VR_dw0], rb, sizeof rb);
+        snprintf(text, sizeof text, "parameter dw_tol = %s must be smaller than dw0 = %s", ra,
+                 rb);
+        append(msg, n, &used, text);
+        problems++;
+    }
+    if (v[VR_J_in] > 0.0 && !(v[VR_dog_at] < v[VR_block_at])) {
+        py_repr(v[VR_dog_at], ra, sizeof ra);
+        py_repr(v[VR_block_at], rb, sizeof rb);
+        snprintf(text, sizeof text, "parameter dog_at = %s must be smaller than block_at = %s "
+                 "(the teeth meet after the ring)", ra, rb);
         append(msg, n, &used, text);
         problems++;
     }
@@ -290,7 +324,9 @@ static void derive_extended(ModelData *m, const double *v)
     m->two_mass = v[VR_backlash] > 0.0;
     m->thermal = v[VR_R_th] > 0.0;
     m->i_T = m->two_mass ? 7 : 5;
-    m->ns = m->i_T + (m->thermal ? 1 : 0);
+    m->synchro = v[VR_J_in] > 0.0;
+    m->i_S = m->i_T + (m->thermal ? 1 : 0);
+    m->ns = m->i_S + (m->synchro ? 2 : 0);
     m->sag = v[VR_R_bat] > 0.0;
     m->R_bat = v[VR_R_bat];
     m->R_ref = v[VR_R_a];
@@ -304,7 +340,15 @@ static void derive_extended(ModelData *m, const double *v)
     m->detents = v[VR_F_det] > 0.0;
     m->detent_scale = v[VR_F_det] / (0.75 * sqrt(3.0));
     m->w_det = v[VR_w_det];
-    m->blockers = v[VR_J_sync] > 0.0;
+    m->blockers = v[VR_J_sync] > 0.0 || m->synchro;
+    m->dogs = m->synchro && v[VR_F_dog] > 0.0;
+    m->J_in = v[VR_J_in];
+    m->dw0 = v[VR_dw0];
+    m->dw_tol = v[VR_dw_tol];
+    m->cone = v[VR_mu_cone] * v[VR_R_cone] / sin(v[VR_alpha_cone]);
+    m->T_drag = v[VR_T_drag];
+    m->dog_at = v[VR_dog_at];
+    m->dog_width = v[VR_dog_width];
     m->J_sync = v[VR_J_sync];
     m->block_at = v[VR_block_at];
     m->block.k = v[VR_k_block];
@@ -334,6 +378,9 @@ static void derive_extended(ModelData *m, const double *v)
             m->xweights[5 + k] = 1.0 / FORK_BOUNDS[k];
     if (m->thermal)
         m->xweights[m->i_T] = 1.0 / WINDING_BOUND;
+    if (m->synchro)
+        for (k = 0; k < 2; k++)
+            m->xweights[m->i_S + k] = 1.0 / DRIVELINE_BOUNDS[k];
 }
 
 /* the synchroniser windows fork_force loops over: both gears, or none without F_sync */
@@ -394,6 +441,8 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->win_dir[1] = g2 > neutral ? 1.0 : -1.0;
     m->win_push[0] = m->win_dir[0] * v[VR_F_sync];
     m->win_push[1] = m->win_dir[1] * v[VR_F_sync];
+    m->dog_push[0] = m->win_dir[0] * v[VR_F_dog];
+    m->dog_push[1] = m->win_dir[1] * v[VR_F_dog];
     m->nwin = sync_windows(v);
     m->sync_width = m->sync_start - m->sync_end;
     m->si = 1.0 / 1e-9;
@@ -403,7 +452,7 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
     m->extended = v[VR_F_s] > 0.0 || v[VR_F_det] > 0.0 || v[VR_backlash] > 0.0
                   || v[VR_J_sync] > 0.0 || v[VR_eta_back] > 0.0 || v[VR_I_max] > 0.0
                   || v[VR_T_c] > 0.0 || v[VR_V_drop] > 0.0 || v[VR_R_th] > 0.0
-                  || v[VR_R_bat] > 0.0;
+                  || v[VR_R_bat] > 0.0 || v[VR_J_in] > 0.0;
     if (m->extended) {
         derive_extended(m, v);
         if (m->two_mass)
@@ -431,6 +480,8 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
             m->y[5] = m->x;
         if (m->thermal)
             m->y[m->i_T] = m->T_amb;
+        if (m->synchro)
+            m->y[m->i_S] = m->dw0;
         /* a gear whose blocker the fork is already past is engaged: synchronised */
         for (k = 0; k < 2; k++)
             m->released[k] = m->win_dir[k] * (m->win_gear[k] - m->x) < m->block_at;
@@ -454,10 +505,10 @@ int model_init(ModelData *m, double *v, double t0, char *msg, size_t n)
  * the outputs may be infinite after an initialization with extreme parameters. */
 int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
 {
-    const int flags[6] = {m->stiction, m->detents, m->blockers, m->screw, m->limit,
-                          m->two_mass};
-    static const char *const names[6] = {"stiction", "detents", "blockers", "screw", "limit",
-                                         "two_mass"};
+    const int flags[9] = {m->stiction, m->detents, m->blockers, m->screw, m->limit,
+                          m->two_mass, m->thermal, m->synchro, m->dogs};
+    static const char *const names[9] = {"stiction", "detents", "blockers", "screw", "limit",
+                                         "two_mass", "thermal", "synchro", "dogs"};
     double state[3];
     int k, windows = sync_windows(v);
     state[0] = m->i;   /* the state the outputs are made of (so finite after a step) */
@@ -469,10 +520,13 @@ int model_validate(const ModelData *m, const double *v, char *msg, size_t n)
         state_finite("state (i, omega, x)", state, 3, msg, n))
         return 1;
     if (m->extended) {
-        for (k = 0; k < 6; k++)
+        int i_T = m->two_mass ? 7 : 5, i_S = i_T + m->thermal, ns = i_S + 2 * m->synchro;
+        for (k = 0; k < 9; k++)
             if (state_flag(names[k], flags[k], msg, n))
                 return 1;
-        if (state_int("ns", m->ns, m->two_mass ? 7 : 5, m->two_mass ? 7 : 5, msg, n) ||
+        if (state_int("i_T", m->i_T, i_T, i_T, msg, n) ||
+            state_int("i_S", m->i_S, i_S, i_S, msg, n) ||
+            state_int("ns", m->ns, ns, ns, msg, n) ||
             state_flag("released[0]", m->released[0], msg, n) ||
             state_flag("released[1]", m->released[1], msg, n) ||
             state_finite("y", m->y, 3, msg, n) ||
@@ -612,6 +666,15 @@ static int sync_landing(const ModelData *m, const double *y, const double *yn, d
 {
     int g, found = 0;
     double J_sync = m->J_sync, best = 0.0;
+    if (m->synchro) {
+        double w0 = y[m->i_S], w1 = yn[m->i_S], tol = m->dw_tol;
+        if (w0 > tol && w1 < tol - SPEED_TOLERANCE) {
+            best = dt * (w0 - tol) / (w0 - w1);
+            found = 1;
+        }
+        *cut = best;
+        return found;
+    }
     for (g = 0; g < 2; g++) {
         double J0 = y[3 + g], J1 = yn[3 + g];
         if (!m->released[g] && J1 > J_sync + SYNC_TOLERANCE && J0 < J_sync) {
@@ -625,21 +688,31 @@ static int sync_landing(const ModelData *m, const double *y, const double *yn, d
     return found;
 }
 
+/* ActuatorPlant._synchronised: the ring of gear g may index */
+static int synchronised(const ModelData *m, const double *y, int g)
+{
+    if (m->synchro)
+        return y[3 + g] > 0.0 && y[m->i_S] <= m->dw_tol + SPEED_TOLERANCE;
+    return y[3 + g] >= m->J_sync - SYNC_TOLERANCE;
+}
+
 /* ActuatorPlant._sync_events: release and re-arm; 1 if any changed */
 static int sync_events(ModelData *m, double *y)
 {
     int g, changed = 0;
     double x_f;
-    if (!(m->J_sync > 0.0))
+    if (!(m->J_sync > 0.0 || m->synchro))
         return 0;
     x_f = m->two_mass ? y[5] : y[2];
     for (g = 0; g < 2; g++) {
-        if (!m->released[g] && y[3 + g] >= m->J_sync - SYNC_TOLERANCE) {
+        if (!m->released[g] && synchronised(m, y, g)) {
             m->released[g] = changed = 1;
         } else if (m->win_dir[g] * (m->win_gear[g] - x_f) > m->sync_start
                    && (m->released[g] || y[3 + g] != 0.0)) {
             m->released[g] = 0;
             y[3 + g] = 0.0;
+            if (m->synchro)   /* the next synchronisation starts from dw0 */
+                y[m->i_S] = m->dw0;
             changed = 1;
         }
     }
