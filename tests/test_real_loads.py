@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, INTERFACE, REAL_LOADS, ActuatorPlant
+from shiftact.plant import (CATALOGUE, CATALOGUE_LOADS, INTERFACE, REAL_LOADS, SYNC_LOADS,
+                            ActuatorPlant)
 
 H = 1e-3
 NEUTRAL = 0.5 * (0.0164 + 0.0466)
@@ -49,8 +50,13 @@ def fork_env(p, x, v, F_dist, released, stops):
             s = (x - g) / p["w_det"]
             F += p["F_det"] * (math.sin(math.pi * s) + 0.5 * math.sin(2 * math.pi * s)) \
                 / (3 * math.sqrt(3) / 4)
+        synchro = p["J_in"] > 0
+        if synchro and p["F_dog"] > 0 and p["dog_at"] - p["dog_width"] < d < p["dog_at"]:
+            s = math.tanh(dirn * v / p["v_eps"])           # the dog-tooth chamfers' bump
+            F += dirn * p["F_dog"] * 0.5 * (1 - math.cos(2 * math.pi * (p["dog_at"] - d)
+                                                         / p["dog_width"])) * s * 0.5 * (1 + s)
         push = 0.0
-        if p["J_sync"] > 0 and not done:
+        if (p["J_sync"] > 0 or synchro) and not done:
             push = contact(p["k_block"], p["c_block"], p["stop_ramp"], p["block_at"] - d, dirn * v)
             F += dirn * push
         pushes.append(push)
@@ -65,7 +71,8 @@ def end_stops(p, x, v):
 
 
 def reference_rhs(p, released):
-    """f(t, y) for y = [i, w, x, J1, J2] (+ [x_f, v_f] with backlash)."""
+    """f(t, y) for y = [i, w, x, J1, J2] (+ [x_f, v_f] with backlash, + [T_w] with R_th,
+    + [dw, W_sync] with J_in)."""
     lead = p["h"] / (2 * math.pi)
     two_mass = p["backlash"] > 0
     m_nut = p["m"] - p["m_fork"] if two_mass else p["m"]
@@ -76,7 +83,7 @@ def reference_rhs(p, released):
 
     def f(t, y, u, F_dist):
         i, w, x = y[0], y[1], y[2]
-        T = y[-1] if p["R_th"] > 0 else p["T_amb"]          # the winding's temperature
+        T = y[7 if two_mass else 5] if p["R_th"] > 0 else p["T_amb"]   # the winding's
         R = p["R_a"] * (1 + p["alpha_R"] * (T - p["T_ref"]))
         V = p["V_bat"] - p["R_bat"] * u * i                  # supply sag under its current u i
         e = u * V - R * i - K_e * w - p["V_drop"] * math.tanh(i / p["i_drop"])
@@ -106,6 +113,11 @@ def reference_rhs(p, released):
         dw = (T_m - F * lead * c) / J_t
         if p["R_th"] > 0:
             extra.append((R * i ** 2 - (T - p["T_amb"]) / p["R_th"]) / p["C_th"])
+        if p["J_in"] > 0:   # cone torque mu R F_axial / sin(alpha) against the drag
+            F_ax = pushes[0] + pushes[1]
+            T_cone = p["mu_cone"] * p["R_cone"] * F_ax / math.sin(p["alpha_cone"])
+            drag = p["T_drag"] if F_ax > 0 else 0.0
+            extra += [(drag - T_cone) / p["J_in"], T_cone * abs(y[-2])]
         return [e / p["L_a"], dw, v, pushes[0], pushes[1]] + extra
 
     return f
@@ -116,7 +128,7 @@ def reference_trace(params, duty, force):
     p = INTERFACE.parameters(params)
     x0 = p["x0"]
     y = [0.0, 0.0, x0, 0.0, 0.0] + ([x0, 0.0] if p["backlash"] > 0 else []) \
-        + ([p["T_amb"]] if p["R_th"] > 0 else [])
+        + ([p["T_amb"]] if p["R_th"] > 0 else []) + ([p["dw0"], 0.0] if p["J_in"] > 0 else [])
     released = [dirn * (g - x0) < p["block_at"] for g, dirn in GEARS]
     xs = [x0]
     for u, F in zip(duty, force):
@@ -124,8 +136,12 @@ def reference_trace(params, duty, force):
         while True:
             f = reference_rhs(p, released)
             events = []
+            if p["J_in"] > 0:          # the ring indexes once the cone removed dw
+                ev = (lambda t, y, u, F: y[-2] - p["dw_tol"])
+                ev.terminal, ev.direction = True, -1
+                events.append((None, ev))
             for g in (0, 1):
-                if p["J_sync"] > 0 and not released[g]:
+                if p["J_sync"] > 0 and p["J_in"] == 0 and not released[g]:
                     ev = (lambda t, y, u, F, g=g: y[3 + g] - p["J_sync"])
                     ev.terminal, ev.direction = True, 1
                     events.append((g, ev))
@@ -134,7 +150,9 @@ def reference_trace(params, duty, force):
             y = list(sol.y[:, -1])
             if sol.status == 1:      # a blocker released: restart from the event
                 for (g, _), te in zip(events, sol.t_events):
-                    if len(te):
+                    if len(te) and g is None:
+                        released = [r or y[3 + k] > 0 for k, r in enumerate(released)]
+                    elif len(te):
                         released[g] = True
                 t = sol.t[-1]
                 continue
@@ -142,6 +160,8 @@ def reference_trace(params, duty, force):
         xf = y[5] if p["backlash"] > 0 else y[2]
         for g, (gear, dirn) in enumerate(GEARS):
             if dirn * (gear - xf) > p["sync_start"]:
+                if p["J_in"] > 0 and (released[g] or y[3 + g]):
+                    y[-2] = p["dw0"]
                 released[g], y[3 + g] = False, 0.0
         xs.append(y[2])
     return np.array(xs)
@@ -150,11 +170,12 @@ def reference_trace(params, duty, force):
 def plant_trace(params, duty, force):
     plant = ActuatorPlant(params)
     xs = [plant.x]
-    plant.max_impulse = 0.0
+    plant.max_impulse, plant.min_dw = 0.0, math.inf
     for u, F in zip(duty, force):
         plant.step(float(u), float(F), H)
         xs.append(plant.x)
         plant.max_impulse = max(plant.max_impulse, *plant.y[3:5])
+        plant.min_dw = min(plant.min_dw, plant.outputs()["dw_sync"])
     return np.array(xs), plant
 
 
@@ -183,6 +204,9 @@ LOAD_CASES = {
     "cold paper motor, self-heating, sag": dict(OFF, T_amb=-40.0, K_factor=1.1, R_th=1.93,
                                                 C_th=0.2, R_bat=0.05),
     "catalogue, all real loads": {**CATALOGUE, **REAL_LOADS, **CATALOGUE_LOADS, "x0": NEUTRAL},
+    # the synchroniser with a driveline: cone, drag, ring indexing, dog teeth
+    "synchroniser": dict(OFF, x0=NEUTRAL, **SYNC_LOADS),
+    "synchroniser, all real loads": {**REAL_LOADS, **SYNC_LOADS, "x0": NEUTRAL},
 }
 
 
@@ -193,6 +217,8 @@ def test_each_load_matches_solve_ivp(case):
     force = np.where(np.arange(400) * H >= 0.3, 60.0, 0.0)
     if "J_sync" in params:          # push harder: the blocker releases before the reversal
         duty = 1.3 * duty
+    if "J_in" in params:            # full duty: the cone synchronises before the reversal
+        duty = np.where(np.arange(400) * H < 0.25, 1.0, -1.0)
     if case == "stiff end stops":   # full duty into the stop, pressed, then pulled back
         duty, force = np.where(np.arange(60) * H < 0.04, 1.0, -0.5), np.zeros(60)
     ref = reference_trace(params, duty, force)
@@ -202,7 +228,10 @@ def test_each_load_matches_solve_ivp(case):
     assert np.max(np.abs(got - ref)) <= 2e-9
     if case == "stiff end stops":
         assert ref.max() > 0.0486                           # the contact was exercised
-    if "J_sync" in params:                                  # a blocker held and released
+    if "J_in" in params:                                    # synchronised, the ring indexed
+        assert plant.min_dw == pytest.approx(params["dw_tol"], abs=1e-8)
+        assert plant.max_impulse > 1.0 and plant.outputs()["W_sync"] > 10.0
+    elif "J_sync" in params:                                # a blocker held and released
         assert plant.max_impulse == pytest.approx(params["J_sync"], abs=1e-6)
 
 
