@@ -217,8 +217,8 @@ def test_each_load_matches_solve_ivp(case):
     force = np.where(np.arange(400) * H >= 0.3, 60.0, 0.0)
     if "J_sync" in params:          # push harder: the blocker releases before the reversal
         duty = 1.3 * duty
-    if "J_in" in params:            # full duty: the cone synchronises before the reversal
-        duty = np.where(np.arange(400) * H < 0.25, 1.0, -1.0)
+    if "J_in" in params:            # full duty: synchronised and in gear before the reversal
+        duty, force = np.where(np.arange(220) * H < 0.15, 1.0, -1.0), np.zeros(220)
     if case == "stiff end stops":   # full duty into the stop, pressed, then pulled back
         duty, force = np.where(np.arange(60) * H < 0.04, 1.0, -0.5), np.zeros(60)
     ref = reference_trace(params, duty, force)
@@ -337,3 +337,74 @@ def test_blocking_phase_holds_then_releases_and_rearms_in_neutral():
         plant.step(-0.4, 0.0, H)
     assert not plant.released[1] and plant.y[4] == 0.0
     assert 40 < _time_at_blocker(plant, 0.2, 500, block) < 150
+
+
+# ---- the synchroniser with a driveline (docs/model.md, section 2.10) -----------------
+def _synchronise(params, h=1e-5):
+    """Full duty from neutral into gear 2's synchroniser at steps of h until its ring
+    indexes: (plant, time the cone was loaded, integral of dw over that time)."""
+    plant = ActuatorPlant(dict(params, x0=NEUTRAL))
+    t_c = dw_int = 0.0
+    dw = plant.outputs()["dw_sync"]
+    for _ in range(int(0.3 / h)):
+        plant.step(1.0, 0.0, h)
+        dw_new = plant.outputs()["dw_sync"]
+        if plant._xend[0][4] > 0.0 or dw_new != dw:   # gear 2's blocker pushes: cone loaded
+            t_c += h
+            dw_int += 0.5 * h * (dw + dw_new)
+        dw = dw_new
+        if plant.released[1]:
+            return plant, t_c, dw_int
+    raise AssertionError("the ring never indexed")
+
+
+def _cone(p):
+    return p["mu_cone"] * p["R_cone"] / math.sin(p["alpha_cone"])
+
+
+def test_cone_friction_removes_the_speed_difference_and_its_energy():
+    """Without drag the cone's angular impulse cone * J_2 takes J_in (dw0 - dw_tol) out of
+    the input shaft, and its friction work W_sync is the kinetic energy it removed."""
+    params = {**OFF, **SYNC_LOADS, "T_drag": 0.0, "F_dog": 0.0}
+    plant, _, _ = _synchronise(params, h=1e-3)
+    p = plant.params
+    dw_end = plant.outputs()["dw_sync"]
+    assert dw_end == pytest.approx(p["dw_tol"], abs=1e-8)
+    assert p["J_in"] * (p["dw0"] - dw_end) == pytest.approx(_cone(p) * plant.y[4], rel=1e-12)
+    assert plant.outputs()["W_sync"] == pytest.approx(
+        0.5 * p["J_in"] * (p["dw0"] ** 2 - dw_end ** 2), rel=1e-7)
+    assert 1.9 < p["J_in"] * p["dw0"] < 2.0           # the review's ~ 2 N m s impulse
+
+
+def test_drag_costs_cone_impulse_and_work():
+    """With drag: J_in (dw0 - dw_tol) = cone impulse - T_drag t_c, and W_sync =
+    J_in (dw0^2 - dw_tol^2)/2 + T_drag * integral(dw dt) over the loaded time t_c."""
+    plant, t_c, dw_int = _synchronise(dict(OFF, **SYNC_LOADS))
+    p = plant.params
+    dw_end = plant.outputs()["dw_sync"]
+    assert p["T_drag"] > 0.0 and t_c > 0.01
+    assert p["J_in"] * (p["dw0"] - dw_end) == pytest.approx(
+        _cone(p) * plant.y[4] - p["T_drag"] * t_c, abs=3e-5)
+    assert plant.outputs()["W_sync"] == pytest.approx(
+        0.5 * p["J_in"] * (p["dw0"] ** 2 - dw_end ** 2) + p["T_drag"] * dw_int, abs=1e-3)
+
+
+def test_no_driveline_is_todays_plant_bit_for_bit():
+    """J_in = 0 switches the synchroniser off: the other SYNC_LOADS values change
+    nothing, on the ideal plant (not even the extended model) and on the real loads."""
+    off = dict(SYNC_LOADS, J_in=0.0)
+    assert not ActuatorPlant(off).extended
+    duty = np.where(np.arange(300) * H < 0.15, 1.0, -1.0)
+
+    def trace(params):
+        plant = ActuatorPlant(params)
+        rows = []
+        for u in duty:
+            plant.step(float(u), 0.0, H)
+            rows.append(list(plant.outputs().values()))
+        return np.array(rows)
+
+    for base in ({"x0": NEUTRAL}, dict(REAL_LOADS, x0=NEUTRAL)):
+        a = trace(dict(base, **off))
+        assert a.tobytes() == trace(base).tobytes()
+        assert np.all(a[:, list(ActuatorPlant().outputs()).index("W_sync")] == 0.0)
