@@ -17,6 +17,8 @@ Compared as float64 bit patterns (-0.0 is not 0.0), never with a tolerance:
   plausibility limits were reached; 20 StateEstimator sequences (Kalman filter
   with and without the current, Levant differentiator); the closed loops with
   REAL_LOADS, REAL_SENSORS and the estimator between plant and controller;
+- the synchroniser with a driveline (J_in > 0): 20 sequences through cone slip, ring
+  indexing, re-arming and the dog teeth, and the bench closed loop with SYNC_LOADS;
 - the messages: the cross-parameter checks, the exceptions a Python core can
   raise on in-range parameters, and Python's float repr they are written with;
 - the FMUs themselves: the master over the native pair (build/fmus/native) and
