@@ -176,9 +176,11 @@ def test_fmu_failure_mid_run_keeps_results_and_reports(tmp_path):
     out = tmp_path / "out"
     proc = _cosim("run", str(scen), "--out", str(out), "--quiet")
     line = _one_clear_line(proc, code=1)
-    assert "non-finite input F_dist = nan" in line
+    # the master stops at the source's NaN before the plant is handed it
+    reason = "disturbance.F = nan at t = 0.05 s: a non-finite output"
+    assert reason in line
     side = json.loads((out / "nanforce.json").read_text())
-    assert side["status"] == "failed" and "non-finite input F_dist = nan" in side["reason"]
+    assert side["status"] == "failed" and reason in side["reason"]
     assert side["steps_done"] == 50
     rows = (out / "nanforce.csv").read_text().strip().splitlines()
     assert len(rows) == 1 + 51                         # header, t = 0 .. 0.05 s

@@ -82,8 +82,9 @@ class ExactPlant:
         _, dw, _ = m.derivatives(i, w, x, self.u, self.F)
         return {"x": x, "v": v, "a": m.lead * dw, "i": i, "omega": w,
                 "F_fork": m.fork_force(x, v, self.F), "x_fork": x, "x_meas": x, "i_meas": i,
-                # the idealised plant: no self-heating, a stiff supply
-                "T_winding": m.params["T_amb"], "V_bridge": m.params["V_bat"]}
+                # the idealised plant: no self-heating, a stiff supply, no synchroniser
+                "T_winding": m.params["T_amb"], "V_bridge": m.params["V_bat"],
+                "dw_sync": 0.0, "W_sync": 0.0}
 
 
 def simulate(scenario, plant_params, controller_params, stop_time, step, start_time=0.0,

@@ -134,6 +134,8 @@ def c_host(ctx):
     code, out, err = ran
     if code != 0:
         last = (err.strip().splitlines() or [f"exit status {code}"])[-1]
+        # the unpack folder's path says nothing and would push the loader's reason out
+        last = last.replace(str(binary(ctx.fmu)), binary(ctx.fmu).name)
         return FAIL, f"the host failed (exit {code}): {last[:200]}"
     ctx.notes["c-host"] = out
     return PASS, f"{len(out.splitlines())} rows with an empty environment"

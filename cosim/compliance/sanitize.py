@@ -46,8 +46,11 @@ def _compiler():
 
 def build(path, folder):
     """(sanitized FMU path, None) or (None, why not)."""
-    from ..engine.instance import load
-    _, unzipdir = load(path)
+    from ..engine import archive
+    from ..engine.instance import FmuError, load
+    _, unzipdir = load(path)   # a run's entries only: the sources come out here
+    with archive.open_package(path, path, FmuError) as pkg:
+        pkg.extract([n for n in pkg.names() if n.startswith("sources/")], unzipdir)
     model, files = _sources(unzipdir)
     src = Path(unzipdir) / "sources"
     if not files or not all((src / f).is_file() for f in files):
