@@ -1,5 +1,5 @@
-"""Bounded memory: a long run keeps only the summary's columns in memory (48
-bytes a row, one array sized at the start) and streams the trace to disk, so
+"""Bounded memory: a long run keeps only the summary's columns in memory (8
+bytes a row each, one array sized at the start) and streams the trace to disk, so
 its peak RSS exceeds a short run's by little. Before issue 12 the whole trace
 was kept, several times over (about 430 bytes a row: +43 MB for these 98 000
 extra rows)."""
@@ -14,7 +14,7 @@ COSIM = [sys.executable, "-m", "cosim"]
 # One child per measurement: RUSAGE_CHILDREN's maxrss is the largest child so far.
 PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
         "stdout=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
-BYTES_PER_EXTRA_ROW = 120   # the summary columns (48) and the metrics' temporaries
+TEMPORARIES = 72   # bytes a row of the metrics' temporaries, beside the kept columns
 
 
 def peak_kib(stop, out):
@@ -31,7 +31,11 @@ def test_long_run_peak_memory_stays_near_a_short_one(tmp_path, fmu_paths):
     rows = json.loads((tmp_path / "long" / "bench.json").read_text())["rows"]
     extra = rows - json.loads((tmp_path / "short" / "bench.json").read_text())["rows"]
     assert extra == 98000
-    assert (long - short) * 1024 < BYTES_PER_EXTRA_ROW * extra, (short, long)
-    # the trace itself went to disk, whole
+    # only the columns the summary needs stay in memory (float64 each: 8 bytes a row)
+    from cosim.analysis.metrics import SUMMARY_COLUMNS
     with open(tmp_path / "long" / "bench.csv") as fh:
-        assert sum(1 for _ in fh) == rows + 1
+        header = fh.readline().strip().split(",")
+        kept = [c for c in SUMMARY_COLUMNS if c in header]
+        # the trace itself went to disk, whole
+        assert 1 + sum(1 for _ in fh) == rows + 1
+    assert (long - short) * 1024 < (8 * len(kept) + TEMPORARIES) * extra, (short, long, kept)
