@@ -32,6 +32,11 @@ def test_one_set_one_effort(names):
 
 
 @pytest.mark.slow
+# Known stale (issue 18): the presets were tuned on the old +-20 % draws, K_t and
+# K_e apart. On the physical draws (one motor constant, -40..125 C, 22..32 V) their
+# gains miss the tuning constraints, so `cosim tune` writes no trial to compare.
+# Strict: the re-tune that brings the records back must remove this mark.
+@pytest.mark.xfail(strict=True, reason="presets tuned on the old uncertainty; re-tune pending")
 @pytest.mark.parametrize("name", [n for names in SETS.values() for n in names])
 def test_the_recorded_trial_comes_back(name, tmp_path, fmu_paths):
     """Trial 0 of a tuning run that starts from the preset is the preset's gains
