@@ -2,6 +2,8 @@
 give the trace of fresh ones bit for bit, for every FMU in both flavours,
 also after a run that failed to start and after one that failed mid-run."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -21,6 +23,12 @@ def frame(controller, actuator, flavour, reuse, **kw):
     return res, f.to_numpy().view(np.int64), summary
 
 
+def same(a, b):
+    """Equal summaries, value for value (repr: a metric that does not apply is NaN,
+    which == never finds equal to itself)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
 @pytest.mark.parametrize("flavour", ["native", "python"])
 @pytest.mark.parametrize("controller,actuator", CASES)
 def test_a_reused_instance_gives_the_fresh_trace(probe, flavour, controller, actuator):
@@ -34,7 +42,7 @@ def test_a_reused_instance_gives_the_fresh_trace(probe, flavour, controller, act
     assert res.status == "ok"
     assert {k: list(v) for k, v in instance._POOL.items()} == kept   # the same objects
     assert np.array_equal(fresh, first) and np.array_equal(fresh, again)
-    assert s_fresh == s_again
+    assert same(s_fresh, s_again)
     # a run the plant refuses to start, one a third-party FMU fails mid-run, then ours again
     with pytest.raises(FmuError, match="cannot start"):
         frame(controller, actuator, flavour, True, overrides={"plant": {"R_a": -1.0}})
