@@ -27,15 +27,24 @@ def _alone(fmu):
     return trace
 
 
-@probe("two-instances", "FMI 2.0 §4.3.1 (canBeInstantiatedOnlyOncePerProcess)")
-def two_instances(ctx):
-    """Two instances stepped alternately in one process equal one instance alone."""
-    f = ctx.fmu
+def _baseline(f):
+    """One instance's trace, which two instances must each reproduce, or the
+    (status, why) row when the probe cannot compare."""
     if f.md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
         return NA, "declares canBeInstantiatedOnlyOncePerProcess"
     alone = _alone(f)
     if not isinstance(alone, list):
         return FAIL, f"one instance alone: {alone or 'could not initialize'}"
+    return alone
+
+
+@probe("two-instances", "FMI 2.0 §4.3.1 (canBeInstantiatedOnlyOncePerProcess)")
+def two_instances(ctx):
+    """Two instances stepped alternately in one process equal one instance alone."""
+    f = ctx.fmu
+    alone = _baseline(f)
+    if not isinstance(alone, list):
+        return alone
     a, b = _fresh(f, "a"), _fresh(f, "b")
     if a is None or b is None:
         return FAIL, "a second instance could not be initialized"
@@ -55,11 +64,9 @@ def two_instances(ctx):
 def threads(ctx):
     """Two instances in two threads equal one instance alone."""
     f = ctx.fmu
-    if f.md.coSimulation.canBeInstantiatedOnlyOncePerProcess:
-        return NA, "declares canBeInstantiatedOnlyOncePerProcess"
-    alone = _alone(f)
+    alone = _baseline(f)
     if not isinstance(alone, list):
-        return FAIL, f"one instance alone: {alone or 'could not initialize'}"
+        return alone
     duts = [_fresh(f, f"thread{k}") for k in range(2)]
     if None in duts:
         return FAIL, "a second instance could not be initialized"
