@@ -6,11 +6,14 @@ staying the default that adds nothing."""
 import json
 import math
 
+import numpy as np
 import pytest
+from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from cosim.cli import main
-from cosim.setup.actuator import Actuator
+from cosim.setup.actuator import Actuator, sampled_inductance
+from shiftact.ftac import nominal_model
 from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, INTERFACE, REAL_LOADS, ActuatorPlant
 
 FREE = {"F_c": 0.0, "c_v": 0.0, "F_sync": 0.0, "x0": 0.03, "x_min": -1.0, "x_max": 1.0}
@@ -40,13 +43,48 @@ def test_catalogue_layer_under_real_loads_and_sensors():
     want = {**CATALOGUE, **REAL_LOADS, **CATALOGUE_LOADS}
     assert {k: layer["plant"][k] for k in want} == want
     assert set(CATALOGUE) <= set(INTERFACE.defaults())
-    # the model-based law and the estimator are designed on the motor they drive
+    # the model-based law and the estimator are designed on the motor they drive; the
+    # law with the sampled-equivalent inductance, the exactly discretised filter with L_a
     for inst in ("controller", "estimator"):
-        assert all(layer[inst][k] == CATALOGUE[k] for k in ("R_a", "L_a", "K_t", "K_e", "J_equ"))
+        assert all(layer[inst][k] == CATALOGUE[k] for k in ("R_a", "K_t", "K_e", "J_equ"))
+    assert layer["estimator"]["L_a"] == CATALOGUE["L_a"]
+    assert layer["controller"]["L_a"] == sampled_inductance(CATALOGUE["R_a"], CATALOGUE["L_a"],
+                                                            1e-3)
+    assert Actuator(plant="catalogue").layer(SYSTEM, 2e-3)["controller"]["L_a"] == \
+        sampled_inductance(CATALOGUE["R_a"], CATALOGUE["L_a"], 2e-3)
     assert layer["estimator"]["method"] == 0.0 and "reference" not in layer
     pid = Actuator(plant="catalogue").layer({"plant": "ShiftActuatorPlant",
                                              "controller": "PIDController"})
     assert pid == {"plant": CATALOGUE}                      # no nominal model to set
+
+
+def one_step_gain(plant, law_L_a, step=1e-3):
+    """x3(T) / (v T): how far the acceleration moves in one held step when a law
+    whose nominal model has ``law_L_a`` commands the rate v from rest (1: as the
+    continuous design assumes). The third-order model discretised exactly by
+    scipy's expm, independently of the layer's formula."""
+    a1, a2, b = nominal_model(plant)
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, a1, a2]])
+    M = np.zeros((4, 4))
+    M[:3, :3] = A * step
+    M[2, 3] = b * step
+    u = 1.0 / nominal_model(dict(plant, L_a=law_L_a))[2]     # kappa v, v = 1 m/s^4
+    return expm(M)[2, 3] * u / step
+
+
+def test_sampled_inductance_restores_the_designed_step_gain():
+    cat, paper = INTERFACE.parameters(CATALOGUE), INTERFACE.parameters()
+    # the catalogue motor's current settles within the 1 ms hold: with the true L_a the
+    # law's third step acts about 4x weaker than designed, with the equivalent one not
+    assert one_step_gain(cat, cat["L_a"]) < 0.3
+    assert one_step_gain(cat, sampled_inductance(cat["R_a"], cat["L_a"], 1e-3)) == \
+        pytest.approx(1.0, abs=0.1)
+    # on the paper's slow motor the correction is small (5 %), and it is not applied
+    assert sampled_inductance(paper["R_a"], paper["L_a"], 1e-3) == \
+        pytest.approx(paper["L_a"], rel=0.06)
+    assert one_step_gain(paper, paper["L_a"]) == pytest.approx(1.0, abs=0.1)
+    # and it tends to L_a for a step much shorter than L_a/R_a
+    assert sampled_inductance(cat["R_a"], cat["L_a"], 1e-9) == pytest.approx(cat["L_a"], rel=1e-4)
 
 
 def test_one_motor_constant():

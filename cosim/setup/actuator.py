@@ -12,6 +12,7 @@ the FMUs' start values), which adds nothing to a run.
 """
 
 import argparse
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +21,7 @@ from shiftact.estimator import KALMAN, LEVANT
 from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, REAL_LOADS, REAL_SENSORS
 
 from ..errors import UsageError
+from .registry import registry
 from .system import SYSTEM_DIR
 
 SENSING = ("ideal", "position")
@@ -27,6 +29,7 @@ LOADS = ("ideal", "real")
 PLANTS = ("paper", "catalogue")
 ESTIMATORS = {"kalman": KALMAN, "levant": LEVANT}
 POSITION_SYSTEM = SYSTEM_DIR / "position.toml"
+DESIGN_STEP = 1e-3   # s: the communication step the laws' nominal model assumes by default
 # The estimator as position sensing runs it (docs/studies.md, "The real
 # actuator"): on the fork position alone, and with a slower load state. The
 # position sensor is on the fork, the current sensor on the motor side of the
@@ -97,11 +100,12 @@ class Actuator:
             return given
         return POSITION_SYSTEM if self.sensing == "position" else None
 
-    def layer(self, instances: Mapping[str, str]) -> dict[str, dict[str, float]]:
+    def layer(self, instances: Mapping[str, str],
+              step: float = DESIGN_STEP) -> dict[str, dict[str, float]]:
         """{instance: {parameter: value}} this actuator sets, for a system with
-        ``instances`` ({instance: FMU name}): the plant's parameter set, real loads
-        and sensor, the estimator's method, and with the catalogue plant the
-        nominal model of the laws and the estimator."""
+        ``instances`` ({instance: FMU name}) stepped at ``step`` seconds: the
+        plant's parameter set, real loads and sensor, the estimator's method, and
+        with the catalogue plant the nominal model of the laws and the estimator."""
         out = {}
         catalogue = self.plant == "catalogue"
         plant = dict(CATALOGUE if catalogue else {})
@@ -117,7 +121,7 @@ class Actuator:
                                  "instance (the built-in one has it; this --system has not)")
             out["estimator"] = dict(POSITION_ESTIMATOR, method=float(ESTIMATORS[self.estimator]))
         if catalogue:   # the laws' and the estimator's nominal model is the catalogue motor's
-            for inst, values in _nominal_layer(instances).items():
+            for inst, values in _nominal_layer(instances, step).items():
                 out[inst] = dict(out.get(inst, {}), **values)
         return out
 
@@ -125,18 +129,40 @@ class Actuator:
 IDEAL = Actuator()
 
 
-def _nominal_layer(instances):
+def sampled_inductance(R_a: float, L_a: float, step: float) -> float:
+    """The inductance a sampled law's nominal model needs so that its gains mean
+    what the continuous design says: R_a T / (1 - exp(-R_a T / L_a)).
+
+    Why: the laws cancel the model's a1 x2 + a2 x3 terms and command the
+    acceleration's rate through kappa = 1/b, b ~ 1/L_a. Held for one step T by
+    the zero-order hold, the current settles with L_a/R_a; the acceleration then
+    moves by v (1 - exp(-T R_a/L_a))/(R_a/L_a) in a step, not by v T. The
+    cancellation is exact for any nominal L_a (b's 1/L_a meets a1's and a2's),
+    so only v's gain changes, and this L_a restores it. On the paper's motor
+    (L_a/R_a = 10 ms) it is 5 % above L_a; on the catalogue motor (0.26 ms) 4x:
+    with the true L_a every tuned gain of the third step acts 4x weaker than
+    designed (docs/model.md, "The laws' nominal model")."""
+    x = R_a * step / L_a
+    return R_a * step / -math.expm1(-x)
+
+
+def _nominal_layer(instances, step):
     """{instance: CATALOGUE values} for every instance but the plant whose FMU has
     nominal-model parameters of those names (the FTAC, the adaptive law and the
-    estimator design on the motor they drive; the PID has none)."""
+    estimator design on the motor they drive; the PID has none). A controller's
+    L_a is the sampled-equivalent inductance; the estimator discretises its model
+    exactly (zero-order hold) and keeps the true one."""
     from .native_header import interfaces
     tables = interfaces()
+    models = registry().models
     out = {}
     for inst, fmu in instances.items():
         if inst == "plant" or fmu not in tables:
             continue
         names = tables[fmu][1].by_name
         values = {k: v for k, v in CATALOGUE.items() if k in names}
+        if values and fmu in models and models[fmu].role == "controller" and "L_a" in values:
+            values["L_a"] = sampled_inductance(CATALOGUE["R_a"], CATALOGUE["L_a"], step)
         if values:
             out[inst] = values
     return out

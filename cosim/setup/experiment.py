@@ -161,7 +161,8 @@ def prepare(scenario: str | Path | scenario_mod.Scenario, controller: str | None
                                        else controller)
         system = system_mod.load(actuator.system_file(system_file), controller)
         first = params_mod.merge(params_mod.preset(system, controller),
-                                 actuator.layer(system.components))
+                                 actuator.layer(system.components,
+                                                scen.step if step is None else float(step)))
         paths = dict(fmu_paths) if fmu_paths else resolve_fmus(system, flavour)
     descriptions = {inst: comp.md for inst, comp in scen.components().items()}
     descriptions.update({inst: instance.load(paths[fmu])[0]
