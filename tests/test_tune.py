@@ -350,6 +350,18 @@ def test_shift_quality_constraints_join_the_identity(tmp_path):
     assert agg["energy_max"] == 50.0 and agg["peak_force_max"] == 100.0
 
 
+def test_steady_error_bound_is_settable_and_joins_the_identity():
+    default = {c.name: c for c in objective.constraints()}
+    assert default["steady_error"].bound == objective.STEADY_ERROR == 1e-4
+    cons = objective.constraints(2e-4, energy=90.0)
+    assert [c.name for c in cons] == [c.name for c in objective.CONSTRAINTS] + ["energy"]
+    steady = {c.name: c for c in cons}["steady_error"]
+    assert steady.describe() == {"name": "steady_error", "metric": "steady_error_max",
+                                 "bound": 2e-4, "strict": False}
+    assert steady.violation({"steady_error_max": 1.5e-4}) < 0
+    assert default["steady_error"].violation({"steady_error_max": 1.5e-4}) > 0
+
+
 def test_preset_files_are_checked(tmp_path):
     import argparse
 
@@ -376,6 +388,7 @@ def test_preset_files_are_checked(tmp_path):
     (["tune", "ftac", "nope"], "unknown scenario"),
     (["tune", "ftac", "bench", "--seed", "-1"], "--seed must be >= 0"),
     (["tune", "ftac", "bench", "--name", "../x"], "--name '../x'"),
+    (["tune", "ftac", "bench", "--max-steady-error", "0"], "--max-steady-error must be > 0"),
 ])
 def test_cli_tune_bad_input(argv, message, capsys, tmp_path):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2

@@ -28,7 +28,8 @@ def add_parser(sub):
         "M plant variants drawn from the uncertainty file (the same variants for every "
         "controller with the same seed). Hard constraints on every variant, with and without "
         "one sample of delay: overshoot <= 0.5 mm, < 1 % of hold samples at the duty limit, "
-        "steady error under a 100 N load <= 0.1 mm, every run ok and every shift settled. "
+        "steady error under a 100 N load <= 0.1 mm (--max-steady-error), every run ok and "
+        "every shift settled. "
         "Rerunning the same command continues the run in --out (docs/tuning.md).")
     p.add_argument("controller", help="controller preset to start from "
                    f"({', '.join(registry().presets)})")
@@ -66,6 +67,11 @@ def add_parser(sub):
                        help=f"hard constraint: {name.replace('_', ' ')} of every shift, "
                        f"every variant, with and without the delay, at most this many {unit} "
                        "(cosim.analysis.shift; default: not constrained)")
+    p.add_argument("--max-steady-error", type=float, default=None, metavar="M",
+                   help="hard constraint: mean position error over the last 0.5 s of each "
+                   f"shift under a {objective_mod.LOAD_FORCE:g} N load, every variant, with and "
+                   "without the delay, at most this many m (default "
+                   f"{objective_mod.STEADY_ERROR:g}: the idealised bench's stiffness bar)")
     p.add_argument("--seed-from", default=None, metavar="PRESET", type=_seed_arg,
                    help="also try this preset's (name or .toml file) gains first, after the "
                    "controller's own (a conventional preset seeds an FTAC with beta = 1, the "
@@ -91,7 +97,7 @@ def _check(args):
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", args.name):
         raise UsageError(f"--name {args.name!r}: use letters, digits, '.', '_' and '-'")
-    for name in objective_mod.SHIFT_CONSTRAINTS:
+    for name in ("steady_error", *objective_mod.SHIFT_CONSTRAINTS):
         value = getattr(args, f"max_{name}")
         if value is not None and not value > 0:
             raise UsageError(f"--max-{name.replace('_', '-')} must be > 0, got {value}")
@@ -147,7 +153,8 @@ def run(args):
     if seed:
         settings["seed_from"] = seed[0]
     with engine.Tuner(out, space, objective_mod.OBJECTIVE,
-                      objective_mod.constraints(**shift_bounds(args)), seed=args.seed,
+                      objective_mod.constraints(args.max_steady_error, **shift_bounds(args)),
+                      seed=args.seed,
                       batch=args.batch, settings=settings,
                       start=starts[0] if len(starts) == 1 else (starts or None),
                       force=args.force) as tuner:
@@ -316,8 +323,9 @@ def _report(args, tuner, records, scen, out, stop, actuator, n_corners, interrup
     for flag, value in (("--uncertainty", args.uncertainty), ("--system", args.system),
                         ("--name", name), ("--fmus", args.fmus), ("--seed-from", args.seed_from)):
         command += [flag, value] if value else []
-    for key, bound in shift_bounds(args).items():
-        command += [f"--max-{key.replace('_', '-')}", f"{bound:g}"]
+    bounds = dict(shift_bounds(args), steady_error=args.max_steady_error)
+    for key, bound in bounds.items():
+        command += [f"--max-{key.replace('_', '-')}", f"{bound:g}"] if bound is not None else []
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, args.controller, gains, record,
         [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",

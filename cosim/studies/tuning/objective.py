@@ -24,6 +24,7 @@ from ..study import Study, execute
 from .engine import Constraint
 
 LOAD_FORCE = 100.0          # N, the load of the steady-error constraint
+STEADY_ERROR = 0.1e-3       # m, its default bound (cosim tune --max-steady-error)
 ALGORITHMS = ("gauss-seidel", "jacobi")   # no delay; one sample of delay
 OBJECTIVE = "settling_mean"
 
@@ -31,7 +32,7 @@ OBJECTIVE = "settling_mean"
 CONSTRAINTS = (
     Constraint("overshoot", "overshoot_max", 0.5e-3),          # m, without load
     Constraint("hold_at_limit", "hold_at_limit_max", 0.01, strict=True),  # every run
-    Constraint("steady_error", "steady_error_max", 0.1e-3),    # m, under LOAD_FORCE
+    Constraint("steady_error", "steady_error_max", STEADY_ERROR),   # m, under LOAD_FORCE
     Constraint("bad_runs", "bad_runs", 0.0),   # failed runs and shifts that never settle
 )
 # Optional shift-quality constraints (cosim.analysis.shift), on every shift of
@@ -40,14 +41,18 @@ SHIFT_CONSTRAINTS = {"engage_speed": ("engage_speed_max", "m/s"),
                      "peak_force": ("peak_force_max", "N"), "energy": ("energy_max", "J")}
 
 
-def constraints(**bounds):
-    """CONSTRAINTS plus a shift-quality Constraint for each of SHIFT_CONSTRAINTS
-    given a bound (keyword = name, value in SI units; None: not constrained)."""
+def constraints(steady_error=None, **bounds):
+    """CONSTRAINTS, the steady error's bound ``steady_error`` (m) if given, plus
+    a shift-quality Constraint for each of SHIFT_CONSTRAINTS given a bound
+    (keyword = name, value in SI units; None: not constrained)."""
     unknown = set(bounds) - set(SHIFT_CONSTRAINTS)
     if unknown:
         raise ValueError(f"no shift-quality constraint {sorted(unknown)}")
-    return CONSTRAINTS + tuple(Constraint(name, SHIFT_CONSTRAINTS[name][0], bound)
-                               for name, bound in bounds.items() if bound is not None)
+    base = tuple(Constraint(c.name, c.metric, steady_error, c.strict)
+                 if c.name == "steady_error" and steady_error is not None else c
+                 for c in CONSTRAINTS)
+    return base + tuple(Constraint(name, SHIFT_CONSTRAINTS[name][0], bound)
+                        for name, bound in bounds.items() if bound is not None)
 
 
 def check_scenario(scenario, stop_time):
