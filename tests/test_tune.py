@@ -17,7 +17,7 @@ from cosim.setup import scenario as scenario_mod
 from cosim.setup.registry import registry
 from cosim.setup.scenario import tomllib
 from cosim.studies.study import draw_variants
-from cosim.studies.tuning import engine, objective, space
+from cosim.studies.tuning import engine, objective, outputs, space
 from shiftact import adaptive, ftac, pid
 
 SPACE = space.from_table({"a": (0.1, 100.0, "log"), "b": (-1.0, 1.0, "linear")})
@@ -360,6 +360,19 @@ def test_steady_error_bound_is_settable_and_joins_the_identity():
                                  "bound": 2e-4, "strict": False}
     assert steady.violation({"steady_error_max": 1.5e-4}) < 0
     assert default["steady_error"].violation({"steady_error_max": 1.5e-4}) > 0
+
+
+def test_a_search_from_a_preset_writes_a_preset_on_the_base(tmp_path):
+    from cosim.commands.tune import preset_values
+    start = tmp_path / "start.toml"       # a preset with a parameter the search leaves alone
+    start.write_text('name = "my-start"\ncontroller = "ftac"\n[parameters]\nk1 = 20.0\n'
+                     'epsilon = 3.0\n')
+    _, fmu, preset, _ = space.controller_space(registry().from_file(start))
+    base, values = preset_values({"fmu": fmu, "preset": preset}, {"k1": 50.0, "beta": 0.95})
+    assert base == "ftac" and values == {"k1": 50.0, "epsilon": 3.0, "beta": 0.95}
+    written = outputs.write_preset(tmp_path / "found.toml", "found", base, values, {"seed": 0})
+    read = registry().read_preset(written)
+    assert read.fmu == fmu and read.parameters == values
 
 
 def test_preset_files_are_checked(tmp_path):

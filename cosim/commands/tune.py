@@ -287,6 +287,15 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuato
     return 0
 
 
+def preset_values(settings, gains):
+    """(base controller, parameters) of the preset a run writes: the searched
+    gains over the start preset's parameters, on the model's base preset, so a
+    search started from a preset (``adaptive-tuned``) writes a preset file the
+    registry reads (one that names a base, not another preset) and keeps the
+    start preset's values of what it did not search."""
+    return registry().model(settings["fmu"]).base, dict(settings["preset"], **gains)
+
+
 def _report(args, tuner, records, scen, out, stop, actuator, n_corners, interrupted=False):
     files = [outputs.write_trials(records, out)]
     files.append(outputs.plot_convergence(
@@ -326,8 +335,9 @@ def _report(args, tuner, records, scen, out, stop, actuator, n_corners, interrup
     bounds = dict(shift_bounds(args), steady_error=args.max_steady_error)
     for key, bound in bounds.items():
         command += [f"--max-{key.replace('_', '-')}", f"{bound:g}"] if bound is not None else []
+    base, values = preset_values(tuner.identity["settings"], gains)
     preset_path = outputs.write_preset(
-        out / f"{name}.toml", name, args.controller, gains, record,
+        out / f"{name}.toml", name, base, values, record,
         [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",
          "Reproduce: " + shlex.join(command),
          "Use: --controller THIS_FILE, or copy it into cosim/presets/ for --controller "
