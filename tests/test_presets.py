@@ -12,6 +12,7 @@ import pytest
 from cosim.cli import main
 from cosim.setup.registry import PRESET_DIR, registry
 from cosim.setup.scenario import tomllib
+from cosim.studies.tuning import objective
 
 # (preset names, base controllers) of each set tuned with one budget
 SETS = {"ideal": ("ftac-tuned", "adaptive-tuned", "pid-tuned"),
@@ -20,24 +21,12 @@ EFFORT = ("scenario", "stop_time", "budget", "trials", "seed", "samples", "corne
           "sensing", "loads", "plant", "fmus")
 
 
-# Known stale (issue 18): on the catalogue plant with the synchroniser, the corners and the
-# shift-quality limits, `cosim tune adaptive` found no feasible trial within 12 trials and
-# `cosim tune ftac` none within 8 (docs/tuning.md,
-# "The real actuator"), so adaptive-tuned-real and ftac-tuned-real are still the
-# paper-plant presets: their records, and the set's one command and one effort, do not
-# hold. Strict: the re-tune that fixes them removes the mark.
-STALE = {"adaptive-tuned-real", "ftac-tuned-real"}
-_STALE = pytest.mark.xfail(strict=True, reason="the -real adaptive laws not re-tuned (issue 18)")
-
-
 def _sets():
-    return [pytest.param(names, id=key, marks=[_STALE] if STALE & set(names) else [])
-            for key, names in SETS.items()]
+    return [pytest.param(names, id=key) for key, names in SETS.items()]
 
 
 def _names():
-    return [pytest.param(n, id=n, marks=[_STALE] if n in STALE else [])
-            for names in SETS.values() for n in names]
+    return [pytest.param(n, id=n) for names in SETS.values() for n in names]
 
 
 def record(name):
@@ -87,6 +76,21 @@ def test_the_ftac_is_no_worse_than_the_conventional_law_it_contains(names):
     assert reproduce(ftac_name) == reproduce(conv_name)     # one objective for the two
     assert ftac_rec["seed_from"] == conv_name
     assert ftac_rec["settling_mean"] <= conv_rec["settling_mean"]
+
+
+@pytest.mark.parametrize("name", _names())
+def test_each_record_meets_the_constraints_of_its_command(name):
+    """The recorded metrics (which the slow test below shows come back) are
+    within every bound the preset's own command set: the defaults of cosim
+    tune and its --max-* limits."""
+    rec, args = record(name), reproduce(name)
+    given = {args[i][len("--max-"):].replace("-", "_"): float(args[i + 1])
+             for i in range(len(args) - 1) if args[i].startswith("--max-")}
+    bounds = {c.metric: c for c in objective.constraints(given.pop("steady_error", None),
+                                                         **given)}
+    for metric, c in bounds.items():
+        if metric != "bad_runs":   # (a metric missing from the record violates: BIG)
+            assert c.violation(rec) <= 0, (name, metric, rec.get(metric), c.bound)
 
 
 @pytest.mark.slow
