@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from _state_fuzz import CHECKSUM_OFFSET, checksum
+from _tiers import first_fast
 from cosim.engine.instance import FmuInstance
 from cosim.setup import native_fmus
 from cosim.setup.actuator import Actuator
@@ -130,29 +131,40 @@ def sanitizer_runtime():
     return (cc, lib), None
 
 
+class SanitizedBuilds(dict):
+    """{FMU: unzipped FMU with its linux64 binary built with ASan + UBSan}, each
+    built when first asked for (the inner loop fuzzes one FMU under the
+    sanitizers: one build, not six); ``lib`` is the runtime to preload into
+    the worker."""
+
+    def __init__(self, cc, lib, native_unzipped, tmp_path_factory):
+        super().__init__()
+        self.cc, self.lib = cc, lib
+        self.unzipped, self.factory = native_unzipped, tmp_path_factory
+
+    def __missing__(self, name):
+        files, cfiles, _, _ = native_fmus.source_files(name)
+        src = self.factory.mktemp(f"asan_src_{name}")
+        for fname, data in files.items():
+            (src / fname).write_bytes(data)
+        dest = self.factory.mktemp(f"asan_{name}")
+        shutil.copytree(self.unzipped[name], dest, dirs_exist_ok=True)
+        so = dest / "binaries" / "linux64" / f"{name}.so"
+        cmd = [self.cc, "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fPIC", "-shared",
+               *SANITIZE, "-I", str(src), "-o", str(so)] + [str(src / c) for c in cfiles] \
+            + ["-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        self[name] = dest
+        return dest
+
+
 @pytest.fixture(scope="module")
 def sanitized(native_unzipped, tmp_path_factory):
-    """{FMU: unzipped FMU with its linux64 binary built with ASan + UBSan}, and
-    the runtime to preload into the worker."""
     runtime, why = sanitizer_runtime()
     if runtime is None:
         pytest.skip(why)
-    cc, lib = runtime
-    out = {}
-    for name, folder in native_unzipped.items():
-        files, cfiles, _, _ = native_fmus.source_files(name)
-        src = tmp_path_factory.mktemp(f"asan_src_{name}")
-        for fname, data in files.items():
-            (src / fname).write_bytes(data)
-        dest = tmp_path_factory.mktemp(f"asan_{name}")
-        shutil.copytree(folder, dest, dirs_exist_ok=True)
-        so = dest / "binaries" / "linux64" / f"{name}.so"
-        cmd = [cc, "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fPIC", "-shared", *SANITIZE,
-               "-I", str(src), "-o", str(so)] + [str(src / c) for c in cfiles] + ["-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        assert proc.returncode == 0, proc.stderr
-        out[name] = dest
-    return out, lib
+    return SanitizedBuilds(*runtime, native_unzipped, tmp_path_factory)
 
 
 def fuzz(folder, name, data, tmp_path, env=None):
@@ -182,14 +194,17 @@ def test_forged_states_are_refused_or_step_cleanly(states, native_unzipped, tmp_
     assert_guarantees(label, fuzz(native_unzipped[name], name, states[label], tmp_path))
 
 
-@pytest.mark.parametrize("label", [c[0] for c in CASES])
+# the inner loop: the Kalman estimator's state (matrices and the sizes that index
+# them) under the sanitizers; test_forged_states_are_refused_or_step_cleanly fuzzes
+# every FMU's state there without them
+@pytest.mark.parametrize("label", first_fast(["kalman"] + [c[0] for c in CASES
+                                                           if c[0] != "kalman"]))
 def test_forged_states_under_address_and_undefined_behaviour_sanitizers(states, sanitized,
                                                                         tmp_path, label):
-    folders, lib = sanitized
     name = dict((c[0], c[1]) for c in CASES)[label]
-    env = {"LD_PRELOAD": lib, "ASAN_OPTIONS": "detect_leaks=0:halt_on_error=1",
+    env = {"LD_PRELOAD": sanitized.lib, "ASAN_OPTIONS": "detect_leaks=0:halt_on_error=1",
            "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
-    assert_guarantees(label, fuzz(folders[name], name, states[label], tmp_path, env))
+    assert_guarantees(label, fuzz(sanitized[name], name, states[label], tmp_path, env))
 
 
 def test_the_checksum_is_zlibs_crc32_and_catches_every_changed_byte(states, native_paths):
