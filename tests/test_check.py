@@ -115,6 +115,7 @@ def test_a_file_that_is_not_an_fmu_is_exit_2_and_nothing_written(tmp_path):
     assert proc.stdout == "" and not out.exists()
 
 
+@pytest.mark.slow   # --sanitize's fast case: test_sanitize_passes_on_a_native_fmu
 def test_sanitize_rebuilds_the_sources_and_catches_the_overflow(broken_fmu, tmp_path):
     out = tmp_path / "check.json"
     proc = _check(broken_fmu, "--sanitize", "--json", out, "--fuzz", 2)

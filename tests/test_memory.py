@@ -9,8 +9,6 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 COSIM = [sys.executable, "-m", "cosim"]
 # One child per measurement: RUSAGE_CHILDREN's maxrss is the largest child so far.
 PEAK = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
@@ -33,7 +31,8 @@ def peak_kib(stop, out):
     return int(proc.stdout)
 
 
-@pytest.mark.slow
+# the fast one of the memory family (each run in its own process, on the kernel loop);
+# tests/test_streamed_summary.py's traced Python-loop runs are the slow one
 def test_long_run_peak_memory_stays_near_a_short_one(tmp_path, fmu_paths):
     # the short run is long enough for a whole CSV chunk (5000 rows, formatted at once:
     # about 7 MB for a moment) and a whole segment between edges (5 s)

@@ -581,6 +581,7 @@ def test_random_sync_plant_sequences(cores):
     assert all(reached.get(k, 0) >= n for k, n in least.items()), reached
 
 
+@pytest.mark.slow   # the synchroniser's fast case: test_random_sync_plant_sequences
 def test_sync_closed_loop_bit_identical(cores):
     """SYNC_LOADS on the real actuator, position sensing, FTAC: the bench's shifts."""
     params = dict(REAL_PLANT, **plant.SYNC_LOADS)

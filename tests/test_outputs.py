@@ -106,6 +106,7 @@ def test_a_second_process_on_a_folder_in_use_gets_one_line_naming_the_holder(tmp
     assert side["status"] == "interrupted" and side["stop_time"] == 60
 
 
+@pytest.mark.slow   # the lock's fast case: test_a_second_process_on_a_folder_in_use_...
 def test_two_studies_started_together_in_one_folder_do_not_mix(tmp_path, fmu_paths):
     """The case of issue 19: two Monte Carlo studies with different seeds in
     one --out. One runs, the other is refused; every row is the winner's."""
@@ -133,6 +134,7 @@ def test_two_studies_started_together_in_one_folder_do_not_mix(tmp_path, fmu_pat
 
 # ---------------------------------------------------------------- resuming
 
+@pytest.mark.slow   # the fast case: tests/test_study.py's test_a_changed_input_file_is_...
 def test_a_resumed_study_refuses_changed_input_files(tmp_path, fmu_paths):
     """The preset file's values, the --system file's content and the scenario
     file's content are part of the study: a change is a different study. A

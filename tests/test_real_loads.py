@@ -228,9 +228,21 @@ LOAD_CASES = {
 UNFINISHED = {"catalogue, all real loads"}
 
 
-@pytest.mark.parametrize("case", [
-    pytest.param(c, marks=pytest.mark.skip(reason="the solve_ivp reference does not finish"))
-    if c in UNFINISHED else c for c in LOAD_CASES])
+# Combinations whose every load has a case of its own in the inner loop (the real
+# loads one by one, "synchroniser", "catalogue motor", "cold paper motor, self-heating,
+# sag"): the full suite runs them, the inner loop does not.
+COMBINED = {"all real loads, impulse blocker", "hot catalogue motor, sagging supply",
+            "all real loads (synchroniser)"}
+
+
+def _load_case(c):
+    if c in UNFINISHED:
+        return pytest.param(c, marks=pytest.mark.skip(
+            reason="the solve_ivp reference does not finish"))
+    return pytest.param(c, marks=pytest.mark.slow) if c in COMBINED else c
+
+
+@pytest.mark.parametrize("case", [_load_case(c) for c in LOAD_CASES])
 def test_each_load_matches_solve_ivp(case):
     params = LOAD_CASES[case]
     duty = shift_duty()

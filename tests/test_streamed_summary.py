@@ -85,6 +85,7 @@ def working_memory(stop):
     return peak - held, round(summary["run"]["saturated_fraction"] * stop / 1e-3)
 
 
+@pytest.mark.slow   # tests/test_memory.py's peak RSS of a short and a long run is the fast one
 def test_a_ten_times_longer_run_needs_no_more_memory():
     run_scenario("bench", stop_time=1.0, flavour="native", keep=False)   # imports, FMUs loaded
     short, sat_short = working_memory(25.0)

@@ -16,7 +16,7 @@ import pytest
 from _tiers import first_fast
 from cosim.analysis.runs import run_scenario
 from cosim.errors import UsageError
-from cosim.setup import scenario as scenario_mod
+from cosim.setup import scenario as scenario_mod, system as system_mod
 from cosim.setup.parameters import parse_set
 from cosim.studies import report as study_report, sampling
 from cosim.studies.study import Study, execute, local_cluster, nominal_values
@@ -118,6 +118,40 @@ def test_study_on_cluster_is_reproducible_and_matches_a_local_run(client, tmp_pa
         assert set(client.run(extractions_on_worker).values()) == {len(study.fmu_files)} == {2}
     finally:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def test_a_changed_input_file_is_another_study(client, tmp_path, capsys):
+    """The inner loop's case of the study's identity (tests/test_outputs.py replays
+    it whole through the CLI in subprocesses, with symlinked temporaries and a
+    rerun with fewer samples): the preset file's values, the --system file's
+    content and the scenario file's content are part of the study, so a rerun
+    after an edit is refused, and the refusal leaves the study as it was."""
+    from cosim import cli
+    preset = tmp_path / "mine.toml"
+    preset.write_text('name = "mine"\ncontroller = "ftac"\n[parameters]\nk2 = 150.0\n')
+    system = tmp_path / "system.toml"
+    system.write_text((system_mod.SYSTEM_DIR / "default.toml").read_text())
+    scen = tmp_path / "short.toml"
+    scen.write_text((scenario_mod.SCENARIO_DIR / "bench.toml").read_text()
+                    .replace("stop_time = 25.0", "stop_time = 0.2"))
+    out = tmp_path / "mc"
+    argv = ["montecarlo", str(scen), "--controller", str(preset), "--system", str(system),
+            "--scheduler", client.scheduler.address, "--samples", "1", "--quiet",
+            "--out", str(out)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    written = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    for path, old, new, what in ((preset, "k2 = 150.0", "k2 = 160.0", "controllers"),
+                                 (system, "[components", "# a comment\n[components", "settings"),
+                                 (scen, 'description = "', 'description = "edited: ',
+                                  "scenario")):
+        text = path.read_text()
+        path.write_text(text.replace(old, new))
+        assert cli.main(argv) == 2
+        assert f"{out} holds a different study ({what} differs)" in capsys.readouterr().err
+        path.write_text(text)
+    # nothing of the study was touched by the refusals
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == written
 
 
 @pytest.mark.slow
