@@ -58,6 +58,7 @@ def test_a_first_edge_far_in_the_past_costs_nothing(tmp_path, fmu_paths):
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["far.csv", "far.json"]
 
 
+@pytest.mark.slow   # the fast case: test_a_first_edge_far_in_the_past_costs_nothing
 def test_a_first_edge_far_in_the_past_through_an_ssp(tmp_path, fmu_paths):
     (tmp_path / "far.toml").write_text(FAR)
     ssp = tmp_path / "far.ssp"
@@ -131,21 +132,26 @@ def _system(tmp_path, plant):
 LIMIT = 64 * 2 ** 20    # no file of a short run or of describe is near this
 
 
-def test_describe_reads_only_the_model_description(tmp_path, fmu_paths):
+@pytest.fixture(scope="module")
+def unneeded_bomb(fmu_paths, tmp_path_factory):
+    """The plant's FMU with a 257 MiB entry it does not need (made once: 257 MiB
+    deflated)."""
+    return _with_entries(fmu_paths["ShiftActuatorPlant"],
+                         tmp_path_factory.mktemp("unneeded") / "bomb.fmu",
+                         {"documentation/zeros.bin": BOMB_BYTES})
+
+
+def test_describe_reads_only_the_model_description(unneeded_bomb):
     """An .fmu holding a 257 MiB entry it does not need: describe used to unpack
     the whole archive (here it would die of SIGXFSZ)."""
-    bomb = _with_entries(fmu_paths["ShiftActuatorPlant"], tmp_path / "bomb.fmu",
-                         {"documentation/zeros.bin": BOMB_BYTES})
-    proc = _cosim("describe", str(bomb), limit_file_size=LIMIT)
+    proc = _cosim("describe", str(unneeded_bomb), limit_file_size=LIMIT)
     assert proc.returncode == 0, (proc.returncode, proc.stderr)
     assert re.search(r"^\| `R_a` \| \d+ \| Real \| parameter \| fixed \| Ohm \|", proc.stdout, re.M)
 
 
-def test_a_run_unpacks_only_what_an_fmu_needs(tmp_path, fmu_paths):
-    _with_entries(fmu_paths["ShiftActuatorPlant"], tmp_path / "bomb.fmu",
-                  {"documentation/zeros.bin": BOMB_BYTES})
+def test_a_run_unpacks_only_what_an_fmu_needs(tmp_path, unneeded_bomb):
     proc = _cosim("run", "bench", "--stop-time", "0.01", "--quiet", "--out", str(tmp_path / "o"),
-                  "--system", _system(tmp_path, "bomb.fmu"), limit_file_size=LIMIT)
+                  "--system", _system(tmp_path, unneeded_bomb), limit_file_size=LIMIT)
     assert proc.returncode == 0, (proc.returncode, proc.stderr)
 
 
@@ -160,6 +166,7 @@ def test_an_fmu_whose_needed_entry_is_a_bomb_is_refused(tmp_path, fmu_paths):
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
+@pytest.mark.slow   # the fast case: test_a_run_unpacks_only_what_an_fmu_needs
 def test_an_ssp_unpacks_only_the_fmus_it_names(tmp_path, fmu_paths):
     good = tmp_path / "good.ssp"
     assert _cosim("export-ssp", str(good)).returncode == 0
