@@ -12,10 +12,11 @@ from . import _study
 def add_parser(sub):
     p = sub.add_parser(
         "montecarlo", description="Draw N samples of the uncertain parameters "
-        "(default: plant R_a, L_a, K_t, K_e, J_equ, B_equ, V_bat, F_c, c_v, F_sync and the "
-        "scenario's disturbance force, "
-        "uniform +-20 %; see --uncertainty) and co-simulate each with every controller. With "
-        "--sensing position each sample also draws the seed of the sensor noise.")
+        "(default: plant R_a +-10 %, one motor constant K_factor 0.9..1.1, T_amb -40..125 C, "
+        "V_bat 22..32 V, L_a, J_equ, B_equ, F_c, c_v, F_sync and the scenario's disturbance "
+        "force +-20 %, uniform; see --uncertainty) and co-simulate each with every "
+        "controller. With --sensing position each sample also draws the seed of the sensor "
+        "noise.")
     _study.add_arguments(p)
     p.add_argument("--samples", type=int, required=True, help="number of samples N")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, "
