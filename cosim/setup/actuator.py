@@ -152,16 +152,14 @@ def _nominal_layer(instances, step):
     estimator design on the motor they drive; the PID has none). A controller's
     L_a is the sampled-equivalent inductance; the estimator discretises its model
     exactly (zero-order hold) and keeps the true one."""
-    from .native_header import interfaces
-    tables = interfaces()
     models = registry().models
     out = {}
     for inst, fmu in instances.items():
-        if inst == "plant" or fmu not in tables:
+        model = models.get(fmu)
+        if inst == "plant" or model is None:
             continue
-        names = tables[fmu][1].by_name
-        values = {k: v for k, v in CATALOGUE.items() if k in names}
-        if values and fmu in models and models[fmu].role == "controller" and "L_a" in values:
+        values = {k: v for k, v in CATALOGUE.items() if k in model.interface.by_name}
+        if model.role == "controller" and "L_a" in values:
             values["L_a"] = sampled_inductance(CATALOGUE["R_a"], CATALOGUE["L_a"], step)
         if values:
             out[inst] = values
