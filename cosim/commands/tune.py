@@ -338,7 +338,7 @@ def _report(args, tuner, records, scen, out, stop, actuator, n_corners, interrup
     base, values = preset_values(tuner.identity["settings"], gains)
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, base, values, record,
-        [f"{args.controller} gains found by cosim tune (docs/tuning.md); SI units.",
+        [f"{base} gains found by cosim tune (docs/tuning.md); SI units.",
          "Reproduce: " + shlex.join(command),
          "Use: --controller THIS_FILE, or copy it into cosim/presets/ for --controller "
          f"{name}."])
