@@ -26,13 +26,17 @@ def peak_kib(stop, out):
     # that fragments, which adds about 1 MB of noise to the peak.
     env = dict(os.environ, MALLOC_MMAP_THRESHOLD_="131072")
     proc = subprocess.run([sys.executable, "-c", PEAK, *COSIM, "run", "bench", "--stop-time",
-                           str(stop), "--quiet", "--out", str(out)],
+                           str(stop), "--fmus", "native", "--loop", "python", "--quiet",
+                           "--out", str(out)],
                           capture_output=True, text=True, check=True, timeout=300, env=env)
     return int(proc.stdout)
 
 
-# the fast one of the memory family (each run in its own process, on the kernel loop);
-# tests/test_streamed_summary.py's traced Python-loop runs are the slow one
+# the fast one of the memory family (each run in its own process, the native FMUs on the
+# master's Python loop, whose blocks have a fixed size: the kernel's chunks follow the
+# machine's speed, which moves the peak by up to about 5 MB from run to run, with or
+# without a long trace); tests/test_streamed_summary.py's traced Python-loop runs are
+# the slow one
 def test_long_run_peak_memory_stays_near_a_short_one(tmp_path, fmu_paths):
     # the short run is long enough for a whole CSV chunk (5000 rows, formatted at once:
     # about 7 MB for a moment) and a whole segment between edges (5 s)

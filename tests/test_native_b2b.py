@@ -707,8 +707,11 @@ def sensing(scenario_name, method):
     return {"method": method} | ({} if x0 is None else {"x0": x0})
 
 
-@pytest.mark.parametrize("method", first_fast([estimator.KALMAN, estimator.LEVANT]))
-@pytest.mark.parametrize("scenario_name", first_fast(["bench", "square", "slope"]))
+# the fast case of this loop: test_deenergised_hold_closed_loop_bit_identical[ftac], the same
+# plant, sensors, estimator and law on the bench, energised but for part of a hold
+@pytest.mark.slow
+@pytest.mark.parametrize("method", [estimator.KALMAN, estimator.LEVANT])
+@pytest.mark.parametrize("scenario_name", ["bench", "square", "slope"])
 def test_real_closed_loop_bit_identical(cores, scenario_name, method):
     """REAL_LOADS and REAL_SENSORS, position sensing through the estimator, FTAC."""
     est = sensing(scenario_name, method)
@@ -737,23 +740,32 @@ def test_catalogue_closed_loop_bit_identical(cores):
 
 
 HOLD_OFF = {"hold_off": 1.0, "hold_band": 2e-4, "hold_settle": 0.02}
+# the bench's gears and step, its shifts 3 s apart: one up-shift at 0.5 s, the next
+# (down) at 3.5 s
+HOLD_SCENARIO = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text().replace(
+    "period = 10.0", "period = 6.0").replace("first_edge = 5.0", "first_edge = 0.5")
 
 
 @pytest.mark.parametrize("controller", first_fast(["ftac", "adaptive", "pid"]))
-def test_deenergised_hold_closed_loop_bit_identical(cores, controller):
+def test_deenergised_hold_closed_loop_bit_identical(cores, controller, tmp_path):
     """De-energised holding (shiftact.hold, native/hold_gate.h) on the real
-    actuator with position sensing: the bench's shift, the bridge off once the
+    actuator with position sensing: a bench shift, the bridge off once the
     gear is in, the next shift energising it again."""
-    est = sensing("bench", estimator.KALMAN)
-    run = [closed_loop("bench", controller, twin, REAL_PLANT, est, 10.3, HOLD_OFF)
+    scen = tmp_path / "hold.toml"
+    scen.write_text(HOLD_SCENARIO)
+    assert scenario_mod.load(scen).reference(3.4)[0] != scenario_mod.load(scen).reference(3.6)[0]
+    est = sensing(scen, estimator.KALMAN)
+    run = [closed_loop(scen, controller, twin, REAL_PLANT, est, 3.8, HOLD_OFF)
            for twin in (nc.PyTwin, lambda fmu, params: cores[fmu].instance(params))]
     names = loop_names(controller, sensing=True)
     u = run[0][:, names.index("controller.u")]
+    x = run[0][:, names.index("plant.x_fork")]
+    assert x.max() - x.min() > 0.004 and np.any(run[0][:, names.index("plant.x_meas")] != x)
     t = np.arange(len(u)) * 1e-3
-    off = (t > 5.0) & (t < 10.0) & (u == 0.0)
-    assert 1.0 < off.sum() * 1e-3 < 4.9             # de-energised for part of the hold
-    assert np.all(u[(t > 9.0) & (t < 10.0)] == 0.0)  # until the next shift ...
-    assert np.any(u[(t > 10.0) & (t < 10.3)] != 0.0)  # ... energises it again
+    off = (t > 0.5) & (t < 3.5) & (u == 0.0)
+    assert 1.0 < off.sum() * 1e-3 < 2.9             # de-energised for part of the hold
+    assert np.all(u[(t > 3.0) & (t < 3.5)] == 0.0)  # until the next shift ...
+    assert np.any(u[(t > 3.5) & (t < 3.8)] != 0.0)  # ... energises it again
     assert_bit_identical(run[0], run[1], names, f"hold_off/{controller}")
 
 

@@ -12,9 +12,9 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 
 import pandas as pd
 import pytest
@@ -77,10 +77,12 @@ def _slow_run(out, env=None, stop=60):
 # ---------------------------------------------------------------- the lock
 
 def test_a_second_process_on_a_folder_in_use_gets_one_line_naming_the_holder(tmp_path,
-                                                                             fmu_paths):
+                                                                             fmu_paths, capsys):
     """While one cosim writes into a folder, every other command that would
     write there refuses with exit 2 and names the holder; the holder's
-    results are its own."""
+    results are its own. The second process is this one (cosim.cli.main: no
+    interpreter start-up per command)."""
+    from cosim import cli
     out = tmp_path / "out"
     others = {
         "run": ["run", "bench", *SHORT],
@@ -90,10 +92,11 @@ def test_a_second_process_on_a_folder_in_use_gets_one_line_naming_the_holder(tmp
         "report": ["report", "--stop-time", "0.2", "--samples", "0"],
         "tune": ["tune", "ftac", "bench", "--budget", "1", "--samples", "1", "--quiet"],
     }
+    procs = {}
     with _slow_run(out) as holder:
-        with ThreadPoolExecutor(3) as pool:
-            procs = dict(zip(others, pool.map(lambda a: _cosim(a + ["--out", out]),
-                                              others.values()), strict=True))
+        for name, argv in others.items():
+            code = cli.main([*argv, "--out", str(out)])
+            procs[name] = SimpleNamespace(returncode=code, stderr=capsys.readouterr().err)
         assert holder.poll() is None   # (the refusals all came while it held the folder)
         holder.send_signal(signal.SIGINT)
     for name, proc in procs.items():

@@ -122,15 +122,15 @@ def test_a_slow_schedule_sleeps_in_slices_and_stops_on_a_signal():
 
 
 def test_cli_realtime_ends_promptly_on_sigterm_and_streams_the_trace(tmp_path):
-    """A paced run stops within a slice of SIGTERM (not after the 100 s step)
-    and writes its trace while it runs, not only at the end."""
+    """A paced run stops within a slice of SIGTERM (not when its 30 s of wall
+    clock are over) and writes its trace while it runs, not only at the end."""
     import os
     import signal
     import subprocess
     import sys
     import time
     proc = subprocess.Popen([sys.executable, "-m", "cosim", "run", "bench", "--realtime",
-                             "--rtf", "0.02", "--stop-time", "2", "--out", str(tmp_path),
+                             "--rtf", "0.1", "--stop-time", "3", "--out", str(tmp_path),
                              "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     def streamed():   # the run's hidden temporary CSV (cosim.engine.files.temporary)
@@ -138,7 +138,7 @@ def test_cli_realtime_ends_promptly_on_sigterm_and_streams_the_trace(tmp_path):
         return bool(found) and found[0].read_text().count("\n") > 100
 
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:   # 100 rows = 5 s paced
+    while time.monotonic() < deadline and proc.poll() is None:   # 100 rows = 1 s paced
         if streamed():
             break
         time.sleep(0.1)
@@ -147,7 +147,7 @@ def test_cli_realtime_ends_promptly_on_sigterm_and_streams_the_trace(tmp_path):
     os.kill(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
-    # a paced step is 50 ms of wall clock; the exit (summary, files) comes on top
+    # a paced step is 10 ms of wall clock; the exit (summary, files) comes on top
     assert time.monotonic() - t0 < 10
     assert (tmp_path / "bench.json").exists()
 

@@ -125,8 +125,11 @@ def test_a_changed_input_file_is_another_study(client, tmp_path, capsys):
     it whole through the CLI in subprocesses, with symlinked temporaries and a
     rerun with fewer samples): the preset file's values, the --system file's
     content and the scenario file's content are part of the study, so a rerun
-    after an edit is refused, and the refusal leaves the study as it was."""
+    after an edit is refused, and the refusal leaves the study as it was. One
+    uncertain parameter: the report's sensitivity plot has a row per parameter."""
     from cosim import cli
+    uncertainty = tmp_path / "u.toml"
+    uncertainty.write_text('[parameters]\n"plant.R_a" = { spread = 0.1 }\n')
     preset = tmp_path / "mine.toml"
     preset.write_text('name = "mine"\ncontroller = "ftac"\n[parameters]\nk2 = 150.0\n')
     system = tmp_path / "system.toml"
@@ -137,7 +140,7 @@ def test_a_changed_input_file_is_another_study(client, tmp_path, capsys):
     out = tmp_path / "mc"
     argv = ["montecarlo", str(scen), "--controller", str(preset), "--system", str(system),
             "--scheduler", client.scheduler.address, "--samples", "1", "--quiet",
-            "--out", str(out)]
+            "--uncertainty", str(uncertainty), "--out", str(out)]
     assert cli.main(argv) == 0
     capsys.readouterr()
     written = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}

@@ -297,17 +297,24 @@ def test_ftac_tuning_contains_the_conventional_optimum(tmp_path, capsys, fmu_pat
     """The FTAC with beta = 1 is the conventional law: seeded with the tuned
     conventional preset, its search runs that very law on the same variants
     (the same objective, to the last bit) and its best can only be as good or
-    better."""
+    better. Budget 2: trial 0 is each law's own preset, trial 1 the seed. Both
+    searches run on one cluster (--scheduler: the same trials as a local one,
+    test_cli_tune_on_an_existing_scheduler_gives_the_local_trials)."""
+    from distributed import Client
+
+    from cosim.studies.study import local_cluster
     scen = tmp_path / "short.toml"
     scen.write_text(SHORT)
-    common = ["--budget", "3", "--samples", "1", "--workers", "1", "--seed", "3", "--quiet"]
-    assert main(["tune", "adaptive", str(scen), *common, "--seed-from", "adaptive-tuned",
-                 "--out", str(tmp_path / "conv")]) == 0
-    conv = pd.read_parquet(tmp_path / "conv" / "trials.parquet")
-    conv_best = conv[conv["feasible"]].sort_values(["objective", "trial"]).iloc[0]
-    preset = tmp_path / "conv" / "adaptive-tuned-short.toml"
-    assert main(["tune", "ftac", str(scen), *common, "--seed-from", str(preset),
-                 "--name", "ftac-seeded", "--out", str(tmp_path / "ftac")]) == 0
+    common = ["--budget", "2", "--samples", "1", "--seed", "3", "--quiet"]
+    with local_cluster(1) as cluster, Client(cluster):
+        common += ["--scheduler", cluster.scheduler_address]
+        assert main(["tune", "adaptive", str(scen), *common, "--seed-from", "adaptive-tuned",
+                     "--out", str(tmp_path / "conv")]) == 0
+        conv = pd.read_parquet(tmp_path / "conv" / "trials.parquet")
+        conv_best = conv[conv["feasible"]].sort_values(["objective", "trial"]).iloc[0]
+        preset = tmp_path / "conv" / "adaptive-tuned-short.toml"
+        assert main(["tune", "ftac", str(scen), *common, "--seed-from", str(preset),
+                     "--name", "ftac-seeded", "--out", str(tmp_path / "ftac")]) == 0
     fin = pd.read_parquet(tmp_path / "ftac" / "trials.parquet")
     seed = fin.loc[1]   # trial 0: the ftac preset's own gains, trial 1: the seed
     assert seed["beta"] == 1.0 and all(seed[k] == conv_best[k] for k in ("k1", "k2", "k3"))
