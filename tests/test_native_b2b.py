@@ -725,14 +725,27 @@ def test_real_closed_loop_bit_identical(cores, scenario_name, method):
     assert_bit_identical(py, c, names, f"real {scenario_name}/method {method}")
 
 
+def early_bench(tmp_path):
+    """The bench's gears and step with its shifts 3 s apart: one up-shift at 0.5 s,
+    the next (down) at 3.5 s (the bench waits 5 s in gear first)."""
+    path = tmp_path / "early_bench.toml"
+    path.write_text((scenario_mod.SCENARIO_DIR / "bench.toml").read_text().replace(
+        "period = 10.0", "period = 6.0").replace("first_edge = 5.0", "first_edge = 0.5"))
+    assert scenario_mod.load(path).reference(0.49)[0] != scenario_mod.load(path).reference(0.51)[0]
+    return path
+
+
 @pytest.mark.slow   # the longest b2b case; test_real_closed_loop_bit_identical is the fast one
-def test_catalogue_closed_loop_bit_identical(cores):
-    """The catalogue plant (CATALOGUE, CATALOGUE_LOADS) under the real loads and sensors."""
+def test_catalogue_closed_loop_bit_identical(cores, tmp_path):
+    """The catalogue plant (CATALOGUE, CATALOGUE_LOADS) under the real loads and sensors:
+    a shift and the 1.5 s of hold after it (its stiff motor costs the Python twin about
+    10 s of CPU a simulated second)."""
     params = dict(REAL_PLANT, **plant.CATALOGUE, **plant.CATALOGUE_LOADS)
-    est = sensing("bench", estimator.KALMAN)
-    py = closed_loop("bench", "ftac", nc.PyTwin, params, est, REAL_STOP)
-    c = closed_loop("bench", "ftac", lambda fmu, params: cores[fmu].instance(params), params,
-                    est, REAL_STOP)
+    scen = early_bench(tmp_path)
+    est = sensing(scen, estimator.KALMAN)
+    py = closed_loop(scen, "ftac", nc.PyTwin, params, est, 2.0)
+    c = closed_loop(scen, "ftac", lambda fmu, params: cores[fmu].instance(params), params,
+                    est, 2.0)
     names = loop_names("ftac", sensing=True)
     x = py[:, names.index("plant.x_fork")]
     assert x.max() - x.min() > 0.004
@@ -740,10 +753,6 @@ def test_catalogue_closed_loop_bit_identical(cores):
 
 
 HOLD_OFF = {"hold_off": 1.0, "hold_band": 2e-4, "hold_settle": 0.02}
-# the bench's gears and step, its shifts 3 s apart: one up-shift at 0.5 s, the next
-# (down) at 3.5 s
-HOLD_SCENARIO = (scenario_mod.SCENARIO_DIR / "bench.toml").read_text().replace(
-    "period = 10.0", "period = 6.0").replace("first_edge = 5.0", "first_edge = 0.5")
 
 
 @pytest.mark.parametrize("controller", first_fast(["ftac", "adaptive", "pid"]))
@@ -751,9 +760,7 @@ def test_deenergised_hold_closed_loop_bit_identical(cores, controller, tmp_path)
     """De-energised holding (shiftact.hold, native/hold_gate.h) on the real
     actuator with position sensing: a bench shift, the bridge off once the
     gear is in, the next shift energising it again."""
-    scen = tmp_path / "hold.toml"
-    scen.write_text(HOLD_SCENARIO)
-    assert scenario_mod.load(scen).reference(3.4)[0] != scenario_mod.load(scen).reference(3.6)[0]
+    scen = early_bench(tmp_path)
     est = sensing(scen, estimator.KALMAN)
     run = [closed_loop(scen, controller, twin, REAL_PLANT, est, 3.8, HOLD_OFF)
            for twin in (nc.PyTwin, lambda fmu, params: cores[fmu].instance(params))]

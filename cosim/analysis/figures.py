@@ -56,18 +56,36 @@ def _handles(ax):
     return handles, labels, min(len(labels), 3)
 
 
-def legend_below(fig, ax, fontsize=8):
+def legend_below(fig, ax, fontsize=8, inches=None):
     """Lay the figure out with ``ax``'s legend in a band of its own under
     every plot, so that it hides no data (``loc="best"`` still sits on curves
-    when every corner has some)."""
+    when every corner has some).
+
+    ``inches``: the margins of ``ax``'s grid (left, right, top, bottom and the
+    gaps wspace, hspace, in inches) instead of tight_layout, which measures
+    every tick label of every plot: half the cost of a grid of 50 plots."""
     handles, labels, ncol = _handles(ax)
-    if not handles:
-        fig.tight_layout()
-        return
-    legend = fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0),
-                        ncol=ncol, fontsize=fontsize, frameon=False)
-    fig.canvas.draw()                       # the legend's size, to keep it clear
-    fig.tight_layout(rect=(0.0, legend.get_window_extent().height / fig.bbox.height, 1.0, 1.0))
+    legend = None
+    if handles:
+        legend = fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0),
+                            ncol=ncol, fontsize=fontsize, frameon=False)
+    # the legend's own layout gives its height: no need to draw the whole figure for it
+    band = 0.0 if legend is None else \
+        legend.get_window_extent(fig.canvas.get_renderer()).height / fig.bbox.height
+    if inches is None:
+        fig.tight_layout(rect=(0.0, band, 1.0, 1.0))
+    else:
+        _grid_in_inches(fig, ax, band, **inches)
+
+
+def _grid_in_inches(fig, ax, band, left, right, top, bottom, wspace, hspace):
+    nrows, ncols = ax.get_subplotspec().get_gridspec().get_geometry()
+    width, height = fig.get_size_inches()
+    bottom += band * height
+    cell_w = (width - left - right - (ncols - 1) * wspace) / ncols
+    cell_h = (height - top - bottom - (nrows - 1) * hspace) / nrows
+    fig.subplots_adjust(left=left / width, right=1.0 - right / width, top=1.0 - top / height,
+                        bottom=bottom / height, wspace=wspace / cell_w, hspace=hspace / cell_h)
 
 
 def legend_above(ax, fontsize=8):

@@ -12,6 +12,10 @@ HEADLINE = (("settling_time_max", "settle [s]", 1.0),
             ("hold_at_limit_max", "hold duty at limit [%]", 1e2),
             ("hold_ripple_max", "hold ripple [mm]", 1e3))
 SPEC_SETTLE = 0.3        # s
+# the sensitivity grid's margins and gaps in inches (cosim.analysis.figures.legend_below):
+# room for 7 pt tick labels, an 8 pt axis label under each plot and 9 pt column titles
+SENSITIVITY_MARGINS = {"left": 0.55, "right": 0.15, "top": 0.35, "bottom": 0.45,
+                       "wspace": 0.55, "hspace": 0.5}
 # The files ``write`` adds to a study folder (cosim.studies.study has the others).
 RESULTS, RESULTS_CSV = "results.parquet", "results.csv"   # one row per run
 SUMMARY_MD, SUMMARY_CSV, PAIRED_CSV = "summary.md", "summary.csv", "paired.csv"
@@ -168,5 +172,5 @@ def plots(table, out_dir, parameters):
             ax.set_xlabel(p, fontsize=8, labelpad=1)
             if i == 0:
                 ax.set_title(label, fontsize=9)
-    figures.legend_below(fig, axes[0][0], fontsize=7)
+    figures.legend_below(fig, axes[0][0], fontsize=7, inches=SENSITIVITY_MARGINS)
     files.save_figure(fig, out_dir / SENSITIVITY, dpi=100)
