@@ -129,7 +129,7 @@ def reference_rhs(p, released):
     return f
 
 
-def reference_trace(params, duty, force):
+def reference_trace(params, duty, force, method="DOP853", rtol=1e-12, atol=1e-15):
     """Fork positions at every communication point; sync releases as solve_ivp events."""
     p = INTERFACE.parameters(params)
     x0 = p["x0"]
@@ -153,7 +153,7 @@ def reference_trace(params, duty, force):
                         return y[3 + g] - p["J_sync"]
                     ev.terminal, ev.direction = True, 1
                     events.append((g, ev))
-            sol = solve_ivp(f, (t, H), y, args=(u, F), method="DOP853", rtol=1e-12, atol=1e-15,
+            sol = solve_ivp(f, (t, H), y, args=(u, F), method=method, rtol=rtol, atol=atol,
                             events=[e for _, e in events] or None)
             y = list(sol.y[:, -1])
             if sol.status == 1:      # a blocker released: restart from the event
@@ -219,26 +219,21 @@ LOAD_CASES = {
 }
 
 
-# The solve_ivp reference of this case has not finished within 10 minutes in the
-# merged tree (its blocker events restart the integration without end); with the
-# synchroniser in REAL_LOADS (DOP853, the catalogue's 0.26 ms electrical pole and the
-# cone's events) it ran 7 minutes niced on the shared machine without finishing while
-# the plant took 20 s; the plant itself runs the case (tests/test_catalogue.py). Open in
-# issue 18.
-UNFINISHED = {"catalogue, all real loads"}
+# Cases whose reference is stiff: DOP853, explicit, must resolve the catalogue motor's
+# 0.26 ms electrical pole through the cone's events and did not finish within 7 minutes;
+# LSODA switches to BDF on the stiff stretches: 3 s, and its references at rtol 1e-10
+# and 1e-11 agree within 1e-13 m (the plant is 4.8e-11 m from either).
+STIFF = {"catalogue, all real loads": {"method": "LSODA", "rtol": 1e-11, "atol": 1e-14}}
 
 
 # Combinations whose every load has a case of its own in the inner loop (the real
 # loads one by one, "synchroniser", "catalogue motor", "cold paper motor, self-heating,
 # sag"): the full suite runs them, the inner loop does not.
 COMBINED = {"all real loads, impulse blocker", "hot catalogue motor, sagging supply",
-            "all real loads (synchroniser)"}
+            "all real loads (synchroniser)", "catalogue, all real loads"}
 
 
 def _load_case(c):
-    if c in UNFINISHED:
-        return pytest.param(c, marks=pytest.mark.skip(
-            reason="the solve_ivp reference does not finish"))
     return pytest.param(c, marks=pytest.mark.slow) if c in COMBINED else c
 
 
@@ -254,7 +249,7 @@ def test_each_load_matches_solve_ivp(case):
         duty, force = np.where(np.arange(220) * H < 0.15, 1.0, -1.0), np.zeros(220)
     if case == "stiff end stops":   # full duty into the stop, pressed, then pulled back
         duty, force = np.where(np.arange(60) * H < 0.04, 1.0, -0.5), np.zeros(60)
-    ref = reference_trace(params, duty, force)
+    ref = reference_trace(params, duty, force, **STIFF.get(case, {}))
     got, plant = plant_trace(params, duty, force)
     assert plant.extended
     assert ref.max() - ref.min() > (0.001 if case == "stiff end stops" else 0.005)
