@@ -16,6 +16,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim.setup import dist, native_fmus
+from cosim.setup.actuator import Actuator
 from cosim.setup.registry import registry
 from cosim.setup.ssp import NS, schema_errors
 from shiftact.plant import CATALOGUE, CATALOGUE_LOADS, REAL_LOADS, REAL_SENSORS
@@ -96,6 +97,16 @@ def test_parameter_sets_are_valid_ssv_with_exactly_the_layers_and_presets_values
     for preset, (fmu, values) in ((n, p.entry()) for n, p in registry().presets.items()):
         got = _ssv_values(folder / f"{fmu}-{preset}.ssv")
         assert got == values if values else len(got) > 3, preset
+    # the laws' and the estimator's model of the catalogue motor: what --plant catalogue
+    # gives their instances at 1 ms, for each FMU that has one (the PID has none)
+    nominal = sorted(p.name.split("-")[0] for p in folder.glob("*-catalogue-nominal.ssv"))
+    assert nominal == ["AdaptiveController", "FiniteTimeAdaptiveController", "StateEstimator"]
+    for fmu in nominal:
+        layer = Actuator("ideal", "ideal", plant="catalogue").layer(
+            {"plant": "ShiftActuatorPlant", "other": fmu})
+        got = _ssv_values(folder / f"{fmu}-catalogue-nominal.ssv")
+        assert got == layer["other"] and got["R_a"] == CATALOGUE["R_a"], fmu
+        assert (got["L_a"] == CATALOGUE["L_a"]) == (fmu == "StateEstimator"), fmu
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to compile the bundle's host")

@@ -13,7 +13,7 @@ the FMUs' start values), which adds nothing to a run.
 
 import argparse
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -146,6 +146,13 @@ def sampled_inductance(R_a: float, L_a: float, step: float) -> float:
     return R_a * step / -math.expm1(-x)
 
 
+def catalogue_nominal(fmus: Iterable[str], step: float = DESIGN_STEP) -> dict[str, dict]:
+    """{FMU name: values} of the catalogue motor's nominal model for each of ``fmus``
+    that has one: what ``--plant catalogue`` gives an instance of it at ``step``
+    (the release bundle's <FMU>-catalogue-nominal.ssv)."""
+    return _nominal_layer({fmu: fmu for fmu in fmus}, step)
+
+
 def _nominal_layer(instances, step):
     """{instance: CATALOGUE values} for every instance but the plant whose FMU has
     nominal-model parameters of those names (the FTAC, the adaptive law and the
@@ -156,7 +163,7 @@ def _nominal_layer(instances, step):
     out = {}
     for inst, fmu in instances.items():
         model = models.get(fmu)
-        if inst == "plant" or model is None:
+        if inst == "plant" or model is None or model.role == "plant":
             continue
         values = {k: v for k, v in CATALOGUE.items() if k in model.interface.by_name}
         if model.role == "controller" and "L_a" in values:

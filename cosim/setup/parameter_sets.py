@@ -1,6 +1,7 @@
 """The parameter sets the project ships for each FMU, as data: the plant as
-the paper has it, the real loads and sensors, the catalogue motor, the
-estimator's settings for position sensing and every controller preset. The
+the paper has it, the real loads and sensors, the catalogue motor (and the
+laws' and the estimator's nominal model of it), the estimator's settings for
+position sensing and every controller preset. The
 release bundle writes them as SSV files (cosim.setup.dist) and each FMU's
 documentation page lists them (cosim.setup.fmu_docs): one source for both."""
 
@@ -29,6 +30,10 @@ def parameter_sets(mds: Mapping[str, Any]) -> dict[str, tuple]:
         f"{ESTIMATOR}-position-sensing.ssv": (ESTIMATOR, "position-sensing", estimator,
                                               set(estimator)),
     }
+    # the laws' and the estimator's model of the catalogue motor, as --plant catalogue
+    # sets it at 1 ms (a law's L_a is the sampled-equivalent inductance)
+    for fmu, values in actuator_mod.catalogue_nominal(sorted(registry().models)).items():
+        sets[f"{fmu}-catalogue-nominal.ssv"] = (fmu, "catalogue-nominal", values, set(values))
     for preset, (fmu, values) in sorted((n, p.entry()) for n, p in registry().presets.items()):
         # a preset of no values is the FMU's defaults: all of them, named
         sets[f"{fmu}-{preset}.ssv"] = (fmu, preset, values, set(values) or None)
