@@ -5,6 +5,7 @@ the bundle, runs every native FMU of the bundle with nothing else (no Python,
 an empty environment) and gives fmpy's trace bit for bit."""
 
 import hashlib
+import math
 import shutil
 import subprocess
 import zipfile
@@ -106,7 +107,9 @@ def test_parameter_sets_are_valid_ssv_with_exactly_the_layers_and_presets_values
             {"plant": "ShiftActuatorPlant", "other": fmu})
         got = _ssv_values(folder / f"{fmu}-catalogue-nominal.ssv")
         assert got == layer["other"] and got["R_a"] == CATALOGUE["R_a"], fmu
-        assert (got["L_a"] == CATALOGUE["L_a"]) == (fmu == "StateEstimator"), fmu
+        # the laws' L_a: R_a T / (1 - exp(-R_a T / L_a)) at T = 1 ms, 0.324 mH
+        l_eq = CATALOGUE["R_a"] * 1e-3 / -math.expm1(-CATALOGUE["R_a"] * 1e-3 / CATALOGUE["L_a"])
+        assert got["L_a"] == (CATALOGUE["L_a"] if fmu == "StateEstimator" else l_eq), fmu
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to compile the bundle's host")

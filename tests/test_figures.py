@@ -60,6 +60,27 @@ def test_histograms_count_whole_runs_with_legends_off_the_bars(kept, tmp_path):
         assert not ax.get_legend().get_window_extent().overlaps(ax.get_window_extent())
 
 
+def test_the_sensitivity_grid_keeps_its_labels_apart(kept, tmp_path):
+    """The grid laid out in inches (report.SENSITIVITY_MARGINS): no plot's tick labels,
+    axis label or title reach into another plot, and the legend clears them all,
+    with parameters whose values need an offset (J_equ ~ 1e-5)."""
+    rng = np.random.default_rng(1)
+    params = {"plant.R_a": 0.4933, "plant.J_equ": 2.5e-5, "plant.V_bat": 27.0}
+    table = pd.DataFrame([dict(controller=c, status="ok", **{
+        p: v * rng.uniform(0.8, 1.2) for p, v in params.items()}, **{
+        col: abs(rng.normal(0.15, 0.02)) for col, _, _ in study_report.HEADLINE})
+        for c in ("ftac", "pid") for _ in range(9)])
+    study_report.plots(table, tmp_path, list(params))
+    _, fig = kept
+    assert len(fig.axes) == len(params) * len(study_report.HEADLINE)
+    assert _clear_of_the_plots(fig, fig.legends[0])
+    renderer = fig.canvas.get_renderer()
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes]
+    for i, ax in enumerate(fig.axes):
+        for j, box in enumerate(boxes):
+            assert i == j or not box.overlaps(ax.get_window_extent()), (i, j)
+
+
 def test_the_convergence_legend_is_off_the_trials(kept, tmp_path):
     records = [dict(trial=k, state="COMPLETE", objective=0.13 + 0.01 * (k % 7),
                     feasible=k % 3 == 0) for k in range(40)]

@@ -731,11 +731,15 @@ def early_bench(tmp_path):
     path = tmp_path / "early_bench.toml"
     path.write_text((scenario_mod.SCENARIO_DIR / "bench.toml").read_text().replace(
         "period = 10.0", "period = 6.0").replace("first_edge = 5.0", "first_edge = 0.5"))
-    assert scenario_mod.load(path).reference(0.49)[0] != scenario_mod.load(path).reference(0.51)[0]
+    scen = scenario_mod.load(path)
+    for edge in (0.5, 3.5):
+        assert scen.reference(edge - 0.01)[0] != scen.reference(edge + 0.01)[0]
     return path
 
 
-@pytest.mark.slow   # the longest b2b case; test_real_closed_loop_bit_identical is the fast one
+# the longest b2b case; the fast one of the real closed loops:
+# test_deenergised_hold_closed_loop_bit_identical[ftac]
+@pytest.mark.slow
 def test_catalogue_closed_loop_bit_identical(cores, tmp_path):
     """The catalogue plant (CATALOGUE, CATALOGUE_LOADS) under the real loads and sensors:
     a shift and the 1.5 s of hold after it (its stiff motor costs the Python twin about

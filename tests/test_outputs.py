@@ -81,7 +81,8 @@ def test_a_second_process_on_a_folder_in_use_gets_one_line_naming_the_holder(tmp
     """While one cosim writes into a folder, every other command that would
     write there refuses with exit 2 and names the holder; the holder's
     results are its own. The second process is this one (cosim.cli.main: no
-    interpreter start-up per command)."""
+    interpreter start-up per command; `python -m cosim`'s own exit path and stderr are
+    the subject of the other tests here and of tests/test_robustness.py)."""
     from cosim import cli
     out = tmp_path / "out"
     others = {
