@@ -170,12 +170,13 @@ def loop_exe(tmp_path_factory):
     if importlib.util.find_spec("ziglang") is None:
         pytest.skip("ziglang is not installed: no compiler for the win64 host")
     exe = tmp_path_factory.mktemp("c_loop_win64") / "loop.exe"
-    # -s as in the FMUs' build (cosim.setup.native_fmus.CFLAGS): zig caches the mingw C
-    # runtime it links per strip setting (and per zig installation), so a stripped exe
-    # reuses the runtime `cosim build` made (1 s of CPU); unstripped, zig first builds a
-    # debug-info runtime of its own (about 80-155 s of CPU once per venv)
+    # -O2 -s as in the FMUs' build (cosim.setup.native_fmus.CFLAGS): zig builds the mingw C
+    # runtime it links once per optimisation level and strip setting (and per zig
+    # installation, so per venv), and an exe with the FMUs' flags reuses the runtime
+    # `cosim build` made (about 2 s of CPU); with -O1 or unstripped, a new venv first
+    # builds a runtime of its own (100-155 s of CPU, measured with an empty zig cache)
     subprocess.run([sys.executable, "-m", "ziglang", "cc", "-target", "x86_64-windows-gnu",
-                    "-std=c11", "-Wall", "-Werror", "-O1", "-s", "-o", str(exe),
+                    "-std=c11", "-Wall", "-Werror", "-O2", "-s", "-o", str(exe),
                     str(LOOP_SOURCE)], check=True)
     return exe
 
