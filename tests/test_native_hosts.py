@@ -170,11 +170,10 @@ def loop_exe(tmp_path_factory):
     if importlib.util.find_spec("ziglang") is None:
         pytest.skip("ziglang is not installed: no compiler for the win64 host")
     exe = tmp_path_factory.mktemp("c_loop_win64") / "loop.exe"
-    # -O2 -s as in the FMUs' build (cosim.setup.native_fmus.CFLAGS): zig builds the mingw C
-    # runtime it links once per optimisation level and strip setting (and per zig
-    # installation, so per venv), and an exe with the FMUs' flags reuses the runtime
-    # `cosim build` made (about 2 s of CPU); with -O1 or unstripped, a new venv first
-    # builds a runtime of its own (100-155 s of CPU, measured with an empty zig cache)
+    # -O2 -s as in the FMUs' build (cosim.setup.native_fmus.CFLAGS). In a new venv zig
+    # first builds the mingw C runtime this exe links (crt2 and the mingw libraries), apart
+    # from the one `cosim build` made for the DLLs: 92-154 s of this fixture's setup in a
+    # fresh clone, 13-23 s once built (measured with -O1 and with -O2 alike)
     subprocess.run([sys.executable, "-m", "ziglang", "cc", "-target", "x86_64-windows-gnu",
                     "-std=c11", "-Wall", "-Werror", "-O2", "-s", "-o", str(exe),
                     str(LOOP_SOURCE)], check=True)
