@@ -157,9 +157,8 @@ def _nominal_layer(instances, step):
     """{instance: CATALOGUE values} for every instance but the plant (and any other
     instance of the plant's FMU) whose FMU has nominal-model parameters of those names
     (the FTAC, the adaptive law and the estimator design on the motor they drive; the
-    PID has none). A controller's
-    L_a is the sampled-equivalent inductance; the estimator discretises its model
-    exactly (zero-order hold) and keeps the true one."""
+    PID has none). A controller's L_a is the sampled-equivalent inductance; the
+    estimator discretises its model exactly (zero-order hold) and keeps the true one."""
     models = registry().models
     out = {}
     for inst, fmu in instances.items():

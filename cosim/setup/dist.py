@@ -99,8 +99,8 @@ Start here
                       and the estimator that drive it their model of it:
                       <FMU>-catalogue-nominal.ssv (1 ms steps); a
                       controller's gains: <ControllerFMU>-<preset>.ssv.
-                      Each FMU's
-                      documentation/index.html lists the same sets as tables.
+                      Each FMU's documentation/index.html lists the same
+                      sets as tables.
   host/               a minimal FMI 2.0 host in C (host.c) and a closed-loop
                       host (loop.c): cc -std=c99 host.c -ldl -o host
 

@@ -1,9 +1,9 @@
 """The parameter sets the project ships for each FMU, as data: the plant as
 the paper has it, the real loads and sensors, the catalogue motor (and the
 laws' and the estimator's nominal model of it), the estimator's settings for
-position sensing and every controller preset. The
-release bundle writes them as SSV files (cosim.setup.dist) and each FMU's
-documentation page lists them (cosim.setup.fmu_docs): one source for both."""
+position sensing and every controller preset. The release bundle writes them
+as SSV files (cosim.setup.dist) and each FMU's documentation page lists them
+(cosim.setup.fmu_docs): one source for both."""
 
 from collections.abc import Mapping
 from typing import Any
