@@ -75,6 +75,22 @@ def test_a_command_whose_extra_is_missing_says_which_to_install(monkeypatch, cap
     assert missing_extra("describe") is None and missing_extra("run") is None
 
 
+def test_a_command_lacking_two_extras_names_both_at_once(monkeypatch, capsys):
+    """`cosim compare` needs the studies and the report extras: with neither,
+    one line names both, and the one install it gives fixes both."""
+    import importlib.util
+
+    from cosim import cli
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in (
+        "optuna", "matplotlib") else real(name, *a))
+    assert cli.main(["compare", "bench"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["cosim: error: 'cosim compare' needs the optional dependencies of the "
+                   "'studies' and 'report' extras (optuna, matplotlib missing): "
+                   "pip install 'shift-actuator-cosim[studies,report]'"]
+
+
 def test_bench_without_libcosimpy_names_the_test_extra(monkeypatch, capsys):
     """`cosim bench --short` in a plain install: its libcosim rows need
     libcosimpy (the test extra), said in one line, before anything runs."""

@@ -42,14 +42,18 @@ NEEDS = {
 
 
 def missing_extra(command):
-    """The one-line reason ``command`` cannot run in this install, or None."""
+    """The one-line reason ``command`` cannot run in this install, or None:
+    every extra it lacks, at once, so that one install fixes it."""
     import importlib.util
-    for extra in NEEDS.get(command, ()):
-        absent = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
-        if absent:
-            return (f"'cosim {command}' needs the optional dependencies of the '{extra}' extra "
-                    f"({', '.join(absent)} missing): pip install 'shift-actuator-cosim[{extra}]'")
-    return None
+    lacking = {extra: absent for extra in NEEDS.get(command, ())
+               if (absent := [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None])}
+    if not lacking:
+        return None
+    names = " and ".join(f"'{extra}'" for extra in lacking)
+    what = ", ".join(m for absent in lacking.values() for m in absent)
+    return (f"'cosim {command}' needs the optional dependencies of the {names} "
+            f"extra{'s' if len(lacking) > 1 else ''} ({what} missing): "
+            f"pip install 'shift-actuator-cosim[{','.join(lacking)}]'")
 
 
 def module_name(command):
