@@ -44,6 +44,55 @@ def test_trace_legends_sit_under_the_plots():
     assert _clear_of_the_plots(fig, fig.legends[0])
 
 
+def _lines(ax):
+    return [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+
+
+def test_identical_traces_stay_visible_under_each_other():
+    """Runs that follow each other exactly (ftac-paper and adaptive-paper on a
+    shift): each is drawn with a dash pattern of its own and thinner than the
+    one before, so the one beneath shows on both sides."""
+    runs = [_run(name, 0.0) for name in ("ftac", "adaptive", "pid", "ftac-paper",
+                                         "adaptive-paper")]
+    fig = figures.tracking(runs, "tracking", [(4.95, 5.4)])
+    for ax in fig.axes:
+        drawn = [ln for ln in _lines(ax) if ln.get_label() != "reference"]
+        assert [ln.get_label() for ln in drawn] == [r.label for r in runs]
+        widths = [ln.get_linewidth() for ln in drawn]
+        assert all(a > b for a, b in zip(widths, widths[1:], strict=False)), widths
+        dashes = [str(ln.get_linestyle()) + str(ln._dash_pattern) for ln in drawn[:4]]
+        assert len(set(dashes)) == 4
+
+
+def test_a_chattering_duty_gets_a_plot_per_run():
+    """Two duties chattering between -1 and +1 fill the same band: each run
+    has its own row, and the legend still names every run."""
+    runs = [_run(name, 0.0) for name in ("ftac-paper", "adaptive-paper", "pid-paper")]
+    fig = figures.duty(runs, "duty", [(4.95, 5.4)])
+    assert len(fig.axes) == 2 * len(runs)
+    for k, run in enumerate(runs):
+        for ax in fig.axes[2 * k:2 * k + 2]:
+            assert [ln.get_label() for ln in _lines(ax)] == [run.label]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [r.label for r in runs]
+
+
+def test_the_reference_ends_where_the_response_does():
+    """The bench's fifth edge lands on its last sample (t = 25 s): no figure
+    draws that step, in the reference or in the error."""
+    t = np.arange(0.0, 25.0005, 0.001)
+    scen = scenario_mod.load("bench")
+    xr = np.array([scen.reference(v)[0] for v in t])
+    assert xr[-1] != xr[-2]                           # the phantom edge is in the trace
+    frame = pd.DataFrame({"time": t, "plant.x": xr, "reference.x_ref": xr,
+                          "controller.u": np.zeros_like(t)})
+    run = comparison.Run("ftac", "ftac", scen, frame, {}, "ok", None)
+    fig = figures.tracking([run], "tracking")
+    ref, = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == "reference"]
+    assert ref.get_xdata()[-1] < 25.0 and ref.get_ydata()[-1] == pytest.approx(16.4)
+    err = figures.tracking_error([run], "error")
+    assert np.max(np.abs(_lines(err.axes[0])[0].get_ydata())) == 0.0
+
+
 def test_histograms_count_whole_runs_with_legends_off_the_bars(kept, tmp_path):
     rng = np.random.default_rng(0)
     table = pd.DataFrame([dict(controller=c, status="ok", **{

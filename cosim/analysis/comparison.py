@@ -1,6 +1,7 @@
 """Run several controllers (or parameter variants) on one scenario and
 tabulate their metrics: the engine behind ``cosim compare`` and ``cosim report``."""
 
+import copy
 import csv
 import math
 import sys
@@ -36,6 +37,13 @@ class Run:
 
     def col(self, name):
         return self.frame[name].to_numpy()
+
+    def between(self, t0, t1):
+        """A copy of this run whose trace holds t0 <= t < t1 only."""
+        t = self.frame["time"]
+        part = copy.copy(self)
+        part.frame = self.frame[(t >= t0 - 1e-9) & (t < t1 - 1e-9)]
+        return part
 
 
 def run_cases(scenario, cases, stop_time=None, step=None, log=None, flavour=None,

@@ -37,9 +37,9 @@ def _zoom(axes_row, windows):
         ax.set_title(f"zoom {t0:g}-{t1:g} s", fontsize=9)
 
 
-def _finish(fig, axes, title, ylabels):
+def _finish(fig, axes, title, ylabels, panels=False):
     for r, label in enumerate(ylabels):
-        axes[r][0].set_ylabel(label)
+        axes[r][0].set_ylabel(label, fontsize=8 if panels else None)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for row in axes:
@@ -47,24 +47,30 @@ def _finish(fig, axes, title, ylabels):
             ax.grid(True, alpha=0.3)
             ax.ticklabel_format(axis="y", useOffset=False)
     fig.suptitle(title, fontsize=11)
-    legend_below(fig, axes[0][0])
+    legend_below(fig, *[row[0] for row in axes] if panels else [axes[0][0]])
     return fig
 
 
-def _handles(ax):
-    handles, labels = ax.get_legend_handles_labels()
+def _handles(*axes):
+    handles, labels = [], []
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
     return handles, labels, min(len(labels), 3)
 
 
-def legend_below(fig, ax, fontsize=8, inches=None):
+def legend_below(fig, ax, *more, fontsize=8, inches=None):
     """Lay the figure out with ``ax``'s legend in a band of its own under
     every plot, so that it hides no data (``loc="best"`` still sits on curves
     when every corner has some).
 
     ``inches``: the margins of ``ax``'s grid (left, right, top, bottom and the
     gaps wspace, hspace, in inches) instead of tight_layout, which measures
-    every tick label of every plot: half the cost of a grid of 50 plots."""
-    handles, labels, ncol = _handles(ax)
+    every tick label of every plot: half the cost of a grid of 50 plots.
+    ``more``: other plots whose lines the legend lists too."""
+    handles, labels, ncol = _handles(ax, *more)
     legend = None
     if handles:
         legend = fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0),
@@ -109,28 +115,60 @@ def _autoscale_y(ax, t, ys, t0, t1, pad=0.08):
         ax.set_ylim(lo - pad * span, hi + pad * span)
 
 
-def traces(runs, signals, ylabels, title, windows=(), reference=None, held=False):
+# Each run's dash pattern, in turn; with the widths of style() a trace that
+# follows another exactly leaves the one beneath visible on both of its sides.
+DASHES = ("-", (0, (6, 2)), (0, (4, 1.5, 1, 1.5)), (0, (1.5, 1.5)))
+
+
+def style(i):
+    """Line style of the i-th run of a plot: a dash pattern of its own and a
+    line thinner than the one drawn before it, so no trace hides another."""
+    return {"linestyle": DASHES[i % len(DASHES)], "lw": max(0.7, 2.8 - 0.35 * i)}
+
+
+def shown(run):
+    """``run`` as the figures draw it: without the samples from a reference
+    edge that falls on the run's last samples (the bench's fifth edge lands on
+    its stop time), which would show a step that no response follows."""
+    t = run.col("time")
+    if len(t) < 2:
+        return run
+    listed = run.scenario.reference.edges(t[-1])
+    late = [e for e in run.scenario.reference.edges(t[-1] + 2 * (t[1] - t[0]))
+            if not listed or e > listed[-1]]
+    return run.between(t[0], late[0]) if late else run
+
+
+def traces(runs, signals, ylabels, title, windows=(), reference=None, held=False, panels=False):
     """Rows of overlaid signals; ``signals`` are functions run -> array (display
     units); ``reference`` (run -> array) is drawn dashed in the first row;
-    ``held`` draws row k's value over [t_{k-1}, t_k] (a sampled duty)."""
-    fig, axes = _axes(windows, nrows=len(signals))
+    ``held`` draws row k's value over [t_{k-1}, t_k] (a sampled duty);
+    ``panels`` gives each run rows of its own (for signals such as a
+    chattering duty, where overlaid runs would fill the same band)."""
+    runs = [shown(r) for r in runs]
+    groups = [[run] for run in runs] if panels else [runs]
+    rows = [(sig, group, label, g) for g, group in enumerate(groups)
+            for sig, label in zip(signals, ylabels, strict=True)]
+    fig, axes = _axes(windows, nrows=len(rows), height=1.5 if panels else 2.6)
     t = runs[0].col("time")
-    for r, sig in enumerate(signals):
+    for r, (sig, group, _, g) in enumerate(rows):
         for ax_i, ax in enumerate(axes[r]):
             ys = []
             if reference is not None and r == 0:
                 ref = reference(runs[0])
-                ax.plot(t, ref, "k--", lw=1.0, label="reference")
+                ax.plot(t, ref, color="k", ls=(0, (2, 2)), lw=0.9, label="reference", zorder=3)
                 ys.append(ref)
-            for run in runs:
+            for k, run in enumerate(group):
                 y = sig(run)
-                ax.plot(run.col("time"), y, lw=1.1, label=run.label,
-                        drawstyle="steps-pre" if held else "default")
+                ax.plot(run.col("time"), y, color=f"C{(g + k) % 10}", label=run.label,
+                        drawstyle="steps-pre" if held else "default",
+                        **({"lw": 0.9} if panels else style(k)))
                 ys.append(y)
             if ax_i > 0:
                 _autoscale_y(ax, t, ys, *windows[ax_i - 1])
         _zoom(axes[r], windows)
-    return _finish(fig, axes, title, ylabels)
+    labels = [f"{group[0].label}:\n{label}" if panels else label for _, group, label, _ in rows]
+    return _finish(fig, axes, title, labels, panels)
 
 
 def position(run):
@@ -155,18 +193,19 @@ def tracking_error(runs, title, windows=()):
 
 def duty(runs, title, windows=()):
     return traces(runs, [lambda r: r.col("controller.u")], ["duty u [1]"], title, windows,
-                  held=True)
+                  held=True, panels=True)
 
 
 def alpha1_and_velocity(runs, title, windows=()):
     """Paper Fig. 5: the virtual velocity command alpha1 against the fork velocity x2."""
+    runs = [shown(r) for r in runs]
     fig, axes = _axes(windows)
     for ax in axes[0]:
-        for run in runs:
-            line, = ax.plot(run.col("time"), run.col("plant.v") * MM, lw=1.1,
-                            label=f"{run.label}: x2")
-            ax.plot(run.col("time"), run.col("controller.alpha1") * MM, "--", lw=1.0,
-                    color=line.get_color(), label=f"{run.label}: alpha1")
+        for k, run in enumerate(runs):
+            ax.plot(run.col("time"), run.col("plant.v") * MM, color=f"C{k}",
+                    label=f"{run.label}: x2", **style(2 * k))
+            ax.plot(run.col("time"), run.col("controller.alpha1") * MM, color=f"C{k}",
+                    label=f"{run.label}: alpha1", **style(2 * k + 1))
     _zoom(axes[0], windows)
     return _finish(fig, axes, title, ["velocity [mm/s]"])
 

@@ -1,7 +1,5 @@
 """cosim compare: every controller on one scenario; metrics table and overlaid figures."""
 
-import copy
-
 from ..analysis import comparison, figures
 from ..engine import files, interrupts
 from ..setup import actuator as actuator_mod, scenario as scenario_mod
@@ -59,14 +57,6 @@ def write(runs, scen, out, stop):
     return rows, [out / "metrics.csv", out / "metrics.md"] + pngs
 
 
-def _cropped(run, t0, t1):
-    """A copy of ``run`` whose trace holds t0 <= t < t1 only."""
-    t = run.frame["time"]
-    part = copy.copy(run)
-    part.frame = run.frame[(t >= t0 - 1e-9) & (t < t1 - 1e-9)]
-    return part
-
-
 def write_scorecard(rows, extra, scen, out):
     """scorecard.csv / .md and the figures of the load step and the delay."""
     shown = scorecard.display(rows)
@@ -79,7 +69,7 @@ def write_scorecard(rows, extra, scen, out):
     load = [r for r in extra["load"] if r.metrics]
     if load:
         t0, t1 = load[0].scenario.data["disturbance"]["time"], load[0].scenario.stop_time
-        held = [_cropped(r, t0 - 0.5, t1) for r in load]   # the hold, not the shifts
+        held = [r.between(t0 - 0.5, t1) for r in load]   # the hold, not the shifts
         written.append(figures.save(figures.tracking_error(
             held, f"{scen.name}: error under a {scorecard.LOAD_FORCE:g} N step load at "
             f"{t0:g} s", [(t0 - 0.05, t0 + 0.5)]), out, "load_step"))
