@@ -65,6 +65,28 @@ def test_best_ranks_ties_nan_and_higher_is_better_and_skips_chatter():
     assert "overshoot_max" not in best                                    # nobody has it
 
 
+def test_best_says_its_direction_ranks_no_column_where_all_tie_and_names_the_cost():
+    rows = [("fast", {"settling_mean": 0.130, "energy_mean": 80.0, "peak_current_max": 37.31,
+                      "hold_at_limit_share": 0.0}),
+            ("slow", {"settling_mean": 0.370, "energy_mean": 56.0, "peak_current_max": 37.30,
+                      "hold_at_limit_share": 0.0})]
+    best = {c: labels for c, _, labels, _ in scorecard.best(rows)}
+    # every controller ties (37.31 vs 37.30 A; both 0 % at the limit): no best of all
+    assert "peak_current_max" not in best and "hold_at_limit_share" not in best
+    assert [c for c, _, _ in scorecard.all_tie(rows)] == ["hold_at_limit_share",
+                                                          "peak_current_max"]
+    assert best == {"settling_mean": ["fast"], "energy_mean": ["slow"]}
+    assert scorecard.better("energy_mean") == "lower" == scorecard.better("engage_speed_max")
+    assert scorecard.better("mc_meets_spec") == "higher"
+    md = scorecard.best_markdown(rows)
+    assert "- `settling_mean` (lower is better): fast (0.13 s)\n" in md
+    # the gentlest is the slowest: said beside it
+    assert "- `energy_mean` (lower is better): slow (56 J); settles 0.24 s slower than the " \
+        "fastest" in md
+    assert md.endswith("Every ranked controller ties on `hold_at_limit_share` (0 %), "
+                       "`peak_current_max` (37.3 A): not ranked.")
+
+
 def _table(path):
     with open(path) as fh:
         return {row["controller"]: row for row in csv.DictReader(fh)}

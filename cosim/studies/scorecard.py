@@ -250,13 +250,24 @@ def chatters(row):
                for c in ("hold_at_limit_share", "delay_hold_at_limit_share"))
 
 
-def best(rows):
-    """[(column, unit, [labels], value in display units)]: for each scorecard
-    column, the rows best on it (NaN, e.g. a load never recovered from, counts
-    as worst); rows within TIE or FLOOR of the best tie with it. Rows that
-    chatter are not ranked."""
+def better(column):
+    """Which way a scorecard column improves: "higher" for the shares that
+    count successes, "lower" for every time, error, force, speed, energy,
+    current and share of chatter."""
+    return "higher" if column in HIGHER_IS_BETTER else "lower"
+
+
+# Lower is better on these only at equal speed: a slower shift needs less
+# force and energy and engages more softly, so their best is read beside how
+# much slower it settles than the fastest.
+GENTLE = ("engage_speed_max", "peak_force_max", "second_bump_ratio_max", "energy_mean",
+          "copper_loss_mean", "peak_current_max", "temp_rise_max")
+
+
+def _ranked(rows):
+    """(column, unit, [labels tied best], best value in display units, all
+    ranked labels tie) per scorecard column that some ranked row has."""
     ranked = [(label, row) for label, row in rows if not chatters(row)]
-    out = []
     for c, unit, scale, _ in COLUMNS:
         if c == "settling_above_bound":   # ranks as settling_mean does
             continue
@@ -266,22 +277,67 @@ def best(rows):
         if finite:
             top = min(finite.values())
             tied = [k for k, v in finite.items() if v - top <= max(TIE * abs(top), FLOOR[unit])]
-            out.append((c, unit, tied, sign * top))
-    return out
+            yield c, unit, tied, sign * top, len(tied) == len(ranked) > 1
+
+
+def best(rows):
+    """[(column, unit, [labels], value in display units)]: for each scorecard
+    column, the rows best on it in its direction (better(); NaN, e.g. a load
+    never recovered from, counts as worst); rows within TIE or FLOOR of the
+    best tie with it. Rows that chatter are not ranked, nor is a column on
+    which every ranked row ties (all_tie): a best of all would say nothing."""
+    return [(c, unit, tied, top) for c, unit, tied, top, everyone in _ranked(rows)
+            if not everyone]
+
+
+def all_tie(rows):
+    """[(column, unit, value)] of the columns on which every ranked row ties."""
+    return [(c, unit, top) for c, unit, _, top, everyone in _ranked(rows) if everyone]
+
+
+def tradeoff(rows, column, labels):
+    """For a GENTLE column: how much slower than the fastest ranked row its
+    best rows settle ("" when they are among the fastest)."""
+    if column not in GENTLE:
+        return ""
+    settle = {label: row.get("settling_mean", math.nan) for label, row in rows
+              if not chatters(row)}
+    fastest = min((v for v in settle.values() if not math.isnan(v)), default=math.nan)
+    worst = max((settle[k] for k in labels), default=math.nan)
+    if math.isnan(worst) or math.isnan(fastest):
+        return ""
+    slower = worst - fastest
+    return "" if slower <= FLOOR["s"] else f"settles {slower:.3g} s slower than the fastest"
+
+
+def _best_lines(rows):
+    """(column, direction, labels, value with unit, trade-off note) per ranked column."""
+    return [(c, f"{better(c)} is better", ", ".join(labels), f"{value:.4g} {unit}",
+             tradeoff(rows, c, labels)) for c, unit, labels, value in best(rows)]
+
+
+def _all_tie_text(rows, name="`{}`"):
+    """One sentence naming the columns all_tie() leaves unranked ("" if none);
+    ``name`` formats a column's name."""
+    tied = all_tie(rows)
+    return "" if not tied else "Every ranked controller ties on " + ", ".join(
+        f"{name.format(c)} ({value:.4g} {unit})" for c, unit, value in tied) + ": not ranked."
 
 
 def best_markdown(rows):
+    lines = [f"- `{c}` ({direction}): {labels} ({value})" + (f"; {note}" if note else "")
+             for c, direction, labels, value, note in _best_lines(rows)]
     return (f"Best per column (ties: within 2 %; not ranked: controllers with "
             f">= {SPEC_HOLD:.0%} of hold samples at the duty limit):\n") + "\n".join(
-        f"- `{c}`: {', '.join(labels)} ({value:.4g} {unit})"
-        for c, unit, labels, value in best(rows))
+        lines + ([_all_tie_text(rows)] if all_tie(rows) else []))
 
 
 def html_section(rows, samples, seed):
     """The report's scorecard section: the table and the best per column."""
     best_rows = "".join(
-        f"<tr><td><code>{c}</code></td><td>{html.escape(', '.join(labels))}</td>"
-        f"<td>{value:.4g} {unit}</td></tr>" for c, unit, labels, value in best(rows))
+        f"<tr><td><code>{c}</code></td><td>{direction}</td><td>{html.escape(labels)}</td>"
+        f"<td>{value}</td><td>{html.escape(note)}</td></tr>"
+        for c, direction, labels, value, note in _best_lines(rows))
     return (f"<h2>Side by side: disturbance, delay, robustness</h2><p>Each controller on the "
             f"bench, and: a {LOAD_FORCE:g} N step load one second into the first hold; the "
             f"square scenario's force ({SQUARE_WINDOW[0]:g}-{SQUARE_WINDOW[1]:g} s); one "
@@ -292,5 +348,6 @@ def html_section(rows, samples, seed):
             + report.html_table(display(rows), spec=COLUMNS)
             + f"<p>Best per column (values within 2 % tie; controllers with >= {SPEC_HOLD:.0%} "
             "of hold samples at the duty limit are not ranked):</p>"
-            + report.scroll_box("<table><tr><th>column</th><th>best</th><th>value</th></tr>"
-                                f"{best_rows}</table>"))
+            + report.scroll_box("<table><tr><th>column</th><th>direction</th><th>best</th>"
+                                f"<th>value</th><th>note</th></tr>{best_rows}</table>")
+            + (f"<p>{_all_tie_text(rows, '<code>{}</code>')}</p>" if all_tie(rows) else ""))
