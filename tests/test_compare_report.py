@@ -82,9 +82,13 @@ def test_report_is_one_self_contained_page(python_report):
     page = (out / "report.html").read_text()
     srcs = re.findall(r"src='([^']*)'", page)
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs)
-    assert "href=" not in page                      # nothing external
+    # nothing external: the one link is to the traces page beside it
+    assert re.findall(r"href=['\"]?([^'\" >]*)", page) == (
+        ["traces.html"] if (out / "traces.html").exists() else [])
     pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert len(srcs) == len(pngs) == 26
+    # Figs. 3-8, 14, 15 for the tuned presets beside the shipped defaults
+    assert len(srcs) == len(pngs) == 34
+    assert {"fig14_bench_tracking_tuned.png", "fig14_bench_tracking.png"} <= set(pngs)
     # the scorecard: every bench controller, tuned ones first, and the best per column
     card = page.split("<h2>Side by side: disturbance, delay, robustness</h2>")[1].split("<h2>")[0]
     assert re.findall(r"<tr><td>([a-z-]+)</td>", card.split("Best per column")[0]) == \

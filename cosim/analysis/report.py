@@ -12,7 +12,7 @@ from ..engine import files, interrupts
 from ..setup import scenario as scenario_mod
 from ..setup.actuator import Actuator
 from ..setup.registry import registry
-from . import comparison, figures, metrics
+from . import comparison, figures, metrics, traces_page
 
 SCENARIOS = ("slope", "square", "bench")
 # The scenarios whose references step (a bound is a step's; slope is a ramp).
@@ -270,7 +270,6 @@ def _argmin(values):
 
 
 # ---------------------------------------------------------------- figures
-MAIN = _REG.preset_sets("")
 ADAPTIVE = (_REG.proposed().base, _REG.conventional().base)
 
 
@@ -288,25 +287,33 @@ def make_figures(data, fig_dir):
     def stop(name):
         return _stop(scenario_mod.load(name), data.stop_time)
 
-    sl = _pick(data, "slope", MAIN)
+    def both(section, caption, plot, scenario, stem, pair=False):
+        """The figure for the equal-effort tuned presets, then the same for
+        the shipped defaults beside it (the README leads with the tuned
+        comparison; the paper's figures are of the defaults)."""
+        for (preset, ftac, conv), (tag, labels) in zip(PRESETS[:2], PRESET_FIGURES[:2],
+                                                       strict=True):
+            runs = _pick(data, scenario, (ftac, conv) if pair else labels)
+            add(section, f"{caption} ({preset})", plot(runs, f"{caption} ({preset})"),
+                stem + tag)
+
     win = figures.zoom_windows(scenario_mod.load("slope"), stop("slope"))
-    add("slope", "Fig. 3: tracking of the slope signal (shipped defaults)",
-        figures.tracking(sl, "Fig. 3: slope, tracking", win), "fig03_slope_tracking")
-    add("slope", "Fig. 4: tracking error", figures.tracking_error(sl, "Fig. 4: slope, error", win),
-        "fig04_slope_error")
-    ad = _pick(data, "slope", ADAPTIVE)
-    add("slope", "Fig. 5: virtual control alpha1 and fork velocity x2",
-        figures.alpha1_and_velocity(ad, "Fig. 5: slope, alpha1 and x2", win), "fig05_slope_alpha1")
-    add("slope", "Fig. 6: estimates a1_hat, a2_hat, kappa_hat",
-        figures.estimates(ad, "Fig. 6: slope, estimates"), "fig06_slope_estimates")
-    sq = _pick(data, "square", MAIN)
+    both("slope", "Fig. 3: slope, tracking", lambda r, t: figures.tracking(r, t, win), "slope",
+         "fig03_slope_tracking")
+    both("slope", "Fig. 4: slope, error", lambda r, t: figures.tracking_error(r, t, win),
+         "slope", "fig04_slope_error")
+    both("slope", "Fig. 5: slope, virtual control alpha1 and fork velocity x2",
+         lambda r, t: figures.alpha1_and_velocity(r, t, win), "slope", "fig05_slope_alpha1",
+         pair=True)
+    both("slope", "Fig. 6: slope, estimates a1_hat, a2_hat, kappa_hat", figures.estimates,
+         "slope", "fig06_slope_estimates", pair=True)
     s_stop = stop("square")
     win = [w for w in (figures.zoom_windows(scenario_mod.load("square"), s_stop) + [(5.9, 6.5)])
            if w[0] < s_stop]
-    add("square", "Fig. 7: square wave with the disturbance at 6 s, tracking",
-        figures.tracking(sq, "Fig. 7: square, tracking", win), "fig07_square_tracking")
-    add("square", "Fig. 8: square wave, tracking error",
-        figures.tracking_error(sq, "Fig. 8: square, error", win), "fig08_square_error")
+    both("square", "Fig. 7: square wave with the disturbance at 6 s, tracking",
+         lambda r, t: figures.tracking(r, t, win), "square", "fig07_square_tracking")
+    both("square", "Fig. 8: square wave, tracking error",
+         lambda r, t: figures.tracking_error(r, t, win), "square", "fig08_square_error")
     sw = scenario_mod.load(SWEEP_SCENARIO)
     win = figures.zoom_windows(sw, _stop(sw, data.stop_time, SWEEP_STOP))
     for (preset, _, _), (tag, _), beta, s1 in zip(PRESETS, PRESET_FIGURES, data.beta, data.s1,
@@ -322,14 +329,12 @@ def make_figures(data, fig_dir):
         add("sweeps", f"Fig. 12: s1 sweep, error ({preset})",
             figures.tracking_error(s1, f"Fig. 12: s1 sweep ({preset})", win),
             f"fig12_s1_error{tag}")
-    be = _pick(data, "bench", MAIN)
     b_stop = stop("bench")
     win = figures.zoom_windows(scenario_mod.load("bench"), b_stop)
-    add("bench", "Fig. 14: bench, fork displacement over four shifts",
-        figures.tracking(be, "Fig. 14: bench, fork displacement", win), "fig14_bench_tracking")
-    add("bench", "Fig. 15: bench, fork force and motor torque",
-        figures.force_and_torque(be, "Fig. 15: bench, fork force / motor torque", win),
-        "fig15_bench_force_torque")
+    both("bench", "Fig. 14: bench, fork displacement over four shifts",
+         lambda r, t: figures.tracking(r, t, win), "bench", "fig14_bench_tracking")
+    both("bench", "Fig. 15: bench, fork force and motor torque",
+         lambda r, t: figures.force_and_torque(r, t, win), "bench", "fig15_bench_force_torque")
     hold = win + ([(8.0, 8.05)] if b_stop > 8.05 else [])
     for (preset, ftac, _), (_, labels) in zip(PRESETS, PRESET_FIGURES, strict=True):
         add("chatter", f"Duty on the bench ({preset}); zooms: the first shift, and 50 ms "
@@ -422,13 +427,26 @@ def _img(png):
     return f"<img src='data:image/png;base64,{data}' alt='{html.escape(Path(png).stem)}'>"
 
 
-def render(data, figs, command, notes_html="", scorecard_html=""):
+def traces_note(traces):
+    """The line that links the interactive traces page (file name ``traces``),
+    or says why there is none."""
+    if not traces:
+        return f"<p>{html.escape(traces_page.ABSENT)}</p>"
+    return (f"<p><a href='{html.escape(traces)}'>Interactive traces</a> (beside this page): "
+            "the bench's runs and the real actuator's, to zoom from the whole run into one "
+            "shift.</p>")
+
+
+def render(data, figs, command, notes_html="", scorecard_html="", traces=None):
+    """The page; ``traces``: the file name of the interactive traces page
+    beside it, None when it could not be written (traces_page.ABSENT)."""
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>FTAC paper "
              f"reproduction report</title><style>{STYLE}</style></head><body>",
              "<h1>Finite-time adaptive shift control: paper vs measured</h1>",
              f"<p>Generated by <code>{html.escape(command)}</code>. Every run: FMI 2.0 "
              "co-simulation (plant and controller FMUs, fmpy master, Gauss-Seidel, 1 ms "
              "communication step; the controller's duty is held over each step).</p>",
+             traces_note(traces),
              "<h2>Bench: settling / overshoot / IAE</h2>",
              html_table(_with_bound(data, "bench"), BENCH_COLS),
              scorecard_html,
@@ -469,10 +487,36 @@ def write(out_dir, data, command="cosim report", scorecard_html=""):
     out_dir = Path(out_dir)
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures")
+        traces = traces_page.write(out_dir / traces_page.NAME, trace_sections(data), command)
+        if traces is None:   # no stale page from an install that had plotly
+            (out_dir / traces_page.NAME).unlink(missing_ok=True)
         page = out_dir / "report.html"
-        files.write_text(page, render(data, figs, command, notes(data), scorecard_html))
+        files.write_text(page, render(data, figs, command, notes(data), scorecard_html,
+                                      traces and traces.name))
     interrupts.check()
     return page
+
+
+def trace_sections(data):
+    """The interactive page's sections (traces_page.render): the bench's runs
+    and the real actuator's, those that finished."""
+    out = []
+    bench = [r for r in data.runs.get("bench", []) if r.metrics]
+    if bench:
+        paper = PRESET_FIGURES[-1][1]
+        out.append(("Bench: every controller", "Four shifts 16.4 <-> 46.6 mm; the idealised "
+                    "plant with exact x, v, a (the tables' runs). The paper's set starts "
+                    f"hidden, its duty chattering between -1 and +1: {', '.join(paper)} in the "
+                    "legend show it.", traces_page.figure(bench, "bench: every controller",
+                                                          hidden=paper)))
+    real = [r for r in data.actuators if r.metrics]
+    if real:
+        out.append(("The real actuator: the shipped FTAC, sensing and loads", "The first "
+                    f"{ACTUATOR_STOP:g} s of the bench: exact state or the position sensor "
+                    "through the Kalman filter, idealised or real loads (stiction, detents, "
+                    "backlash, synchroniser blocking), and one sample of delay.",
+                    traces_page.figure(real, "bench: the real actuator")))
+    return out
 
 
 def notes(data):
