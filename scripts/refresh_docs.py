@@ -10,7 +10,11 @@ is what the command prints (stdout), fenced:
     <!-- /output -->
 
 ``<!-- table: ... -->`` quotes only the first Markdown table of the output,
-unfenced; ``<!-- table 2: ... -->`` the second, and so on. Each command runs
+unfenced; ``<!-- table 2: ... -->`` the second, and so on. A table mark may
+pick and name columns, so that a page can quote a narrow table of a wide
+output: ``<!-- table 2 {settling_mean=settling, mc_meets_spec}: ... -->``
+keeps the controller column and those two, in that order, the first headed
+``settling [s]`` (the unit stays the output's). Each command runs
 in a scratch folder (so its default output paths read ``results/...``). Timing
 figures differ from run to run: TIMING masks them for the comparison in
 tests/test_docs.py, and the commands that print nothing else (TIMED, the
@@ -33,8 +37,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
-BLOCK = re.compile(r"(<!-- (output|table(?: \d+)?): (cosim [^>]*?) -->\n)(.*?)(<!-- /\2 -->)",
-                   re.S)
+BLOCK = re.compile(r"(<!-- (output|table(?: \d+)?)( \{[^}]*\})?: (cosim [^>]*?) -->\n)(.*?)"
+                   r"(<!-- /\2 -->)", re.S)
 WIRING = re.compile(r"(<!-- wiring: ([^>]*?) -->\n)(.*?)(<!-- /wiring -->)", re.S)
 TIMED = ("cosim bench",)
 TIMING = [re.compile(p) for p in (
@@ -45,8 +49,13 @@ TIMING = [re.compile(p) for p in (
 
 
 def blocks(text):
-    """(kind, command, quoted text) of every marked block."""
-    return [(m.group(2), m.group(3), m.group(4)) for m in BLOCK.finditer(text)]
+    """(kind, command, quoted text) of every marked block; a kind that picks
+    columns carries them: ``table 2 {a=b, c}``."""
+    return [(_kind(m), m.group(4), m.group(5)) for m in BLOCK.finditer(text)]
+
+
+def _kind(m):
+    return m.group(2) + (m.group(3) or "")
 
 
 def wiring_blocks(text):
@@ -77,10 +86,31 @@ def run(command):
 
 def quote(kind, output):
     if kind.startswith("table"):
+        head, _, picked = kind.partition(" {")
         tables = re.findall(r"(?:^\|.*\n?)+", output, re.M)
-        n = int(kind.split()[1]) if " " in kind else 1
-        return tables[n - 1] if len(tables) >= n else ""
+        n = int(head.split()[1]) if " " in head else 1
+        table = tables[n - 1] if len(tables) >= n else ""
+        return columns(table, picked.rstrip("}")) if picked and table else table
     return "```\n" + output.rstrip("\n") + "\n```\n"
+
+
+def columns(table, picked):
+    """The Markdown ``table`` with its first column and the ``picked`` ones
+    ("name=label, name", names as the header has them before " [unit]")."""
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in table.splitlines()]
+    names = [c.split(" [")[0] for c in rows[0]]
+    keep, header = [0], [rows[0][0]]
+    for item in picked.split(","):
+        name, _, label = (part.strip() for part in item.partition("="))
+        if name not in names:
+            raise KeyError(f"no column {name!r} in the table ({', '.join(names[1:])})")
+        k = names.index(name)
+        keep.append(k)
+        header.append(label + rows[0][k][len(name):] if label else rows[0][k])
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(keep)]
+    out += ["| " + " | ".join(row[k] for k in keep) + " |" for row in rows[2:]]
+    return "\n".join(out) + "\n"
 
 
 def masked(text):
@@ -92,10 +122,10 @@ def masked(text):
 def refresh(text, outputs):
     """``text`` with every block whose command is in ``outputs`` requoted."""
     def requote(m):
-        kind, command = m.group(2), m.group(3)
+        kind, command = _kind(m), m.group(4)
         if command not in outputs:
             return m.group(0)
-        return m.group(1) + quote(kind, outputs[command]) + m.group(5)
+        return m.group(1) + quote(kind, outputs[command]) + m.group(6)
     return BLOCK.sub(requote, text)
 
 

@@ -65,3 +65,23 @@ def test_table_quotes_pick_the_nth_table():
     assert refresh_docs.quote("table", out) == "| a |\n|---|\n| 1 |\n"
     assert refresh_docs.quote("table 2", out) == "| b |\n|---|\n| 2 |\n"
     assert refresh_docs.quote("table 3", out) == ""
+
+
+def test_a_table_quote_can_pick_and_name_columns():
+    """A page quotes a narrow table of a wide output: the first column and the
+    picked ones in the mark's order, a label in place of a name, the unit kept;
+    a column the output lacks is an error, not a silently shorter table."""
+    out = ("| controller | a_mean [s] | b [mm] | c [%] |\n|---|---|---|---|\n"
+           "| ftac | 0.1 | 2 | 3 |\n| pid | 0.2 | 4 | 6 |\n")
+    assert refresh_docs.quote("table {c, a_mean=settling}", out) == (
+        "| controller | c [%] | settling [s] |\n|---|---|---|\n| ftac | 3 | 0.1 |\n"
+        "| pid | 6 | 0.2 |\n")
+    with pytest.raises(KeyError, match="'d'"):
+        refresh_docs.quote("table {d}", out)
+    mark = ("<!-- table 2 {b=travel}: cosim compare bench -->\n| old |\n"
+            "<!-- /table 2 -->\n")
+    assert refresh_docs.blocks(mark) == [("table 2 {b=travel}", "cosim compare bench",
+                                          "| old |\n")]
+    assert refresh_docs.refresh(mark, {"cosim compare bench": "x\n| y |\n\n" + out}) == (
+        "<!-- table 2 {b=travel}: cosim compare bench -->\n| controller | travel [mm] |\n"
+        "|---|---|\n| ftac | 2 |\n| pid | 4 |\n<!-- /table 2 -->\n")

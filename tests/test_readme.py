@@ -32,3 +32,38 @@ JARGON = re.compile(r"\bissue\s+\d+|\bissue target\b|\bthe issue\b|\bissue's\b|\
 def test_no_internal_jargon(path):
     found = [m.group(0) for m in JARGON.finditer(path.read_text())]
     assert not found, f"{path.name}: {found}"
+
+
+README = (REPO / "README.md").read_text()
+# What a control engineer would not say: the project's own names for things.
+PROJECT_WORDS = re.compile(r"\bscorecard\b|\btwin rule\b|\bnut rattle\b|\bkernel\b|\bfloor\b",
+                           re.I)
+
+
+def _tables(text):
+    return [m.group(0) for m in re.finditer(r"(?:^\|.*\n?)+", text, re.M)]
+
+
+def _width(table):
+    """Columns of a Markdown table (its header's cells; an escaped \\| is text)."""
+    return len(re.split(r"(?<!\\)\|", table.splitlines()[0].strip())) - 2
+
+
+def test_no_readme_table_is_wider_than_ten_columns():
+    widths = [_width(t) for t in _tables(README)]
+    assert len(widths) >= 3 and max(widths) <= 10, widths
+
+
+def test_the_verdict_is_a_few_sentences_and_one_small_table():
+    verdict = README.split("<!-- verdict -->")[1].split("<!-- /verdict -->")[0]
+    tables = _tables(verdict)
+    assert len(tables) == 1 and _width(tables[0]) <= 4 and len(tables[0].splitlines()) <= 8
+    prose = re.sub(r"(?:^\|.*\n?)+", "", verdict, flags=re.M)
+    prose = re.sub(r"\]\([^)]*\)", "]", prose)                  # link targets
+    assert len(re.findall(r"\d+(?:\.\d+)?", prose)) <= 12
+
+
+def test_the_readme_speaks_a_control_engineers_words():
+    """Outside the quoted command output, no name only this project uses."""
+    text = re.sub(r"<!-- output: .*?<!-- /output -->", "", README, flags=re.S)
+    assert not PROJECT_WORDS.findall(text)
