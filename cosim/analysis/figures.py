@@ -39,7 +39,7 @@ def _zoom(axes_row, windows):
 
 def _finish(fig, axes, title, ylabels, panels=False):
     for r, label in enumerate(ylabels):
-        axes[r][0].set_ylabel(label, fontsize=8 if panels else None)
+        axes[r][0].set_ylabel(label)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for row in axes:
@@ -104,15 +104,19 @@ def legend_above(ax, fontsize=8):
 
 
 def _autoscale_y(ax, t, ys, t0, t1, pad=0.08):
+    """Fit the y range to the data in [t0, t1], but to no less than a
+    thousandth of the whole run's range: a hold's duty of 3e-14 is zero."""
     lo = hi = None
+    whole = max((float(y.max() - y.min()) for y in ys if y.size), default=0.0)
     for y in ys:
         sel = y[(t >= t0) & (t <= t1)]
         if sel.size:
             lo = sel.min() if lo is None else min(lo, sel.min())
             hi = sel.max() if hi is None else max(hi, sel.max())
     if lo is not None:
-        span = (hi - lo) or max(abs(hi), 1e-9)
-        ax.set_ylim(lo - pad * span, hi + pad * span)
+        span = max(hi - lo, 1e-3 * whole) or max(abs(hi), 1e-9)
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - (0.5 + pad) * span, mid + (0.5 + pad) * span)
 
 
 # Each run's dash pattern, in turn; with the widths of style() a trace that
@@ -167,8 +171,10 @@ def traces(runs, signals, ylabels, title, windows=(), reference=None, held=False
             if ax_i > 0:
                 _autoscale_y(ax, t, ys, *windows[ax_i - 1])
         _zoom(axes[r], windows)
-    labels = [f"{group[0].label}:\n{label}" if panels else label for _, group, label, _ in rows]
-    return _finish(fig, axes, title, labels, panels)
+    if panels:   # each run's name over its first plot
+        for r, (_, group, _, _) in enumerate(rows):
+            axes[r][0].set_title(group[0].label, loc="left", fontsize=8)
+    return _finish(fig, axes, title, [label for _, _, label, _ in rows], panels)
 
 
 def position(run):
