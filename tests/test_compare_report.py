@@ -2,6 +2,7 @@
 
 import csv
 import html
+import importlib.util
 import json
 import math
 import re
@@ -108,6 +109,28 @@ def test_report_is_one_self_contained_page(python_report):
     # 0.3 s ends before the bench's first shift: its claims cannot be reproduced
     bench = claims.split("Bench (Fig. 14)")[1].split("</tr>")[0]
     assert re.findall(r"<b>([a-z ]+)</b>", bench) == ["not reproduced"] * len(PRESETS)
+
+
+@pytest.mark.slow
+def test_report_writes_the_traces_page_beside_it(python_report):
+    """With plotly: traces.html beside the page, the bench's nine controllers and
+    the real actuator, each run in three rows; without it, one line says so."""
+    page = python_report / "traces.html"
+    if importlib.util.find_spec("plotly") is None:
+        assert not page.exists()
+        assert "plotly is not installed" in (python_report / "report.html").read_text()
+        return
+    text = page.read_text()
+    assert re.findall(r"<h2>([^<]*)</h2>", text) == [
+        "Bench: every controller", "The real actuator over the whole bench",
+        "The real actuator: the shipped FTAC, sensing and loads"]
+    spec = json.loads(re.search(r"<script type='application/json' id='traces'>(.*?)</script>",
+                                text, re.S).group(1))
+    names = [[tr["name"] for tr in fig["data"] if tr["showlegend"]] for fig in spec]
+    assert names[0] == ["reference", *comparison.default_controllers()]
+    assert len(names[1]) == 2 and len(names[2]) == 1 + 5
+    assert all(len(fig["data"]) == 1 + 3 * (len(n) - 1) for fig, n in zip(spec, names,
+                                                                         strict=True))
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

@@ -64,6 +64,10 @@ def test_the_blocking_phase_keeps_its_1_ms_samples_in_a_25_s_run():
     assert [tr["name"] for tr in runs if tr["showlegend"]] == ["ftac", "pid"]
     assert {tr["yaxis"] for tr in runs} == {"y", "y2", "y3"}
     assert len({tr["line"]["dash"] for tr in runs if tr["showlegend"]}) == 2
+    # a run has one colour in all its rows, each run its own
+    colours = {name: {tr["line"]["color"] for tr in runs if tr["name"] == name}
+               for name in ("ftac", "pid")}
+    assert all(len(c) == 1 for c in colours.values()) and colours["ftac"] != colours["pid"]
     labels = [b["label"] for b in fig["layout"]["updatemenus"][0]["buttons"]]
     assert labels == ["whole run"] + [f"shift {k} ({e:g} s)" for k, e in
                                       enumerate((5.0, 10.0, 15.0, 20.0), 1)]

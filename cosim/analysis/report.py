@@ -39,15 +39,19 @@ ACTUATORS = ((Actuator(), "gauss-seidel"), (Actuator("position", "ideal"), "gaus
              (Actuator("position", "real"), "gauss-seidel"),
              (Actuator("position", "real"), "jacobi"))
 ACTUATOR_STOP = 8.0
+# The real actuator over the whole bench, for the interactive traces page: the
+# synchroniser's blocking phase of every shift, inside the 25 s run.
+WHOLE = Actuator("position", "real")
 
 
 class Data:
     """All runs of a report: runs[scenario] (one per controller); beta and s1
     sweeps of the FTAC, one list of runs per entry of PRESETS."""
 
-    def __init__(self, runs, beta, s1, stop_time, actuators=()):
+    def __init__(self, runs, beta, s1, stop_time, actuators=(), whole=()):
         self.runs, self.beta, self.s1, self.stop_time = runs, beta, s1, stop_time
         self.actuators = list(actuators)   # one FTAC run per entry of ACTUATORS
+        self.whole = list(whole)           # the FTAC on WHOLE (collect_whole)
         # the time-optimal bound's row of each stepping scenario (comparison.add_bound)
         self.bounds = {name: comparison.add_bound(runs[name]) for name in BOUND_SCENARIOS
                        if name in runs}
@@ -78,7 +82,8 @@ def collect(stop_time=None, log=None, flavour=None, plant="paper"):
     s1 = [comparison.run_cases(sweep, [(f"s1 = {v:g}", ftac, {"s1": v}) for v in S1S],
                                stop_time=stop, log=log, flavour=flavour, actuator=base)
           for _, ftac, _ in PRESETS]
-    return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log, flavour, plant))
+    return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log, flavour, plant),
+                collect_whole(stop_time, log, flavour, plant))
 
 
 def actuator_label(actuator, algorithm):
@@ -93,6 +98,15 @@ def collect_actuators(stop_time=None, log=None, flavour=None, plant="paper"):
         bench, [(actuator_label(replace(actuator, plant=plant), algorithm), ADAPTIVE[0], {})],
         stop_time=stop, log=log, flavour=flavour, actuator=replace(actuator, plant=plant),
         algorithm=algorithm)]
+
+
+def collect_whole(stop_time=None, log=None, flavour=None, plant="paper"):
+    """The FTAC on WHOLE over the whole bench (capped at ``stop_time``)."""
+    bench = scenario_mod.load("bench")
+    actuator = replace(WHOLE, plant=plant)
+    return comparison.run_cases(bench, [(actuator_label(actuator, "gauss-seidel"), ADAPTIVE[0],
+                                         {})], stop_time=_stop(bench, stop_time), log=log,
+                                flavour=flavour, actuator=actuator)
 
 
 # ---------------------------------------------------------------- claims
@@ -509,6 +523,13 @@ def trace_sections(data):
                     f"hidden, its duty chattering between -1 and +1: {', '.join(paper)} in the "
                     "legend show it.", traces_page.figure(bench, "bench: every controller",
                                                           hidden=paper)))
+    whole = [r for r in data.whole if r.metrics]
+    if whole:
+        out.append(("The real actuator over the whole bench", "The shipped FTAC with the "
+                    "position sensor and the real loads. Zoom into a shift: the synchroniser "
+                    "holds the sleeve at the blocker (the fork stands still while its force "
+                    "rises) for some tens of ms, drawn at every 1 ms sample.",
+                    traces_page.figure(whole, "bench: the real actuator, 25 s")))
     real = [r for r in data.actuators if r.metrics]
     if real:
         out.append(("The real actuator: the shipped FTAC, sensing and loads", "The first "

@@ -24,8 +24,11 @@ from . import figures
 SHIFT_BEFORE, SHIFT_AFTER = 0.05, 0.6
 BUCKET = 0.02      # s: elsewhere, the min and max sample of each such stretch
 NAME = "traces.html"
-# plotly's dash patterns for figures.DASHES, in the same order
+# plotly's dash patterns for figures.DASHES, in the same order, and the
+# figures' colours (matplotlib's C0-C9): a run looks the same in every row
 DASHES = ("solid", "6px,2px", "4px,1.5px,1px,1.5px", "1.5px,1.5px")
+COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+           "#7f7f7f", "#bcbd22", "#17becf")
 # (row title, signal: run -> array in display units)
 ROWS = (("fork position x [mm]", figures.position), ("duty u [1]", lambda r: r.col("controller.u")),
         ("fork force F_fork [N]", lambda r: r.col("plant.F_fork")))
@@ -76,7 +79,8 @@ def _numbers(values):
 def _trace(t, y, windows, row, name, i, reference=False, hidden=False):
     idx = kept(t, y, windows)
     line = ({"color": "black", "dash": "2px,2px", "width": 1} if reference else
-            {"dash": DASHES[i % len(DASHES)], "width": figures.style(i)["lw"],
+            {"color": COLOURS[i % len(COLOURS)], "dash": DASHES[i % len(DASHES)],
+             "width": figures.style(i)["lw"],
              "shape": "hv" if row == 1 else "linear"})
     return {"type": "scatter", "mode": "lines", "name": name, "legendgroup": name,
             "visible": "legendonly" if hidden else True,
