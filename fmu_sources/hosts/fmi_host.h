@@ -128,11 +128,21 @@ static Component instantiate_fmu(const Fmu *f, const char *name, const char *gui
     return f->instantiate(name, 1 /* co-simulation */, guid, resources, cb, 0, 0);
 }
 
+/* fmi2OK or fmi2Warning: the call did what it was asked. Anything else, a
+ * value outside the fmi2Status enumeration (0..5) too, did not. */
+#define STATUS_OK(s) ((s) == 0 || (s) == 1)
+
+static const char *status_note(Status s)
+{
+    return (s >= 0 && s <= 5) ? "" : " (not an fmi2Status)";
+}
+
 #define CHECK(call, what)                                                   \
     do {                                                                    \
         Status s_ = (call);                                                 \
-        if (s_ > 1) {                                                       \
-            fprintf(stderr, "host: %s returned status %d\n", what, s_);     \
+        if (!STATUS_OK(s_)) {                                               \
+            fprintf(stderr, "host: %s returned status %d%s\n", what, s_,    \
+                    status_note(s_));                                       \
             return 4;                                                       \
         }                                                                   \
     } while (0)

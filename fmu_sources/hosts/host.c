@@ -14,10 +14,21 @@
  * values per communication point t_k, k = 0, 1, ..., set in initialization
  * mode (k = 0) and before each fmi2DoStep from t_k; after its last line the
  * inputs hold. Interpolating a signal onto the grid is the caller's job.
+ * A doStep that returns fmi2Discard ends the run there, as FMI 2.0 allows
+ * (the FMU cannot or will not go on, §4.2.3): the rows so far stand, one line
+ * on stderr says where it ended, the exit status is 0. Any other status but
+ * fmi2OK and fmi2Warning, a value outside 0..5 too, is an error (exit 4).
+ * The rows are the host's own: before the FMU is loaded, stdout is kept for
+ * them and the process's stdout is pointed at stderr, so what the FMU prints
+ * lands in its log, never among the rows (POSIX; on Windows both share it).
  * No Python headers or libraries are involved: a pythonfmu FMU needs the host
  * process to provide libpython (LD_PRELOAD), which is what this host tests.
  */
+#define _POSIX_C_SOURCE 200809L /* dup, dup2, fdopen */
 #include "fmi_host.h"
+#ifndef _WIN32
+#include <unistd.h>
+#endif
 
 #define MAX_INPUTS 256
 
@@ -77,9 +88,9 @@ static int set_inputs(const Fmu *f, Component c, Inputs *in, int next)
         } else
             s = (in->type[j] == 'i' ? f->set_integer : f->set_boolean)(c, &in->vr[j], 1,
                                                                         &in->whole[j]);
-        if (s > 1) {
-            fprintf(stderr, "host: setting input %c%u returned status %d\n", in->type[j],
-                    in->vr[j], s);
+        if (!STATUS_OK(s)) {
+            fprintf(stderr, "host: setting input %c%u returned status %d%s\n", in->type[j],
+                    in->vr[j], s, status_note(s));
             return 4;
         }
     }
@@ -105,6 +116,20 @@ static int set_start(const Fmu *f, Component c, const char *spec)
     return 0;
 }
 
+/* The stream of the rows: stdout itself, moved out of the FMU's reach. */
+static FILE *claim_stdout(void)
+{
+#ifndef _WIN32
+    int rows = dup(1);
+    if (rows >= 0 && dup2(2, 1) >= 0) {
+        FILE *fh = fdopen(rows, "w");
+        if (fh)
+            return fh;
+    }
+#endif
+    return stdout;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 7) {
@@ -120,6 +145,7 @@ int main(int argc, char **argv)
     for (char *tok = strtok(argv[6], ","); tok && n_out < 256; tok = strtok(NULL, ","))
         out[n_out++] = (ValueRef)strtoul(tok, NULL, 10);
 
+    FILE *rows = claim_stdout();
     Fmu f = load_fmu(dir, model);
     Callbacks cb = {logger, calloc, free, NULL, NULL};
     Component c = instantiate_fmu(&f, "host", guid, dir, &cb);
@@ -144,19 +170,27 @@ int main(int argc, char **argv)
     long n = (long)(stop / h + 0.5);
     for (long k = 0; k <= n; k++) {
         /* communication points t_k = k h, steps t_k - t_(k-1): no drift */
-        if (k > 0)
-            CHECK(f.do_step(c, (k - 1) * h, k * h - (k - 1) * h, 1), "fmi2DoStep");
+        if (k > 0) {
+            Status s = f.do_step(c, (k - 1) * h, k * h - (k - 1) * h, 1);
+            if (s == 2) {
+                fprintf(stderr, "host: fmi2DoStep from t = %.9g returned fmi2Discard: "
+                        "the FMU ended the run at t = %.9g\n", (k - 1) * h, (k - 1) * h);
+                break;
+            }
+            CHECK(s, "fmi2DoStep");
+        }
         CHECK(f.get_real(c, out, n_out, values), "fmi2GetReal");
-        printf("%.17g", k * h);
+        fprintf(rows, "%.17g", k * h);
         for (size_t j = 0; j < n_out; j++)
-            printf(",%.17g", values[j]);
-        putchar('\n');
+            fprintf(rows, ",%.17g", values[j]);
+        fputc('\n', rows);
         /* the inputs at t_k, for the step from t_k (set again at t_0, as fmpy does) */
         if (k < n && in.fh && set_inputs(&f, c, &in, k > 0))
             return 4;
     }
+    fflush(rows);
     CHECK(f.terminate(c), "fmi2Terminate");
     f.free_instance(c);
     close_library(f.lib);
-    return 0;
+    return fclose(rows) == 0 ? 0 : 4;
 }
