@@ -4,8 +4,9 @@ Each probe family is one module (description, loading, lifecycle, resources,
 instances, states, fuzz, traces, sanitize); a probe is a function registered
 with :func:`probe` that takes a :class:`Context` and returns a
 :class:`Result`. The suite (cosim.compliance.suite) runs them per FMU in a
-child process, so a probe that crashes the FMU is reported, not fatal. The
-test suite uses the same probes on this project's FMUs.
+child process (cosim.compliance.child), so a probe that crashes or hangs
+the FMU is reported, not fatal. The test suite uses the same probes on this
+project's FMUs.
 """
 
 from dataclasses import dataclass, field
@@ -13,6 +14,10 @@ from dataclasses import dataclass, field
 PASS, FAIL, NA = "pass", "fail", "n.a."
 
 PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary)
+# how far into the FMU a probe goes: its XML, its binary loaded, an instance, steps.
+# After a hang the suite runs no further probe that goes as far (cosim.compliance.suite).
+XML, BINARY, INSTANCE, STEPS = range(4)
+REACH = {}           # name -> XML, BINARY, INSTANCE or STEPS
 FAMILIES = ("description", "loading", "lifecycle", "resources", "instances", "states", "fuzz",
             "traces")
 
@@ -34,17 +39,19 @@ class Result:
     outcome: str
     why: str = ""
     section: str = ""
+    log: str = ""        # what the FMU printed while the probe ran (its stdout and stderr)
 
     def as_dict(self):
         return {"probe": self.probe, "outcome": self.outcome, "why": self.why,
-                "section": self.section}
+                "section": self.section, "log": self.log}
 
 
-def probe(name, section):
+def probe(name, section, reach=STEPS):
     """Register a probe: ``fn(ctx) -> (outcome, why)`` under ``name``, citing
-    the FMI 2.0 section it checks."""
+    the FMI 2.0 section it checks; ``reach``: how far into the FMU it goes."""
     def register(fn):
         PROBES[name] = (fn, section, (fn.__doc__ or "").strip().splitlines()[0])
+        REACH[name] = reach
         return fn
     return register
 
@@ -59,6 +66,7 @@ class Context:
     seed: int = 0
     input_csv: str = None
     scratch: str = None
+    timeout: float = 60.0     # seconds a probe may take (a process it starts gets less)
     notes: dict = field(default_factory=dict)
 
 

@@ -2,14 +2,15 @@
 checks the FMU Compliance Checker makes on the XML that fmpy does not."""
 
 import zipfile
+from collections import Counter
 from xml.etree import ElementTree
 
-from . import FAIL, NA, PASS, failures, probe
+from . import FAIL, INSTANCE, NA, PASS, XML, failures, probe
 
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 
-@probe("model-description", "FMI 2.0 §2.2 (schema), §2.2.8 (ModelStructure)")
+@probe("model-description", "FMI 2.0 §2.2 (schema), §2.2.8 (ModelStructure)", XML)
 def validated(ctx):
     """fmpy's validation: the XSD schema, units, ModelStructure, start values."""
     from fmpy.validation import validate_fmu
@@ -17,14 +18,16 @@ def validated(ctx):
     return (FAIL, "; ".join(problems)) if problems else (PASS, "fmpy validate finds no problem")
 
 
-@probe("variables", "FMI 2.0 §2.2.7 (ModelVariables), Table of causality/variability/initial")
+@probe("variables", "FMI 2.0 §2.2.7 (ModelVariables), Table of causality/variability/initial",
+       XML)
 def variables(ctx):
     """Unique names, one variable per value reference and type unless an alias,
     start values where initial requires them, legal causality/variability."""
     md = ctx.fmu.md
     checks = []
-    names = [v.name for v in md.modelVariables]
-    dup = sorted({n for n in names if names.count(n) > 1})
+    # linear in the number of variables: a model may have hundreds of thousands
+    dup = sorted(n for n, times in Counter(v.name for v in md.modelVariables).items()
+                 if times > 1)
     checks.append((not dup, f"names declared twice: {dup}"))
     for v in md.modelVariables:
         label = f"{v.name} ({v.causality}, {v.variability})"
@@ -49,7 +52,7 @@ def variables(ctx):
     return failures(checks)
 
 
-@probe("model-structure", "FMI 2.0 §2.2.8 (ModelStructure: Outputs, InitialUnknowns)")
+@probe("model-structure", "FMI 2.0 §2.2.8 (ModelStructure: Outputs, InitialUnknowns)", XML)
 def structure(ctx):
     """Outputs listed in order, InitialUnknowns the outputs that are calculated or approx."""
     md = ctx.fmu.md
@@ -61,13 +64,13 @@ def structure(ctx):
     needed = sorted(index[id(v)] for v in md.modelVariables if v.causality == "output"
                     and v.initial in ("approx", "calculated", None)
                     and v.variability not in ("constant",) and v.initial != "exact")
-    initial = sorted(index[id(u.variable)] for u in md.initialUnknowns)
+    initial = {index[id(u.variable)] for u in md.initialUnknowns}
     missing = [k for k in needed if k not in initial]
     checks.append((not missing, f"InitialUnknowns lacks the outputs {missing}"))
     return failures(checks)
 
 
-@probe("guid", "FMI 2.0 §2.1.5 (fmi2Instantiate: fmuGUID)")
+@probe("guid", "FMI 2.0 §2.1.5 (fmi2Instantiate: fmuGUID)", INSTANCE)
 def guid(ctx):
     """The modelDescription's GUID is declared and the binary accepts it (and only it)."""
     from .driver import Dut
@@ -83,7 +86,7 @@ def guid(ctx):
     return PASS, g
 
 
-@probe("declared-files", "FMI 2.0 §2.4 (FMU distribution)")
+@probe("declared-files", "FMI 2.0 §2.4 (FMU distribution)", XML)
 def declared_files(ctx):
     """The archive holds what the description promises (resources/ when used, sources/ listed)."""
     with zipfile.ZipFile(ctx.path) as zf:

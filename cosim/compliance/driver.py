@@ -18,24 +18,36 @@ from fmpy.fmi2 import (
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
 )
 
-OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+from .names import identifier
+
+OK, WARNING, DISCARD, ERROR, FATAL, PENDING = 0, 1, 2, 3, 4, 5
+STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 CO_SIMULATION = 1
 
 
+def ok(status):
+    """fmi2OK or fmi2Warning: the call did what it was asked. Anything else,
+    a value outside the fmi2Status enumeration (0..5) too, did not."""
+    return status in (OK, WARNING)
+
+
+def status_name(status):
+    """'fmi2Error', or '-1 (not an fmi2Status)' for a value outside 0..5."""
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else \
+        f"{status} (not an fmi2Status)"
+
+
 class Callbacks:
-    """fmi2CallbackFunctions that record messages and count allocations."""
+    """fmi2CallbackFunctions that record messages (their printf arguments
+    formatted, cosim.engine.instance.attach_logger) and count allocations."""
 
     def __init__(self):
+        from ..engine.instance import attach_logger
         self.messages = []          # (status, category, text)
         self.live = {}              # address -> size
         self.allocations = 0
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, (category or b"").decode("utf-8", "replace"),
-                                  (message or b"").decode("utf-8", "replace").replace("%%", "%")))
 
         def allocate(n, size):
             p = calloc(n, size)
@@ -49,12 +61,17 @@ class Callbacks:
                 free(p)
 
         self.struct = fmi2CallbackFunctions()
-        self._keep = (fmi2CallbackLoggerTYPE(log), fmi2CallbackAllocateMemoryTYPE(allocate),
+        self._keep = (fmi2CallbackAllocateMemoryTYPE(allocate),
                       fmi2CallbackFreeMemoryTYPE(release))
-        self.struct.logger, self.struct.allocateMemory, self.struct.freeMemory = self._keep
+        self.struct.allocateMemory, self.struct.freeMemory = self._keep
+        self.env = attach_logger(self.struct, self)
+
+    def _log(self, status, message, category):
+        self.messages.append((status, (category or b"").decode("utf-8", "replace"),
+                              (message or b"").decode("utf-8", "replace")))
 
     def errors(self):
-        return [text for status, _, text in self.messages if status >= ERROR]
+        return [text for status, _, text in self.messages if not ok(status) and status != DISCARD]
 
 
 def serialize(raw, state):
@@ -92,7 +109,7 @@ class Fmu:
 
     def __init__(self, md, unzipdir):
         self.md, self.unzipdir = md, str(unzipdir)
-        self.model = md.coSimulation.modelIdentifier
+        self.declared = md.coSimulation.modelIdentifier
         self.reals = {c: [v for v in md.modelVariables if v.type == "Real" and v.causality == c]
                       for c in ("input", "output", "parameter")}
         self.outputs = self.reals["output"]
@@ -105,6 +122,12 @@ class Fmu:
         self.step = step or (stop - self.start) / 100 or 1e-3
         self.stop = stop
         self.steps = max(1, round((stop - self.start) / self.step))   # of the experiment
+
+    @property
+    def model(self):
+        """The modelIdentifier, once checked to be a plain C identifier (else
+        UnsafeName, which fails the probe that asked): it names the binary."""
+        return identifier(self.declared)
 
     def library(self):
         """The binary for this platform, loaded once per process (ctypes caches
@@ -133,6 +156,7 @@ class Dut:
             0, int(logging))
         self.c = ctypes.c_void_p(self.c) if self.c else None
         self.k = 0                  # communication steps taken
+        self.discarded = None       # the time of a doStep that returned fmi2Discard
 
     def raw(self, fname, *args):
         return getattr(self.dll, fname)(self.c, *args)
@@ -159,10 +183,20 @@ class Dut:
         for status in (lambda: self.setup(), lambda: self.raw("fmi2EnterInitializationMode"),
                        lambda: self.raw("fmi2ExitInitializationMode")):
             s = status()
-            if s > WARNING:
+            if not ok(s):
                 return s
-        self.k = 0
+        self.k, self.discarded = 0, None
         return OK
+
+    @property
+    def position(self):
+        """Where the run is: (steps taken, time of an fmi2Discard or None),
+        what an FMU state taken now carries along."""
+        return self.k, self.discarded
+
+    @position.setter
+    def position(self, value):
+        self.k, self.discarded = value
 
     def step(self, t, h):
         return self.raw("fmi2DoStep", ctypes.c_double(t), ctypes.c_double(h), 1)
@@ -182,21 +216,26 @@ class Dut:
         """``steps`` communication steps of the FMU's grid, at most to the end of
         its default experiment: the Real outputs after each, or a string saying
         which call failed (a probe's reason). fmi2Discard ends the run: the
-        FMU asks the master to stop there (FMI 2.0 §4.2.3)."""
+        FMU asks the master to stop there (FMI 2.0 §4.2.3); ``discarded``
+        says where."""
         trace, h = [], self.f.step
+        if self.discarded is not None:      # the FMU ended the run: nothing more to step
+            return trace
         for _ in range(min(steps, self.f.steps - self.k)):
             t = self.t
-            if self.f.inputs and self.set_reals(self.f.inputs, self.inputs_at(t)) > WARNING:
+            if self.f.inputs and not ok(self.set_reals(self.f.inputs, self.inputs_at(t))):
                 return f"fmi2SetReal of the inputs at t = {t:g} failed"
             status = self.step(t, h)
             if status == DISCARD:
+                self.discarded = t
                 break
-            if status > WARNING:
-                return f"fmi2DoStep at t = {t:g} returned status {status}" + self.why()
+            if not ok(status):
+                return f"fmi2DoStep at t = {t:g} returned {status_name(status)}" + self.why()
             self.k += 1
             status, y = self.get_reals(self.f.outputs)
-            if status > WARNING:
-                return f"fmi2GetReal after the step to t = {self.t:g} returned {status}"
+            if not ok(status):
+                return (f"fmi2GetReal after the step to t = {self.t:g} returned "
+                        f"{status_name(status)}")
             trace.append(y)
         return trace
 

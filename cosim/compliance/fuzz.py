@@ -6,7 +6,7 @@ ends the child process, which the suite reports against this probe)."""
 import random
 
 from . import FAIL, PASS, probe
-from .driver import OK, WARNING, Dut
+from .driver import OK, Dut, ok
 
 INSTANTIATED, INIT, STEP, TERMINATED = "instantiated", "initialization mode", "step mode", \
     "terminated"
@@ -71,7 +71,7 @@ def sequence(fmu, rng):
                 silent.append(f"{call} in {state} returned fmi2OK"
                               f" (after {' > '.join(done[-4:-1])})")
             continue
-        if status > WARNING:       # an allowed call refused: the FMU's own reason; stop here
+        if not ok(status):       # an allowed call refused: the FMU's own reason; stop here
             break
         state = after or state
         if call == "reset":

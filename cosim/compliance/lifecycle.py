@@ -4,12 +4,12 @@ Each must not return fmi2OK; a probe fails naming every call that did."""
 
 import math
 
-from . import FAIL, NA, failures, probe
-from .driver import OK, WARNING, Dut
+from . import FAIL, INSTANCE, NA, failures, probe
+from .driver import OK, Dut, ok
 
 
 def _refused(status):
-    return status not in (OK, WARNING)
+    return not ok(status)
 
 
 def _to(dut, state):
@@ -56,7 +56,7 @@ def misuses(fmu):
     return cases
 
 
-@probe("call-order", "FMI 2.0 §4.2.4 (state machine of the co-simulation slave)")
+@probe("call-order", "FMI 2.0 §4.2.4 (state machine of the co-simulation slave)", INSTANCE)
 def call_order(ctx):
     """Calls the state does not allow are refused (doStep before init and after terminate, ...)."""
     checks = []
@@ -89,7 +89,8 @@ def step_arguments(ctx):
     return failures(checks)
 
 
-@probe("non-finite-inputs", "FMI 2.0 §2.1.7 (fmi2SetReal; IEEE 754 values a model cannot use)")
+@probe("non-finite-inputs", "FMI 2.0 §2.1.7 (fmi2SetReal; IEEE 754 values a model cannot use)",
+       INSTANCE)
 def non_finite_inputs(ctx):
     """NaN and +-inf on a Real input are refused (the project's rule; FMI 2.0 leaves it open)."""
     f = ctx.fmu
@@ -106,7 +107,7 @@ def non_finite_inputs(ctx):
     return failures(checks)
 
 
-@probe("instantiate-arguments", "FMI 2.0 §2.1.5 (fmi2Instantiate)")
+@probe("instantiate-arguments", "FMI 2.0 §2.1.5 (fmi2Instantiate)", INSTANCE)
 def instantiate_arguments(ctx):
     """A wrong GUID, Model Exchange from a co-simulation-only FMU and NULL callbacks give NULL."""
     f = ctx.fmu

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 from ..setup.paths import HOSTS
-from . import FAIL, NA, PASS, probe
+from . import BINARY, FAIL, NA, PASS, XML, child, probe
 
 PLATFORM = "linux64"
 BARE_ENV = {"PATH": "/usr/bin:/bin"}   # no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH
@@ -32,7 +32,7 @@ def binary(fmu):
     return Path(fmu.unzipdir) / "binaries" / PLATFORM / f"{fmu.model}.so"
 
 
-@probe("binary", "FMI 2.0 §2.4 (binaries/<platform>/<modelIdentifier>)")
+@probe("binary", "FMI 2.0 §2.4 (binaries/<platform>/<modelIdentifier>)", XML)
 def has_binary(ctx):
     """A binary for this platform (linux64) named after the modelIdentifier."""
     so = binary(ctx.fmu)
@@ -42,7 +42,7 @@ def has_binary(ctx):
     return PASS, f"binaries/{PLATFORM}/{so.name}"
 
 
-@probe("exports", "FMI 2.0 §2.1, §4.2 (the co-simulation function set)")
+@probe("exports", "FMI 2.0 §2.1, §4.2 (the co-simulation function set)", BINARY)
 def exports(ctx):
     """The binary exports every fmi2 function of the co-simulation interface."""
     so = binary(ctx.fmu)
@@ -65,7 +65,8 @@ def needs(so):
     return needed, python
 
 
-@probe("runtime", "FMI 2.0 §2.4 (self-contained binaries), §4.3.1 (needsExecutionTool)")
+@probe("runtime", "FMI 2.0 §2.4 (self-contained binaries), §4.3.1 (needsExecutionTool)",
+       XML)
 def runtime(ctx):
     """The shared libraries it needs: the C runtime only, or named (Python, others)."""
     so = binary(ctx.fmu)
@@ -126,8 +127,37 @@ def host_trace(ctx, steps, schedule=None):
         starts.append("@" + _input_file(ctx.scratch, variables, rows))
     argv = [str(exe), f.unzipdir, f.model, f.md.guid, repr(f.start + steps * f.step),
             repr(f.step), ",".join(str(v.valueReference) for v in f.outputs)] + starts
-    proc = subprocess.run(argv, capture_output=True, text=True, env=BARE_ENV, timeout=300)
-    return proc.returncode, proc.stdout, proc.stderr
+    # in files, in its own session, killed as a group: a helper the FMU forks
+    # blocks nothing; well within the probe's own limit, so the probe says why
+    return child.run(argv, ctx.scratch, "host", HOST_SHARE * ctx.timeout, env=BARE_ENV)
+
+
+HOST_SHARE = 0.8     # of the probe's time limit, for the C host's run
+DISCARDED = "fmi2Discard"    # in the C host's stderr when the FMU ended the run early
+
+
+def host_failure(ran, fmu, steps):
+    """Why the C host's run of ``steps`` steps (host_trace) failed, or None
+    when it ran to the end or to the FMU's fmi2Discard. Its exit status
+    alone proves nothing: the FMU runs in it and can end it with exit(0)."""
+    code, out, err = ran
+    if code is None:
+        return "the C host did not finish within its time limit (hang)"
+    rows = len(out.splitlines())
+    if code == 0 and rows != steps + 1 and not host_note(err):
+        return (f"the C host ended after {rows} of {steps + 1} rows with exit status 0 "
+                "(the FMU ended the process)")
+    if code == 0:
+        return None
+    last = (err.strip().splitlines() or [f"exit status {code}"])[-1]
+    # the unpack folder's path says nothing and would push the loader's reason out
+    last = last.replace(str(binary(fmu)), binary(fmu).name)
+    return f"the host failed (exit {code}): {last[:200]}"
+
+
+def host_note(err):
+    """The C host's line saying the FMU ended the run early, or ''."""
+    return next((ln.removeprefix("host: ") for ln in err.splitlines() if DISCARDED in ln), "")
 
 
 HOST_TYPES = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}
@@ -155,11 +185,11 @@ def c_host(ctx):
     ran = host_trace(ctx, 10)
     if ran is None:
         return NA, "no C compiler (gcc, cc or the ziglang package)"
-    code, out, err = ran
-    if code != 0:
-        last = (err.strip().splitlines() or [f"exit status {code}"])[-1]
-        # the unpack folder's path says nothing and would push the loader's reason out
-        last = last.replace(str(binary(ctx.fmu)), binary(ctx.fmu).name)
-        return FAIL, f"the host failed (exit {code}): {last[:200]}"
+    failed = host_failure(ran, ctx.fmu, 10)
+    if failed:
+        return FAIL, failed
+    _, out, err = ran
     ctx.notes["c-host"] = out
-    return PASS, f"{len(out.splitlines())} rows with an empty environment"
+    note = host_note(err)
+    return PASS, f"{len(out.splitlines())} rows with an empty environment" + \
+        (f" ({note})" if note else "")

@@ -3,7 +3,13 @@ and UBSan (gcc; zig cc of the ziglang package gives UBSan in trap mode only,
 having no ASan runtime), packed into a copy of the FMU, and the run-time
 probes rerun against that build with the sanitizer runtime preloaded. A
 sanitizer report aborts the child process: the probe running then fails with
-the report's first line."""
+the report's first line.
+
+The modelIdentifier and the declared source files name paths here (the
+binary built, the files compiled), so they are checked first
+(cosim.compliance.names): a name that is not plain fails the build row and
+nothing is compiled. The rerun has no address-space limit (ASan reserves
+terabytes of shadow memory); the time limit holds."""
 
 import os
 import shutil
@@ -14,6 +20,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from . import FAIL, NA, PASS, Result, registered
+from .names import UnsafeName, identifier, source_file
 
 # the XML-only and process-launching families are not rerun: the C host and
 # fmpy's own loader cannot load a binary that needs the sanitizer runtime
@@ -22,9 +29,12 @@ PREFIX = "sanitized:"
 
 
 def _sources(unzipdir):
+    """(modelIdentifier, declared source files), each checked to be a plain
+    name (UnsafeName otherwise)."""
     root = ElementTree.parse(Path(unzipdir) / "modelDescription.xml").getroot()
     cs = root.find("CoSimulation")
-    return cs.get("modelIdentifier"), [f.get("name") for f in cs.iter("File")]
+    return identifier(cs.get("modelIdentifier")), [source_file(f.get("name"))
+                                                   for f in cs.iter("File")]
 
 
 def _compiler():
@@ -51,7 +61,10 @@ def build(path, folder):
     _, unzipdir = load(path)   # a run's entries only: the sources come out here
     with archive.open_package(path, path, FmuError) as pkg:
         pkg.extract([n for n in pkg.names() if n.startswith("sources/")], unzipdir)
-    model, files = _sources(unzipdir)
+    try:
+        model, files = _sources(unzipdir)
+    except UnsafeName as exc:
+        return None, f"not built: {exc}"
     src = Path(unzipdir) / "sources"
     if not files or not all((src / f).is_file() for f in files):
         return None, "no sources/ for the declared source files"
@@ -77,8 +90,9 @@ def build(path, folder):
     return fmu, None
 
 
-def check(path, fuzz=20, seed=0):
-    """The sanitize-build row, then the rerun probes' rows (prefixed 'sanitized:')."""
+def check(path, fuzz=20, seed=0, timeout=None):
+    """The sanitize-build row, then the rerun probes' rows (prefixed
+    'sanitized:'); ``timeout``: seconds per probe (the suite's default)."""
     from .suite import check_file
     with tempfile.TemporaryDirectory(prefix="cosim_sanitize_") as folder:
         fmu, why = build(path, folder)
@@ -93,8 +107,11 @@ def check(path, fuzz=20, seed=0):
         probes = registered()
         skip = [name for name, (fn, _, _) in probes.items()
                 if fn.__module__.rsplit(".", 1)[-1] not in RERUN]
-        rows = check_file(fmu, fuzz=fuzz, seed=seed, env=env, prefix=PREFIX, skip=skip)
-    built = Result("sanitize-build", PASS, " ".join(flags), "FMI 2.0 §2.4 (sources/)")
+        limits = {"timeout": timeout} if timeout else {}
+        rows = check_file(fmu, fuzz=fuzz, seed=seed, env=env, prefix=PREFIX, skip=skip,
+                          memory=None, **limits)
+    built = Result("sanitize-build", PASS, " ".join(flags) + "; rerun without an "
+                   "address-space limit (ASan reserves terabytes)", "FMI 2.0 §2.4 (sources/)")
     return [built] + rows
 
 

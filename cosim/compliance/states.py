@@ -4,7 +4,7 @@ continues identically; a truncated or corrupted serialized state is refused."""
 
 import ctypes
 
-from . import FAIL, NA, PASS, failures, probe
+from . import FAIL, INSTANCE, NA, PASS, failures, probe
 from .driver import OK, Dut, deserialize, serialize
 
 STEPS = 50
@@ -55,10 +55,10 @@ def get_set(ctx):
     if status != OK:
         dut.close()
         return FAIL, f"fmi2GetFMUstate returned {status}" + dut.why()
-    k = dut.k
+    k = dut.position
     expected = dut.run(STEPS)
     checks = [(dut.raw("fmi2SetFMUstate", state) == OK, "fmi2SetFMUstate failed" + dut.why())]
-    dut.k = k
+    dut.position = k
     checks.append((dut.run(STEPS) == expected, "the continuation after fmi2SetFMUstate differs"))
     checks.append((dut.raw("fmi2FreeFMUstate", ctypes.byref(state)) == OK,
                    "fmi2FreeFMUstate failed"))
@@ -79,7 +79,7 @@ def serialization(ctx):
         dut.close()
         return FAIL, f"getting or serializing the state returned {status}" + dut.why()
     ctx.notes["state"] = data
-    k = dut.k
+    k = dut.position
     expected = dut.run(STEPS)
     dut.raw("fmi2FreeFMUstate", ctypes.byref(state))
     dut.close()
@@ -89,7 +89,7 @@ def serialization(ctx):
     if status == OK:
         checks.append((other.raw("fmi2SetFMUstate", restored) == OK,
                        "fmi2SetFMUstate of the deserialized state failed" + other.why()))
-        other.k = k
+        other.position = k
         checks.append((other.run(STEPS) == expected,
                        "the second instance's continuation differs"))
         other.raw("fmi2FreeFMUstate", ctypes.byref(restored))
@@ -97,7 +97,8 @@ def serialization(ctx):
     return failures(checks)
 
 
-@probe("state-corruption", "FMI 2.0 §2.1.8 (fmi2DeSerializeFMUstate of foreign bytes)")
+@probe("state-corruption", "FMI 2.0 §2.1.8 (fmi2DeSerializeFMUstate of foreign bytes)",
+       INSTANCE)
 def corruption(ctx):
     """A truncated or corrupted serialized state is refused, not loaded."""
     data = ctx.notes.get("state")

@@ -14,7 +14,7 @@ so a difference is the FMU's or an importer's, never the interpolation's.
 import numpy as np
 
 from . import FAIL, NA, PASS, probe
-from .loading import binary, host_trace
+from .loading import binary, host_failure, host_note, host_trace
 
 NUMPY_TYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
                "Boolean": np.bool_}
@@ -41,15 +41,18 @@ def fmpy_vs_c_host(ctx):
     ran = host_trace(ctx, steps, schedule)
     if ran is None:
         return NA, "no C compiler (gcc, cc or the ziglang package)"
-    code, out, err = ran
-    if code != 0:
-        return FAIL, f"the C host failed (exit {code}): {(err.strip().splitlines() or [''])[-1]}"
+    failed = host_failure(ran, f, steps)
+    if failed:
+        return FAIL, failed
+    _, out, err = ran
     host = np.loadtxt(out.strip().splitlines(), delimiter=",", ndmin=2)
     names = [v.name for v in f.outputs]
     res = simulate_fmu(f.unzipdir, start_time=f.start, stop_time=f.start + steps * f.step,
                        step_size=f.step, output_interval=f.step, output=names,
                        fmi_type="CoSimulation", input=fmpy_signals(f, schedule))
     ours = np.column_stack([res["time"]] + [res[n].astype(float) for n in names])
+    if len(ours) > 1 and ours[-1, 0] == ours[-2, 0]:
+        ours = ours[:-1]   # fmi2Discard: fmpy samples the last successful time once more
     if ours.shape != host.shape:
         return FAIL, f"fmpy gives {ours.shape[0]} rows, the C host {host.shape[0]}"
     scale = np.maximum(np.max(np.abs(ours), axis=0), 1e-300)
@@ -60,7 +63,9 @@ def fmpy_vs_c_host(ctx):
         return FAIL, "differ: " + ", ".join(bad)
     n_in = len(schedule[0]) if schedule else 0
     fed = f", {n_in} input{'s' * (n_in != 1)} from {ctx.input_csv}" if schedule else ""
-    return PASS, f"{steps} steps, {len(names)} outputs within {RTOL:g}{fed}"
+    note = host_note(err)
+    ended = f"; both end where the FMU ended the run ({note})" if note else ""
+    return PASS, f"{len(host) - 1} steps, {len(names)} outputs within {RTOL:g}{fed}{ended}"
 
 
 def sampled_inputs(ctx, steps):

@@ -60,10 +60,28 @@ _BY_ENV: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 def _dispatch(env, instance, status, category, message):
     target = _BY_ENV.get(env)
     if target is not None:
-        target._log(status, message)
+        target._log(status, message, category)
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+def attach_logger(callbacks: Any, target: Any) -> int:
+    """Route the logger of ``callbacks`` (an fmi2CallbackFunctions) to
+    ``target._log(status, message, category)`` with the message's printf arguments
+    formatted: the FMU calls fmpy's native proxy, which formats them (a
+    ctypes callback cannot read C varargs) and calls the one Python logger,
+    which finds ``target`` by the componentEnvironment. Returns that id."""
+    env = next(_IDS)
+    _BY_ENV[env] = target
+    callbacks.componentEnvironment = env
+    callbacks.logger = _LOGGER       # (again: the proxy takes what is there as its target)
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(callbacks))
+    except Exception:  # without the proxy, messages still arrive unformatted
+        pass
+    return env
 
 
 def _cleanup():
@@ -73,6 +91,8 @@ def _cleanup():
     FMUs."""
     _POOL.clear()
     for inst in list(_BY_ENV.values()):
+        if not isinstance(inst, FmuInstance):    # another logger's target (attach_logger)
+            continue
         try:
             inst._pool_key = None      # no reuse past this point: close() frees
             inst.close()
@@ -262,17 +282,9 @@ class FmuInstance(Component):
         self._callbacks = fmi2CallbackFunctions()
         # fmpy's logger proxy keeps ONE target logger per process, so every
         # instance shares one dispatcher that routes by componentEnvironment.
-        self._env = next(_IDS)
-        _BY_ENV[self._env] = self
-        self._callbacks.componentEnvironment = self._env
-        self._callbacks.logger = _LOGGER
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(ctypes.byref(self._callbacks))
-        except Exception:  # without the proxy, messages still arrive unformatted
-            pass
+        self._env = attach_logger(self._callbacks, self)
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -295,7 +307,7 @@ class FmuInstance(Component):
         fn.restype = ctypes.c_int
         return fn
 
-    def _log(self, status, message):
+    def _log(self, status, message, category=None):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         self.messages.append((label, message.decode("utf-8", "replace")))
 

@@ -1,0 +1,147 @@
+"""The processes ``cosim check`` starts to run an FMU's code, bounded whatever
+the FMU does.
+
+- Their stdout and stderr go to files in the check's scratch folder, never to
+  pipes: a helper process the FMU forks inherits them, and a file has no
+  reader to block (a pipe's reader waits for every holder to close it).
+- Each starts a new session (its own process group) and is killed as a group
+  once it ends or overruns, helpers that stayed in the group with it.
+- ``adopt()`` makes this process the subreaper of its descendants (Linux
+  prctl), so a helper that left the group with setsid() is re-parented here
+  when its parent dies, and ``reap()`` kills it.
+- ``preexec`` caps the address space (RLIMIT_AS) and asks for SIGKILL when
+  this process dies (PR_SET_PDEATHSIG): nothing outlives the check.
+"""
+
+import ctypes
+import os
+import resource
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
+POLL = 0.05          # seconds between looks at a running child
+
+
+def _prctl(option, value):
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
+    except (OSError, AttributeError):     # not Linux: the group kill still bounds it
+        return -1
+
+
+def preexec(memory=None):
+    """The function a child runs before exec: the address-space cap (bytes, or
+    None for none) and death with this process."""
+    def limit():
+        _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        if memory:
+            resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+    return limit
+
+
+_ADOPTING = []       # [True] once adopt() took this process's orphans
+
+
+def adopt():
+    """Become the subreaper of every process this one starts (idempotent):
+    for a command that starts no other processes of its own (cosim check)."""
+    if not _ADOPTING and _prctl(PR_SET_CHILD_SUBREAPER, 1) == 0:
+        _ADOPTING.append(True)
+
+
+def _children():
+    """PIDs whose parent is this process, from /proc (Linux; empty elsewhere)."""
+    me, found = os.getpid(), []
+    try:
+        pids = [int(p) for p in os.listdir("/proc") if p.isdigit()]
+    except OSError:
+        return found
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            continue
+        # "pid (comm) state ppid ...": comm may hold spaces and parentheses
+        fields = stat[stat.rfind(")") + 2:].split()
+        if len(fields) > 1 and int(fields[1]) == me:
+            found.append(pid)
+    return found
+
+
+def reap(keep=()):
+    """Kill and collect the adopted orphans (every child process but ``keep``):
+    the helpers an FMU left behind. Returns how many; nothing without adopt()
+    (then every child of this process is someone else's)."""
+    killed = 0
+    if not _ADOPTING:
+        return killed
+    for pid in _children():
+        if pid in keep:
+            continue
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            killed += 1
+        except (ProcessLookupError, ChildProcessError):
+            pass
+    return killed
+
+
+def kill_group(pgid):
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+class Child:
+    """One bounded process: ``argv`` with stdout and stderr in files under
+    ``folder``, its own session, ``memory`` bytes of address space at most;
+    ``pass_fds``: descriptors it inherits (its report channel)."""
+
+    def __init__(self, argv, folder, name, env=None, memory=None, pass_fds=()):
+        folder = Path(folder)
+        self.out_path, self.err_path = folder / f"{name}.out", folder / f"{name}.err"
+        with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
+            self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out,
+                                         stderr=err, env=env, start_new_session=True,
+                                         pass_fds=pass_fds, preexec_fn=preexec(memory))
+        self.started = time.monotonic()
+
+    def poll(self, wait=POLL):
+        """The exit code, or None while it runs (after waiting ``wait`` s)."""
+        try:
+            return self.proc.wait(timeout=wait)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def kill(self):
+        """Kill its group (helpers that stayed in it too) and collect it."""
+        kill_group(self.proc.pid)
+        self.proc.kill()
+        self.proc.wait()
+
+    def end(self):
+        """After it exited or was killed: its group's stragglers killed, and
+        what it printed (stdout, stderr) as text."""
+        kill_group(self.proc.pid)
+        return (self.out_path.read_bytes().decode("utf-8", "replace"),
+                self.err_path.read_bytes().decode("utf-8", "replace"))
+
+
+def run(argv, folder, name, timeout, env=None, memory=None):
+    """(returncode or None after ``timeout`` s, stdout, stderr) of a bounded
+    process: what subprocess.run(capture_output=True) gives, without waiting
+    on a pipe a helper holds or past the limit."""
+    child = Child(argv, folder, name, env=env, memory=memory)
+    try:
+        code = child.poll(timeout)
+        if code is None:
+            child.kill()
+        return (code, *child.end())
+    finally:
+        if child.proc.returncode is None:
+            child.kill()
