@@ -73,7 +73,8 @@ def model_description(identifier, guid, names=None, descriptions=None, nvars=6,
         f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_name or identifier)} '
         f'guid="{guid}" generationTool="tests/_hostile.py" numberOfEventIndicators="0" '
         'variableNamingConvention="flat">\n'
-        f'  <CoSimulation modelIdentifier={quoteattr(identifier)} canHandleVariableCommunicationStepSize="true" '
+        f"  <CoSimulation modelIdentifier={quoteattr(identifier)} "
+        'canHandleVariableCommunicationStepSize="true" '
         'canGetAndSetFMUstate="true" canSerializeFMUstate="true">'
         f"<SourceFiles>{files}</SourceFiles></CoSimulation>\n"
         '  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>\n'

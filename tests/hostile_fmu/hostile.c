@@ -351,10 +351,14 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
 #endif
 #ifdef HOSTILE_LEAK_AT
     if (step >= HOSTILE_LEAK_AT) {
+        /* kept in a volatile global: else the compiler drops the unused block */
+        static char *volatile leaked;
         size_t size = (size_t)64 << 20;
         char *p = malloc(size);
-        if (p)
+        if (p) {
             memset(p, 1, size);
+            leaked = p;
+        }
     }
 #endif
 #ifdef HOSTILE_CRASH_AT
