@@ -9,8 +9,10 @@ the FMU does.
 - ``adopt()`` makes this process the subreaper of its descendants (Linux
   prctl), so a helper that left the group with setsid() is re-parented here
   when its parent dies, and ``reap()`` kills it.
-- ``preexec`` caps the address space (RLIMIT_AS) and asks for SIGKILL when
-  this process dies (PR_SET_PDEATHSIG): nothing outlives the check.
+- ``preexec`` caps the address space (RLIMIT_AS) and the size of any file
+  the child writes (RLIMIT_FSIZE: an FMU printing in a loop cannot fill the
+  disk), and asks for SIGKILL when this process dies (PR_SET_PDEATHSIG):
+  nothing outlives the check.
 """
 
 import ctypes
@@ -23,6 +25,8 @@ from pathlib import Path
 
 PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
 POLL = 0.05          # seconds between looks at a running child
+FILE_SIZE = 1 << 30  # bytes of any one file a child writes (its log included)
+LOG_LIMIT = 4 << 20  # bytes of a child's stdout, and of its stderr, that are read back
 
 
 def _prctl(option, value):
@@ -34,9 +38,10 @@ def _prctl(option, value):
 
 def preexec(memory=None):
     """The function a child runs before exec: the address-space cap (bytes, or
-    None for none) and death with this process."""
+    None for none), the file-size cap and death with this process."""
     def limit():
         _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE, FILE_SIZE))
         if memory:
             resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
     return limit
@@ -124,12 +129,15 @@ class Child:
         self.proc.kill()
         self.proc.wait()
 
-    def end(self):
+    def end(self, limit=LOG_LIMIT):
         """After it exited or was killed: its group's stragglers killed, and
-        what it printed (stdout, stderr) as text."""
+        the first ``limit`` bytes (-1: all) of what it printed (stdout, stderr)."""
         kill_group(self.proc.pid)
-        return (self.out_path.read_bytes().decode("utf-8", "replace"),
-                self.err_path.read_bytes().decode("utf-8", "replace"))
+        printed = []
+        for path in (self.out_path, self.err_path):
+            with open(path, "rb") as fh:
+                printed.append(fh.read(limit))
+        return tuple(printed)
 
 
 def run(argv, folder, name, timeout, env=None, memory=None):
@@ -141,7 +149,8 @@ def run(argv, folder, name, timeout, env=None, memory=None):
         code = child.poll(timeout)
         if code is None:
             child.kill()
-        return (code, *child.end())
+        # all of it (FILE_SIZE bounds it): the C host's rows are its stdout
+        return (code, *(data.decode("utf-8", "replace") for data in child.end(limit=-1)))
     finally:
         if child.proc.returncode is None:
             child.kill()

@@ -24,6 +24,7 @@ from .names import printable
 TIMEOUT = 60.0       # seconds one probe may take (--timeout)
 MEMORY = 4 << 30     # bytes of address space of the probes' process (--memory-limit)
 SANITIZER_REPORT = "Sanitizer"
+ROW_LOG = 64 << 10   # characters of the FMU's log kept in one row
 
 
 def _signal_name(code):
@@ -80,11 +81,10 @@ class _Pass:
         finally:
             if self.child.proc.returncode is None:   # overrun or interrupted
                 self.child.kill()
-            self.child.end()
+            self.out, self.err = self.child.end()
             self._read(last=True)
             self.report.close()
         self.code = None if self.hung else code
-        self.out, self.err = self.child.out_path.read_bytes(), self.child.err_path.read_bytes()
 
     def log(self, since, until=None):
         """What the FMU printed between two of the report's log marks
@@ -96,7 +96,9 @@ class _Pass:
             except (TypeError, ValueError, IndexError):
                 a, b = 0, None
             parts.append(data[a:b])
-        return b"".join(parts).decode("utf-8", "replace")
+        text = b"".join(parts).decode("utf-8", "replace")
+        return text if len(text) <= ROW_LOG else \
+            text[:ROW_LOG] + f" [... {len(text) - ROW_LOG} more characters]"
 
     def stderr_since(self, since):
         try:
