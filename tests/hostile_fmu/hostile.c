@@ -111,6 +111,7 @@ static void say(Instance *c, fmi2Status status, const char *msg)
     }
 #define ANY ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP) | (1 << ST_TERMINATED))
 #define READABLE ((1 << ST_INIT) | (1 << ST_STEP) | (1 << ST_TERMINATED))
+#define SETTABLE ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP))
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
@@ -237,7 +238,7 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                               const fmi2Real v[])
 {
-    COMPONENT(c, ANY);
+    COMPONENT(c, SETTABLE);
     if (bad_vr(vr, n, 0, HOSTILE_NVARS - 1) || (n && !v))
         return fmi2Error;
     for (size_t i = 0; i < n; i++) {
