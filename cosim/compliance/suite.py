@@ -89,23 +89,20 @@ class _Pass:
     def log(self, since, until=None):
         """What the FMU printed between two of the report's log marks
         ([stdout, stderr] lengths; ``until`` None: to the end)."""
-        parts = []
-        for k, data in enumerate((self.out, self.err)):
-            try:
-                a, b = int(since[k]), None if until is None else int(until[k])
-            except (TypeError, ValueError, IndexError):
-                a, b = 0, None
-            parts.append(data[a:b])
-        text = b"".join(parts).decode("utf-8", "replace")
+        text = "".join(self._printed(k, since, until) for k in (0, 1))
         return text if len(text) <= ROW_LOG else \
             text[:ROW_LOG] + f" [... {len(text) - ROW_LOG} more characters]"
 
     def stderr_since(self, since):
+        return self._printed(1, since)
+
+    def _printed(self, k, since, until=None):
+        """Stream ``k`` (0 stdout, 1 stderr) between two marks, as text."""
         try:
-            a = int(since[1])
-        except (TypeError, ValueError, IndexError):
-            a = 0
-        return self.err[a:].decode("utf-8", "replace")
+            a, b = int(since[k]), None if until is None else int(until[k])
+        except (TypeError, ValueError, IndexError):     # a mark the report did not give
+            a, b = 0, None
+        return (self.out, self.err)[k][a:b].decode("utf-8", "replace")
 
 
 def _ending(run, limit):
