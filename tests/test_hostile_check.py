@@ -95,6 +95,23 @@ def test_a_stray_printf_neither_crashes_the_checker_nor_removes_rows(tmp_path, s
     assert stray.strip() in rows["reset"]["log"]              # what it printed, kept as its log
 
 
+@pytest.mark.parametrize("switch, ending", [("HOSTILE_CRASH_AT", "the process died (SIGSEGV)"),
+                                            ("HOSTILE_EXIT_AT", "the process exited (3)")])
+def test_a_crash_or_exit_fails_its_probe_with_what_the_fmu_printed(tmp_path, switch, ending,
+                                                                   no_strays):
+    """The probe running fails with the signal or status and keeps the FMU's
+    output as its log; the table shows that output escaped (no terminal control)."""
+    fmu = build(tmp_path, "ender", defines={switch: 3, "HOSTILE_STDOUT": "\x1b[2Jlast words\n"})
+    out = tmp_path / "check.json"
+    proc = _check(fmu, "--json", out, "--fuzz", 0)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    rows = _rows(out)
+    assert list(rows) == PROBES
+    ended = [r for r in rows.values() if r["why"].startswith(ending)]
+    assert ended and all("last words" in r["log"] for r in ended)
+    assert "\x1b" not in proc.stdout and "\\x1b[2Jlast words" in proc.stdout
+
+
 # ---------------------------------------------------------------- names are not paths
 
 def test_an_absolute_model_identifier_builds_and_loads_nothing_outside(tmp_path, no_strays):
@@ -285,3 +302,12 @@ def test_the_description_probes_are_linear_in_the_number_of_variables(tmp_path):
     for line in proc.stdout.splitlines():
         name, outcome, seconds = line.split()
         assert outcome == "pass" and float(seconds) < 2.0, line
+
+
+@pytest.mark.slow   # the fast case: test_the_description_probes_are_linear_in_the_number_...
+def test_an_fmu_of_80000_variables_is_checked_in_seconds(tmp_path):
+    fmu = build(tmp_path, "huge", nvars=80000)
+    start = time.monotonic()
+    proc = _check(fmu, "--fuzz", 2, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert time.monotonic() - start < 90
