@@ -25,7 +25,7 @@ def memory_size(text):
 
 
 def add_parser(sub):
-    from ..compliance.suite import MEMORY, TIMEOUT
+    from ..compliance import MEMORY, TIMEOUT
     p = sub.add_parser("check", description="Run the FMI 2.0 co-simulation compliance probes "
                        "on FMU files: one row per probe (pass, fail, n.a.) and why.")
     p.add_argument("fmus", nargs="+", metavar="FILE.fmu")

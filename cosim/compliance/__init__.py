@@ -12,6 +12,8 @@ project's FMUs.
 from dataclasses import dataclass, field
 
 PASS, FAIL, NA = "pass", "fail", "n.a."
+TIMEOUT = 60.0       # default seconds one probe may take (--timeout)
+MEMORY = 4 << 30     # default bytes of address space of the probes' process (--memory-limit)
 
 PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary)
 # how far into the FMU a probe goes: its XML, its binary loaded, an instance, steps.

@@ -17,11 +17,15 @@ the FMU does.
 
 import ctypes
 import os
-import resource
 import signal
 import subprocess
 import time
 from pathlib import Path
+
+try:
+    import resource
+except ImportError:  # not POSIX: the CLI still starts; cosim check needs a linux64 binary
+    resource = None
 
 PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
 POLL = 0.05          # seconds between looks at a running child
@@ -38,7 +42,8 @@ def _prctl(option, value):
 
 def preexec(memory=None):
     """The function a child runs before exec: the address-space cap (bytes, or
-    None for none), the file-size cap and death with this process."""
+    None for none), the file-size cap and death with this process. (It runs
+    between fork and exec: it imports nothing.)"""
     def limit():
         _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
         resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE, FILE_SIZE))

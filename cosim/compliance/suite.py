@@ -17,12 +17,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import FAIL, NA, PASS, REACH, Result, registered
+from . import FAIL, MEMORY, NA, PASS, REACH, TIMEOUT, Result, registered
 from .child import Child, reap
 from .names import printable
 
-TIMEOUT = 60.0       # seconds one probe may take (--timeout)
-MEMORY = 4 << 30     # bytes of address space of the probes' process (--memory-limit)
 SANITIZER_REPORT = "Sanitizer"
 ROW_LOG = 64 << 10   # characters of the FMU's log kept in one row
 
