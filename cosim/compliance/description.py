@@ -6,6 +6,7 @@ from collections import Counter
 from xml.etree import ElementTree
 
 from . import FAIL, INSTANCE, NA, PASS, XML, failures, probe
+from .names import UnsafeName, source_file
 
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
@@ -93,8 +94,16 @@ def declared_files(ctx):
         names = set(zf.namelist())
         root = ElementTree.fromstring(zf.read("modelDescription.xml"))
     files = [e.get("name") for e in root.iter("File")]
-    missing = [f for f in files if f"sources/{f}" not in names]
     if not files:
         return NA, "no source files declared"
+    unsafe = []
+    for f in files:
+        try:
+            source_file(f)
+        except UnsafeName as exc:
+            unsafe.append(str(exc))
+    if unsafe:
+        return FAIL, "; ".join(unsafe)
+    missing = [f for f in files if f"sources/{f}" not in names]
     return (FAIL, f"declared sources missing: {missing}") if missing else \
         (PASS, f"{len(files)} declared sources present")
