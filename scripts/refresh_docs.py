@@ -119,6 +119,31 @@ def masked(text):
     return text
 
 
+# Commands whose e-notation figures are an integrator's error against a reference (the
+# deviation table of `cosim validate`): their last digits follow the BLAS kernels and the
+# scipy release of the machine, not this project's code, so they agree within a factor
+# (NOISE_FACTOR) rather than digit for digit; every other figure of the block still must.
+NOISE = ("cosim validate",)
+NOISE_FACTOR = 10.0
+SCIENTIFIC = re.compile(r"(?<!tol )[-+]?\d\.\d+e[-+]\d+")
+
+
+def agree(command, quoted, fresh):
+    """Whether a quoted block still says what ``command`` prints: equal once
+    timing is masked, and for a NOISE command every e-notation figure within
+    NOISE_FACTOR of the fresh one (zero only where the fresh one is zero)."""
+    quoted, fresh = masked(quoted), masked(fresh)
+    if not command.startswith(NOISE):
+        return quoted == fresh
+    if SCIENTIFIC.sub("<e>", quoted) != SCIENTIFIC.sub("<e>", fresh):
+        return False
+    for q, f in zip(SCIENTIFIC.findall(quoted), SCIENTIFIC.findall(fresh), strict=True):
+        q, f = float(q), float(f)
+        if (q == 0.0) != (f == 0.0) or (q and not 1 / NOISE_FACTOR <= q / f <= NOISE_FACTOR):
+            return False
+    return True
+
+
 def refresh(text, outputs):
     """``text`` with every block whose command is in ``outputs`` requoted."""
     def requote(m):

@@ -50,8 +50,23 @@ def test_quoted_output_equals_the_command_output(path, kind, command, text, fmu_
     if isinstance(outputs[command], Exception):
         raise outputs[command]
     fresh = refresh_docs.quote(kind, outputs[command])
-    assert refresh_docs.masked(text) == refresh_docs.masked(fresh), (
+    assert refresh_docs.agree(command, text, fresh), (
         f"{path.name}: the output of `{command}` changed: run python scripts/refresh_docs.py")
+
+
+def test_an_integrators_error_agrees_within_a_factor_and_nothing_else_does():
+    """validate's deviations may move with the machine's numerics, by less than
+    NOISE_FACTOR; its tolerance, its verdict, a signal's name and every figure of
+    another command still must match exactly."""
+    line = "plant.x    2.491e-11   1.008e-12  m\nmax |dx| = 2.491e-11 m <= tol 1.000e-09 m: PASS"
+    agree = refresh_docs.agree
+    assert agree("cosim validate bench", line, line.replace("2.491e-11", "1.211e-11"))
+    assert not agree("cosim validate bench", line, line.replace("2.491e-11", "2.491e-09"))
+    assert not agree("cosim validate bench", line, line.replace("1.008e-12", "0.000e+00"))
+    assert not agree("cosim validate bench", line, line.replace("PASS", "FAIL"))
+    assert not agree("cosim validate bench", line, line.replace("plant.x ", "plant.v "))
+    assert not agree("cosim validate bench", line, line.replace("e-09 m", "e-08 m"))
+    assert not agree("cosim run bench", line, line.replace("2.491e-11", "1.211e-11"))
 
 
 def test_masking_hides_only_the_timing():
