@@ -11,7 +11,9 @@ from cosim.setup.experiment import prepare
 
 @pytest.fixture()
 def sim():
-    s = prepare("bench", stop_time=0.01).simulation()
+    # the pythonfmu FMUs: they take a non-finite input and refuse the next step, the path
+    # these tests follow (the native twins refuse it at fmi2SetReal already)
+    s = prepare("bench", stop_time=0.01, flavour="python").simulation()
     s.initialize(0.0, 1.0)
     yield s
     s.close()

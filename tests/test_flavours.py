@@ -12,9 +12,10 @@ import pandas as pd
 import pytest
 
 from cosim.cli import main
+from cosim.commands import COMMANDS
 from cosim.engine.instance import load
 from cosim.engine.recording import write_rows
-from cosim.setup import native_fmus
+from cosim.setup import flavours, native_fmus
 from cosim.setup.experiment import prepare
 from cosim.studies.study import Study, local_cluster
 from test_trace_identity import BENCH_SHA256, trace_hash
@@ -54,6 +55,52 @@ def test_cosim_run_bench_is_bit_identical_in_both_flavours(bench_runs):
                                            "controller": native["FiniteTimeAdaptiveController"]}
     assert side["python"]["fmu_guids"] != side["native"]["fmu_guids"]
     assert side["native"]["summary"] == side["python"]["summary"]
+
+
+# every command that runs our FMUs, and so takes --fmus (bench compares both by default)
+TAKE_FMUS = {"run", "validate", "compare", "report", "sweep", "montecarlo", "tune",
+             "export-ssp", "bench"}
+
+
+def _fmus_default(command):
+    """The --fmus default of ``command``'s parser (None when it has no --fmus)."""
+    import argparse
+    import importlib
+
+    from cosim.commands import module_name
+    sub = argparse.ArgumentParser().add_subparsers()
+    importlib.import_module(module_name(command)).add_parser(sub)
+    (parser,) = sub.choices.values()
+    found = [a for a in parser._actions if "--fmus" in a.option_strings]
+    return found[0].default if found else None, bool(found)
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_command_defaults_to_the_native_twins(command):
+    default, takes = _fmus_default(command)
+    assert takes == (command in TAKE_FMUS)
+    if command == "bench":
+        assert default == "both"          # its rows compare the flavours
+    elif takes:
+        assert flavours.check(default) == "native"
+
+
+def test_the_default_run_is_native_in_its_short_folder_python_one_flag_away(tmp_path,
+                                                                            monkeypatch):
+    """The default flavour's run keeps results/bench-ftac (CI's plain install reads
+    it); --fmus native names the same run, --fmus python another folder."""
+    monkeypatch.chdir(tmp_path)
+    argv = ["run", "bench", "--stop-time", "0.05", "--quiet"]
+    for extra in ([], ["--fmus", "native"], ["--fmus", "python"]):
+        assert main(argv + extra) == 0
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == \
+        ["bench-ftac-python-stop=0.05", "bench-ftac-stop=0.05"]
+    side = {f: json.loads((tmp_path / "results" / folder / "bench.json").read_text())
+            for f, folder in (("native", "bench-ftac-stop=0.05"),
+                              ("python", "bench-ftac-python-stop=0.05"))}
+    assert side["native"]["fmus"] == "native" and side["python"]["fmus"] == "python"
+    assert side["native"]["summary"] == side["python"]["summary"]
+    assert prepare("bench").flavour == "native"
 
 
 def test_the_csv_writer_is_savetxts_text_for_awkward_values():
@@ -162,10 +209,11 @@ def test_a_study_from_before_the_flag_resumes(tmp_path, scheduler, capsys, fmu_p
     out = tmp_path / "mc"
     argv = ["montecarlo", "bench", "--stop-time", "0.2", "--samples", "1", "--scheduler",
             scheduler, "--out", str(out), "--quiet"]
-    _run(capsys, argv)
+    _run(capsys, argv + ["--fmus", "python"])
     manifest = json.loads((out / "study.json").read_text())
     del manifest["settings"]["fmus"]
     (out / "study.json").write_text(json.dumps(manifest))
-    _run(capsys, argv)                                  # the default flavour: the same study
-    assert main(argv + ["--fmus", "native"]) == 2       # another flavour: another study
+    # the studies from before the flag ran on the pythonfmu FMUs: with them, the same study
+    _run(capsys, argv + ["--fmus", "python"])
+    assert main(argv) == 2                    # the default flavour, native: another study
     assert "holds a different study" in capsys.readouterr().err

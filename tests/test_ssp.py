@@ -14,7 +14,7 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd
 
 from cosim.analysis.runs import run_scenario
-from cosim.setup import fmus, scenario as scenario_mod, ssp, ssp_export
+from cosim.setup import native_fmus, scenario as scenario_mod, ssp, ssp_export
 from cosim.setup.registry import registry
 from shiftact import ftac, plant, reference
 
@@ -130,7 +130,8 @@ def test_default_experiment_and_packaged_fmus(short):
     package = ssp.SspSystem(path)
     assert (package.start_time, package.stop_time, package.step) == (0.0, 0.3, 0.001)
     for model, fmu in package.instances.values():
-        built = read_model_description(str(fmus.fmu_path(model)), validate=False)
+        # export-ssp packages the default flavour's FMUs, the native twins
+        built = read_model_description(str(native_fmus.fmu_path(model)), validate=False)
         assert read_model_description(str(fmu), validate=False).guid == built.guid
 
 

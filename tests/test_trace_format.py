@@ -38,4 +38,4 @@ def test_a_parquet_run_has_its_own_default_folder(tmp_path, monkeypatch):
     assert cli.main(["run", "bench", "--fmus", "native", "--stop-time", "0.5", "--quiet",
                      "--format", "parquet"]) == 0
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == \
-        ["bench-ftac-native-stop=0.5-parquet"]
+        ["bench-ftac-stop=0.5-parquet"]   # native is the default: no -native

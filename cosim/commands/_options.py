@@ -59,12 +59,21 @@ def add_out(p, help, default=None):
 
 
 def add_fmus(p, default=None, choices=flavours.FLAVOURS, help=None):
-    """--fmus; None stands for the default, python (so that a command can tell
-    whether it was given, e.g. with an .ssp package, which carries its FMUs)."""
+    """--fmus; None stands for the default, native (cosim.setup.flavours.DEFAULT),
+    so that a command can tell whether it was given, e.g. with an .ssp
+    package, which carries its FMUs."""
     p.add_argument("--fmus", default=default, choices=choices, help=help or (
-        "flavour of our FMUs: python (pythonfmu, the readable reference; default) or "
-        "native (their bit-identical C twins, in native/ next to the pythonfmu FMUs: "
-        "build/fmus/ in a checkout, the user cache in an installed package)"))
+        "flavour of our FMUs: native (the C twins, in native/ next to the pythonfmu FMUs: "
+        "build/fmus/ in a checkout, the user cache in an installed package; default) or python "
+        "(pythonfmu, the readable reference; the same results bit for bit)"))
+
+
+def other_flavour(args) -> str | None:
+    """The --fmus flavour when one other than the default was given, else None:
+    what a default output folder's name carries, so the runs of the two
+    flavours never share a folder while the default run keeps its short one."""
+    given = getattr(args, "fmus", None)
+    return None if given in (None, flavours.DEFAULT) else given
 
 
 def add_actuator(p):

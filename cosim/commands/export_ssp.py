@@ -23,8 +23,8 @@ def add_parser(sub):
                    help="scenario name or .toml file for the reference, disturbance, parameters, "
                    "stop time and step (default: bench)")
     opt.add_system(p)
-    opt.add_fmus(p, help="flavour of the FMUs packaged: python (default) or native "
-                 "(the C twins: any SSP/FMI host loads them without Python)")
+    opt.add_fmus(p, help="flavour of the FMUs packaged: native (the C twins: any SSP/FMI "
+                 "host loads them without Python; default) or python (pythonfmu)")
 
 
 def run(args):

@@ -70,7 +70,7 @@ def default_out(name, controller, args, actuator_suffix=""):
     parts = [name, (controller or "ssp") + actuator_suffix]
     if args.algorithm != "gauss-seidel":
         parts.append(args.algorithm)
-    if getattr(args, "fmus", "python") not in (None, "python"):
+    if opt.other_flavour(args):
         parts.append(args.fmus)
     if args.system and not is_ssp(args.scenario):
         parts.append(f"system={Path(args.system).stem}")
@@ -149,7 +149,7 @@ def run_fmu(args):
                                      ("--realtime", args.realtime), ("--rtf", args.rtf),
                                      ("--algorithm", args.algorithm != "gauss-seidel"),
                                      ("--decimate", args.decimate != 1),
-                                     ("--fmus", args.fmus not in (None, "python")))
+                                     ("--fmus", args.fmus is not None))
              if used]
     if given:
         raise UsageError(f"{', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply "

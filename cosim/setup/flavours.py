@@ -2,7 +2,11 @@
 to files: ``python`` (the pythonfmu FMUs of cosim.setup.fmus, the readable
 reference) and ``native`` (their C twins of cosim.setup.native_fmus,
 bit-identical, with no Python inside). Every command that runs FMUs takes
-``--fmus`` (cosim.commands._options.add_fmus)."""
+``--fmus`` (cosim.commands._options.add_fmus).
+
+The default is ``native``: the twins give the same results bit for bit
+(tests/test_flavours.py, tests/test_native_b2b.py) and run on the C stepping
+kernel, so the fast path is the one a user gets without asking."""
 
 from collections.abc import Iterable
 from pathlib import Path
@@ -10,7 +14,10 @@ from pathlib import Path
 from ..errors import UsageError
 
 FLAVOURS = ("python", "native")
-DEFAULT = "python"
+DEFAULT = "native"
+# The flavour of every record written before --fmus existed (a study's manifest
+# without the setting): those runs were on the pythonfmu FMUs.
+LEGACY = "python"
 
 
 def check(flavour: str | None) -> str:

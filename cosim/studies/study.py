@@ -183,7 +183,7 @@ class ResultStore:
                 raise UsageError(f"{manifest} is not a study manifest (not JSON); use another "
                                  "--out, or --force to start over") from None
             if isinstance(old.get("settings"), dict):   # a study from before --fmus
-                old["settings"].setdefault("fmus", flavours.DEFAULT)
+                old["settings"].setdefault("fmus", flavours.LEGACY)
             # other settings (a flavour, a seed) first: then the same study, other files
             for key in (k for k in identity if k != "fmus"):
                 if _canonical(old.get(key)) != _canonical(identity[key]):
