@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from ..setup import native_fmus
-from ..setup.fmus import BUILD_DIR, BuildError, available, build
+from ..setup.fmus import BUILD_DIR, BuildError, available, build_many
 
 
 def add_arguments(p):
@@ -25,15 +25,13 @@ def add_parser(sub):
 
 
 def run(args):
-    """Build what ``args`` names, both flavours; one line per FMU."""
+    """Build what ``args`` names, both flavours; one line per FMU (on stdout;
+    the progress of each flavour's builds goes to stderr: cosim.setup.meter)."""
     names = args.names or available()
-    for name in names:
-        path, rebuilt = build(name, force=args.force, build_dir=args.out)
-        print(f"{'built' if rebuilt else 'up to date'}: {path}")
-    toolchain = native_fmus.Toolchain()
-    for name in [n for n in names if n in native_fmus.available()]:
-        path, rebuilt = native_fmus.build(name, force=args.force, base=args.out,
-                                          toolchain=toolchain)
+    built = list(build_many(names, force=args.force, build_dir=args.out).values())
+    built += native_fmus.build_many([n for n in names if n in native_fmus.available()],
+                                    force=args.force, base=args.out).values()
+    for path, rebuilt in built:
         print(f"{'built' if rebuilt else 'up to date'}: {path}")
 
 

@@ -1,6 +1,7 @@
 """cosim dist: the release bundle for people who use the FMUs (cosim.setup.dist)."""
 
-from ..setup import dist
+from ..setup import dist, flavours, fmus, native_fmus
+from ..setup.meter import Meter
 
 
 def add_parser(sub):
@@ -13,10 +14,16 @@ def add_parser(sub):
 
 
 def run(args):
-    entries = dist.write(args.out)
-    fmus = sum(1 for name in entries if name.startswith("fmus/"))
+    # The build step first, each flavour with its progress (cosim.setup.meter): then
+    # packing the bundle finds every FMU up to date and is one phase of seconds.
+    flavours.ensure(fmus.available(), "python")
+    flavours.ensure(native_fmus.available(), "native")
+    with Meter("release bundle", 1, "bundle") as meter:
+        entries = dist.write(args.out)
+        meter.advance()
+    fmu_count = sum(1 for name in entries if name.startswith("fmus/"))
     ssps = sum(1 for name in entries if name.startswith("ssp/"))
     ssvs = sum(1 for name in entries if name.startswith("parameters/"))
-    print(f"wrote {args.out}: {fmus} FMUs, {ssps} SSP packages, {ssvs} parameter sets, "
+    print(f"wrote {args.out}: {fmu_count} FMUs, {ssps} SSP packages, {ssvs} parameter sets, "
           f"the C hosts, README.txt, SHA256SUMS")
     return 0

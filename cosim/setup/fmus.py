@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from ..errors import CosimError
+from .meter import Meter
 from .paths import LOADER, PACKAGE, PACKAGE_ROOT, REPO, SOURCES, default_build_dir
 
 DOC_GENERATOR = Path(__file__).resolve().parent / "fmu_docs.py"
@@ -145,6 +146,26 @@ def damaged(name: str, target: Path, digest: str) -> str | None:
     return None
 
 
+def build_many(names: Iterable[str], force: bool = False,
+               build_dir: str | Path | None = None) -> dict[str, tuple[Path, bool]]:
+    """{name: (path, rebuilt)}: build every named FMU that is missing, stale or
+    damaged (all with ``force``). One line says which and why, then a Meter
+    counts them: each is a pythonfmu subprocess of a few seconds."""
+    out = {n: (fmu_path(n, build_dir), False) for n in names}
+    todo = {n: damage for n, (path, _) in out.items()
+            if (damage := "forced" if force else damaged(n, path, _inputs_hash(n))) is not None}
+    if not todo:
+        return out
+    print(f"building {len(todo)} pythonfmu FMU{'s' if len(todo) > 1 else ''}: "
+          + ", ".join(f"{n}{why(damage)}" for n, damage in todo.items()),
+          file=sys.stderr, flush=True)
+    with Meter("pythonfmu FMUs", len(todo), "FMUs") as meter:
+        for n in todo:
+            out[n] = build(n, force=True, build_dir=build_dir, quiet=True)
+            meter.advance()
+    return out
+
+
 def ensure(names: Iterable[str], build_dir: str | Path | None = None) -> dict[str, Path]:
     """Paths of the named FMUs, building any that are missing or stale."""
-    return {n: build(n, build_dir=build_dir)[0] for n in names}
+    return {n: path for n, (path, _) in build_many(names, build_dir=build_dir).items()}

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .fmus import BUILD_DIR, make_dir
+from .meter import Meter
 from .paths import SOURCES
 
 if TYPE_CHECKING:
@@ -41,10 +42,12 @@ def library(base: str | Path | None = None) -> Path:
         return target
     make_dir(folder)
     link = [] if sys.platform == "win32" else ["-lm"]
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+    with tempfile.TemporaryDirectory(dir=folder) as tmp, \
+            Meter("stepping kernel", 1, "library") as meter:   # zig's runtime, if cold
         out = Path(tmp) / target.name
         tc.compile("native", [SOURCE], SOURCE.parent, out, link)
         os.replace(out, target)
+        meter.advance()
     for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions
         if old != target:
             old.unlink(missing_ok=True)

@@ -17,24 +17,26 @@ import hashlib
 import html
 import importlib.metadata
 import importlib.util
+import io
 import os
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
 
 from . import fmu_docs, native_header
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
+from .meter import Meter
 from .registry import PRESET_DIR
 
 NATIVE = SOURCES / "native"
@@ -111,8 +113,8 @@ class Toolchain:
             os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "zig")
         if os.path.isdir(os.path.join(cache, "o")) and os.listdir(os.path.join(cache, "o")):
             return None
-        return (f"zig's cache ({cache}) is empty: the first cross-compilation for "
-                f"{', '.join(self.platforms)} takes several minutes; later builds take seconds")
+        return (f"zig's cache ({cache}) is empty: zig first builds the C runtime of "
+                f"{', '.join(self.platforms)} (a minute or two); later builds take seconds")
 
     def compile(self, target: str, sources: Sequence[Path], include: Path, out: Path,
                 link: list[str]) -> None:
@@ -132,19 +134,12 @@ class Toolchain:
         if proc.stderr.strip():  # warnings
             print(f"{out.name} ({target}):\n{proc.stderr.strip()}", file=sys.stderr)
 
-    def binary(self, platform: str, name: str, sources: Sequence[Path], include: Path,
-               scratch: Path) -> Path:
-        """Compile one platform's binary into ``scratch``; returns its path."""
-        targets, suffix, link = self.platforms[platform]
-        parts = []
-        for target in targets:
-            out = Path(scratch) / target / f"{name}{suffix}"
-            out.parent.mkdir(parents=True)
-            self.compile(target, sources, include, out, link)
-            parts.append(out)
+    def merge(self, platform: str, name: str, parts: Sequence[Path], scratch: Path) -> Path:
+        """One platform's binary from its compiled slices (one, or several
+        joined by lipo into a universal file in ``scratch``)."""
         if len(parts) == 1:
             return parts[0]
-        fat = Path(scratch) / f"{name}{suffix}"
+        fat = Path(scratch) / f"{name}{self.platforms[platform][1]}"
         proc = subprocess.run([str(self.lipo), "-create", "-output", str(fat)]
                               + [str(p) for p in parts], capture_output=True, text=True)
         if proc.returncode != 0:
@@ -236,9 +231,22 @@ def _describe(name, itf, guid, cfiles):
         return fh.read()
 
 
-def build(name: str, force: bool = False, base: str | Path | None = None, quiet: bool = False,
-          toolchain: "Toolchain | None" = None) -> tuple[Path, bool]:
-    """Build one native FMU unless it is up to date; returns (path, rebuilt)."""
+class Plan(NamedTuple):
+    """What building one native FMU takes: its file, the digest of its inputs,
+    why it must be (re)built (None: it is up to date) and its contents."""
+    name: str
+    target: Path
+    digest: str
+    damage: str | None
+    files: dict[str, bytes]
+    cfiles: list[str]
+    xml: bytes
+    docs: bytes
+
+
+def plan(name: str, force: bool = False, base: str | Path | None = None,
+         toolchain: "Toolchain | None" = None) -> Plan:
+    """Render and hash everything that goes into the FMU (a few ms): the Plan."""
     tc = toolchain or Toolchain()
     files, cfiles, guid, itf = source_files(name)
     xml = _describe(name, itf, guid, cfiles)
@@ -252,39 +260,113 @@ def build(name: str, force: bool = False, base: str | Path | None = None, quiet:
     digest = inputs.hexdigest()
     target = fmu_path(name, base)
     damage = "forced" if force else damaged(name, target, digest)
-    if damage is None:
-        return target, False
-    make_dir(target.parent)
+    return Plan(name, target, digest, damage, files, cfiles, xml, docs)
+
+
+def build(name: str, force: bool = False, base: str | Path | None = None, quiet: bool = False,
+          toolchain: "Toolchain | None" = None) -> tuple[Path, bool]:
+    """Build one native FMU unless it is up to date; returns (path, rebuilt)."""
+    tc = toolchain or Toolchain()
+    todo = plan(name, force, base, tc)
+    if todo.damage is None:
+        return todo.target, False
+    build_all([todo], tc, quiet)
+    return todo.target, True
+
+
+def build_many(names: Iterable[str], force: bool = False, base: str | Path | None = None,
+               toolchain: "Toolchain | None" = None) -> dict[str, tuple[Path, bool]]:
+    """{name: (path, rebuilt)}: build every named FMU that is missing, stale or
+    damaged (all with ``force``), their binaries in one pool (build_all)."""
+    tc = toolchain or Toolchain()
+    plans = [plan(n, force, base, tc) for n in names]
+    stale = [todo for todo in plans if todo.damage is not None]
+    build_all(stale, tc)
+    return {todo.name: (todo.target, todo.damage is not None) for todo in plans}
+
+
+def _jobs(plans: Sequence[Plan], tc: Toolchain) -> list[tuple[Plan, str, str]]:
+    """(plan, platform, zig target) of every binary to compile, in the order
+    that keeps a cold zig cache busy: the first FMU on every target (each
+    target's first compilation builds that target's C runtime, one long job
+    apiece, side by side), then the rest target by target, the quickest
+    runtime first, so the workers do not queue behind the one still
+    building."""
+    slices = [(p, t) for p in tc.platforms for t in tc.platforms[p][0]]
+    first = [(plans[0], p, t) for p, t in slices]
+    quick_first = sorted(slices, key=lambda pt: RUNTIME_ORDER.index(pt[0]))
+    return first + [(todo, p, t) for p, t in quick_first for todo in plans[1:]]
+
+
+# the platforms by the time zig takes to build their C runtime (mingw's is the longest)
+RUNTIME_ORDER = ("linux64", "darwin64", "win64")
+
+
+def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
+              quiet: bool = False) -> None:
+    """Build the FMUs of ``plans``: every binary of every one of them (FMU x
+    target) in one pool, then each FMU's zip, written under a temporary name
+    and renamed into place. A Meter shows the binaries done (cosim.setup.meter)."""
+    if not plans:
+        return
+    tc = toolchain or Toolchain()
     say = (lambda text: None) if quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    say(f"building native/{target.name}{why(damage)} ...")
+    say(f"building {len(plans)} native FMU{'s' if len(plans) > 1 else ''} for "
+        f"{', '.join(tc.platforms)}: " + ", ".join(f"{p.name}{why(p.damage or '')}"
+                                                   for p in plans))
     for notice in filter(None, (tc.notice, tc.cold_cache_notice())):
         say(f"notice: {notice}")
-    started = time.monotonic()
-    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        src = Path(tmp) / "sources"
-        src.mkdir()
-        for fname, data in files.items():
-            (src / fname).write_bytes(data)
-        sources = [src / f for f in cfiles]
-        with ThreadPoolExecutor(max_workers=max(1, min(len(tc.platforms), os.cpu_count() or 1))) \
-                as pool:
-            jobs = {pool.submit(tc.binary, p, name, sources, src, Path(tmp) / p): p
-                    for p in tc.platforms}
-            binaries = {}
-            for job in as_completed(jobs):
-                binaries[jobs[job]] = job.result()
-                say(f"  {target.name} {jobs[job]}: {time.monotonic() - started:.1f} s")
-        binaries = {p: binaries[p] for p in tc.platforms}   # the zip's order: the platforms
-        entries = {"modelDescription.xml": xml}
-        entries.update((f"binaries/{p}/{name}{PLATFORMS[p][1]}", path.read_bytes())
-                       for p, path in binaries.items())
-        entries.update((f"sources/{f}", files[f]) for f in sorted(files))
-        entries["documentation/index.html"] = docs
-        built = Path(tmp) / target.name
-        write_zip(built, entries)
-        os.replace(built, target)
-    write_stamp(target, digest)
-    return target, True
+    with ExitStack() as stack:
+        scratch = {}
+        for todo in plans:
+            make_dir(todo.target.parent)
+            scratch[todo.name] = Path(stack.enter_context(
+                tempfile.TemporaryDirectory(dir=todo.target.parent)))
+            (scratch[todo.name] / "sources").mkdir()
+            for fname, data in todo.files.items():
+                (scratch[todo.name] / "sources" / fname).write_bytes(data)
+        jobs = _jobs(plans, tc)
+        meter = Meter("native FMUs", len(jobs), "binaries",
+                      stream=io.StringIO() if quiet else None)
+        parts: dict[tuple[str, str], list[Path]] = {}
+        with ThreadPoolExecutor(max_workers=len({t for _, _, t in jobs})) as pool, meter:
+            running = {pool.submit(_compile, tc, scratch[job[0].name], *job): job for job in jobs}
+            try:
+                for done in as_completed(running):
+                    todo, platform, _ = running[done]
+                    parts.setdefault((todo.name, platform), []).append(done.result())
+                    meter.advance()
+            except BaseException:
+                for job in running:   # the queued ones: a failed build stops now
+                    job.cancel()
+                raise
+        for todo in plans:
+            _package(todo, tc, scratch[todo.name], parts)
+
+
+def _compile(tc: Toolchain, scratch: Path, todo: Plan, platform: str, target: str) -> Path:
+    """One binary of ``todo`` for ``target``, compiled in ``scratch``."""
+    src = scratch / "sources"
+    out = scratch / platform / target / f"{todo.name}{PLATFORMS[platform][1]}"
+    out.parent.mkdir(parents=True)
+    tc.compile(target, [src / f for f in todo.cfiles], src, out, tc.platforms[platform][2])
+    return out
+
+
+def _package(todo: Plan, tc: Toolchain, scratch: Path, parts) -> None:
+    """The FMU's zip from its compiled binaries, renamed into place, and its stamp."""
+    entries = {"modelDescription.xml": todo.xml}
+    for platform, (targets, suffix, _) in tc.platforms.items():
+        # the slices in the targets' order (lipo's output follows its inputs)
+        slices = sorted(parts[todo.name, platform], key=lambda out: targets.index(out.parent.name))
+        binary = tc.merge(platform, todo.name, slices, scratch / platform)
+        entries[f"binaries/{platform}/{todo.name}{suffix}"] = binary.read_bytes()
+    entries.update((f"sources/{f}", todo.files[f]) for f in sorted(todo.files))
+    entries["documentation/index.html"] = todo.docs
+    built = scratch / todo.target.name
+    write_zip(built, entries)
+    os.replace(built, todo.target)
+    write_stamp(todo.target, todo.digest)
 
 
 _TOOLCHAIN: list[Toolchain] = []   # this process's Toolchain
@@ -351,16 +433,20 @@ def ensure(names: Iterable[str] | None = None,
         inputs = _inputs_seen(tc)
     except OSError:
         inputs = None
-    out = {}
+    out, checked, stale = {}, [], []
     for n in (names or available()):
-        target = fmu_path(n, base)
+        target = out[n] = fmu_path(n, base)
         try:
             recorded = _checked(target).read_text().strip()
         except OSError:
             recorded = None
         if inputs is None or recorded is None or recorded != _seen(inputs, target):
-            target = build(n, base=base, toolchain=tc)[0]
-            if inputs is not None:
-                _record_checked(target, inputs)
-        out[n] = target
+            todo = plan(n, base=base, toolchain=tc)
+            checked.append(target)
+            if todo.damage is not None:
+                stale.append(todo)
+    build_all(stale, tc)   # one pool for all: each target's runtime is built once, early
+    if inputs is not None:
+        for target in checked:
+            _record_checked(target, inputs)
     return out
