@@ -8,7 +8,6 @@ import re
 import shutil
 import struct
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -170,13 +169,13 @@ def loop_exe(tmp_path_factory):
     if importlib.util.find_spec("ziglang") is None:
         pytest.skip("ziglang is not installed: no compiler for the win64 host")
     exe = tmp_path_factory.mktemp("c_loop_win64") / "loop.exe"
-    # -O2 -s as in the FMUs' build (cosim.setup.native_fmus.CFLAGS). In a new venv zig
-    # first builds the mingw C runtime this exe links (crt2 and the mingw libraries), apart
-    # from the one `cosim build` made for the DLLs: 92-154 s of this fixture's setup in a
-    # fresh clone, 13-23 s once built (measured with -O1 and with -O2 alike)
-    subprocess.run([sys.executable, "-m", "ziglang", "cc", "-target", "x86_64-windows-gnu",
-                    "-std=c11", "-Wall", "-Werror", "-O2", "-s", "-o", str(exe),
-                    str(LOOP_SOURCE)], check=True)
+    # the FMUs' zig with its environment (the shared library folder, cosim.setup.zig_lib):
+    # the exe links the mingw C runtime the DLLs' build made, and only its own startup
+    # object (crt2) is new, about a second
+    tc = native_fmus.toolchain()
+    subprocess.run(tc.cc + ["-target", "x86_64-windows-gnu", "-std=c11", "-Wall", "-Werror",
+                            "-O2", "-s", "-o", str(exe), str(LOOP_SOURCE)],
+                   check=True, env=tc.environment())
     return exe
 
 

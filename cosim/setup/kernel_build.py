@@ -35,7 +35,7 @@ def library(base: str | Path | None = None) -> Path:
     from .native_fmus import toolchain
     tc = toolchain()
     code = SOURCE.read_bytes()
-    digest = hashlib.sha256(code + tc.identity.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(code + repr((tc.identity, tc.host_target())).encode()).hexdigest()[:16]
     folder = Path(base or BUILD_DIR) / "kernel"
     target = folder / f"cosim_kernel-{digest}{_suffix()}"
     if target.is_file():
@@ -45,7 +45,7 @@ def library(base: str | Path | None = None) -> Path:
     with tempfile.TemporaryDirectory(dir=folder) as tmp, \
             Meter("stepping kernel", 1, "library") as meter:   # zig's runtime, if cold
         out = Path(tmp) / target.name
-        tc.compile("native", [SOURCE], SOURCE.parent, out, link)
+        tc.compile(tc.host_target(), [SOURCE], SOURCE.parent, out, link)
         os.replace(out, target)
         meter.advance()
     for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions

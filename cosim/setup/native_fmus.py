@@ -19,6 +19,7 @@ import importlib.metadata
 import importlib.util
 import io
 import os
+import platform as platform_mod
 import re
 import shutil
 import subprocess
@@ -34,7 +35,7 @@ from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
 
-from . import fmu_docs, native_header
+from . import fmu_docs, native_header, zig_lib
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 from .meter import Meter
 from .registry import PRESET_DIR
@@ -84,6 +85,7 @@ class Toolchain:
             # the package's version names its zig: no subprocess on every run's build check
             version: object = importlib.metadata.version("ziglang")
             self.zig = True
+            self.lib_dir = zig_lib.stable_lib()   # one runtime build per target and machine
             self.platforms = dict(PLATFORMS)
             self.lipo = lipo()
             if self.lipo is None:  # x86_64 only
@@ -94,13 +96,15 @@ class Toolchain:
             cc = shutil.which("cc") or shutil.which("gcc")
             if cc is None:
                 raise BuildError("no C compiler: pip install ziglang (or install cc)")
-            self.cc, self.zig, self.lipo = [cc], False, None
+            self.cc, self.zig, self.lipo, self.lib_dir = [cc], False, None, None
             version = subprocess.run([cc, "--version"], capture_output=True,
                                      text=True).stdout.splitlines()[:1]
             self.platforms = {"linux64": (["native"], ".so", ["-lm"])}
             self.notice = ("ziglang is not installed: native FMUs get a linux64 binary from "
                            f"{cc} only (pip install ziglang for win64 and darwin64)")
-        self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo)))
+        # the library folder too: the win64 binaries' bytes depend on its path
+        self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo),
+                              str(self.lib_dir)))
         self._cold_told = False
 
     def cold_cache_notice(self) -> str | None:
@@ -116,6 +120,15 @@ class Toolchain:
         return (f"zig's cache ({cache}) is empty: zig first builds the C runtime of "
                 f"{', '.join(self.platforms)} (a minute or two); later builds take seconds")
 
+    def environment(self) -> dict[str, str] | None:
+        """The environment of a zig cc of this toolchain (any build that should
+        share its C runtimes, the tests' hosts too): ZIG_LIB_DIR the shared
+        library folder (cosim.setup.zig_lib) unless the caller set one; None:
+        this process's."""
+        if self.lib_dir is None or "ZIG_LIB_DIR" in os.environ:
+            return None
+        return dict(os.environ, ZIG_LIB_DIR=str(self.lib_dir))
+
     def compile(self, target: str, sources: Sequence[Path], include: Path, out: Path,
                 link: list[str]) -> None:
         """Compile ``sources`` (in the folder ``include``) into ``out``.
@@ -128,11 +141,20 @@ class Toolchain:
         if out.suffix == ".dylib":
             cmd.append(f"-Wl,-install_name,@rpath/{out.name}")
         cmd += [os.path.relpath(s, include) for s in sources] + link
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=include)
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=include,
+                              env=self.environment())
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"compiling {out.name} for {target} failed:\n{proc.stderr.strip()}")
         if proc.stderr.strip():  # warnings
             print(f"{out.name} ({target}):\n{proc.stderr.strip()}", file=sys.stderr)
+
+    def host_target(self) -> str:
+        """The target of a binary for this machine (the stepping kernel): on
+        x86_64 Linux the linux64 FMUs' own, so that zig builds that C runtime
+        once for both instead of a second one for its "native"."""
+        if self.zig and sys.platform.startswith("linux") and platform_mod.machine() == "x86_64":
+            return PLATFORMS["linux64"][0][0]
+        return "native"
 
     def merge(self, platform: str, name: str, parts: Sequence[Path], scratch: Path) -> Path:
         """One platform's binary from its compiled slices (one, or several
