@@ -57,3 +57,25 @@ def test_zig_cc_gets_the_shared_folder_unless_the_caller_set_one(monkeypatch):
     assert str(tc.lib_dir) in tc.identity            # its path is in the binaries' bytes
     monkeypatch.setenv("ZIG_LIB_DIR", "/elsewhere")
     assert tc.environment() is None                  # the caller's wins
+
+
+def test_the_stepping_kernel_shares_the_linux64_fmus_runtime(tmp_path, monkeypatch):
+    """On x86_64 Linux the kernel is compiled for the linux64 FMUs' target (glibc
+    2.17), not zig's "native", so zig builds no runtime of its own for it."""
+    import platform
+    import sys
+
+    from cosim.setup import kernel_build
+    tc = native_fmus.toolchain()
+    if not (tc.zig and sys.platform.startswith("linux") and platform.machine() == "x86_64"):
+        pytest.skip("zig on x86_64 Linux only")
+    targets = []
+    real = tc.compile
+
+    def spy(target, *args):
+        targets.append(target)
+        return real(target, *args)
+
+    monkeypatch.setattr(tc, "compile", spy)
+    assert kernel_build.library(base=tmp_path).is_file()
+    assert targets == [native_fmus.PLATFORMS["linux64"][0][0]]
