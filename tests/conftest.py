@@ -1,7 +1,7 @@
-"""Shared fixtures. Every FMU of both flavours is built (or found up to date)
-once, after collection and before the first test, so that no test's time
-holds a build (CONTRIBUTING.md, "Test tiers"); under pytest-xdist the
-controller builds them before the workers start."""
+"""Shared fixtures. Every FMU of both flavours, and the stepping kernel, is
+built (or found up to date) once, after collection and before the first
+test, so that no test's time holds a build (CONTRIBUTING.md, "Test tiers");
+under pytest-xdist the controller builds them before the workers start."""
 
 import time
 import zipfile
@@ -23,6 +23,14 @@ def _build_both():
             built[flavour] = ensure()
         except fmus.BuildError as exc:
             built[flavour] = exc
+    if isinstance(built["native"], dict):
+        # the stepping kernel of the default flavour's runs too: a build (and its
+        # progress line on stderr) inside a test would be that test's time and output
+        from cosim.setup import kernel_build
+        try:
+            kernel_build.library()
+        except fmus.BuildError:
+            pass   # the kernel's tests report it
     return built
 
 
