@@ -99,3 +99,14 @@ def test_build_fmus_py_and_cosim_build_are_one_command_line(fmu_paths):
     options = [run("build_fmus.py", "--help"), run("-m", "cosim", "build", "--help")]
     tail = [text.split("positional arguments:")[1] for text in options]
     assert tail[0] == tail[1]
+
+
+def test_an_unknown_name_is_one_line_before_anything_builds(tmp_path, capsys):
+    """cosim build checks every name before the first build (both flavours are
+    built in one pass each, so a late name must not fail half-way)."""
+    from cosim.cli import main
+    assert main(["build", "ReferenceSource", "NoSuchFMU", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"cosim: error: no FMU source named 'NoSuchFMU' (have: "
+                   f"{', '.join(fmus.available())})"]
+    assert not list(tmp_path.iterdir())

@@ -72,11 +72,17 @@ def fmu_path(name: str, build_dir: str | Path | None = None) -> Path:
     return Path(build_dir or BUILD_DIR) / f"{name}.fmu"
 
 
+def _known(names: list[str]) -> None:
+    """BuildError naming the first of ``names`` that has no slave script."""
+    unknown = [n for n in names if n not in available()]
+    if unknown:
+        raise BuildError(f"no FMU source named {unknown[0]!r} (have: {', '.join(available())})")
+
+
 def build(name: str, force: bool = False, build_dir: str | Path | None = None,
           quiet: bool = False) -> tuple[Path, bool]:
     """Build one FMU unless it is up to date; returns (path, rebuilt)."""
-    if name not in available():
-        raise BuildError(f"no FMU source named {name!r} (have: {', '.join(available())})")
+    _known([name])
     out_dir = Path(build_dir or BUILD_DIR)
     make_dir(out_dir)
     target = fmu_path(name, out_dir)
@@ -151,6 +157,8 @@ def build_many(names: Iterable[str], force: bool = False,
     """{name: (path, rebuilt)}: build every named FMU that is missing, stale or
     damaged (all with ``force``). One line says which and why, then a Meter
     counts them: each is a pythonfmu subprocess of a few seconds."""
+    names = list(names)
+    _known(names)
     out = {n: (fmu_path(n, build_dir), False) for n in names}
     todo = {n: damage for n, (path, _) in out.items()
             if (damage := "forced" if force else damaged(n, path, _inputs_hash(n))) is not None}
