@@ -169,3 +169,26 @@ def test_a_rate_under_one_every_10_s_reads_per_minute(done, expected):
     m = Meter("x", 10, "runs", stream=io.StringIO(), clock=lambda: 0.0, tty=False)
     m.started, m.done = 0.0, done
     assert expected in m.status(20.0)
+
+
+def test_cosim_dist_reports_its_packing_phase_off_a_terminal(tmp_path, monkeypatch, capsys):
+    """The bundle's packing after the builds is one phase with its own line
+    (here 25 s of the fake clock: lines at 10 and 20 s, then the total)."""
+    from cosim.cli import main
+    from cosim.commands import dist as dist_command
+    clock = Clock()
+    monkeypatch.setattr(meter_mod.Meter, "__init__", _fake_clock_meter(clock))
+    monkeypatch.setattr(dist_command.flavours, "ensure", lambda names, flavour: {})
+
+    def write(out):
+        due, give_up = clock.peek() + 25, time.monotonic() + 1.0
+        while clock.peek() < due and time.monotonic() < give_up:
+            time.sleep(0.001)
+        return {"fmus/native/X.fmu": b"", "ssp/x.ssp": b"", "parameters/x.ssv": b""}
+
+    monkeypatch.setattr(dist_command.dist, "write", write)
+    assert main(["dist", str(tmp_path / "bundle.zip")]) == 0
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.startswith("release bundle:")]
+    assert len(lines) >= 3 and lines[-1].startswith("release bundle: 1/1 bundle in ")
+    assert "1 FMUs, 1 SSP packages, 1 parameter sets" in captured.out
