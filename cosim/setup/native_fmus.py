@@ -9,7 +9,11 @@ linux64 (glibc 2.17: only libc and libm), win64 (no runtime DLLs) and darwin64
 Without ziglang the system ``cc`` builds linux64 only. The sources travel in
 ``sources/`` (listed in <SourceFiles>) for hosts that compile FMUs
 themselves. A build is redone only when the hash of everything that goes into
-the FMU (sources, modelDescription, documentation, toolchain) changes.
+the FMU (sources, modelDescription, documentation, toolchain) changes. The
+binaries of every FMU to build compile in one pool (build_all), each target's
+first one early, with progress on stderr (cosim.setup.meter); zig reads the
+library folder every venv shares (cosim.setup.zig_lib), so it builds each
+target's C runtime once per machine.
 """
 
 import glob
