@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from ..errors import CosimError
+from .meter import Meter
 from .paths import LOADER, PACKAGE, PACKAGE_ROOT, REPO, SOURCES, default_build_dir
 
 DOC_GENERATOR = Path(__file__).resolve().parent / "fmu_docs.py"
@@ -71,11 +72,17 @@ def fmu_path(name: str, build_dir: str | Path | None = None) -> Path:
     return Path(build_dir or BUILD_DIR) / f"{name}.fmu"
 
 
+def _known(names: list[str]) -> None:
+    """BuildError naming the first of ``names`` that has no slave script."""
+    unknown = [n for n in names if n not in available()]
+    if unknown:
+        raise BuildError(f"no FMU source named {unknown[0]!r} (have: {', '.join(available())})")
+
+
 def build(name: str, force: bool = False, build_dir: str | Path | None = None,
           quiet: bool = False) -> tuple[Path, bool]:
     """Build one FMU unless it is up to date; returns (path, rebuilt)."""
-    if name not in available():
-        raise BuildError(f"no FMU source named {name!r} (have: {', '.join(available())})")
+    _known([name])
     out_dir = Path(build_dir or BUILD_DIR)
     make_dir(out_dir)
     target = fmu_path(name, out_dir)
@@ -145,6 +152,28 @@ def damaged(name: str, target: Path, digest: str) -> str | None:
     return None
 
 
+def build_many(names: Iterable[str], force: bool = False,
+               build_dir: str | Path | None = None) -> dict[str, tuple[Path, bool]]:
+    """{name: (path, rebuilt)}: build every named FMU that is missing, stale or
+    damaged (all with ``force``). One line says which and why, then a Meter
+    counts them: each is a pythonfmu subprocess of a few seconds."""
+    names = list(names)
+    _known(names)
+    out = {n: (fmu_path(n, build_dir), False) for n in names}
+    todo = {n: damage for n, (path, _) in out.items()
+            if (damage := "forced" if force else damaged(n, path, _inputs_hash(n))) is not None}
+    if not todo:
+        return out
+    print(f"building {len(todo)} pythonfmu FMU{'s' if len(todo) > 1 else ''}: "
+          + ", ".join(f"{n}{why(damage)}" for n, damage in todo.items()),
+          file=sys.stderr, flush=True)
+    with Meter("pythonfmu FMUs", len(todo), "FMUs") as meter:
+        for n in todo:
+            out[n] = build(n, force=True, build_dir=build_dir, quiet=True)
+            meter.advance()
+    return out
+
+
 def ensure(names: Iterable[str], build_dir: str | Path | None = None) -> dict[str, Path]:
     """Paths of the named FMUs, building any that are missing or stale."""
-    return {n: build(n, build_dir=build_dir)[0] for n in names}
+    return {n: path for n, (path, _) in build_many(names, build_dir=build_dir).items()}

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .fmus import BUILD_DIR, make_dir
+from .meter import Meter
 from .paths import SOURCES
 
 if TYPE_CHECKING:
@@ -34,17 +35,19 @@ def library(base: str | Path | None = None) -> Path:
     from .native_fmus import toolchain
     tc = toolchain()
     code = SOURCE.read_bytes()
-    digest = hashlib.sha256(code + tc.identity.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(code + repr((tc.identity, tc.host_target())).encode()).hexdigest()[:16]
     folder = Path(base or BUILD_DIR) / "kernel"
     target = folder / f"cosim_kernel-{digest}{_suffix()}"
     if target.is_file():
         return target
     make_dir(folder)
     link = [] if sys.platform == "win32" else ["-lm"]
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+    with tempfile.TemporaryDirectory(dir=folder) as tmp, \
+            Meter("stepping kernel", 1, "library") as meter:   # zig's runtime, if cold
         out = Path(tmp) / target.name
-        tc.compile("native", [SOURCE], SOURCE.parent, out, link)
+        tc.compile(tc.host_target(), [SOURCE], SOURCE.parent, out, link)
         os.replace(out, target)
+        meter.advance()
     for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions
         if old != target:
             old.unlink(missing_ok=True)
