@@ -14,11 +14,10 @@ import csv
 import ctypes
 import io
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
+from ..engine import files
 from ..engine.instance import FmuError, FmuInstance, TypedPort, load, typed_value
 from ..errors import UsageError
 
@@ -166,9 +165,5 @@ def _last_successful_time(inst):
 
 
 def _write(path, text):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    """The trace, whole or not at all (cosim.engine.files)."""
+    files.write_text(files.mkdir(Path(path).parent) / Path(path).name, text)

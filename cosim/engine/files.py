@@ -14,7 +14,7 @@ output folder, and nothing left behind by a process that died.
   $TMPDIR, removed at exit; the folders of processes that are gone are
   removed when the next one starts.
 - An OSError while writing becomes a ``WriteError``: one line naming the file
-  (exit 1 when the disk is full, 2 for a place that cannot be written).
+  (exit 1 when the disk or the file size limit is full, 2 for a place that cannot be written).
 """
 
 import atexit
@@ -38,12 +38,14 @@ class WriteError(CosimError):
     """A file could not be written; exit 1 when the disk is full, else 2."""
 
     # what a write meets from its surroundings, not from a bug
-    ENVIRONMENT = (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
+    ENVIRONMENT = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)
+    # no room: the disk, the quota, the file size limit (ulimit -f)
+    FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
     def __init__(self, path, exc):
         reason = exc.strerror or str(exc)
         super().__init__(f"cannot write {path}: {reason[:1].lower()}{reason[1:]}")
-        self.exit_code = 1 if exc.errno in (errno.ENOSPC, errno.EDQUOT) else 2
+        self.exit_code = 1 if exc.errno in self.FULL else 2
 
 
 class FolderInUse(CosimError):
@@ -128,17 +130,18 @@ def mkdir(folder: str | Path) -> Path:
     return Path(folder)
 
 
-def check_out_dir(out_dir: str | Path) -> Path:
+def check_out_dir(out_dir: str | Path, what: str = "--out") -> Path:
     """A folder the results can be written to, created if needed (UsageError
-    if not: a file in its place, a path under a file, an unwritable place)."""
+    if not: a file in its place, a path under a file, an unwritable place);
+    ``what`` names it in the message."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise UsageError(f"--out {out_dir}: exists and is not a folder")
+        raise UsageError(f"{what} {out_dir}: exists and is not a folder")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         temporary(out_dir / "write-test").unlink()
     except OSError as exc:
-        raise UsageError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})") from None
+        raise UsageError(f"{what} {out_dir}: cannot write there ({exc.strerror or exc})") from None
     return out_dir
 
 
