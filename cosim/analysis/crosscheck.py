@@ -10,14 +10,23 @@ as an importer (the Reference FMUs it reproduces, marked ``passed``).
 The exporter's entries of an imported FMU (its _ref.csv, taken from the
 reference its package carries) are written next to ours, where fmpy's
 validate_vendor_repo looks for them.
+
+An imported FMU is foreign: its modelIdentifier names files only when it is a
+plain C identifier, its reference is read within the package limits and must
+name at least one of its variables with a numeric time column, and whatever
+it gets wrong is that FMU's verdict ("not passed: REASON", one line), never
+a path outside OUT or an internal error. Every file is written whole
+(cosim.engine.files).
 """
 
 import csv
 import io
+import re
 import shutil
-import zipfile
 from pathlib import Path
 
+from ..engine import archive, files
+from ..errors import CosimError
 from .single import experiment, simulate
 
 TOOL = "shift-actuator-cosim"
@@ -26,6 +35,32 @@ REF_EXTRA = "extra/org.fmi-standard.fmi-ls-ref"
 # The rules cap a _ref.csv at 1 MB: our references cover the first second of
 # the DefaultExperiment (the bench's 25 s) at its 1 ms step, 1001 rows.
 REF_STOP = 1.0
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+# a CSV header cell written as it is: what would need quoting is refused
+_PLAIN_CELL = re.compile(r"[^,\"\r\n]*")
+
+
+class CrossCheckError(CosimError):
+    """An FMU or reference the cross-check cannot use: that FMU's verdict."""
+
+    exit_code = 1
+
+
+def printable(text, limit=120):
+    """FMU-controlled ``text`` for one line of output: control characters
+    escaped, at most ``limit`` characters."""
+    text = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in str(text))
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def model_identifier(md):
+    """The co-simulation modelIdentifier, which names files here: a plain C
+    identifier (FMI 2.0 2.2.1), else CrossCheckError."""
+    ident = getattr(md.coSimulation, "modelIdentifier", None)
+    if not isinstance(ident, str) or not IDENTIFIER.fullmatch(ident):
+        raise CrossCheckError(f"modelIdentifier {printable(repr(ident))} is not a plain C "
+                              "identifier (it would name files)")
+    return ident
 
 
 def _opt(folder, model, md, last=None):
@@ -33,8 +68,8 @@ def _opt(folder, model, md, last=None):
     reference ends earlier (an FMU that stops the simulation itself)."""
     start, stop, step = experiment(md)
     stop = min(stop, last) if last is not None else stop
-    (folder / f"{model}_ref.opt").write_text(
-        f"StepSize,{step!r}\nStartTime,{start!r}\nStopTime,{stop!r}\nRelTol,1e-06\n")
+    files.write_text(folder / f"{model}_ref.opt",
+                     f"StepSize,{step!r}\nStartTime,{start!r}\nStopTime,{stop!r}\nRelTol,1e-06\n")
     return start, stop
 
 
@@ -65,8 +100,7 @@ def _numeric(rows, keep):
 
 
 def _write_csv(path, rows):
-    with open(path, "w", newline="") as fh:
-        fh.write("\n".join(",".join(r) for r in rows) + "\n")
+    files.write_text(path, "\n".join(",".join(r) for r in rows) + "\n")
 
 
 def _read(path):
@@ -74,15 +108,51 @@ def _read(path):
         return list(csv.reader(fh))
 
 
+def _copy(source, target):
+    with open(source, "rb") as src, files.replacing(target) as dst:
+        shutil.copyfileobj(src, dst)
+
+
 def _carried_reference(path, model):
-    """The rows of the reference an FMU package carries (REF_EXTRA/<model>_out.csv),
-    read from the archive (an importer unpacks only binaries and resources); None."""
+    """The bytes of the reference an FMU package carries (REF_EXTRA/<model>_out.csv),
+    read from the archive within its limits (an importer unpacks only binaries
+    and resources); None without one."""
+    with archive.open_package(path, path, CrossCheckError) as pkg:
+        try:
+            return pkg.read(f"{REF_EXTRA}/{model}_out.csv")
+        except KeyError:
+            return None
+
+
+def reference_rows(data, names):
+    """The rows (header first) of a carried reference's numeric columns that name
+    variables in ``names``, time first; CrossCheckError when nothing could be
+    compared: not UTF-8, no rows, a time column that is not numbers, no column
+    of the FMU's variables, a name a CSV header cannot hold plainly."""
     try:
-        with zipfile.ZipFile(path) as zf:
-            text = zf.read(f"{REF_EXTRA}/{model}_out.csv").decode("utf-8")
-    except KeyError:
-        return None
-    return list(csv.reader(io.StringIO(text, newline="")))
+        rows = [r for r in csv.reader(io.StringIO(data.decode("utf-8"), newline="")) if r]
+    except UnicodeDecodeError as exc:
+        raise CrossCheckError(f"the reference is not UTF-8 text (byte {exc.start})") from None
+    except csv.Error as exc:
+        raise CrossCheckError(f"the reference is not CSV ({printable(exc)})") from None
+    if len(rows) < 2:
+        raise CrossCheckError("the reference has no rows (a header and at least one row)")
+    for i, row in enumerate(rows[1:], 2):
+        try:
+            float(row[0])
+        except ValueError:
+            raise CrossCheckError(f"the reference's time column (the first) holds "
+                                  f"{printable(repr(row[0]), 40)} in row {i}, not a number") \
+                from None
+    ref = _numeric(rows, names)
+    if not ref or len(ref[0]) < 2 or ref[0][0] != rows[0][0].strip().strip('"'):
+        raise CrossCheckError("the reference names none of the FMU's variables with numbers, "
+                              "so nothing would be compared")
+    odd = next((n for n in ref[0] if not _PLAIN_CELL.fullmatch(n)), None)
+    if odd is not None:
+        raise CrossCheckError(f"the reference's column {printable(repr(odd), 60)} cannot be a "
+                              "plain CSV header cell")
+    return ref
 
 
 def export(out, fmu_paths, version):
@@ -91,10 +161,9 @@ def export(out, fmu_paths, version):
     folders = []
     for path in fmu_paths:
         md, _ = load(path)
-        model = md.coSimulation.modelIdentifier
-        folder = Path(out) / "fmus" / "2.0" / "cs" / PLATFORM / TOOL / version / model
-        folder.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(path, folder / f"{model}.fmu")
+        model = model_identifier(md)
+        folder = files.mkdir(Path(out) / "fmus" / "2.0" / "cs" / PLATFORM / TOOL / version / model)
+        _copy(path, folder / f"{model}.fmu")
         start, stop = _opt(folder, model, md, last=REF_STOP)
         inputs = [v for v in md.modelVariables if v.causality == "input"]
         input_file = None
@@ -106,11 +175,12 @@ def export(out, fmu_paths, version):
         status, reason, _, _ = simulate(path, folder / f"{model}_ref.csv", stop_time=stop,
                                         input_csv=input_file)
         if status != "ok":
-            raise RuntimeError(f"{model}: the reference run failed: {reason}")
+            raise CrossCheckError(f"{model}: the reference run failed: {reason}")
         outputs = {v.name for v in md.modelVariables if v.causality == "output"}
         _write_csv(folder / f"{model}_ref.csv", _numeric(_read(folder / f"{model}_ref.csv"),
                                                          outputs))
-        (folder / "ReadMe.txt").write_text(
+        files.write_text(
+            folder / "ReadMe.txt",
             f"{model}: {md.description or ''}\n\nExported by {TOOL} {version} (the native C "
             f"FMU). {model}_ref.csv is `cosim run {model}.fmu"
             + (f" --input {model}_in.csv" if inputs else "") + f" --stop-time {stop!r}` (the "
@@ -122,43 +192,61 @@ def export(out, fmu_paths, version):
 
 def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporter_version="0"):
     """Run each FMU that carries its reference (extra/org.fmi-standard.fmi-ls-ref);
-    {model: passed?}."""
+    {model: None when it passed, else the one-line reason}. An FMU that cannot
+    be used (its identifier, its package, its reference, its run) fails with
+    its reason, under its file name when its identifier cannot be trusted;
+    only a write error ends the import."""
+    from ..engine.instance import description
+    verdicts = {}
+    for path in fmu_paths:
+        label = printable(Path(path).name)     # until its identifier is known to be plain
+        try:
+            md = description(path)
+            label = model = model_identifier(md)
+            carried = _carried_reference(path, model)
+            if carried is None:
+                continue
+            problem = _import_one(out, Path(path), md, carried, version, exporter,
+                                  exporter_version)
+        except (files.WriteError, files.FolderInUse):
+            raise
+        except CosimError as exc:
+            problem = str(exc)
+        verdicts[label] = None if problem is None else printable(problem, 300)
+    return verdicts
+
+
+def _import_one(out, path, md, carried, version, exporter, exporter_version):
+    """Write the entries of one imported FMU and run it; None when it matches
+    its reference, else the reason."""
     from fmpy.cross_check import validate_result
     from fmpy.cross_check.validate_vendor_repo import read_csv
 
-    from ..engine.instance import load
-    verdicts = {}
-    for path in fmu_paths:
-        md, _ = load(path)
-        model = md.coSimulation.modelIdentifier
-        carried = _carried_reference(path, model)
-        if carried is None:
-            continue
-        fmus = Path(out) / "fmus" / "2.0" / "cs" / PLATFORM / exporter / exporter_version / model
-        fmus.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(path, fmus / f"{model}.fmu")
-        names = {v.name for v in md.modelVariables}
-        ref = _numeric(carried, names)
-        _write_csv(fmus / f"{model}_ref.csv", ref)
-        start, stop = _opt(fmus, model, md, last=float(ref[-1][0]))
-        (fmus / "ReadMe.txt").write_text(f"{model}, as built from modelica/Reference-FMUs; "
-                                         f"{model}_ref.csv is the reference its package carries "
-                                         "(its variables of this FMU only).\n")
-        res = Path(out) / "results" / "2.0" / "cs" / PLATFORM / TOOL / version / exporter / \
-            exporter_version / model
-        res.mkdir(parents=True, exist_ok=True)
-        status, reason, _, _ = simulate(path, res / f"{model}_out.csv")
-        ref_columns = set(_read(fmus / f"{model}_ref.csv")[0][1:])
+    model = md.coSimulation.modelIdentifier
+    ref = reference_rows(carried, {v.name for v in md.modelVariables})
+    fmus = files.mkdir(Path(out) / "fmus" / "2.0" / "cs" / PLATFORM / exporter /
+                       exporter_version / model)
+    res = files.mkdir(Path(out) / "results" / "2.0" / "cs" / PLATFORM / TOOL / version /
+                      exporter / exporter_version / model)
+    (res / "passed").unlink(missing_ok=True)       # before anything of this run is written
+    _copy(path, fmus / f"{model}.fmu")
+    _write_csv(fmus / f"{model}_ref.csv", ref)
+    start, stop = _opt(fmus, model, md, last=float(ref[-1][0]))
+    files.write_text(fmus / "ReadMe.txt", f"{model}, as built from modelica/Reference-FMUs; "
+                     f"{model}_ref.csv is the reference its package carries "
+                     "(its variables of this FMU only).\n")
+    status, problem, _, _ = simulate(path, res / f"{model}_out.csv")
+    if status == "ok":
         _write_csv(res / f"{model}_out.csv", _numeric(_read(res / f"{model}_out.csv"),
-                                                      ref_columns))
-        problem = validate_result(read_csv(str(res / f"{model}_out.csv")),
-                                  read_csv(str(fmus / f"{model}_ref.csv")), start, stop) \
-            if status == "ok" else reason
-        (res / "ReadMe.txt").write_text(f"cosim run {model}.fmu (DefaultExperiment): "
-                                        + ("matches the reference" if problem is None else
-                                           f"does not match: {problem}") + "\n")
-        (res / "passed").unlink(missing_ok=True)
-        if problem is None:
-            (res / "passed").write_text("")
-        verdicts[model] = problem is None
-    return verdicts
+                                                      set(ref[0][1:])))
+        try:      # fmpy raises a bare Exception for a time column that decreases
+            problem = validate_result(read_csv(str(res / f"{model}_out.csv")),
+                                      read_csv(str(fmus / f"{model}_ref.csv")), start, stop)
+        except Exception as exc:
+            problem = f"cannot be compared ({exc})"
+    files.write_text(res / "ReadMe.txt", f"cosim run {model}.fmu (DefaultExperiment): "
+                     + ("matches the reference" if problem is None else
+                        f"does not match: {printable(problem, 300)}") + "\n")
+    if problem is None:
+        files.write_text(res / "passed", "")
+    return problem

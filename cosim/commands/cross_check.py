@@ -2,6 +2,7 @@
 of the native FMUs and, with --import DIR, the results of running the
 Reference FMUs found there."""
 
+import re
 from pathlib import Path
 
 from ..errors import UsageError
@@ -22,19 +23,23 @@ def run(args):
     import importlib.metadata
 
     from ..analysis import crosscheck
+    from ..engine import files
     from ..setup import native_fmus
     if args.imports and not Path(args.imports).is_dir():
         raise UsageError(f"--import: no such folder: {args.imports}")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*", args.exporter_version):
+        raise UsageError(f"--exporter-version {args.exporter_version!r}: use letters, digits, "
+                         "'.', '_', '+' and '-' (it names a folder)")
+    out = files.check_out_dir(args.out, what="OUT")
     version = importlib.metadata.version("shift-actuator-cosim")
-    folders = crosscheck.export(args.out, list(native_fmus.ensure().values()), version)
-    for folder in folders:
-        print(f"fmus: {folder}")
-    if args.imports:
-        verdicts = crosscheck.import_reference(args.out, sorted(Path(args.imports).glob("*.fmu")),
-                                               version,
-                                               exporter_version=args.exporter_version)
-        for model, passed in verdicts.items():
-            print(f"results: {model}: {'passed' if passed else 'not passed'}")
-        if not all(verdicts.values()):
-            return 1
-    return 0
+    with files.claimed(out):
+        folders = crosscheck.export(out, list(native_fmus.ensure().values()), version)
+        for folder in folders:
+            print(f"fmus: {folder}")
+        if not args.imports:
+            return 0
+        verdicts = crosscheck.import_reference(out, sorted(Path(args.imports).glob("*.fmu")),
+                                               version, exporter_version=args.exporter_version)
+    for model, problem in verdicts.items():
+        print(f"results: {model}: " + ("passed" if problem is None else f"not passed: {problem}"))
+    return 0 if all(problem is None for problem in verdicts.values()) else 1
