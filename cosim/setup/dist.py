@@ -19,11 +19,11 @@ people who will never install this package.
 - ``README.txt`` and ``SHA256SUMS`` (of every other file).
 
 Each entry's bytes depend on the project's sources alone (fixed zip times, as
-the native FMUs'), so a bundle can be rebuilt and compared.
+the native FMUs', in the bundle and in each SSP package), so a bundle can be
+rebuilt and compared.
 """
 
 import hashlib
-import os
 import tempfile
 from collections.abc import Collection, Iterable, Mapping
 from pathlib import Path
@@ -32,6 +32,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import model_description
 
+from ..engine import files
 from ..engine.instance import load
 from ..errors import CosimError
 from . import (
@@ -144,22 +145,19 @@ def collect(scenario: str = "bench") -> dict[str, bytes]:
 
 
 def write(out_zip: str | Path, scenario: str = "bench") -> dict[str, bytes]:
-    """Write the bundle to ``out_zip`` (via a temp file, renamed); returns the entries."""
+    """Write the bundle to ``out_zip`` whole or not at all (cosim.engine.files:
+    a temporary file with the umask's mode, renamed when complete, removed on
+    any failure or signal; a full disk is a WriteError, exit 1); returns the
+    entries."""
     out_zip = Path(out_zip)
     if out_zip.suffix.lower() != ".zip":
         raise DistError(f"the bundle is a .zip file, got {out_zip.name}")
     if out_zip.is_dir():
         raise DistError(f"{out_zip} is a folder; give the .zip file to write")
-    entries = collect(scenario)
     folder = out_zip.resolve().parent
     if not folder.is_dir():
         raise DistError(f"{folder} is not a folder")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{out_zip.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        native_fmus.write_zip(tmp, {f"{BUNDLE}/{k}": v for k, v in entries.items()})
-        os.replace(tmp, out_zip)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise DistError(f"cannot write {out_zip} ({exc.strerror or exc})") from None
+    entries = collect(scenario)
+    with files.replacing(out_zip) as fh:
+        native_fmus.write_zip(fh, {f"{BUNDLE}/{k}": v for k, v in entries.items()})
     return entries

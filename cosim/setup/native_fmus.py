@@ -28,7 +28,7 @@ import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
@@ -157,10 +157,11 @@ class Toolchain:
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def write_zip(path: str | Path, entries: Mapping[str, bytes]) -> None:
+def write_zip(target: str | Path | IO[bytes], entries: Mapping[str, bytes]) -> None:
     """Write ``entries`` ({name: bytes}, in their order) as a deflated zip whose
-    bytes depend on the names and contents alone (no time, no file mode)."""
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+    bytes depend on the names and contents alone (no time, no file mode), to a
+    path or an open binary file (e.g. cosim.engine.files.replacing's)."""
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in entries.items():
             info = zipfile.ZipInfo(name, ZIP_EPOCH)
             info.compress_type = zipfile.ZIP_DEFLATED

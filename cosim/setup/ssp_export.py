@@ -7,7 +7,6 @@ default experiment (start, stop, and the step as the OSP FixedStepAlgorithm
 annotation that libcosim reads), and the FMUs under resources/.
 """
 
-import zipfile
 from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ from shiftact import reference as reference_mod
 
 from ..engine import files
 from ..engine.instance import load
-from . import experiment as experiment_mod, flavours
+from . import experiment as experiment_mod, flavours, native_fmus
 from .scenario import Scenario
 from .ssp import NS, SOURCE_FMU, SOURCE_INSTANCE, SOURCE_OUTPUTS, SSD_NAME, SspError
 from .system import System
@@ -149,8 +148,9 @@ def export(out_path: str | Path, scenario: str | Path | Scenario, controller: st
     if out_path.is_dir():
         raise SspError(f"{out_path} is a folder; give the .ssp file to write")
     files.mkdir(out_path.parent)
-    with files.replacing(out_path) as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-        for name, path in paths.items():
-            zf.write(path, f"resources/{name}.fmu")
+    entries = {SSD_NAME: ET.tostring(root, encoding="UTF-8", xml_declaration=True)}
+    entries.update((f"resources/{name}.fmu", Path(path).read_bytes())
+                   for name, path in paths.items())
+    with files.replacing(out_path) as fh:   # fixed times: the same inputs, the same bytes
+        native_fmus.write_zip(fh, entries)
     return names
