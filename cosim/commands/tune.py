@@ -99,8 +99,9 @@ def _check(args):
         raise UsageError(f"--name {args.name!r}: use letters, digits, '.', '_' and '-'")
     for name in ("steady_error", *objective_mod.SHIFT_CONSTRAINTS):
         value = getattr(args, f"max_{name}")
-        if value is not None and not value > 0:
-            raise UsageError(f"--max-{name.replace('_', '-')} must be > 0, got {value}")
+        if value is not None and not (value > 0 and math.isfinite(value)):   # nan, inf: no bound
+            raise UsageError(f"--max-{name.replace('_', '-')} must be > 0 and finite, "
+                             f"got {value}")
 
 
 def shift_bounds(args):

@@ -33,10 +33,7 @@ class Dist:
     def draw(self, rng):
         if self.kind == "uniform":
             return float(rng.uniform(self.low, self.high))
-        while True:  # truncated normal by rejection: deterministic for a given stream
-            z = rng.standard_normal()
-            if abs(z) <= self.truncate:
-                return float(self.nominal + self.sigma * z)
+        return float(self.nominal + self.sigma * truncated_normal(rng, self.truncate))
 
     def describe(self):
         if self.kind == "uniform":
@@ -44,6 +41,33 @@ class Dist:
                     "low": self.low, "high": self.high}
         return {"name": self.name, "distribution": "normal", "nominal": self.nominal,
                 "sigma": self.sigma, "truncate": self.truncate}
+
+
+# A truncated normal is drawn by rejection, the draws every study has had, while
+# +-truncate holds at least REJECTION_MASS of the mass (truncate >= 0.0125):
+# REJECTION_TRIES misses in a row then have a chance below 1e-43. Narrower
+# ones (where rejection would loop for ever) and that chance take the inverse
+# CDF of one uniform draw: bounded time for any truncate > 0.
+REJECTION_MASS = 0.01
+REJECTION_TRIES = 10_000
+
+
+def truncated_normal(rng, truncate):
+    """A standard normal draw within +-``truncate`` from ``rng``, in bounded time."""
+    if math.erf(truncate / math.sqrt(2)) >= REJECTION_MASS:
+        for _ in range(REJECTION_TRIES):
+            z = rng.standard_normal()
+            if abs(z) <= truncate:
+                return z
+    from scipy.stats import truncnorm
+    return min(max(float(truncnorm.ppf(rng.uniform(), -truncate, truncate)), -truncate),
+               truncate)
+
+
+# The most combinations a [corners] table may give: each is a plant variant of
+# every tuning trial (10 parameters at both extremes); and a --grid sweep's runs.
+MAX_CORNERS = 1024
+MAX_GRID = 1_000_000
 
 
 _ENTRY = Table({"distribution": STRING, "spread": NUMBER, "low": NUMBER, "high": NUMBER,
@@ -88,7 +112,9 @@ def load_corners(path=None):
         if name not in data.get("parameters", {}):
             raise UsageError(f"{path}: [corners] {name} is not among the [parameters] drawn "
                              "(a corner is a drawn parameter at its extremes)")
-    return {name: [float(v) for v in values] for name, values in corners.items()}
+    corners = {name: [float(v) for v in values] for name, values in corners.items()}
+    _check_product(corners, MAX_CORNERS, f"{path}: [corners]")
+    return corners
 
 
 def corner_table(corners, dists, seed, noise_seed=False):
@@ -98,7 +124,7 @@ def corner_table(corners, dists, seed, noise_seed=False):
     handful of samples), so a tuning objective that must hold across temperature
     and supply gets them deterministically. With ``noise_seed`` corner i has the
     sensor-noise seed of its own stream (seed, i, 2), apart from the draws'."""
-    grid = factorial(corners)
+    grid = factorial(corners, MAX_CORNERS, "[corners]")
     rows = [{d.name: (combo[d.name] if d.name in corners else d.nominal) for d in dists}
             for combo in grid.to_dict("records")]
     table = pd.DataFrame(rows, columns=[d.name for d in dists],
@@ -198,8 +224,20 @@ def parse_grid(items):
     return grid
 
 
-def factorial(grid):
-    """Every combination of the grid values, the last parameter varying fastest."""
+def _check_product(grid, limit, what):
+    """UsageError when the combinations of ``grid``'s values exceed ``limit``:
+    counted before any is made (60 values of 4 parameters would fill the memory)."""
+    count = math.prod(len(values) for values in grid.values())
+    if count > limit:
+        sizes = " x ".join(str(len(values)) for values in grid.values())
+        raise UsageError(f"{what}: {sizes} = {count} combinations, more than the {limit} "
+                         "allowed; give fewer values")
+
+
+def factorial(grid, limit=MAX_GRID, what="--grid"):
+    """Every combination of the grid values, the last parameter varying fastest;
+    UsageError (naming ``what``) past ``limit`` combinations."""
+    _check_product(grid, limit, what)
     rows = list(itertools.product(*grid.values()))
     return pd.DataFrame(rows, columns=list(grid), index=pd.RangeIndex(len(rows), name="sample"))
 
