@@ -170,24 +170,41 @@ def read_toml(path: str | Path, error: type[Exception], what: str) -> dict[str, 
         raise error(f"{path}: invalid TOML ({exc})") from None
     except OSError as exc:
         raise error(f"{what} file {path}: cannot be read ({exc.strerror or exc})") from None
-    _check_doubles(data, path, error)
+    _check_tree(data, path, error)
     return data
 
 
-def _check_doubles(data, path, error):
-    """Every integer in the file fits a double: each number ends up as an FMI Real
-    or a time, and float() of a larger one is an OverflowError. Iterative, so
-    that a deep file costs no recursion."""
-    todo = [("", data)]
+# How deep the tables and arrays of any TOML file cosim reads may nest (the
+# project's own go 4 deep): every later walk over them (a schema check, an
+# error message's repr, JSON) may then recurse without meeting Python's limit.
+MAX_TOML_DEPTH = 32
+
+
+def _shown(where, limit=60):
+    """A key path for one line of a message: quoted keys may hold any character."""
+    text = "".join(c if c.isprintable() else "?" for c in where[:limit])
+    return text + ("..." if len(where) > limit else "")
+
+
+def _check_tree(data, path, error):
+    """No table or array nested deeper than MAX_TOML_DEPTH, and every integer in
+    the file fits a double: each number ends up as an FMI Real or a time, and
+    float() of a larger one is an OverflowError. Iterative, so that a deep file
+    costs no recursion."""
+    todo = [("", data, 0)]
     while todo:
-        where, value = todo.pop()
+        where, value, depth = todo.pop()
+        if isinstance(value, dict | list) and depth >= MAX_TOML_DEPTH:
+            raise error(f"{path}: {_shown(where)} nests deeper than the {MAX_TOML_DEPTH} "
+                        "levels of tables and arrays allowed")
         if isinstance(value, dict):
-            todo += [(f"{where}.{k}" if where else str(k), v) for k, v in value.items()]
+            todo += [(f"{where}.{k}" if where else str(k), v, depth + 1)
+                     for k, v in value.items()]
         elif isinstance(value, list):
-            todo += [(f"{where}[{i}]", v) for i, v in enumerate(value)]
+            todo += [(f"{where}[{i}]", v, depth + 1) for i, v in enumerate(value)]
         elif isinstance(value, int) and not isinstance(value, bool) and \
                 abs(value) > sys.float_info.max:
-            raise error(f"{path}: {where} is an integer of {len(str(abs(value)))} digits, "
+            raise error(f"{path}: {_shown(where)} is an integer of {len(str(abs(value)))} digits, "
                         f"beyond the range of a double (about {sys.float_info.max:.3g})")
 
 
