@@ -73,7 +73,8 @@ def model_description(identifier, guid, names=None, descriptions=None, nvars=6,
         f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(model_name or identifier)} '
         f'guid="{guid}" generationTool="tests/_hostile.py" numberOfEventIndicators="0" '
         'variableNamingConvention="flat">\n'
-        f'  <CoSimulation modelIdentifier={quoteattr(identifier)} canHandleVariableCommunicationStepSize="true" '
+        f'  <CoSimulation modelIdentifier={quoteattr(identifier)} '
+        'canHandleVariableCommunicationStepSize="true" '
         'canGetAndSetFMUstate="true" canSerializeFMUstate="true">'
         f"<SourceFiles>{files}</SourceFiles></CoSimulation>\n"
         '  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>\n'
@@ -85,11 +86,13 @@ def model_description(identifier, guid, names=None, descriptions=None, nvars=6,
 
 def build(folder, name="Hostile", defines=None, identifier="Hostile", names=None,
           descriptions=None, nvars=6, source_files=("hostile.c",), binary_name=None,
-          model_name=None):
+          model_name=None, extra=None):
     """Compile hostile.c with ``defines`` (macro -> value, None for a bare -D;
     a str value is passed as a C string literal) and pack ``folder/name.fmu``.
     ``binary_name``: the shared library's file name inside binaries/linux64
-    (default: the identifier's, as FMI 2.0 asks)."""
+    (default: the identifier's, as FMI 2.0 asks). ``extra``: {name in the
+    archive: bytes or str} added as they are (a carried reference, a planted
+    path)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     guid = "{" + str(uuid.uuid4()) + "}"
@@ -110,5 +113,7 @@ def build(folder, name="Hostile", defines=None, identifier="Hostile", names=None
             identifier, guid, names, descriptions, nvars, source_files, model_name))
         zf.write(so, f"binaries/linux64/{binary_name or identifier}.so")
         zf.write(SOURCE, "sources/hostile.c")
+        for arcname, data in (extra or {}).items():
+            zf.writestr(arcname, data)
     so.unlink()
     return fmu
