@@ -111,6 +111,70 @@ def test_a_model_identifier_that_is_not_an_identifier_names_no_file(tmp_path, id
                            for p in written), written
 
 
+def _alive_with(text):
+    """PIDs of live processes whose command line holds ``text``."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes()
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if text.encode() in argv and state != "Z":
+            found.append(int(pid))
+    return found
+
+
+@pytest.mark.parametrize("defines, verdict", [
+    ({"HOSTILE_HANG_AT": 3}, "not passed: no result within 3 s (the FMU's process was killed)"),
+    ({"HOSTILE_CRASH_AT": 3}, "not passed: the FMU's process died of SIGSEGV"),
+    ({"HOSTILE_EXIT_AT": 3}, "not passed: the FMU's process ended with exit code 3 before "
+                             "its result"),
+    ({"HOSTILE_STDOUT": "results: Forged: passed\n"}, "passed"),
+    ({"HOSTILE_HELPER": None}, "passed"),
+], ids=["hang", "crash", "exit", "forged-stdout", "helper"])
+def test_an_imported_fmu_runs_in_a_process_of_its_own(tmp_path, defines, verdict):
+    """A hang costs --timeout, a crash or exit() is that FMU's verdict, its
+    prints never reach cosim's output, and nothing it started outlives the
+    command (a helper holding the output open made it wait for an hour)."""
+    imports = tmp_path / "imports"
+    build(imports, "Imported", defines=defines, extra={f"{REF}/Hostile_out.csv": X_REF})
+    start = time.monotonic()
+    proc = _cosim("cross-check", str(tmp_path / "out"), "--import", str(imports),
+                  "--timeout", "3", timeout=60)
+    assert time.monotonic() - start < 30
+    assert proc.returncode == (0 if verdict == "passed" else 1), proc.stderr
+    assert _results(proc) == [f"results: Hostile: {verdict}"]
+    assert "Forged" not in proc.stdout + proc.stderr
+    assert _alive_with(str(imports)) == []
+
+
+def test_a_signal_ends_the_wait_for_a_hanging_import_and_its_process(tmp_path):
+    """SIGINT while an imported FMU hangs (default --timeout, 120 s): exit 130
+    at once, and its process is gone."""
+    imports = tmp_path / "imports"
+    build(imports, "Imported", defines={"HOSTILE_HANG_AT": 3},
+          extra={f"{REF}/Hostile_out.csv": X_REF})
+    proc = subprocess.Popen([*COSIM, "cross-check", str(tmp_path / "out"), "--import",
+                             str(imports)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not _alive_with(str(imports / "Imported.fmu")):     # the child runs it
+            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read()
+            time.sleep(0.05)
+        time.sleep(1.0)           # into the hang
+        start = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert time.monotonic() - start < 5
+    assert proc.returncode == 130 and err.strip() == "cosim: interrupted by SIGINT", err
+    assert _alive_with(str(imports)) == []
+
+
 @pytest.mark.parametrize("reference, reason", [
     ("time,zz,k_typo\n0,0,1\n1,1,1\n", "the reference names none of the FMU's variables"),
     ("time\n0\n1\n", "the reference names none of the FMU's variables"),

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ..engine import archive, files
 from ..errors import CosimError
+from . import isolated
 from .single import experiment, simulate
 
 TOOL = "shift-actuator-cosim"
@@ -190,8 +191,10 @@ def export(out, fmu_paths, version):
     return folders
 
 
-def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporter_version="0"):
-    """Run each FMU that carries its reference (extra/org.fmi-standard.fmi-ls-ref);
+def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporter_version="0",
+                     timeout=isolated.TIMEOUT):
+    """Run each FMU that carries its reference (extra/org.fmi-standard.fmi-ls-ref),
+    each alone in a child process given ``timeout`` seconds;
     {model: None when it passed, else the one-line reason}. An FMU that cannot
     be used (its identifier, its package, its reference, its run) fails with
     its reason, under its file name when its identifier cannot be trusted;
@@ -207,7 +210,7 @@ def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporte
             if carried is None:
                 continue
             problem = _import_one(out, Path(path), md, carried, version, exporter,
-                                  exporter_version)
+                                  exporter_version, timeout)
         except (files.WriteError, files.FolderInUse):
             raise
         except CosimError as exc:
@@ -216,9 +219,10 @@ def import_reference(out, fmu_paths, version, exporter="Reference-FMUs", exporte
     return verdicts
 
 
-def _import_one(out, path, md, carried, version, exporter, exporter_version):
-    """Write the entries of one imported FMU and run it; None when it matches
-    its reference, else the reason."""
+def _import_one(out, path, md, carried, version, exporter, exporter_version, timeout):
+    """Write the entries of one imported FMU and run it in a child process
+    (cosim.analysis.isolated: its prints, hangs and crashes stay there); None
+    when it matches its reference, else the reason."""
     from fmpy.cross_check import validate_result
     from fmpy.cross_check.validate_vendor_repo import read_csv
 
@@ -235,10 +239,10 @@ def _import_one(out, path, md, carried, version, exporter, exporter_version):
     files.write_text(fmus / "ReadMe.txt", f"{model}, as built from modelica/Reference-FMUs; "
                      f"{model}_ref.csv is the reference its package carries "
                      "(its variables of this FMU only).\n")
-    status, problem, _, _ = simulate(path, res / f"{model}_out.csv")
-    if status == "ok":
-        _write_csv(res / f"{model}_out.csv", _numeric(_read(res / f"{model}_out.csv"),
-                                                      set(ref[0][1:])))
+    status, problem, trace = isolated.simulate(path, timeout)
+    if status == "ok" and trace is not None:
+        _write_csv(res / f"{model}_out.csv",
+                   _numeric(list(csv.reader(io.StringIO(trace, newline=""))), set(ref[0][1:])))
         try:      # fmpy raises a bare Exception for a time column that decreases
             problem = validate_result(read_csv(str(res / f"{model}_out.csv")),
                                       read_csv(str(fmus / f"{model}_ref.csv")), start, stop)

@@ -2,9 +2,11 @@
 of the native FMUs and, with --import DIR, the results of running the
 Reference FMUs found there."""
 
+import math
 import re
 from pathlib import Path
 
+from ..analysis import isolated
 from ..errors import UsageError
 
 
@@ -17,6 +19,9 @@ def add_parser(sub):
                    help="a folder of FMI 2.0 CS FMUs carrying extra/org.fmi-standard.fmi-ls-ref "
                    "references (a Reference-FMUs cmake install folder)")
     p.add_argument("--exporter-version", default="0", help="the imported FMUs' tool version")
+    p.add_argument("--timeout", type=float, default=isolated.TIMEOUT, metavar="S",
+                   help="wall-clock seconds each imported FMU's run may take in its own "
+                   "process before it is killed and not passed (default %(default)g)")
 
 
 def run(args):
@@ -30,6 +35,8 @@ def run(args):
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*", args.exporter_version):
         raise UsageError(f"--exporter-version {args.exporter_version!r}: use letters, digits, "
                          "'.', '_', '+' and '-' (it names a folder)")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        raise UsageError(f"--timeout must be > 0 and finite, got {args.timeout}")
     out = files.check_out_dir(args.out, what="OUT")
     version = importlib.metadata.version("shift-actuator-cosim")
     with files.claimed(out):
@@ -39,7 +46,8 @@ def run(args):
         if not args.imports:
             return 0
         verdicts = crosscheck.import_reference(out, sorted(Path(args.imports).glob("*.fmu")),
-                                               version, exporter_version=args.exporter_version)
+                                               version, exporter_version=args.exporter_version,
+                                               timeout=args.timeout)
     for model, problem in verdicts.items():
         print(f"results: {model}: " + ("passed" if problem is None else f"not passed: {problem}"))
     return 0 if all(problem is None for problem in verdicts.values()) else 1
