@@ -179,7 +179,8 @@ def test_a_signal_ends_the_wait_for_a_hanging_import_and_its_process(tmp_path):
     ("time,zz,k_typo\n0,0,1\n1,1,1\n", "the reference names none of the FMU's variables"),
     ("time\n0\n1\n", "the reference names none of the FMU's variables"),
     ("time,x\nzero,0\none,1\n", "the reference's time column (the first) holds 'zero' in "
-                                "row 2, not a number"),
+                                "row 2, not a finite number"),
+    ("time,x\n0,0\nnan,1\n", "holds 'nan' in row 3, not a finite number"),
     ("", "the reference has no rows"),
     ("time,x\n", "the reference has no rows"),
     (b"time,x\n0,\xe9\n1,1\n", "the reference is not UTF-8 text (byte 9)"),

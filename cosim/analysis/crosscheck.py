@@ -21,6 +21,7 @@ a path outside OUT or an internal error. Every file is written whole
 
 import csv
 import io
+import math
 import re
 import shutil
 from pathlib import Path
@@ -140,11 +141,13 @@ def reference_rows(data, names):
         raise CrossCheckError("the reference has no rows (a header and at least one row)")
     for i, row in enumerate(rows[1:], 2):
         try:
-            float(row[0])
+            finite = math.isfinite(float(row[0]))
         except ValueError:
+            finite = False
+        if not finite:
             raise CrossCheckError(f"the reference's time column (the first) holds "
-                                  f"{printable(repr(row[0]), 40)} in row {i}, not a number") \
-                from None
+                                  f"{printable(repr(row[0]), 40)} in row {i}, not a finite "
+                                  "number")
     ref = _numeric(rows, names)
     if not ref or len(ref[0]) < 2 or ref[0][0] != rows[0][0].strip().strip('"'):
         raise CrossCheckError("the reference names none of the FMU's variables with numbers, "
