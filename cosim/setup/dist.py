@@ -126,7 +126,7 @@ def collect(scenario: str = "bench") -> dict[str, bytes]:
         for name, path in sorted(paths.items()):
             entries[f"fmus/{flavour}/{name}.fmu"] = Path(path).read_bytes()
     scen = scenario_mod.load(scenario)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(dir=files.scratch()) as tmp:   # (swept after a kill -9)
         for stem, actuator, controller in LOOPS:
             out = Path(tmp) / f"{stem}.ssp"
             ssp_export.export(out, scen, controller=controller, flavour="native",
