@@ -161,7 +161,7 @@ def test_a_signal_ends_the_wait_for_a_hanging_import_and_its_process(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while not _alive_with(str(imports / "Imported.fmu")):     # the child runs it
-            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline and proc.poll() is None, "no child ran the FMU"
             time.sleep(0.05)
         time.sleep(1.0)           # into the hang
         start = time.monotonic()
