@@ -371,6 +371,20 @@ def test_a_sweep_grid_past_the_limit_is_refused_in_one_line():
         sampling.factorial(grid)
 
 
+@pytest.mark.parametrize("what", ["corners", "spread", "grid"])
+def test_a_value_no_run_can_use_is_refused(tmp_path, what):
+    """inf in [corners], a normal's spread or a --grid made every variant with it
+    diverge (or draw inf) after the study started."""
+    with pytest.raises(UsageError, match="inf is not a finite number|needs a finite spread"):
+        if what == "corners":
+            sampling.load_corners(_uncertainty(tmp_path, '[corners]\n"plant.R_a" = [1.0, inf]\n'))
+        elif what == "spread":
+            sampling.resolve({"plant.R_a": {"distribution": "normal", "spread": float("inf")}},
+                             {"plant.R_a": 2.0})
+        else:
+            sampling.parse_grid(["plant.R_a=1,inf"])
+
+
 @pytest.mark.parametrize("flag", ["--max-steady-error", "--max-engage-speed",
                                   "--max-peak-force", "--max-energy"])
 @pytest.mark.parametrize("value", ["inf", "nan", "-inf"])

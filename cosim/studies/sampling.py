@@ -113,6 +113,8 @@ def load_corners(path=None):
             raise UsageError(f"{path}: [corners] {name} is not among the [parameters] drawn "
                              "(a corner is a drawn parameter at its extremes)")
     corners = {name: [float(v) for v in values] for name, values in corners.items()}
+    for name, values in corners.items():
+        _check_finite(values, f"{path}: [corners] {name}")
     _check_product(corners, MAX_CORNERS, f"{path}: [corners]")
     return corners
 
@@ -133,6 +135,13 @@ def corner_table(corners, dists, seed, noise_seed=False):
         table[NOISE_SEED] = [float(np.random.SeedSequence(seed, spawn_key=(i, 2))
                                    .generate_state(1)[0]) for i in range(len(rows))]
     return table
+
+
+def _check_finite(values, what):
+    """UsageError for a value that is inf or nan: no run can use it."""
+    bad = next((v for v in values if not math.isfinite(v)), None)
+    if bad is not None:
+        raise UsageError(f"{what}: {bad!r} is not a finite number")
 
 
 def _split_name(name, what):
@@ -173,8 +182,8 @@ def resolve(entries, nominal):
             dists.append(Dist(name, kind, nom, low=low, high=high))
         else:
             truncate = float(e.get("truncate", 3.0))
-            if not (sigma >= 0 and truncate > 0):
-                raise UsageError(f"{name}: normal needs spread >= 0 and truncate > 0")
+            if not (sigma >= 0 and math.isfinite(sigma) and truncate > 0):
+                raise UsageError(f"{name}: normal needs a finite spread >= 0 and truncate > 0")
             dists.append(Dist(name, kind, nom, sigma=sigma, truncate=truncate))
     return dists, skipped
 
@@ -219,6 +228,7 @@ def parse_grid(items):
         except ValueError:
             raise UsageError(f"--grid {name}: {values!r} is not a comma-separated list of "
                              "numbers") from None
+        _check_finite(grid[name], f"--grid {name}")
     if not grid:
         raise UsageError("give at least one --grid instance.parameter=V1,V2,...")
     return grid
