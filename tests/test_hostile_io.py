@@ -241,6 +241,20 @@ def test_cross_check_on_a_full_disk_leaves_nothing_partial(tmp_path):
     assert len(written) < len(reference)
 
 
+def test_an_import_under_a_users_lower_limits_keeps_them(tmp_path):
+    """The child's limits only ever lower the user's (ulimit -f, -v): raising a
+    hard limit failed in the child's set-up, an internal error."""
+    imports = _imported(tmp_path)
+
+    def limits():
+        for kind, value in ((resource.RLIMIT_FSIZE, 2 ** 20), (resource.RLIMIT_AS, 3 * 2 ** 30)):
+            resource.setrlimit(kind, (value, value))
+    proc = subprocess.run([*COSIM, "cross-check", str(tmp_path / "out"), "--import", str(imports)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=limits)
+    assert proc.returncode == 0, proc.stderr
+    assert _results(proc) == ["results: Hostile: passed"]
+
+
 # ---------------------------------------------------------------- dist
 
 def test_dist_on_a_full_disk_exits_1_with_nothing_written(tmp_path):

@@ -35,11 +35,20 @@ _POLL = 0.05                  # s between looks at the child
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
+def _lower(kind, value):
+    """Set the limit ``kind`` to ``value`` or below: a lower one the user set
+    (ulimit) stays, as only root may raise a hard limit."""
+    soft, hard = resource.getrlimit(kind)
+    hard = value if hard == resource.RLIM_INFINITY else min(value, hard)
+    soft = hard if soft == resource.RLIM_INFINITY else min(soft, hard)
+    resource.setrlimit(kind, (soft, hard))
+
+
 def _limits():
     """In the child before exec: its address space and files bounded, no core file."""
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY, MEMORY))
-    resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE, FILE_SIZE))
-    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    _lower(resource.RLIMIT_AS, MEMORY)
+    _lower(resource.RLIMIT_FSIZE, FILE_SIZE)
+    _lower(resource.RLIMIT_CORE, 0)
 
 
 def _kill_group(proc):
