@@ -149,30 +149,35 @@ def test_an_imported_fmu_runs_in_a_process_of_its_own(tmp_path, defines, verdict
     assert _alive_with(str(imports)) == []
 
 
-def test_a_signal_ends_the_wait_for_a_hanging_import_and_its_process(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL])
+def test_a_signal_ends_the_wait_for_a_hanging_import_and_its_process(tmp_path, signum):
     """SIGINT while an imported FMU hangs (default --timeout, 120 s): exit 130
-    at once, and its process is gone."""
+    at once; SIGINT or kill -9 of cosim, its process is gone too."""
     imports = tmp_path / "imports"
     build(imports, "Imported", defines={"HOSTILE_HANG_AT": 3},
           extra={f"{REF}/Hostile_out.csv": X_REF})
     proc = subprocess.Popen([*COSIM, "cross-check", str(tmp_path / "out"), "--import",
                              str(imports)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+    child = str(imports / "Imported.fmu")       # on the command line of the child only
     try:
         deadline = time.monotonic() + 60
-        while not _alive_with(str(imports / "Imported.fmu")):     # the child runs it
+        while not _alive_with(child):
             assert time.monotonic() < deadline and proc.poll() is None, "no child ran the FMU"
             time.sleep(0.05)
         time.sleep(1.0)           # into the hang
         start = time.monotonic()
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         _, err = proc.communicate(timeout=30)
     finally:
         proc.kill()
         proc.wait()
     assert time.monotonic() - start < 5
-    assert proc.returncode == 130 and err.strip() == "cosim: interrupted by SIGINT", err
-    assert _alive_with(str(imports)) == []
+    if signum == signal.SIGINT:
+        assert proc.returncode == 130 and err.strip() == "cosim: interrupted by SIGINT", err
+    while _alive_with(child) and time.monotonic() < start + 5:
+        time.sleep(0.05)
+    assert _alive_with(child) == []
 
 
 @pytest.mark.parametrize("reference, reason", [

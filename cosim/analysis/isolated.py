@@ -7,9 +7,9 @@ The child runs in a session of its own with its stdin closed and its stdout
 and stderr in a log file (never the caller's), under limits of memory and
 file size, and writes its trace and a JSON status into a scratch folder of
 the caller's; the caller waits at most ``timeout`` seconds (a signal still
-ends the wait) and then kills the child's whole process group. A helper that
-leaves the group with setsid() survives: only a container or cgroup reaches
-it.
+ends the wait) and then kills the child's whole process group; a caller
+killed with SIGKILL takes the child with it (Linux). A helper that leaves the
+group with setsid() survives: only a container or cgroup reaches it.
 
     python -m cosim.analysis.isolated FMU OUT_CSV STATUS_JSON
 """
@@ -31,6 +31,7 @@ TIMEOUT = 120.0               # s of wall clock for one run (the --timeout defau
 MEMORY = 4 * 2 ** 30          # bytes of address space of the child
 FILE_SIZE = 2 ** 30           # bytes of any file it writes (its log, its trace)
 _POLL = 0.05                  # s between looks at the child
+_PR_SET_PDEATHSIG = 1         # prctl(2)
 # numpy's BLAS reserves address space per thread, which MEMORY would count
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -45,10 +46,14 @@ def _lower(kind, value):
 
 
 def _limits():
-    """In the child before exec: its address space and files bounded, no core file."""
+    """In the child before exec: its address space and files bounded, no core
+    file, and (Linux) SIGKILL when the caller dies, even of kill -9."""
     _lower(resource.RLIMIT_AS, MEMORY)
     _lower(resource.RLIMIT_FSIZE, FILE_SIZE)
     _lower(resource.RLIMIT_CORE, 0)
+    if sys.platform.startswith("linux"):
+        import ctypes
+        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def _kill_group(proc):
