@@ -327,6 +327,32 @@ def test_a_signal_while_the_bundle_is_written_leaves_no_temporary_file(tmp_path,
     assert list(folder.iterdir()) == [] and list(tmp.iterdir()) == []
 
 
+# a signal the moment the temporary file exists, before its name is bound
+SIGNAL_AT_MKSTEMP = """
+import os, signal, sys, tempfile
+from cosim.engine import files, interrupts
+made = tempfile.mkstemp
+def mkstemp(*args, **kwargs):
+    fd_name = made(*args, **kwargs)
+    os.kill(os.getpid(), signal.SIGTERM)
+    return fd_name
+tempfile.mkstemp = mkstemp
+with interrupts.installed():
+    try:
+        files.write_text(sys.argv[1], "whole")
+    except interrupts.Interrupted as exc:
+        sys.exit(exc.exit_code)
+"""
+
+
+def test_a_signal_as_the_temporary_file_is_made_leaves_nothing(tmp_path):
+    """The race the bundle's SIGTERM test met now and then under load."""
+    proc = subprocess.run([sys.executable, "-c", SIGNAL_AT_MKSTEMP, str(tmp_path / "f.txt")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 # ---------------------------------------------------------------- studies and tuning
 
 DRAW = """

@@ -22,6 +22,7 @@ import errno
 import os
 import re
 import shutil
+import signal
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,6 +33,7 @@ from ..errors import CosimError, UsageError
 
 TEMP_MARK = ".tmp-"          # hidden temporaries: .NAME.tmp-PID-RANDOM
 SCRATCH_PREFIX = "cosim-"    # $TMPDIR/cosim-PID-RANDOM
+_HELD = {signal.SIGINT, signal.SIGTERM}
 
 
 class WriteError(CosimError):
@@ -75,6 +77,21 @@ def temporary(path: str | Path) -> Path:
 
 
 @contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back by the kernel for the block (where it can):
+    a handler that raises between creating a temporary file and binding its
+    name would leave the file for no one to remove. They arrive when it ends."""
+    if not hasattr(signal, "pthread_sigmask"):     # (Windows)
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
 def replacing(path: str | Path, mode: str = "wb", **options: Any) -> Iterator[IO[Any]]:
     """Yield a file object (open()'s ``mode`` and ``options``) writing ``path``
     under a temporary name; it is renamed into place when the block ends
@@ -83,7 +100,8 @@ def replacing(path: str | Path, mode: str = "wb", **options: Any) -> Iterator[IO
     path = Path(path)
     tmp = None
     try:
-        tmp = temporary(path)
+        with _signals_held():     # the file is made and named here, or neither
+            tmp = temporary(path)
         with open(tmp, mode, **options) as fh:
             yield fh
         os.replace(tmp, path)
@@ -139,7 +157,8 @@ def check_out_dir(out_dir: str | Path, what: str = "--out") -> Path:
         raise UsageError(f"{what} {out_dir}: exists and is not a folder")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        temporary(out_dir / "write-test").unlink()
+        with _signals_held():
+            temporary(out_dir / "write-test").unlink()
     except OSError as exc:
         raise UsageError(f"{what} {out_dir}: cannot write there ({exc.strerror or exc})") from None
     return out_dir
