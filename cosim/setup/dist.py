@@ -32,7 +32,7 @@ from xml.etree import ElementTree as ET
 
 from shiftact import model_description
 
-from ..engine import files
+from ..engine import files, interrupts
 from ..engine.instance import load
 from ..errors import CosimError
 from . import (
@@ -160,4 +160,5 @@ def write(out_zip: str | Path, scenario: str = "bench") -> dict[str, bytes]:
     entries = collect(scenario)
     with files.replacing(out_zip) as fh:
         native_fmus.write_zip(fh, {f"{BUNDLE}/{k}": v for k, v in entries.items()})
+        interrupts.check()     # a signal whose exception Python swallowed (a __del__)
     return entries
