@@ -34,7 +34,11 @@ from ..errors import CosimError
 from . import archive, files
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-_WARNING = 1  # statuses above fmi2Warning are failures
+_WARNING = 1  # fmi2OK and fmi2Warning succeed; any other value fails
+# ``status & _FAILED`` is 0 for exactly those two: one integer operation on the
+# per-step path that also catches values no fmi2Status has (-1, 7), which a
+# comparison with fmi2Warning let through as success
+_FAILED = ~_WARNING
 # (path, mtime) -> (model description, unzip dir): extract once per process
 _EXTRACTED: dict[tuple, tuple] = {}
 _POOL: dict[tuple, list] = {}    # (instance name, path, mtime) -> idle FmuInstances kept for reuse
@@ -307,15 +311,21 @@ class FmuInstance(Component):
         return None
 
     def call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
-        """Run one FMI call; on failure raise FmuError with the FMU's own reason."""
+        """Run one FMI call; on failure raise FmuError with the FMU's own reason.
+        fmpy raises for the statuses above fmi2Warning only; a value that is
+        no fmi2Status (-1) fails here."""
         try:
-            return fn(*args)
+            result = fn(*args)
         except FMICallException as exc:
             raise self._failure(what, exc) from None
+        if type(result) is int and result & _FAILED:
+            raise self._failure(what, FMICallException(function=what, status=result))
+        return result
 
     def check(self, what: str, function: str, status: int) -> None:
-        """Raise like call() for the status of a raw call above fmi2Warning."""
-        if status > _WARNING:
+        """Raise like call() for the status of a raw call that is neither
+        fmi2OK nor fmi2Warning."""
+        if status & _FAILED:
             raise self._failure(what, FMICallException(function=function, status=status))
 
     def _failure(self, what, exc):
@@ -396,14 +406,14 @@ class FmuInstance(Component):
             if in_buf is not None:
                 in_buf[:] = gather(values)
                 status = set_real(comp, in_vrs, in_n, in_buf)
-                if status > _WARNING:
+                if status & _FAILED:
                     check("fmi2SetReal", "fmi2SetReal", status)
             T.value = t
             status = do_step(comp, T, H, 1)   # noSetFMUStatePriorToCurrentPoint = true
-            if status > _WARNING:
+            if status & _FAILED:
                 check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
             status = get_real(comp, out_vrs, out_n, out_buf)
-            if status > _WARNING:
+            if status & _FAILED:
                 check("fmi2GetReal", "fmi2GetReal", status)
             return out_buf[:]
         return advance
@@ -412,7 +422,7 @@ class FmuInstance(Component):
         self._t.value = t
         self._h.value = h
         status = self._doStep(self._component, self._t, self._h, 1)  # noSetFMUState... = true
-        if status > _WARNING:
+        if status & _FAILED:
             self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
     def close(self) -> None:
@@ -446,7 +456,7 @@ class Port:
     def get(self):
         inst = self.inst
         status = inst._getReal(inst._component, self.vrs, self._n, self.buf)
-        if status > _WARNING:
+        if status & _FAILED:
             inst.check("fmi2GetReal", "fmi2GetReal", status)
         return self.buf[:]
 
@@ -454,7 +464,7 @@ class Port:
         self.buf[:] = values
         inst = self.inst
         status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
-        if status > _WARNING:
+        if status & _FAILED:
             inst.check("fmi2SetReal", "fmi2SetReal", status)
 
 

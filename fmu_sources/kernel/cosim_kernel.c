@@ -16,12 +16,14 @@
  * - Gauss-Seidel: a stage reads the slots as they are now; Jacobi: a copy of
  *   the slots taken before the first stage of the step.
  * - Row i of the chunk is the time t_(k+1) and every slot after step k = k0 + i.
- * - A call above fmi2Warning, or a non-finite value in a row, stops the chunk
+ * - A call that returns anything but fmi2OK or fmi2Warning (any other value,
+ *   also one that is no fmi2Status at all, such as -1), or a non-finite value in a row, stops the chunk
  *   at that step; the result says which step, stage, call and status (or slot).
  *
  * Ports carry a type tag per group of values, so that Integer and Boolean
- * connections can join the Real ones; only CK_REAL is implemented (the master
- * wires Real variables only), any other tag stops the chunk with CK_BAD_PLAN.
+ * connections can join the Real ones; only CK_REAL is implemented, any other
+ * tag stops the chunk with CK_BAD_PLAN (the master runs a system with Integer
+ * or Boolean ports in its Python loop: Kernel.supports).
  */
 #include <math.h>
 #include <stddef.h>
@@ -77,6 +79,9 @@ typedef struct {
     long long slot;          /* CK_NONFINITE: the first non-finite slot */
 } CkResult;
 
+/* fmi2OK and fmi2Warning succeed; every other int fails, -1 and 7 included */
+static int failed(int status) { return (unsigned)status > 1u; }
+
 static int finite_row(const double *v, size_t n, long long *bad)
 {
     for (size_t j = 0; j < n; j++) {
@@ -127,7 +132,7 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
                 for (size_t j = 0; j < in->n; j++)
                     in->buf[j] = read[in->slot[j]];
                 status = g->set_real(g->component, in->vr, in->n, in->buf);
-                if (status > 1) {
+                if (failed(status)) {
                     r->what = CK_SET;
                     r->status = status;
                     r->steps = i;
@@ -135,7 +140,7 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
                 }
             }
             status = g->do_step(g->component, t, p->h, 1);
-            if (status > 1) {
+            if (failed(status)) {
                 r->what = CK_STEP;
                 r->status = status;
                 r->steps = i;
@@ -149,7 +154,7 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
                     return i;
                 }
                 status = g->get_real(g->component, o->vr, o->n, o->buf);
-                if (status > 1) {
+                if (failed(status)) {
                     r->what = CK_GET;
                     r->status = status;
                     r->steps = i;
