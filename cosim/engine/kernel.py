@@ -20,14 +20,14 @@ import time
 
 import numpy as np
 
-from .instance import FmuError, FmuInstance, NonFinite
+from .instance import FmuError, FmuInstance, NonFinite, Port
 from .interrupts import PENDING
 from .source import Source
 
 CHUNK_S = 0.005        # s of wall clock per chunk (signals are checked between chunks)
 MAX_ROWS = 8192        # rows of the chunk buffer
 FIRST_ROWS = 64        # the first chunk, which measures the cost of a step
-REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags (only REAL is wired)
+REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags (only REAL is wired: supports())
 _DONE, _SET, _STEP, _GET, _NONFINITE, _BAD_PLAN = range(6)
 _VERSION = 2
 
@@ -80,9 +80,18 @@ class Kernel:
 
     @staticmethod
     def supports(sim):
-        """True if every component of ``sim`` can run in the kernel (FMU
-        instances and in-process sources)."""
-        return all(isinstance(c, (FmuInstance, Source)) for c in sim.instances.values())
+        """True if every stage of ``sim`` can run in the kernel: FMU instances
+        and in-process sources whose wired ports are all Real (Port). An
+        Integer or Boolean port (a foreign FMU's count or enable: a
+        NumericPort) is not wired in C; such a run takes the Python loop
+        (CoSimulation.run), which steps every type."""
+        for comp, iport, _, oport, _ in sim.stages:
+            if isinstance(comp, Source):
+                continue
+            if not isinstance(comp, FmuInstance) or not isinstance(oport, Port) or \
+                    (iport is not None and not isinstance(iport, Port)):
+                return False
+        return True
 
     def _plan(self, sim, start, h):
         """(plan, what keeps its arrays alive, [(stage struct, Source, vrs)] of the tables)."""

@@ -60,6 +60,7 @@ class RunResult:
         self.parameters = {}
         self.realtime = None   # pacing report of a --realtime run
         self.nonfinite = []    # the column whose non-finite value failed the run
+        self.loop = None       # the stepping loop that ran: "kernel" or "python"
 
 
 def _gather(idx):
@@ -149,21 +150,28 @@ class CoSimulation:
         for inst, comp in self.instances.items():
             comp.initialize(start_time, stop_time, self.parameters.get(inst, {}))
 
+    def result(self) -> RunResult:
+        """A RunResult of this simulation before its first step: the GUIDs of
+        its FMUs and its parameters."""
+        res = RunResult()
+        res.guids = {inst: c.guid for inst, c in self.instances.items() if c.guid is not None}
+        res.parameters = self.parameters
+        return res
+
     def run(self, stop_time: float, step: float, observers: Sequence[Observer] = (),
             start_time: float = 0.0, kernel: Any = None) -> RunResult:
         """Step from start to stop. A run that cannot start (an FMU refuses its
         initialization) raises FmuError; once stepping, an FMU failure, a
         non-finite output or a signal (cosim.engine.interrupts) ends the loop
         at a step boundary and the result says where and why. ``kernel``
-        (cosim.engine.kernel.Kernel) runs the steps in C, else the Python loop
-        below does (the reference: both give the same trace bit for bit)."""
+        (cosim.engine.kernel.Kernel) runs the steps in C where it can
+        (Kernel.supports), else the Python loop below does (the reference:
+        both give the same trace bit for bit); ``result.loop`` says which."""
         n = steps_for(start_time, stop_time, step)
+        res = self.result()
         if kernel is not None and not kernel.supports(self):
-            raise MasterError("the stepping kernel runs FMU instances and in-process sources "
-                              "only")
-        res = RunResult()
-        res.guids = {inst: c.guid for inst, c in self.instances.items() if c.guid is not None}
-        res.parameters = self.parameters
+            kernel = None   # (Integer or Boolean ports, other components): the Python loop
+        res.loop = "kernel" if kernel is not None else "python"
         t_wall = time.perf_counter()
         try:
             self.initialize(start_time, stop_time)
