@@ -105,7 +105,7 @@ class Recorder:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
             if trace_format == "csv":
                 self._fh = open(temporary(self.csv_path), "w", newline="")
-                self._fh.write(",".join(self.columns) + "\n")
+                self._fh.write(header_line(self.columns))
             else:
                 self._fh = ParquetTrace(temporary(self.csv_path), self.columns)
 
@@ -197,6 +197,20 @@ class ParquetTrace:
 
     def close(self):
         self._writer.close()
+
+
+def header_line(names: Sequence[str], quote_all: bool = False) -> str:
+    """The CSV header line of ``names`` as RFC 4180 has it: a name holding a
+    comma, a quote or a line break is quoted, its quotes doubled, so that a
+    foreign FMU's variable ``y,z`` is one column, not two that shift every
+    later one. ``quote_all`` quotes every name (the Cross-Check ``_out.csv``
+    style of cosim run FILE.fmu). Plain names are written as they are, so the
+    header of our own traces is unchanged."""
+    def cell(name):
+        if quote_all or any(c in name for c in ',"\r\n'):
+            return '"' + name.replace('"', '""') + '"'
+        return name
+    return ",".join(cell(n) for n in names) + "\n"
 
 
 def write_rows(fh: IO[str], block: np.ndarray) -> None:
