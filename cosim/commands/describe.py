@@ -17,6 +17,26 @@ def range_text(lo, hi):
         (f"{hi}]" if hi is not None else "inf)")
 
 
+def start_text(v):
+    """A start value as the table shows it, by the variable's type: a Real as
+    %g, an Integer or Enumeration whole, a Boolean true/false; a String, or a
+    value that does not parse as its type (a foreign FMU's), as its text in
+    code quotes, with what would break the table's row escaped."""
+    if v.start is None:
+        return ""
+    text = str(v.start)
+    try:
+        if v.type == "Real":
+            return f"{float(text):g}"
+        if v.type in ("Integer", "Enumeration"):
+            return str(int(text))
+    except ValueError:
+        pass
+    if v.type == "Boolean" and text.strip().lower() in ("true", "false", "1", "0"):
+        return "true" if text.strip().lower() in ("true", "1") else "false"
+    return "`" + text.replace("`", "'").replace("|", "\\|").replace("\n", " ") + "`"
+
+
 def markdown(md):
     """One row per variable: its value reference and type (which fmi2Get/Set
     call takes it) and variability (a tunable parameter may change between
@@ -25,8 +45,7 @@ def markdown(md):
             "description |", "|---|---|---|---|---|---|---|---|---|"]
     for v in md.modelVariables:
         rng = range_text(v.min, v.max)
-        default = "" if v.start is None else \
-            str(int(v.start)) if v.type == "Integer" else f"{float(v.start):g}"
+        default = start_text(v)
         rows.append(f"| `{v.name}` | {v.valueReference} | {v.type} | {v.causality} | "
                     f"{v.variability} | {v.unit or ''} | {default} | {rng} | "
                     f"{v.description or ''} |")
