@@ -474,6 +474,9 @@ _TYPED = {"Real": ("Real", ctypes.c_double), "Integer": ("Integer", ctypes.c_int
           "String": ("String", ctypes.c_char_p)}
 
 
+INT32 = (-2 ** 31, 2 ** 31 - 1)   # fmi2Integer is a C int
+
+
 def typed_value(variable: Any, text: Any) -> float | int | bool | str:
     """A value for ``variable`` from a string (a --set value, a CSV cell, a start
     attribute): float, int, bool (true/false/1/0) or str by its type."""
@@ -485,7 +488,11 @@ def typed_value(variable: Any, text: Any) -> float | int | bool | str:
             number = float(text)        # "3", "3.0" and "3e0" are all the integer 3
             if not number.is_integer():
                 raise ValueError(text)
-            return int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+            value = int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+            if not INT32[0] <= value <= INT32[1]:   # ctypes would wrap it without a word
+                raise FmuError(f"{variable.name} is {variable.type}: {text!r} is outside "
+                               f"the 32-bit range of fmi2Integer [{INT32[0]}, {INT32[1]}]")
+            return value
         if kind == "Boolean":
             low = str(text).strip().lower()
             if low in ("true", "1", "1.0"):
