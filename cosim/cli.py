@@ -8,6 +8,7 @@ import os
 import sys
 
 from .commands import COMMANDS, missing_extra, module_name
+from .engine import isolation
 from .engine.files import WriteError
 from .engine.interrupts import Interrupted, check, deferred, installed
 from .errors import CosimError
@@ -22,6 +23,7 @@ def entry():
     by then: the atexit handlers (FMU instances freed, scratch folders
     removed) run first, and the output is flushed."""
     code = main()
+    isolation.report(event="exit", code=code)   # a supervised child: its files are in place
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -70,6 +72,7 @@ def _main(argv):
                 sub.add_parser(name, help=summary)
     check()
     args = ap.parse_args(argv)
+    args.argv = argv    # the command again, for a supervised child (cosim.engine.isolation)
     try:
         return modules[args.command].run(args) or 0
     except BrokenPipeError:  # output piped into e.g. head

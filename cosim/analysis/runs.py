@@ -10,7 +10,7 @@ and the caller decides when to raise (``interrupts.check()``).
 
 from contextlib import ExitStack
 
-from ..engine import files as files_mod, interrupts
+from ..engine import files as files_mod, interrupts, isolation
 from ..engine.progress import Progress
 from ..engine.recording import (
     CSV_BYTES_PER_VALUE,
@@ -19,6 +19,8 @@ from ..engine.recording import (
     Recorder,
     discard,
     publish,
+    sidecar,
+    temporary,
     write_sidecar,
 )
 from ..errors import UsageError
@@ -40,6 +42,8 @@ def stepping_kernel(exp, loop="auto"):
         raise UsageError(f"--loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     if loop == "python" or (loop == "auto" and exp.flavour != "native"):
         return None
+    if loop == "auto" and isolation.child():   # each step delivered (RowFlusher): one-step
+        return None                            # chunks cost the kernel more than Python
     from ..setup import kernel_build
     return kernel_build.kernel()
 
@@ -117,7 +121,7 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
                  "json": out_dir / f"{scen.name}.json"}
     with interrupts.deferred(), ExitStack() as held:
         if out_dir:   # one process at a time in the folder; a folder in a file's place
-            held.enter_context(files_mod.claimed(out_dir))
+            held.enter_context(isolation.claimed(out_dir))
             for path in files.values():
                 if path.is_dir():
                     raise UsageError(f"{path} is a folder: remove it or use another --out")
@@ -134,6 +138,23 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
                            keep=True if keep else SUMMARY_COLUMNS, decimate=decimate,
                            trace_format=trace_format, sink=stream, **chunk)
             observers = [rec] + [o for o in (pacer, Progress() if progress else None) if o]
+            info = dict(scenario=scen.name, scenario_file=scen.source,
+                        controller=exp.controller, fmus=exp.flavour,
+                        actuator=exp.actuator.record() if exp.actuator else None,
+                        system_file=exp.system.source, components=exp.system.components,
+                        connections=exp.system.connections, algorithm=algorithm,
+                        step=exp.step, stop_time=exp.stop_time,
+                        **({"isolated": True} if isolation.child() else {}))
+            if out_dir and isolation.child():   # a foreign FMU's run: a crash keeps the rows
+                observers.insert(1, isolation.RowFlusher(rec))
+                isolation.report(event="begin", temporary=str(temporary(files[trace_format])),
+                                 trace=str(files[trace_format]), json=str(files["json"]),
+                                 document=sidecar(sim.result(), **info, rows=0,
+                                                  trace={"file": files[trace_format].name,
+                                                         "format": trace_format},
+                                                  columns=rec.columns, summary=None,
+                                                  **({"decimate": decimate}
+                                                     if decimate != 1 else {})))
             result = sim.run(exp.stop_time, exp.step, observers,
                              kernel=stepping_kernel(exp, loop))
             rec.close()
@@ -150,14 +171,7 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
             frame = rec.frame() if keep else None
             summary = _summary(frame, stream, scen, result)
             if out_dir:
-                write_sidecar(files["json"], result, scenario=scen.name,
-                              scenario_file=scen.source, controller=exp.controller,
-                              fmus=exp.flavour,
-                              actuator=exp.actuator.record() if exp.actuator else None,
-                              system_file=exp.system.source,
-                              components=exp.system.components,
-                              connections=exp.system.connections, algorithm=algorithm,
-                              step=exp.step, stop_time=exp.stop_time, rows=rec.rows_written,
+                write_sidecar(files["json"], result, **info, rows=rec.rows_written,
                               trace={"file": files[trace_format].name,
                                      "format": trace_format},
                               columns=rec.columns,

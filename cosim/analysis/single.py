@@ -10,65 +10,108 @@ String, discrete Real) holds the value of the last row at or before the
 communication point, the later of two rows with the same time (an event).
 """
 
+import bisect
 import csv
 import ctypes
 import io
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
+from ..engine import files, interrupts, isolation, recording
 from ..engine.instance import FmuError, FmuInstance, TypedPort, load, typed_value
+from ..engine.master import RunResult, steps_for
 from ..errors import UsageError
+from .runs import MAX_STEPS
 
 
-def experiment(md, stop_time=None, step=None):
+def experiment(md, stop_time=None, step=None, force=False):
     """(start, stop, step) from the arguments, else the DefaultExperiment, else
-    fmpy's defaults (stop 1 s, step 10^(round(log10(stop - start)) - 3))."""
+    fmpy's defaults (stop 1 s, step 10^(round(log10(stop - start)) - 3)),
+    checked as a scenario run's are (cosim.engine.master.steps_for: finite,
+    step <= stop - start, a whole number of steps) and bounded to MAX_STEPS
+    steps unless ``force``: a foreign FMU's DefaultExperiment is input too."""
     de = md.defaultExperiment
-    start = float(de.startTime) if de and de.startTime is not None else 0.0
+    start = _number(de.startTime, "the DefaultExperiment's startTime") \
+        if de and de.startTime is not None else 0.0
     stop = stop_time if stop_time is not None else (
-        float(de.stopTime) if de and de.stopTime is not None else start + 1.0)
+        _number(de.stopTime, "the DefaultExperiment's stopTime")
+        if de and de.stopTime is not None else start + 1.0)
+    for value, what in ((start, "start time"), (stop, "stop time")):
+        if not math.isfinite(value):
+            raise UsageError(f"the {what} must be a finite number of seconds, got {value!r}")
     if stop <= start:
         raise UsageError(f"stop time {stop:g} is not after the start time {start:g}")
     if step is None:
-        step = float(de.stepSize) if de and de.stepSize is not None else \
-            10 ** (round(math.log10(stop - start)) - 3)
-    if not step > 0:
-        raise UsageError(f"--step must be > 0, got {step:g}")
+        step = _number(de.stepSize, "the DefaultExperiment's stepSize") \
+            if de and de.stepSize is not None else 10 ** (round(math.log10(stop - start)) - 3)
+    n = steps_for(start, stop, step)
+    if n > MAX_STEPS and not force:
+        raise UsageError(f"{n:.3g} steps of {step:g} s to {stop:g} s is more than "
+                         f"{MAX_STEPS:.0e} steps: give --force to run it anyway")
     return start, stop, step
 
 
+def _number(text, what):
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise UsageError(f"{what} {text!r} is not a number") from None
+
+
 class Inputs:
-    """The rows of an ``_in.csv`` file for the FMU's input variables."""
+    """The rows of an ``_in.csv`` file for the FMU's input variables: UTF-8,
+    a header of distinct input names after ``time``, every row as long as the
+    header, finite non-decreasing times, each cell a value of its variable's
+    type (an Integer within 32 bits). Reading and ``at`` are linear in the
+    file together: ``at`` finds its row by bisection."""
 
     def __init__(self, path, md):
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
+        try:
+            text = Path(path).read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise UsageError(f"{path}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at "
+                             f"offset {exc.start})") from None
+        except OSError as exc:
+            raise UsageError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+        try:
+            rows = list(csv.reader(io.StringIO(text, newline="")))
+        except csv.Error as exc:
+            raise UsageError(f"{path}: not a CSV file ({exc})") from None
         if len(rows) < 2:
             raise UsageError(f"{path}: an input file needs a header and at least one row")
-        header = [h.strip().strip('"') for h in rows[0]]
+        header = [h.strip() for h in rows[0]]
+        seen = set()
+        for name in header:
+            if name in seen:
+                raise UsageError(f"{path}: column {name!r} appears twice in the header")
+            seen.add(name)
         by_name = {v.name: v for v in md.modelVariables if v.causality == "input"}
         unknown = [h for h in header[1:] if h not in by_name]
         if unknown:
             raise UsageError(f"{path}: not inputs of {md.modelName}: {', '.join(unknown)}")
         self.variables = [by_name[h] for h in header[1:]]
-        try:
-            self.times = [float(r[0]) for r in rows[1:]]
-            self.values = [[typed_value(v, cell)
-                            for v, cell in zip(self.variables, r[1:], strict=False)]
-                           for r in rows[1:]]
-        except (ValueError, IndexError, FmuError) as exc:
-            raise UsageError(f"{path}: {exc}") from None
-        if any(b < a for a, b in zip(self.times, self.times[1:], strict=False)):
-            raise UsageError(f"{path}: the times must not decrease")
+        self.times, self.values = [], []
+        for number, row in enumerate(rows[1:], start=2):
+            if len(row) != len(header):
+                raise UsageError(f"{path}: line {number} has {len(row)} cells, the header "
+                                 f"{len(header)}")
+            try:
+                t = float(row[0])
+                values = [typed_value(v, c) for v, c in zip(self.variables, row[1:], strict=True)]
+            except (ValueError, FmuError) as exc:
+                raise UsageError(f"{path}: line {number}: {exc}") from None
+            if not math.isfinite(t):
+                raise UsageError(f"{path}: line {number}: time {row[0]!r} is not a finite number")
+            if self.times and t < self.times[-1]:
+                raise UsageError(f"{path}: line {number}: the times must not decrease")
+            self.times.append(t)
+            self.values.append(values)
 
     def at(self, t):
         """The input values at time t (the rules in the module docstring)."""
         times = self.times
-        k = max((i for i, ti in enumerate(times) if ti <= t + 1e-12 * max(1.0, abs(t))),
-                default=0)
+        k = max(0, bisect.bisect_right(times, t + 1e-12 * max(1.0, abs(t))) - 1)
         out = []
         for j, v in enumerate(self.variables):
             here = self.values[k][j]
@@ -104,23 +147,100 @@ def parse_sets(md, sets):
         v = by_name[name]
         if v.causality not in ("parameter", "input") and v.initial not in ("exact", "approx"):
             raise UsageError(f"--set {item!r}: {name} has causality {v.causality}")
-        out[v.name] = (v, typed_value(v, text))
+        try:
+            out[v.name] = (v, typed_value(v, text))
+        except FmuError as exc:
+            raise UsageError(f"--set {item!r}: {exc}") from None
     return out
 
 
-def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=()):
-    """Run the FMU and write ``out_csv``; (status, reason, steps, wall time)."""
+def prepare(path, stop_time=None, step=None, input_csv=None, sets=(), force=False):
+    """(model description, (start, stop, step, steps), Inputs or None, --set
+    values) of a run, every argument checked (UsageError) and nothing run: a
+    supervisor refuses bad input before it starts a child
+    (cosim.engine.isolation)."""
     md, _ = load(path)
-    start, stop, h = experiment(md, stop_time, step)
+    start, stop, h = experiment(md, stop_time, step, force)
     inputs = Inputs(input_csv, md) if input_csv else None
-    values = parse_sets(md, sets)
+    return md, (start, stop, h, steps_for(start, stop, h)), inputs, parse_sets(md, sets)
+
+
+FLUSH_ROWS = 1000    # rows per write of the trace (every row in a supervised child)
+
+
+def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=(), json_path=None,
+             force=False, prepared=None):
+    """Run the FMU and write ``out_csv`` (and, given ``json_path``, the run's
+    JSON); (status, reason, steps, wall time). The trace streams to its
+    temporary file and is renamed into place when the run ends, however it
+    ends; a signal (cosim.engine.interrupts) stops it at a step boundary as
+    "interrupted". In a supervised child (cosim.engine.isolation) each row
+    is written out at once, so a crash keeps every row done. ``prepared``:
+    what prepare() returned for these arguments."""
+    md, (start, stop, h, n), inputs, values = prepared or prepare(
+        path, stop_time, step, input_csv, sets, force)
     outputs = [v for v in md.modelVariables if v.causality == "output"]
-    inst = FmuInstance(md.modelName, path)
+    out_csv = Path(out_csv)
+    result = RunResult()
+    result.guids = {md.modelName: md.guid}
+    info = dict(fmu=str(path), start_time=start, stop_time=stop, step=h,
+                trace={"file": out_csv.name, "format": "csv"},
+                columns=["time"] + [v.name for v in outputs],
+                **({"isolated": True} if isolation.child() else {}))
+    flush_rows = 1 if isolation.child() else FLUSH_ROWS
     t0 = time.perf_counter()
-    n = round((stop - start) / h)
-    status, reason, done = "ok", "", 0
-    buf = io.StringIO()
-    buf.write(",".join(["time"] + [f'"{v.name}"' for v in outputs]) + "\n")
+    written = (out_csv, json_path) if json_path else (out_csv,)
+    with interrupts.deferred():
+        try:
+            tmp = recording.temporary(out_csv)
+            if json_path:
+                isolation.report(event="begin", temporary=str(tmp), trace=str(out_csv),
+                                 json=str(json_path),
+                                 document=recording.sidecar(result, **info, rows=0))
+            inst = FmuInstance(md.modelName, path)
+            try:
+                with open(tmp, "w", newline="") as fh:
+                    trace = _Trace(fh, flush_rows)
+                    result.status, result.reason, result.steps_done = _steps(
+                        inst, trace, start, h, n, stop, values, inputs, outputs)
+            finally:
+                inst.close()
+            result.wall_time = time.perf_counter() - t0
+            if json_path:
+                recording.write_sidecar(json_path, result, **info, rows=trace.rows)
+            recording.publish(*written)
+        except BaseException as exc:     # no temporary file stays, whatever failed
+            recording.discard(*written)
+            if isinstance(exc, OSError):
+                raise files.WriteError(out_csv, exc) from None
+            raise
+    return result.status, result.reason or "", result.steps_done, result.wall_time
+
+
+class _Trace:
+    """The trace's lines, written out every ``flush_rows`` rows (every row in
+    a supervised child, so that a crash keeps each: cosim.engine.isolation)."""
+
+    def __init__(self, fh, flush_rows):
+        self.fh, self.flush_rows = fh, flush_rows
+        self.rows = 0
+
+    def header(self, names):
+        """time, then the names quoted (as this trace always had them)."""
+        self.fh.write("time" + ("," + recording.header_line(names, quote_all=True)
+                                if names else "\n"))
+
+    def row(self, t, values):
+        self.fh.write(",".join([repr(t)] + [cell(x) for x in values]) + "\n")
+        self.rows += 1
+        if self.rows % self.flush_rows == 0:
+            self.fh.flush()
+
+
+def _steps(inst, trace, start, h, n, stop, values, inputs, outputs):
+    """The loop of simulate: (status, reason, steps done)."""
+    trace.header([v.name for v in outputs])
+    done = 0
     try:
         typed = [([v for v, _ in values.values()], [x for _, x in values.values()])]
         if inputs:
@@ -128,8 +248,11 @@ def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=()):
         inst.initialize(start, stop, {}, typed=typed)
         oport = TypedPort(inst, outputs)
         iport = TypedPort(inst, inputs.variables) if inputs else None
-        buf.write(",".join([repr(start)] + [cell(x) for x in oport.get()]) + "\n")
+        trace.row(start, oport.get())
+        pending = interrupts.PENDING
         for k in range(n):
+            if pending.signum:
+                return "interrupted", interrupts.reason(pending.signum), done
             t = start + k * h
             if iport:
                 iport.set(inputs.at(t))
@@ -139,19 +262,17 @@ def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=()):
                 last = _last_successful_time(inst)
                 if last is not None and last > t:     # what it computed up to then is valid
                     done = k + 1
-                    buf.write(",".join([repr(last)] + [cell(x) for x in oport.get()]) + "\n")
-                reason = f"the FMU ended the simulation at t = {last if last else t:g} s " \
-                    "(fmi2Discard)"
-                break
+                    trace.row(last, oport.get())
+                return "ok", f"the FMU ended the simulation at t = {last if last else t:g} s " \
+                    "(fmi2Discard)", done
             inst.check(f"fmi2DoStep at t = {t:g} s", "fmi2DoStep", step_status)
             done = k + 1
-            buf.write(",".join([repr(start + done * h)] + [cell(x) for x in oport.get()]) + "\n")
+            trace.row(start + done * h, oport.get())
+        return "ok", "", done
     except FmuError as exc:
-        status, reason = "failed", str(exc)
+        return "failed", str(exc), done
     finally:
-        inst.close()
-    _write(out_csv, buf.getvalue())
-    return status, reason, done, time.perf_counter() - t0
+        trace.fh.flush()
 
 
 DISCARD, LAST_SUCCESSFUL_TIME = 2, 2     # fmi2Discard, fmi2LastSuccessfulTime
@@ -163,12 +284,3 @@ def _last_successful_time(inst):
     fn = inst._raw("fmi2GetRealStatus")
     status = fn(inst._component, LAST_SUCCESSFUL_TIME, ctypes.byref(value))
     return value.value if status == 0 else None
-
-
-def _write(path, text):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)

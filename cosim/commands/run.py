@@ -5,11 +5,13 @@ import sys
 from pathlib import Path
 
 from ..analysis.runs import FORMATS, LOOPS, MAX_CSV_BYTES, MAX_STEPS, run_scenario
-from ..engine import interrupts
+from ..engine import files, interrupts, isolation
 from ..engine.master import ALGORITHMS
 from ..engine.pacing import Pacer, describe
 from ..errors import UsageError
 from ..setup import actuator as actuator_mod, scenario as scenario_mod
+from ..setup.experiment import prepare
+from ..setup.fmus import BUILD_DIR
 from ..setup.parameters import parse_set
 from ..setup.registry import registry
 from ..setup.ssp import is_ssp
@@ -86,7 +88,7 @@ def default_out(name, controller, args, actuator_suffix=""):
     return opt.RESULTS / "-".join(parts)
 
 
-def print_summary(result, summary, files):
+def print_summary(result, summary, written):
     if summary:
         print(f"{'shift':>5} {'t [s]':>7} {'from->to [mm]':>15} {'settle 2% [s]':>14} "
               f"{'overshoot [mm]':>15} {'|e| after 0.5 s [mm]':>21}")
@@ -107,7 +109,7 @@ def print_summary(result, summary, files):
           + f"; {result.steps_done} steps in {result.wall_time:.2f} s wall")
     if result.realtime:
         print(describe(result.realtime))
-    for kind, path in files.items():
+    for kind, path in written.items():
         print(f"{kind}: {path}")
 
 
@@ -143,29 +145,72 @@ def _pacer(args):
 
 def run_fmu(args):
     """cosim run FILE.fmu: the FMU alone (cosim.analysis.single), its outputs to
-    OUT/<Model>_out.csv (default OUT: results/<file stem>)."""
+    OUT/<stem>_out.csv and the run's JSON to OUT/<stem>_out.json (default OUT:
+    results/<file stem>); a foreign FMU in a supervised child (isolated())."""
     from ..analysis import single
     given = [flag for flag, used in (("--controller", args.controller), ("--system", args.system),
                                      ("--realtime", args.realtime), ("--rtf", args.rtf),
                                      ("--algorithm", args.algorithm != "gauss-seidel"),
                                      ("--decimate", args.decimate != 1),
-                                     ("--fmus", args.fmus not in (None, "python")))
+                                     ("--fmus", args.fmus not in (None, "python")),
+                                     ("--format", args.format != "csv"))
              if used]
     if given:
         raise UsageError(f"{', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply "
                          "to a single FMU (cosim run FILE.fmu runs it alone)")
-    out = Path(args.out or opt.RESULTS / Path(args.scenario).stem)
+    # bad input is one line before anything is written or a child is started
+    prepared = single.prepare(args.scenario, args.stop_time, args.step, args.input, args.set,
+                              args.force)
+    out = files.check_out_dir(args.out or opt.RESULTS / Path(args.scenario).stem)
+    if foreign([args.scenario]) and not isolation.child():
+        return isolation.supervise(args.argv, out)
     csv_path = out / f"{Path(args.scenario).stem}_out.csv"
-    status, reason, steps, wall = single.simulate(args.scenario, csv_path, args.stop_time,
-                                                  args.step, args.input, args.set)
+    json_path = csv_path.with_suffix(".json")
+    for path in (csv_path, json_path):
+        if path.is_dir():
+            raise UsageError(f"{path} is a folder: remove it or use another --out")
+    with isolation.claimed(out):
+        status, reason, steps, wall = single.simulate(
+            args.scenario, csv_path, args.stop_time, args.step, args.input, args.set,
+            json_path=json_path, force=args.force, prepared=prepared)
     if not args.quiet or status != "ok":
         print(f"status: {status}" + (f" ({reason})" if reason else "")
               + f"; {steps} steps in {wall:.2f} s wall")
         print(f"csv: {csv_path}")
+        print(f"json: {json_path}")
+    interrupts.check()   # interrupted: the files are in place; exit 130 or 143
     if status != "ok":
         print(f"cosim: error: run {status}: {reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def foreign(fmu_files):
+    """True if any of ``fmu_files`` is not one this project built: a file
+    outside the FMU build folder (cosim.setup.paths), or any FMU an .ssp
+    package carries (a package holds anyone's). Such a run is isolated in a
+    supervised child (cosim.engine.isolation); our own FMUs keep the
+    in-process fast path."""
+    ours = Path(BUILD_DIR).resolve()
+    for name in fmu_files:
+        if name is None:
+            continue
+        if is_ssp(name) or not Path(name).resolve().is_relative_to(ours):
+            return True
+    return False
+
+
+def _system_fmus(args):
+    """The FMU files a scenario run's --system names (paths relative to the
+    system file), the package itself for an .ssp; [] for the built-in systems."""
+    if is_ssp(args.scenario) or is_ssp(args.system):
+        return [args.scenario if is_ssp(args.scenario) else args.system]
+    if not args.system:
+        return []
+    from ..setup import system as system_mod
+    system = system_mod.load(args.system, args.controller)
+    base = Path(system.source).parent
+    return [base / fmu for fmu in system.components.values() if fmu.endswith(".fmu")]
 
 
 def run(args):
@@ -183,14 +228,18 @@ def run(args):
     name = Path(args.scenario).stem if is_ssp(args.scenario) else \
         scenario_mod.load(args.scenario).folder_name
     out = args.out or default_out(name, controller, args, actuator.suffix())
-    result, _, summary, files = run_scenario(
-        args.scenario, controller=controller, stop_time=args.stop_time, step=args.step,
-        algorithm=args.algorithm, overrides=parse_set(args.set), out_dir=out,
-        system_file=args.system, progress=not args.quiet and sys.stderr.isatty(), pacer=pacer,
-        keep=False, decimate=args.decimate, force=args.force, flavour=args.fmus,
-        actuator=actuator, loop=args.loop, trace_format=args.format)
+    setup = dict(controller=controller, stop_time=args.stop_time, step=args.step,
+                 algorithm=args.algorithm, overrides=parse_set(args.set),
+                 system_file=args.system, flavour=args.fmus, actuator=actuator)
+    if not isolation.child() and foreign(_system_fmus(args)):
+        prepare(args.scenario, **setup)   # bad input: one line, before a folder or a child
+        return isolation.supervise(args.argv, files.check_out_dir(out))
+    result, _, summary, written = run_scenario(
+        args.scenario, **setup, out_dir=out,
+        progress=not args.quiet and sys.stderr.isatty(), pacer=pacer, keep=False,
+        decimate=args.decimate, force=args.force, loop=args.loop, trace_format=args.format)
     if not args.quiet or result.status != "ok":
-        print_summary(result, summary, files)
+        print_summary(result, summary, written)
     interrupts.check()   # interrupted: the files are in place; exit 130 or 143
     if result.status != "ok":
         print(f"cosim: error: run {result.status}: {result.reason}", file=sys.stderr)

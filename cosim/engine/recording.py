@@ -223,9 +223,10 @@ def write_rows(fh: IO[str], block: np.ndarray) -> None:
     fh.write((line * rows) % tuple(block.ravel().tolist()))
 
 
-def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
-    """JSON with everything needed to reproduce and audit the run, written
-    under the temporary name (publish() puts it in place)."""
+def sidecar(result: Any, **info: Any) -> dict[str, Any]:
+    """The JSON document of a run: everything needed to reproduce and audit
+    it (also what a supervised child reports before its first step,
+    cosim.engine.isolation)."""
     import fmpy
     doc = {
         "status": result.status,
@@ -238,5 +239,11 @@ def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
                         "platform": platform.platform()},
     }
     doc.update(info)
+    return doc
+
+
+def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
+    """sidecar() written under the temporary name (publish() puts it in place)."""
+    doc = sidecar(result, **info)
     temporary(path).write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
     return doc
