@@ -310,7 +310,8 @@ def test_reading_inputs_is_linear(tmp_path):
 
 
 def test_describe_shows_boolean_and_string_start_values(tmp_path):
-    text = _hostile.model_description("Hostile", "{0}").replace(
+    """... and a description holding ``|`` stays in its cell."""
+    text = _hostile.model_description("Hostile", "{0}", descriptions={0: "a | b"}).replace(
         "  </ModelVariables>",
         '    <ScalarVariable name="label" valueReference="6" causality="parameter" '
         'variability="fixed"><String start="a|b"/></ScalarVariable>\n  </ModelVariables>')
@@ -322,3 +323,5 @@ def test_describe_shows_boolean_and_string_start_values(tmp_path):
     rows = {line.split("|")[1].strip(): line for line in proc.stdout.splitlines()[2:]}
     assert "| true |" in rows["`enable`"]
     assert "| `a\\|b` |" in rows["`label`"]
+    assert rows["`x`"].endswith("| a \\| b |")
+    assert {len(line.replace("\\|", "").split("|")) for line in rows.values()} == {11}

@@ -34,7 +34,13 @@ def start_text(v):
         pass
     if v.type == "Boolean" and text.strip().lower() in ("true", "false", "1", "0"):
         return "true" if text.strip().lower() in ("true", "1") else "false"
-    return "`" + text.replace("`", "'").replace("|", "\\|").replace("\n", " ") + "`"
+    return "`" + cell(text.replace("`", "'")) + "`"
+
+
+def cell(text):
+    """``text`` fit for one cell of the table: a ``|`` escaped, a line break
+    a space (a foreign FMU's description must not end the row or add cells)."""
+    return str(text).replace("|", "\\|").replace("\r", " ").replace("\n", " ")
 
 
 def markdown(md):
@@ -46,9 +52,9 @@ def markdown(md):
     for v in md.modelVariables:
         rng = range_text(v.min, v.max)
         default = start_text(v)
-        rows.append(f"| `{v.name}` | {v.valueReference} | {v.type} | {v.causality} | "
-                    f"{v.variability} | {v.unit or ''} | {default} | {rng} | "
-                    f"{v.description or ''} |")
+        rows.append(f"| `{cell(v.name)}` | {v.valueReference} | {v.type} | {v.causality} | "
+                    f"{v.variability} | {cell(v.unit or '')} | {default} | {rng} | "
+                    f"{cell(v.description or '')} |")
     return "\n".join(rows)
 
 
