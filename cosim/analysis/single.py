@@ -226,9 +226,12 @@ class _Trace:
         self.rows = 0
 
     def header(self, names):
-        """time, then the names quoted (as this trace always had them)."""
+        """time, then the names quoted (as this trace always had them); written
+        out at once, so that even a run whose FMU dies instantiating leaves a
+        trace with its header."""
         self.fh.write("time" + ("," + recording.header_line(names, quote_all=True)
                                 if names else "\n"))
+        self.fh.flush()
 
     def row(self, t, values):
         self.fh.write(",".join([repr(t)] + [cell(x) for x in values]) + "\n")
