@@ -241,6 +241,8 @@ def test_the_kernel_runs_a_system_with_integer_and_boolean_ports(tmp_path):
                       "--stop-time", "0.01", "--out", tmp_path / loop)
         assert proc.returncode == 0, proc.stderr
         traces[loop] = (tmp_path / loop / "square.csv").read_bytes()
+        # the kernel wires Real ports only: the run took the Python loop by itself
+        assert json.loads((tmp_path / loop / "square.json").read_text())["loop"] == "python"
     assert traces["kernel"] == traces["python"]
     rows = _rows(tmp_path / "kernel" / "square.csv")
     assert rows[0][-1] == "h.count" and [r[-1] for r in rows[1:4]] == ["0", "1", "2"]

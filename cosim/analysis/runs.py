@@ -171,7 +171,8 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
             frame = rec.frame() if keep else None
             summary = _summary(frame, stream, scen, result)
             if out_dir:
-                write_sidecar(files["json"], result, **info, rows=rec.rows_written,
+                write_sidecar(files["json"], result, **info, loop=result.loop,
+                              rows=rec.rows_written,
                               trace={"file": files[trace_format].name,
                                      "format": trace_format},
                               columns=rec.columns,
