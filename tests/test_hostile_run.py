@@ -211,7 +211,8 @@ def test_our_own_fmus_keep_the_in_process_path(tmp_path):
     (["--stop-time", "0.01", "--step", "0.02"], "less than one step"),
     (["--stop-time", "nan"], "must be a finite number"),
     (["--stop-time", "inf"], "must be a finite number"),
-    (["--stop-time", "1e6", "--step", "1e-3"], "more than 1e+08 steps: give --force"),
+    (["--stop-time", "1e6", "--step", "1e-3"], "is more than 1e+08 steps (CSV about"),
+    (["--stop-time", "40000"], "the CSV would be about 2.64 GB (limit 2 GB)"),
 ])
 def test_a_single_fmu_run_is_checked_as_scenario_runs_are(args, text, tmp_path):
     fmu = _hostile.build(tmp_path, "ok")

@@ -8,6 +8,11 @@ Input interpolation follows the cross-check rules: a continuous Real input is
 interpolated linearly between rows; a discrete variable (Integer, Boolean,
 String, discrete Real) holds the value of the last row at or before the
 communication point, the later of two rows with the same time (an event).
+
+The run is checked and bounded as a scenario run is (``experiment``), its
+trace streams to a temporary file renamed into place when it ends, and a
+foreign FMU's run is a supervised child's (cosim.engine.isolation), which
+writes each row out as soon as its step is done.
 """
 
 import bisect
@@ -17,27 +22,29 @@ import io
 import math
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 from ..engine import files, interrupts, isolation, recording
 from ..engine.instance import FmuError, FmuInstance, TypedPort, load, typed_value
 from ..engine.master import RunResult, steps_for
 from ..errors import UsageError
-from .runs import MAX_STEPS
+from .runs import check_size
 
 
-def experiment(md, stop_time=None, step=None, force=False):
+def experiment(md, stop_time=None, step=None):
     """(start, stop, step) from the arguments, else the DefaultExperiment, else
     fmpy's defaults (stop 1 s, step 10^(round(log10(stop - start)) - 3)),
     checked as a scenario run's are (cosim.engine.master.steps_for: finite,
-    step <= stop - start, a whole number of steps) and bounded to MAX_STEPS
-    steps unless ``force``: a foreign FMU's DefaultExperiment is input too."""
+    step <= stop - start, a whole number of steps): a foreign FMU's
+    DefaultExperiment is input too."""
     de = md.defaultExperiment
     start = _number(de.startTime, "the DefaultExperiment's startTime") \
         if de and de.startTime is not None else 0.0
     stop = stop_time if stop_time is not None else (
         _number(de.stopTime, "the DefaultExperiment's stopTime")
         if de and de.stopTime is not None else start + 1.0)
-    for value, what in ((start, "start time"), (stop, "stop time")):
+    for value, what in ((start, "start time"), (stop, "stop time"),
+                        (stop - start, "run's length")):
         if not math.isfinite(value):
             raise UsageError(f"the {what} must be a finite number of seconds, got {value!r}")
     if stop <= start:
@@ -45,10 +52,7 @@ def experiment(md, stop_time=None, step=None, force=False):
     if step is None:
         step = _number(de.stepSize, "the DefaultExperiment's stepSize") \
             if de and de.stepSize is not None else 10 ** (round(math.log10(stop - start)) - 3)
-    n = steps_for(start, stop, step)
-    if n > MAX_STEPS and not force:
-        raise UsageError(f"{n:.3g} steps of {step:g} s to {stop:g} s is more than "
-                         f"{MAX_STEPS:.0e} steps: give --force to run it anyway")
+    steps_for(start, stop, step)
     return start, stop, step
 
 
@@ -158,11 +162,16 @@ def prepare(path, stop_time=None, step=None, input_csv=None, sets=(), force=Fals
     """(model description, (start, stop, step, steps), Inputs or None, --set
     values) of a run, every argument checked (UsageError) and nothing run: a
     supervisor refuses bad input before it starts a child
-    (cosim.engine.isolation)."""
+    (cosim.engine.isolation). More than MAX_STEPS steps, or a CSV estimated
+    above MAX_CSV_BYTES, needs ``force`` (cosim.analysis.runs.check_size)."""
     md, _ = load(path)
-    start, stop, h = experiment(md, stop_time, step, force)
+    start, stop, h = experiment(md, stop_time, step)
+    n = steps_for(start, stop, h)
+    # a scenario run's size limits (steps, CSV estimate), with the same messages
+    columns = 1 + sum(v.causality == "output" for v in md.modelVariables)
+    check_size(SimpleNamespace(steps=n, step=h, stop_time=stop), columns, force=force)
     inputs = Inputs(input_csv, md) if input_csv else None
-    return md, (start, stop, h, steps_for(start, stop, h)), inputs, parse_sets(md, sets)
+    return md, (start, stop, h, n), inputs, parse_sets(md, sets)
 
 
 FLUSH_ROWS = 1000    # rows per write of the trace (every row in a supervised child)
