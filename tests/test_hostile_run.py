@@ -119,6 +119,20 @@ def test_a_crashing_fmu_in_a_system_leaves_a_crashed_json_and_its_rows(loop, tmp
     assert len(rows) == 1 + 3 and [float(r[0]) for r in rows[1:]] == [0, 0.001, 0.002]
 
 
+@pytest.mark.parametrize("system", [False, True])
+def test_an_fmu_that_exits_instantiating_leaves_a_crashed_json(system, tmp_path):
+    """It prints a forged verdict and _exit(0)s in fmi2Instantiate."""
+    fmu = _hostile.build(tmp_path, "h", defines={"HOSTILE_STDOUT": "status: ok\n",
+                                                 "HOSTILE_EXIT_AFTER_PRINT": None})
+    args = ["square", "--system", _system(tmp_path, fmu)] if system else [fmu]
+    proc = _cosim("run", *args, "--stop-time", "0.01", "--out", tmp_path / "out")
+    assert proc.returncode == 1, proc.stderr
+    trace, doc = ("square.csv", "square.json") if system else ("h_out.csv", "h_out.json")
+    doc = json.loads((tmp_path / "out" / doc).read_text())
+    assert doc["status"] == "crashed" and doc["exit_code"] == 0 and doc["rows"] == 0
+    assert len(_rows(tmp_path / "out" / trace)) == 1          # the header
+
+
 def _hanging_run(tmp_path, signals, gap=0.0):
     """cosim run of an FMU that hangs in step 3 (it prints a line at
     instantiation and at the start of every step); once it hangs, send

@@ -111,6 +111,7 @@ class RowFlusher:
 
     def __init__(self, recorder):
         self.recorder = recorder
+        recorder.flush()            # the header, before the FMUs are instantiated
 
     def begin(self, t0, step, steps, values):
         self.recorder.flush()       # the first row, at t0

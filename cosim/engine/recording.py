@@ -144,15 +144,19 @@ class Recorder:
         self.flush()
 
     def flush(self):
-        if not self._pending:
-            return
-        block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
-        self._pending, self._pending_rows = [], 0
-        if self.format == "csv":
-            write_rows(self._fh, block)
-        else:
-            self._fh.write(block)
-        self._fh.flush()
+        """The pending rows to the file, and the file to the OS (the header
+        too, before the first row: a supervised child's trace keeps it even if
+        the FMU dies instantiating, cosim.engine.isolation)."""
+        if self._pending:
+            block = np.concatenate(self._pending) if len(self._pending) > 1 else \
+                self._pending[0]
+            self._pending, self._pending_rows = [], 0
+            if self.format == "csv":
+                write_rows(self._fh, block)
+            else:
+                self._fh.write(block)
+        if self._fh:
+            self._fh.flush()
 
     def close(self):
         self.flush()
