@@ -34,11 +34,9 @@ from ..errors import CosimError
 from . import archive, files
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-_WARNING = 1  # fmi2OK and fmi2Warning succeed; any other value fails
-# ``status & _FAILED`` is 0 for exactly those two: one integer operation on the
-# per-step path that also catches values no fmi2Status has (-1, 7), which a
-# comparison with fmi2Warning let through as success
-_FAILED = ~_WARNING
+# fmi2OK and fmi2Warning succeed, any other value fails: raw calls return their
+# status unsigned (_raw), so a check "> _WARNING" fails -1 too
+_WARNING = 1
 # (path, mtime) -> (model description, unzip dir): extract once per process
 _EXTRACTED: dict[tuple, tuple] = {}
 _POOL: dict[tuple, list] = {}    # (instance name, path, mtime) -> idle FmuInstances kept for reuse
@@ -294,9 +292,13 @@ class FmuInstance(Component):
         self._pool_key = None     # set by reusable(): close() keeps the instance for reuse
 
     def _raw(self, function):
-        """A fresh ctypes function object (fmpy's own carry argtypes) returning the status."""
+        """A fresh ctypes function object (fmpy's own carry argtypes) returning
+        the status as an unsigned int: a value that no fmi2Status has (-1) is
+        then above fmi2Warning like fmi2Error, so every check ``status >
+        fmi2Warning`` fails it, the per-step ones at no cost (check() gives
+        the signed value back for the message)."""
         fn = self.fmu.dll[function]
-        fn.restype = ctypes.c_int
+        fn.restype = ctypes.c_uint
         return fn
 
     def _log(self, status, message):
@@ -318,15 +320,17 @@ class FmuInstance(Component):
             result = fn(*args)
         except FMICallException as exc:
             raise self._failure(what, exc) from None
-        if type(result) is int and result & _FAILED:
+        if type(result) is int and not 0 <= result <= _WARNING:
             raise self._failure(what, FMICallException(function=what, status=result))
         return result
 
     def check(self, what: str, function: str, status: int) -> None:
         """Raise like call() for the status of a raw call that is neither
-        fmi2OK nor fmi2Warning."""
-        if status & _FAILED:
-            raise self._failure(what, FMICallException(function=function, status=status))
+        fmi2OK nor fmi2Warning (given unsigned, as _raw returns it, or signed,
+        as the stepping kernel reports it)."""
+        if not 0 <= status <= _WARNING:
+            signed = status - (1 << 32) if status >= 1 << 31 else status
+            raise self._failure(what, FMICallException(function=function, status=signed))
 
     def _failure(self, what, exc):
         reason = self.last_error()
@@ -406,14 +410,14 @@ class FmuInstance(Component):
             if in_buf is not None:
                 in_buf[:] = gather(values)
                 status = set_real(comp, in_vrs, in_n, in_buf)
-                if status & _FAILED:
+                if status > _WARNING:
                     check("fmi2SetReal", "fmi2SetReal", status)
             T.value = t
             status = do_step(comp, T, H, 1)   # noSetFMUStatePriorToCurrentPoint = true
-            if status & _FAILED:
+            if status > _WARNING:
                 check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
             status = get_real(comp, out_vrs, out_n, out_buf)
-            if status & _FAILED:
+            if status > _WARNING:
                 check("fmi2GetReal", "fmi2GetReal", status)
             return out_buf[:]
         return advance
@@ -422,7 +426,7 @@ class FmuInstance(Component):
         self._t.value = t
         self._h.value = h
         status = self._doStep(self._component, self._t, self._h, 1)  # noSetFMUState... = true
-        if status & _FAILED:
+        if status > _WARNING:
             self.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", status)
 
     def close(self) -> None:
@@ -456,7 +460,7 @@ class Port:
     def get(self):
         inst = self.inst
         status = inst._getReal(inst._component, self.vrs, self._n, self.buf)
-        if status & _FAILED:
+        if status > _WARNING:
             inst.check("fmi2GetReal", "fmi2GetReal", status)
         return self.buf[:]
 
@@ -464,7 +468,7 @@ class Port:
         self.buf[:] = values
         inst = self.inst
         status = inst._setReal(inst._component, self.vrs, self._n, self.buf)
-        if status & _FAILED:
+        if status > _WARNING:
             inst.check("fmi2SetReal", "fmi2SetReal", status)
 
 
