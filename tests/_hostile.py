@@ -48,15 +48,18 @@ def _compiler():
 
 
 def model_description(identifier, guid, names=None, descriptions=None, nvars=6,
-                      source_files=("hostile.c",), model_name=None):
+                      source_files=("hostile.c",), model_name=None, causalities=None):
     """The modelDescription.xml text; ``names``/``descriptions``: vr -> text that
-    replaces the defaults (quoted as XML attributes, so any text is legal XML)."""
-    names, descriptions = names or {}, descriptions or {}
+    replaces the defaults (quoted as XML attributes, so any text is legal XML);
+    ``causalities``: vr -> causality that replaces the default (e.g. {4:
+    "output"}: enable, a Boolean the binary reads back, as an output)."""
+    names, descriptions, causalities = names or {}, descriptions or {}, causalities or {}
     rows, outputs = [], []
     for vr in range(nvars):
         name, causality, variability, kind, start = VARIABLES.get(
             vr, (f"local{vr}", "local", "continuous", "Real", None))
         name = names.get(vr, name)
+        causality = causalities.get(vr, causality)
         desc = descriptions.get(vr)
         attrs = (f"name={quoteattr(name)} valueReference=\"{vr}\" causality=\"{causality}\" "
                  f"variability=\"{variability}\""
@@ -85,7 +88,7 @@ def model_description(identifier, guid, names=None, descriptions=None, nvars=6,
 
 def build(folder, name="Hostile", defines=None, identifier="Hostile", names=None,
           descriptions=None, nvars=6, source_files=("hostile.c",), binary_name=None,
-          model_name=None):
+          model_name=None, causalities=None):
     """Compile hostile.c with ``defines`` (macro -> value, None for a bare -D;
     a str value is passed as a C string literal) and pack ``folder/name.fmu``.
     ``binary_name``: the shared library's file name inside binaries/linux64
@@ -107,7 +110,8 @@ def build(folder, name="Hostile", defines=None, identifier="Hostile", names=None
     fmu = folder / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr("modelDescription.xml", model_description(
-            identifier, guid, names, descriptions, nvars, source_files, model_name))
+            identifier, guid, names, descriptions, nvars, source_files, model_name,
+            causalities))
         zf.write(so, f"binaries/linux64/{binary_name or identifier}.so")
         zf.write(SOURCE, "sources/hostile.c")
     so.unlink()

@@ -247,20 +247,28 @@ def test_out_naming_a_file_is_one_line(tmp_path):
 
 
 def test_the_kernel_runs_a_system_with_integer_and_boolean_ports(tmp_path):
-    """count (Integer) is an output, enable (Boolean) an input of the hostile FMU."""
-    fmu = _hostile.build(tmp_path, "h")
-    system = _system(tmp_path, fmu)
+    """``a`` (enable declared an output) drives ``b``'s Integer gain with its
+    count and ``b``'s Boolean enable with its own: both loops, one trace."""
+    _hostile.build(tmp_path, "a", causalities={4: "output"})
+    _hostile.build(tmp_path, "b")
+    system = tmp_path / "system.toml"
+    system.write_text('connections = [["reference.x_ref", "b.u"], ["a.count", "b.gain"], '
+                      '["a.enable", "b.enable"]]\n\n[components.a]\nfmu = "a.fmu"\n\n'
+                      '[components.b]\nfmu = "b.fmu"\n')
     traces = {}
     for loop in ("kernel", "python"):
         proc = _cosim("run", "square", "--system", system, "--fmus", "native", "--loop", loop,
                       "--stop-time", "0.01", "--out", tmp_path / loop)
         assert proc.returncode == 0, proc.stderr
         traces[loop] = (tmp_path / loop / "square.csv").read_bytes()
-        # the kernel wires Real ports only: the run took the Python loop by itself
-        assert json.loads((tmp_path / loop / "square.json").read_text())["loop"] == "python"
+        assert json.loads((tmp_path / loop / "square.json").read_text())["loop"] == loop
     assert traces["kernel"] == traces["python"]
-    rows = _rows(tmp_path / "kernel" / "square.csv")
-    assert rows[0][-1] == "h.count" and [r[-1] for r in rows[1:4]] == ["0", "1", "2"]
+    rows = list(csv.DictReader(open(tmp_path / "kernel" / "square.csv", newline="")))
+    assert [r["a.count"] for r in rows[:4]] == ["0", "1", "2", "3"]
+    assert {r["a.enable"] for r in rows} == {"1"}
+    # b.x' = x_ref * gain (= a.count of the step before, Gauss-Seidel: a steps first)
+    x_ref = float(rows[0]["reference.x_ref"])
+    assert float(rows[3]["b.x"]) == pytest.approx(1e-3 * x_ref * (1 + 2 + 3), rel=1e-12)
 
 
 # ---------------------------------------------------------------- CSV

@@ -3,9 +3,11 @@ native stepping kernel (fmu_sources/kernel/cosim_kernel.c), bit for bit the
 Python loop of cosim.engine.master.
 
 The kernel gets, per component in the execution order, the fmi2SetReal,
-fmi2DoStep and fmi2GetReal function pointers and the component handle that
-fmpy holds (cosim.engine.instance), the value references of its input and
-output ports and the slot of each value; in-process sources
+fmi2DoStep and fmi2GetReal function pointers (and fmi2Get/SetInteger and
+fmi2Get/SetBoolean: a foreign FMU's Integer and Boolean ports are wired as
+their own typed ports, one per type group of a NumericPort, in its order)
+and the component handle that fmpy holds (cosim.engine.instance), the value
+references of its input and output ports and the slot of each value; in-process sources
 (cosim.engine.source) are pure functions of time, so their values for a
 whole chunk are computed before it (``Source.table``) and the kernel copies
 them in at their place in the order. A chunk lasts at most about CHUNK_S of
@@ -20,16 +22,17 @@ import time
 
 import numpy as np
 
-from .instance import FmuError, FmuInstance, NonFinite, Port
+from .instance import FmuError, FmuInstance, NonFinite, NumericPort, Port
 from .interrupts import PENDING
 from .source import Source
 
 CHUNK_S = 0.005        # s of wall clock per chunk (signals are checked between chunks)
 MAX_ROWS = 8192        # rows of the chunk buffer
 FIRST_ROWS = 64        # the first chunk, which measures the cost of a step
-REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags (only REAL is wired: supports())
+REAL, INTEGER, BOOLEAN = 0, 1, 2          # port type tags
+TAGS = {"Real": REAL, "Integer": INTEGER, "Boolean": BOOLEAN}   # of a TypedPort group's kind
 _DONE, _SET, _STEP, _GET, _NONFINITE, _BAD_PLAN = range(6)
-_VERSION = 2
+_VERSION = 3
 
 _D = ctypes.POINTER(ctypes.c_double)
 
@@ -43,7 +46,8 @@ class _Port(ctypes.Structure):
 class _Stage(ctypes.Structure):
     _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p),
                 ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
-                ("reserved", ctypes.c_void_p * 4),
+                ("set_integer", ctypes.c_void_p), ("get_integer", ctypes.c_void_p),
+                ("set_boolean", ctypes.c_void_p), ("get_boolean", ctypes.c_void_p),
                 ("n_in", ctypes.c_size_t), ("inputs", ctypes.POINTER(_Port)),
                 ("n_out", ctypes.c_size_t), ("outputs", ctypes.POINTER(_Port)),
                 ("table", _D)]
@@ -64,6 +68,15 @@ def _address(fn):
     return ctypes.cast(fn, ctypes.c_void_p).value
 
 
+def _typed_call(comp, function):
+    """The address of an FMU's fmi2Get/Set of Integers or Booleans, or None
+    if it exports none (an FMU of Reals only: no port calls it)."""
+    try:
+        return _address(comp._raw(function))
+    except AttributeError:
+        return None
+
+
 class Kernel:
     """The loaded library; ``blocks`` runs a simulation's steps in chunks."""
 
@@ -81,39 +94,60 @@ class Kernel:
     @staticmethod
     def supports(sim):
         """True if every stage of ``sim`` can run in the kernel: FMU instances
-        and in-process sources whose wired ports are all Real (Port). An
-        Integer or Boolean port (a foreign FMU's count or enable: a
-        NumericPort) is not wired in C; such a run takes the Python loop
-        (CoSimulation.run), which steps every type."""
+        (ports of Reals, or NumericPorts of Reals, Integers and Booleans) and
+        in-process sources; a run with anything else takes the Python loop
+        (CoSimulation.run)."""
         for comp, iport, _, oport, _ in sim.stages:
             if isinstance(comp, Source):
                 continue
-            if not isinstance(comp, FmuInstance) or not isinstance(oport, Port) or \
-                    (iport is not None and not isinstance(iport, Port)):
+            if not isinstance(comp, FmuInstance) or not all(
+                    isinstance(p, (Port, NumericPort)) for p in (iport, oport) if p is not None):
                 return False
         return True
+
+    @staticmethod
+    def _ports(port, slots):
+        """The _Port array of an FMU's port whose values go to or come from
+        ``slots`` (in the port's order): one Real port, or one per type group
+        of a NumericPort, in the order its get and set call them."""
+        if isinstance(port, Port):
+            groups = [(REAL, list(range(port.n)), port.vrs, port.buf)]
+        else:
+            groups = [(TAGS[kind], index, vrs, buf)
+                      for kind, index, vrs, _, buf, _, _ in port.groups]
+        keep, ports = [], (_Port * len(groups))()
+        for p, (tag, index, vrs, buf) in zip(ports, groups, strict=True):
+            at = (ctypes.c_longlong * len(index))(*[slots[j] for j in index])
+            p.type, p.n, p.vr, p.slot = tag, len(index), vrs, at
+            p.buf = ctypes.cast(buf, _D)      # ints for an Integer or Boolean group
+            keep += [at, vrs, buf]
+        return ports, keep
 
     def _plan(self, sim, start, h):
         """(plan, what keeps its arrays alive, [(stage struct, Source, vrs)] of the tables)."""
         keep, tables = [], []
         stages = (_Stage * len(sim.stages))()
         for st, (comp, iport, idx, oport, base) in zip(stages, sim.stages, strict=True):
-            out_slots = (ctypes.c_longlong * oport.n)(*range(base, base + oport.n))
             if isinstance(comp, Source):
+                out_slots = (ctypes.c_longlong * oport.n)(*range(base, base + oport.n))
                 out = (_Port * 1)(_Port(REAL, oport.n, None, out_slots, None))
                 tables.append((st, comp, oport.vrs))
+                keep.append(out_slots)
             else:
-                out = (_Port * 1)(_Port(REAL, oport.n, oport.vrs, out_slots, oport.buf))
+                out, held = self._ports(oport, list(range(base, base + oport.n)))
+                keep += held
                 st.component = comp._component.value
                 st.set_real, st.get_real, st.do_step = (
                     _address(comp._setReal), _address(comp._getReal), _address(comp._doStep))
+                st.set_integer, st.get_integer, st.set_boolean, st.get_boolean = (
+                    _typed_call(comp, f) for f in ("fmi2SetInteger", "fmi2GetInteger",
+                                                   "fmi2SetBoolean", "fmi2GetBoolean"))
                 if iport is not None:
-                    in_slots = (ctypes.c_longlong * len(idx))(*idx)
-                    inp = (_Port * 1)(_Port(REAL, iport.n, iport.vrs, in_slots, iport.buf))
-                    st.n_in, st.inputs = 1, inp
-                    keep += [in_slots, inp]
-            st.n_out, st.outputs = 1, out
-            keep += [out_slots, out]
+                    inp, held = self._ports(iport, idx)
+                    st.n_in, st.inputs = len(inp), inp
+                    keep += held + [inp]
+            st.n_out, st.outputs = len(out), out
+            keep.append(out)
         plan = _Plan(len(sim.stages), stages, len(sim.columns),
                      int(sim.algorithm == "jacobi"), start, h)
         keep.append(stages)
@@ -160,11 +194,12 @@ class Kernel:
 
     def _raise(self, sim, res, t):
         """FmuError of the call that failed at time t, as the Python loop words it."""
-        comp = sim.stages[res.stage][0]
-        if res.what == _SET:
-            comp.check("fmi2SetReal", "fmi2SetReal", res.status)
+        comp, iport, _, oport, _ = sim.stages[res.stage]
+        if res.what in (_SET, _GET):
+            port = iport if res.what == _SET else oport
+            kind = "Real" if isinstance(port, Port) else port.groups[res.slot][0]
+            call = f"fmi2{'Set' if res.what == _SET else 'Get'}{kind}"
+            comp.check(call, call, res.status)
         elif res.what == _STEP:
             comp.check(f"fmi2DoStep at t = {t:.6g} s", "fmi2DoStep", res.status)
-        elif res.what == _GET:
-            comp.check("fmi2GetReal", "fmi2GetReal", res.status)
         raise FmuError(f"the stepping kernel refused the plan (code {res.what})")

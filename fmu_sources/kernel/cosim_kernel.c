@@ -20,10 +20,12 @@
  *   also one that is no fmi2Status at all, such as -1), or a non-finite value in a row, stops the chunk
  *   at that step; the result says which step, stage, call and status (or slot).
  *
- * Ports carry a type tag per group of values, so that Integer and Boolean
- * connections can join the Real ones; only CK_REAL is implemented, any other
- * tag stops the chunk with CK_BAD_PLAN (the master runs a system with Integer
- * or Boolean ports in its Python loop: Kernel.supports).
+ * Ports carry a type tag per group of values: CK_REAL ports go through
+ * fmi2Get/SetReal with a buffer of doubles, CK_INTEGER and CK_BOOLEAN ports
+ * (a foreign FMU's count or enable) through fmi2Get/SetInteger and
+ * fmi2Get/SetBoolean with a buffer of ints, converted as the Python loop's
+ * NumericPort does: a slot to an int by truncation, an Integer to its double,
+ * a Boolean to 0.0 or 1.0. Any other tag stops the chunk with CK_BAD_PLAN.
  */
 #include <math.h>
 #include <stddef.h>
@@ -36,6 +38,7 @@
 #endif
 
 typedef int (*RealsFn)(void *c, const unsigned int *vr, size_t n, double *values);
+typedef int (*IntsFn)(void *c, const unsigned int *vr, size_t n, int *values);
 typedef int (*DoStepFn)(void *c, double t, double h, int no_prior_state);
 
 enum { CK_REAL = 0, CK_INTEGER = 1, CK_BOOLEAN = 2 };
@@ -44,18 +47,19 @@ enum { CK_REAL = 0, CK_INTEGER = 1, CK_BOOLEAN = 2 };
 enum { CK_DONE = 0, CK_SET = 1, CK_STEP = 2, CK_GET = 3, CK_NONFINITE = 4, CK_BAD_PLAN = 5 };
 
 typedef struct {
-    int type;                /* CK_REAL */
+    int type;                /* CK_REAL, CK_INTEGER or CK_BOOLEAN */
     size_t n;
     const unsigned int *vr;  /* n value references */
     const long long *slot;   /* n slots: where an input reads, where an output goes */
-    double *buf;             /* n values: the array of the get or set call */
+    double *buf;             /* n values: the array of the get or set call (ints for
+                                CK_INTEGER and CK_BOOLEAN) */
 } CkPort;
 
 typedef struct {
     void *component;         /* fmi2Component; NULL for a table source */
     RealsFn set_real, get_real;
     DoStepFn do_step;
-    void *reserved[4];       /* fmi2Set/GetInteger, fmi2Set/GetBoolean when wired */
+    IntsFn set_integer, get_integer, set_boolean, get_boolean;   /* NULL if not wired */
     size_t n_in;
     const CkPort *in;
     size_t n_out;
@@ -76,11 +80,49 @@ typedef struct {
     int what;                /* CK_DONE or what failed */
     int status;              /* the fmi2Status of the failed call */
     long long stage;         /* index of the failed stage */
-    long long slot;          /* CK_NONFINITE: the first non-finite slot */
+    long long slot;          /* CK_NONFINITE: the first non-finite slot; CK_SET, CK_GET,
+                                CK_BAD_PLAN: the index of the port */
 } CkResult;
 
 /* fmi2OK and fmi2Warning succeed; every other int fails, -1 and 7 included */
 static int failed(int status) { return (unsigned)status > 1u; }
+
+static int known(int type) { return type == CK_REAL || type == CK_INTEGER || type == CK_BOOLEAN; }
+
+/* fmi2Set<type> of an input port, from the slots it reads */
+static int set_port(const CkStage *g, const CkPort *in, const double *read)
+{
+    if (in->type == CK_REAL) {
+        for (size_t j = 0; j < in->n; j++)
+            in->buf[j] = read[in->slot[j]];
+        return g->set_real(g->component, in->vr, in->n, in->buf);
+    }
+    int *v = (int *)(void *)in->buf;
+    for (size_t j = 0; j < in->n; j++)
+        v[j] = (int)read[in->slot[j]];
+    return (in->type == CK_INTEGER ? g->set_integer : g->set_boolean)(g->component, in->vr,
+                                                                       in->n, v);
+}
+
+/* fmi2Get<type> of an output port into its slots (only if the call succeeded) */
+static int get_port(const CkStage *g, const CkPort *o, double *slots)
+{
+    int status;
+    if (o->type == CK_REAL) {
+        status = g->get_real(g->component, o->vr, o->n, o->buf);
+        if (!failed(status))
+            for (size_t j = 0; j < o->n; j++)
+                slots[o->slot[j]] = o->buf[j];
+        return status;
+    }
+    int *v = (int *)(void *)o->buf;
+    status = (o->type == CK_INTEGER ? g->get_integer : g->get_boolean)(g->component, o->vr,
+                                                                        o->n, v);
+    if (!failed(status))
+        for (size_t j = 0; j < o->n; j++)
+            slots[o->slot[j]] = o->type == CK_BOOLEAN ? (v[j] ? 1.0 : 0.0) : (double)v[j];
+    return status;
+}
 
 static int finite_row(const double *v, size_t n, long long *bad)
 {
@@ -124,14 +166,13 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
             }
             for (size_t q = 0; q < g->n_in; q++) {
                 const CkPort *in = &g->in[q];
-                if (in->type != CK_REAL) {
+                r->slot = (long long)q;
+                if (!known(in->type)) {
                     r->what = CK_BAD_PLAN;
                     r->steps = i;
                     return i;
                 }
-                for (size_t j = 0; j < in->n; j++)
-                    in->buf[j] = read[in->slot[j]];
-                status = g->set_real(g->component, in->vr, in->n, in->buf);
+                status = set_port(g, in, read);
                 if (failed(status)) {
                     r->what = CK_SET;
                     r->status = status;
@@ -148,20 +189,19 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
             }
             for (size_t q = 0; q < g->n_out; q++) {
                 const CkPort *o = &g->out[q];
-                if (o->type != CK_REAL) {
+                r->slot = (long long)q;
+                if (!known(o->type)) {
                     r->what = CK_BAD_PLAN;
                     r->steps = i;
                     return i;
                 }
-                status = g->get_real(g->component, o->vr, o->n, o->buf);
+                status = get_port(g, o, slots);
                 if (failed(status)) {
                     r->what = CK_GET;
                     r->status = status;
                     r->steps = i;
                     return i;
                 }
-                for (size_t j = 0; j < o->n; j++)
-                    slots[o->slot[j]] = o->buf[j];
             }
         }
         double *row = rows + (size_t)i * width;
@@ -179,4 +219,4 @@ CK_EXPORT long long ck_run(const CkPlan *p, double *slots, double *scratch, long
 }
 
 /* The layout version of the structures above, checked by the Python side. */
-CK_EXPORT int ck_version(void) { return 2; }
+CK_EXPORT int ck_version(void) { return 3; }
