@@ -170,7 +170,7 @@ class CoSimulation:
         n = steps_for(start_time, stop_time, step)
         res = self.result()
         if kernel is not None and not kernel.supports(self):
-            kernel = None   # (Integer or Boolean ports, other components): the Python loop
+            kernel = None   # a component it cannot step (Kernel.supports): the Python loop
         res.loop = "kernel" if kernel is not None else "python"
         t_wall = time.perf_counter()
         try:
