@@ -248,8 +248,11 @@ def supervise(argv: list[str], folder: str | Path) -> int:
             proc.stdout.close()
             proc.stderr.close()
         code = proc.returncode
-        if "exit" in reports.last and not killed:
-            return _count(reports.last["exit"], "code", 1)
+        # the code reported once the files are in place, and the one the process
+        # ended with: a forged report followed by a crash is a crash
+        if "exit" in reports.last and not killed and \
+                reports.last["exit"].get("code") == code:
+            return code
         return _publish_remains(reports.last, code, signum, killed, time.perf_counter() - t0,
                                 folder)
 
