@@ -34,7 +34,9 @@ from ..errors import CosimError
 from . import archive, files
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
-_WARNING = 1  # statuses above fmi2Warning are failures
+# fmi2OK and fmi2Warning succeed, any other value fails: raw calls return their
+# status unsigned (_raw), so a check "> _WARNING" fails -1 too
+_WARNING = 1
 # (path, mtime) -> (model description, unzip dir): extract once per process
 _EXTRACTED: dict[tuple, tuple] = {}
 _POOL: dict[tuple, list] = {}    # (instance name, path, mtime) -> idle FmuInstances kept for reuse
@@ -302,9 +304,13 @@ class FmuInstance(Component):
         self._pool_key = None     # set by reusable(): close() keeps the instance for reuse
 
     def _raw(self, function):
-        """A fresh ctypes function object (fmpy's own carry argtypes) returning the status."""
+        """A fresh ctypes function object (fmpy's own carry argtypes) returning
+        the status as an unsigned int: a value that no fmi2Status has (-1) is
+        then above fmi2Warning like fmi2Error, so every check ``status >
+        fmi2Warning`` fails it, the per-step ones at no cost (check() gives
+        the signed value back for the message)."""
         fn = self.fmu.dll[function]
-        fn.restype = ctypes.c_int
+        fn.restype = ctypes.c_uint
         return fn
 
     def _log(self, status, message, category=None):
@@ -319,16 +325,24 @@ class FmuInstance(Component):
         return None
 
     def call(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
-        """Run one FMI call; on failure raise FmuError with the FMU's own reason."""
+        """Run one FMI call; on failure raise FmuError with the FMU's own reason.
+        fmpy raises for the statuses above fmi2Warning only; a value that is
+        no fmi2Status (-1) fails here."""
         try:
-            return fn(*args)
+            result = fn(*args)
         except FMICallException as exc:
             raise self._failure(what, exc) from None
+        if type(result) is int and not 0 <= result <= _WARNING:
+            raise self._failure(what, FMICallException(function=what, status=result))
+        return result
 
     def check(self, what: str, function: str, status: int) -> None:
-        """Raise like call() for the status of a raw call above fmi2Warning."""
-        if status > _WARNING:
-            raise self._failure(what, FMICallException(function=function, status=status))
+        """Raise like call() for the status of a raw call that is neither
+        fmi2OK nor fmi2Warning (given unsigned, as _raw returns it, or signed,
+        as the stepping kernel reports it)."""
+        if not 0 <= status <= _WARNING:
+            signed = status - (1 << 32) if status >= 1 << 31 else status
+            raise self._failure(what, FMICallException(function=function, status=signed))
 
     def _failure(self, what, exc):
         reason = self.last_error()
@@ -476,6 +490,9 @@ _TYPED = {"Real": ("Real", ctypes.c_double), "Integer": ("Integer", ctypes.c_int
           "String": ("String", ctypes.c_char_p)}
 
 
+INT32 = (-2 ** 31, 2 ** 31 - 1)   # fmi2Integer is a C int
+
+
 def typed_value(variable: Any, text: Any) -> float | int | bool | str:
     """A value for ``variable`` from a string (a --set value, a CSV cell, a start
     attribute): float, int, bool (true/false/1/0) or str by its type."""
@@ -487,7 +504,11 @@ def typed_value(variable: Any, text: Any) -> float | int | bool | str:
             number = float(text)        # "3", "3.0" and "3e0" are all the integer 3
             if not number.is_integer():
                 raise ValueError(text)
-            return int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+            value = int(text) if str(text).strip().lstrip("+-").isdigit() else int(number)
+            if not INT32[0] <= value <= INT32[1]:   # ctypes would wrap it without a word
+                raise FmuError(f"{variable.name} is {variable.type}: {text!r} is outside "
+                               f"the 32-bit range of fmi2Integer [{INT32[0]}, {INT32[1]}]")
+            return value
         if kind == "Boolean":
             low = str(text).strip().lower()
             if low in ("true", "1", "1.0"):

@@ -105,7 +105,7 @@ class Recorder:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
             if trace_format == "csv":
                 self._fh = open(temporary(self.csv_path), "w", newline="")
-                self._fh.write(",".join(self.columns) + "\n")
+                self._fh.write(header_line(self.columns))
             else:
                 self._fh = ParquetTrace(temporary(self.csv_path), self.columns)
 
@@ -144,15 +144,19 @@ class Recorder:
         self.flush()
 
     def flush(self):
-        if not self._pending:
-            return
-        block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
-        self._pending, self._pending_rows = [], 0
-        if self.format == "csv":
-            write_rows(self._fh, block)
-        else:
-            self._fh.write(block)
-        self._fh.flush()
+        """The pending rows to the file, and the file to the OS (the header
+        too, before the first row: a supervised child's trace keeps it even if
+        the FMU dies instantiating, cosim.engine.isolation)."""
+        if self._pending:
+            block = np.concatenate(self._pending) if len(self._pending) > 1 else \
+                self._pending[0]
+            self._pending, self._pending_rows = [], 0
+            if self.format == "csv":
+                write_rows(self._fh, block)
+            else:
+                self._fh.write(block)
+        if self._fh:
+            self._fh.flush()
 
     def close(self):
         self.flush()
@@ -199,6 +203,20 @@ class ParquetTrace:
         self._writer.close()
 
 
+def header_line(names: Sequence[str], quote_all: bool = False) -> str:
+    """The CSV header line of ``names`` as RFC 4180 has it: a name holding a
+    comma, a quote or a line break is quoted, its quotes doubled, so that a
+    foreign FMU's variable ``y,z`` is one column, not two that shift every
+    later one. ``quote_all`` quotes every name (the Cross-Check ``_out.csv``
+    style of cosim run FILE.fmu). Plain names are written as they are, so the
+    header of our own traces is unchanged."""
+    def cell(name):
+        if quote_all or any(c in name for c in ',"\r\n'):
+            return '"' + name.replace('"', '""') + '"'
+        return name
+    return ",".join(cell(n) for n in names) + "\n"
+
+
 def write_rows(fh: IO[str], block: np.ndarray) -> None:
     """The rows of ``block`` (2-D floats) as CSV lines, each value as "%.17g"
     (repr-exact: identical runs give byte-identical files; the text of
@@ -209,9 +227,10 @@ def write_rows(fh: IO[str], block: np.ndarray) -> None:
     fh.write((line * rows) % tuple(block.ravel().tolist()))
 
 
-def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
-    """JSON with everything needed to reproduce and audit the run, written
-    under the temporary name (publish() puts it in place)."""
+def sidecar(result: Any, **info: Any) -> dict[str, Any]:
+    """The JSON document of a run: everything needed to reproduce and audit
+    it (also what a supervised child reports before its first step,
+    cosim.engine.isolation)."""
     import fmpy
     doc = {
         "status": result.status,
@@ -224,5 +243,11 @@ def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
                         "platform": platform.platform()},
     }
     doc.update(info)
+    return doc
+
+
+def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
+    """sidecar() written under the temporary name (publish() puts it in place)."""
+    doc = sidecar(result, **info)
     temporary(path).write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
     return doc
