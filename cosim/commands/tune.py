@@ -11,6 +11,7 @@ import pandas as pd
 from ..analysis.runs import MAX_STEPS
 from ..engine.interrupts import Interrupted
 from ..engine.master import steps_for
+from ..engine.progress import Meter
 from ..errors import UsageError
 from ..setup import actuator as actuator_mod, flavours, scenario as scenario_mod
 from ..setup.registry import Preset, registry
@@ -257,19 +258,17 @@ def _tune(args, tuner, scen, variants, skipped, stop, out, actuator, n_corners):
 
 
 def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuator):
-    from tqdm import tqdm
-    bar = tqdm(total=(args.budget - finished) * per_trial, unit="run", file=sys.stderr,
-               dynamic_ncols=True, disable=True if args.quiet else None)
+    bar = Meter("tune", (args.budget - finished) * per_trial, enabled=not args.quiet)
 
     def on_trial(rec, best, n, budget):
         if args.quiet:
             return
         bad = [c.name for c in tuner.constraints if rec[f"violation_{c.name}"] > 0]
         best_text = f"{best['objective'] * 1e3:.1f} ms (trial {best['trial']})" if best else "none"
-        bar.write(f"trial {rec['trial']:4d} ({n}/{budget}): settle "
-                  f"{rec['objective'] * 1e3:7.1f} ms, "
-                  f"{'meets every constraint' if not bad else 'violates ' + ', '.join(bad)}; "
-                  f"best {best_text}", file=sys.stderr)
+        bar.note(f"trial {rec['trial']:4d} ({n}/{budget}): settle "
+                 f"{rec['objective'] * 1e3:7.1f} ms, "
+                 f"{'meets every constraint' if not bad else 'violates ' + ', '.join(bad)}; "
+                 f"best {best_text}")
 
     try:
         with study_mod.dask_client(args.workers, args.scheduler) as client:

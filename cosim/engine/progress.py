@@ -1,8 +1,21 @@
-"""A progress line on stderr, as an observer of the master's loop: about 50
-updates per run, cleared when the loop stops."""
+"""Progress on stderr: ``Progress``, a line as an observer of the master's
+loop (about 50 updates per run, cleared when the loop stops), and ``Meter``,
+the progress of a phase of many units (the runs of a study, the trials of a
+tuning run): units done of the total, a rate and an estimate of the time
+left.
+
+A Meter redraws one line in place at most every TTY_EVERY seconds on a
+terminal, and writes a plain line at least every PLAIN_EVERY seconds when the
+stream is not one (a log, CI), so that a long phase is never silent. It reads
+the time from ``clock`` only (tests give it a fake one), and the caller's
+waiting loop calls ``tick()`` at least once a second, so a line is due even
+while no unit finishes.
+"""
 
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
+from typing import IO
 
 import numpy as np
 
@@ -23,3 +36,112 @@ class Progress:
 
     def end(self) -> None:
         print("\r" + " " * 40 + "\r", end="", file=self.stream, flush=True)
+
+
+TTY_EVERY = 0.5     # s between redraws of the line on a terminal
+PLAIN_EVERY = 5.0   # s between plain lines otherwise (a wait ticks every second or less)
+QUIET_START = 2.0   # s: a phase that ends sooner writes no plain line at all
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0.0, seconds)
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class Meter:
+    """The progress of ``total`` units of a phase called ``label``.
+
+    ``update(n)`` counts finished units (``failed``: how many of all so far
+    did not succeed, shown when not 0), ``tick()`` writes a line if one is
+    due, ``note(text)`` writes a line of its own (above the redrawn one on a
+    terminal), ``close()`` ends the phase (a last plain line if any was
+    written). ``enabled=False``: silent (``--quiet``). ``tty``: whether
+    the stream is a terminal (default: ask it).
+    """
+
+    def __init__(self, label: str, total: int, unit: str = "runs",
+                 stream: IO[str] | None = None, clock: Callable[[], float] = time.monotonic,
+                 tty: bool | None = None, enabled: bool = True) -> None:
+        self.label, self.total, self.unit = label, total, unit
+        self.stream = sys.stderr if stream is None else stream
+        self.clock, self.enabled = clock, enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) if tty is None else tty
+        self.done = self.failed = 0
+        self.start = self.last = clock()
+        self._drawn = 0       # width of the line drawn in place (terminal)
+        self._plain = False   # a plain line was written
+
+    def __enter__(self) -> "Meter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def text(self) -> str:
+        """'label: done/total unit (f failed), r unit/s, about t left'."""
+        elapsed = self.clock() - self.start
+        parts = [f"{self.label}: {self.done}/{self.total} {self.unit}"]
+        if self.failed:
+            parts[0] += f" ({self.failed} failed)"
+        if self.done and elapsed > 0:
+            rate = self.done / elapsed
+            parts.append(f"{rate:.3g} {self.unit}/s")
+            if self.done < self.total:
+                parts.append(f"about {_duration((self.total - self.done) / rate)} left")
+        else:
+            parts.append(f"{_duration(elapsed)} so far")
+        return ", ".join(parts)
+
+    def update(self, n: int = 1, failed: int | None = None) -> None:
+        self.done += n
+        if failed is not None:
+            self.failed = failed
+        self.tick()
+
+    def tick(self) -> None:
+        """Write the line if it is due (see the module's docstring)."""
+        if not self.enabled:
+            return
+        now = self.clock()
+        if self.tty:
+            if now - self.last >= TTY_EVERY or (self.done == self.total and self._drawn == 0):
+                self._draw()
+                self.last = now
+        elif now - self.last >= PLAIN_EVERY:
+            self._line(self.text())
+            self.last, self._plain = now, True
+
+    def note(self, text: str) -> None:
+        if not self.enabled:
+            return
+        self._clear()
+        self._line(text)
+        if self.tty:
+            self._draw()
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self._clear()
+        elif self._plain or self.clock() - self.start >= QUIET_START:
+            self._line(self.text())
+        self.enabled = False
+
+    def _draw(self) -> None:
+        text = "  " + self.text()
+        pad = max(0, self._drawn - len(text))
+        print("\r" + text + " " * pad, end="", file=self.stream, flush=True)
+        self._drawn = len(text)
+
+    def _clear(self) -> None:
+        if self._drawn:
+            print("\r" + " " * self._drawn + "\r", end="", file=self.stream, flush=True)
+            self._drawn = 0
+
+    def _line(self, text: str) -> None:
+        print(text, file=self.stream, flush=True)
