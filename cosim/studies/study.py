@@ -1,35 +1,47 @@
 """Studies: many independent co-simulations of one scenario (Monte Carlo
 samples or sweep points, times one or more controllers) run on Dask.
 
-- Each run is one task (``run_sample``) with fresh FMU instances. It never
-  raises for a model failure: the row carries status and reason.
-- The FMUs travel to every worker once, inside a worker plugin, and are
-  extracted there once per worker process (also on workers that join or are
-  restarted later), so ``--scheduler`` on another machine works unchanged.
-- Each finished run is written at once to its own small file under
-  ``DIR/runs``; a rerun of the same study skips what is there.
-- A worker that dies takes its running task with it; the scheduler reruns it
-  on another worker (up to distributed's ``allowed-failures``). ``retries``
-  covers tasks that raise (e.g. an FMU file missing on a worker).
+- The runs travel in batches (``plan_batches``): one Dask task runs several,
+  sized to about BATCH_SECONDS of work, on the worker's reused FMU
+  instances. A task costs Dask a few milliseconds on the scheduler, the
+  worker and here, about as much as a short native run steps: one task a
+  run spent most of a study's time around the runs. A run never raises for
+  a model failure: its row carries status and reason.
+- The FMUs travel to every worker once, inside a worker plugin (registered
+  once per client), and are extracted there once per worker process (also on
+  workers that join or are restarted later), so ``--scheduler`` on another
+  machine works unchanged.
+- Each finished batch is written at once to one small file under
+  ``DIR/runs`` holding its runs' rows; a rerun of the same study skips every
+  run whose row is there (ResultStore: the store keeps per-run granularity).
+- A worker that dies takes its running batch with it; the scheduler reruns
+  that batch on another worker (up to distributed's ``allowed-failures``).
+  ``retries`` covers tasks that raise (e.g. an FMU file missing on a worker).
+  Every run is independent of the others in its batch (a reused instance
+  gives a fresh one's trace), so the rows do not depend on the batching.
 """
 
 import json
 import logging
 import os
 import sys
+import time
 import uuid
-from contextlib import contextmanager
+import weakref
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import pandas as pd
 
 from ..engine import files, interrupts
 from ..engine.instance import FmuError
-from ..errors import UsageError
+from ..engine.master import steps_for
+from ..engine.progress import Meter
+from ..errors import CosimError, UsageError
 from ..setup import actuator as actuator_mod, flavours, system as system_mod
 from ..setup.experiment import prepare, resolve_fmus
 from ..setup.registry import registry
-from . import sampling
+from . import batching, sampling
 
 RETRIES = 2
 
@@ -41,11 +53,14 @@ class Study:
 
     ``design`` describes how the samples were made (distributions or grid);
     with the settings and scenario it is the study's identity for resuming.
+    ``like``: a Study of the same controllers, system, flavour and actuator
+    whose FMU files (built if stale, hashed) this one takes as they are, for
+    a caller that makes many studies of them (``cosim tune``'s batches).
     """
 
     def __init__(self, kind, scenario, controllers, samples, design, stop_time=None,
                  step=None, algorithm="gauss-seidel", system_file=None, overrides=None,
-                 skipped=(), flavour=flavours.DEFAULT, actuator=None):
+                 skipped=(), flavour=flavours.DEFAULT, actuator=None, like=None):
         self.kind, self.scenario, self.samples, self.design = kind, scenario, samples, design
         self.controllers = list(dict.fromkeys(controllers))
         self.skipped = list(skipped)
@@ -57,8 +72,11 @@ class Study:
             "overrides": overrides or {}, "fmus": flavours.check(flavour)}
         if not self.actuator.ideal:   # (an idealised study keeps the identity it had before)
             self.settings["actuator"] = self.actuator.record()
-        self.fmu_files = study_fmus(self.controllers, system_file, flavour, self.actuator)
-        self.digests = {name: file_sha256(p) for name, p in self.fmu_files.items()}
+        if like is None:
+            self.fmu_files = study_fmus(self.controllers, system_file, flavour, self.actuator)
+            self.digests = {name: file_sha256(p) for name, p in self.fmu_files.items()}
+        else:
+            self.fmu_files, self.digests = like.fmu_files, like.digests
         if system_file:   # its content, not only its path
             self.settings["system_sha256"] = file_sha256(system_file)
 
@@ -95,13 +113,25 @@ class Study:
             interrupts.check()
 
     def jobs(self):
+        """One dict per (sample, controller) run, sample by sample: what a
+        worker needs to run it (cosim.studies.worker.run_sample)."""
         digests = self.digests
+        presets = {c: registry().preset(c).entry() for c in self.controllers}
         for sample, values in zip(self.samples.index, self.samples.to_dict("records"), strict=True):
             for c in self.controllers:
                 yield {"sample": int(sample), "controller": c, "values": values,
-                       "preset": registry().preset(c).entry(),
+                       "preset": presets[c],
                        "scenario": self.scenario.data, "source": self.scenario.source,
                        "settings": self.settings, "fmus": digests}
+
+    def run_seconds(self):
+        """Expected seconds of one run (cosim.studies.batching)."""
+        s = self.settings
+        try:
+            steps = steps_for(0.0, s["stop_time"], s["step"])
+        except CosimError:   # each run fails at once, with its reason in its row
+            steps = 0
+        return batching.run_seconds(steps, s["fmus"])
 
 
 def file_sha256(path):
@@ -164,11 +194,20 @@ def draw_variants(controllers, scenario, samples, seed, uncertainty=None, system
 # The files of a study folder (cosim.studies.report adds the tables and plots).
 MANIFEST = "study.json"   # what the study is: its identity
 STATE = "state.json"      # how the last execution ended and how far it got
-RUNS = "runs"             # one <sample>-<controller>.json per finished run
+RUNS = "runs"             # one <sample>-<controller>.json per finished batch of runs
+
 
 class ResultStore:
     """DIR/study.json (what the study is) + DIR/runs/<sample>-<controller>.json,
-    one file per finished run, written atomically."""
+    one file per finished batch, named after its first run, written
+    atomically: a JSON list of the batch's rows (a study from before batches
+    left one row, a JSON object, per file; both are read).
+
+    Granularity is the run: a run is done when its row is in any file, and a
+    rerun submits exactly the runs that are not (in new batches). A batch
+    that did not finish (interrupted, its worker killed for good) wrote no
+    file: its runs are run again. A first run's file name is never taken
+    twice, as a run with a file is never submitted again."""
 
     def __init__(self, out_dir, identity, force=False):
         self.dir = Path(out_dir)
@@ -196,6 +235,7 @@ class ResultStore:
                                  f"{', '.join(changed)} changed since); resuming would mix two "
                                  "models: use another --out, or --force to start over")
         self.identity, self.force = identity, force
+        self._rows = None   # (sample, controller) -> row, read on first use
 
     def open(self):
         """Create the folder and manifest (clearing an earlier study with force)."""
@@ -217,6 +257,19 @@ class ResultStore:
         for name in (MANIFEST, STATE):
             (self.dir / name).unlink(missing_ok=True)
         self.force = False
+        self._rows = {}
+
+    def _index(self):
+        """Every stored row by (sample, controller) (none with force)."""
+        if self._rows is None:
+            self._rows = {}
+            if not self.force:
+                for path in sorted(self.runs.glob("*.json")):
+                    doc = json.loads(path.read_text())
+                    for row in doc if isinstance(doc, list) else [doc]:
+                        if "sample" in row and "controller" in row:
+                            self._rows[(int(row["sample"]), row["controller"])] = row
+        return self._rows
 
     def record_state(self, status, study, reason=None):
         """DIR/state.json: how the last execution ended and how far it got, in
@@ -225,7 +278,7 @@ class ResultStore:
         if not (self.dir / MANIFEST).exists():
             return   # stopped before it began: nothing to resume
         runs = [(s, c) for s in study.samples.index for c in study.controllers]
-        done = sum(self._path(s, c).exists() for s, c in runs)
+        done = sum(self.done(s, c) for s, c in runs)
         doc = {"status": status, "finished_runs": done, "total_runs": len(runs),
                "reason": reason}
         files.write_text(self.dir / STATE, json.dumps(doc, indent=1) + "\n")
@@ -234,15 +287,20 @@ class ResultStore:
         return self.runs / f"{sample:06d}-{controller}.json"
 
     def done(self, sample, controller):
-        return not self.force and self._path(sample, controller).exists()
+        return (int(sample), controller) in self._index()
 
-    def add(self, row):
-        files.write_text(self._path(row["sample"], row["controller"]), json.dumps(row))
+    def add(self, rows):
+        """Store the rows of one finished batch (one file)."""
+        text = json.dumps(list(rows))
+        rows = json.loads(text)   # the table holds what a rerun reads back, exactly
+        files.write_text(self._path(rows[0]["sample"], rows[0]["controller"]), text)
+        self._index().update({(int(r["sample"]), r["controller"]): r for r in rows})
 
     def table(self, study):
         """Rows of this study's samples and controllers that have finished."""
-        rows = [json.loads(self._path(s, c).read_text())
-                for s in study.samples.index for c in study.controllers if self.done(s, c)]
+        index = self._index()
+        rows = [index[(int(s), c)] for s in study.samples.index for c in study.controllers
+                if (int(s), c) in index]
         from .worker import METRICS
         cols = ["sample", "controller"] + study.parameters + list(METRICS) + \
             ["status", "error", "wall_time"]
@@ -300,7 +358,7 @@ def local_cluster(n_workers):
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
-            on_row=None, force=False, held=False):
+            on_row=None, force=False, held=False, batch=None):
     """Run every (sample, controller) not yet in ``out_dir``; returns the table.
 
     ``client``: an existing distributed Client (tests share one); otherwise
@@ -309,77 +367,149 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
     signal (cosim.engine.interrupts.Interrupted) the pending runs are
     cancelled, the finished ones stay, state.json says so and a rerun resumes.
     The study holds its folder (cosim.engine.files.claimed) while it runs, unless the
-    caller does (``held``: it writes there after the study too).
+    caller does (``held``: it writes there after the study too). ``batch``:
+    the most runs a Dask task carries (default: about
+    cosim.studies.batching.BATCH_SECONDS of them); the table does not depend
+    on it. ``progress``: the header line and a Meter (cosim.engine.progress)
+    on stderr; ``on_row(row)`` after each run is stored.
     """
+    return execute_many([(study, out_dir)], workers, scheduler, client, progress, on_row,
+                        force, held, batch)[0]
+
+
+def execute_many(studies, workers=None, scheduler=None, client=None, progress=True,
+                 on_row=None, force=False, held=False, batch=None):
+    """``execute`` of several [(study, out_dir)] at once, their tables in
+    order: the batches of all go to the cluster together, so the workers do
+    not idle at the end of one while the next waits (``cosim tune`` runs a
+    batch of trials as two studies)."""
     if workers is not None and workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
-    if held:
-        return _execute(study, out_dir, workers, scheduler, client, progress, on_row, force)
-    with files.claimed(files.check_out_dir(out_dir)):   # one process per study folder
-        return _execute(study, out_dir, workers, scheduler, client, progress, on_row, force)
+    if batch is not None and batch < 1:
+        raise UsageError(f"batch must be >= 1, got {batch}")
+    with ExitStack() as held_dirs:
+        if not held:   # one process per study folder
+            for _, out_dir in studies:
+                held_dirs.enter_context(files.claimed(files.check_out_dir(out_dir)))
+        return _execute(studies, workers, scheduler, client, progress, on_row, force, batch)
 
 
-def _execute(study, out_dir, workers, scheduler, client, progress, on_row, force):
-    store = ResultStore(out_dir, study.identity(), force=force)
-    for name in study.skipped:
-        print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
-              file=sys.stderr)
-    jobs = [j for j in study.jobs() if not store.done(j["sample"], j["controller"])]
-    total = len(study.samples) * len(study.controllers)
-    if progress:
-        print(f"{study.kind}: {total} runs ({len(study.samples)} samples x "
-              f"{len(study.controllers)} controller(s)); {total - len(jobs)} already in "
-              f"{store.dir}", file=sys.stderr)
+def _execute(studies, workers, scheduler, client, progress, on_row, force, batch):
+    parts = []   # (study, its store, its runs to do)
+    for study, out_dir in studies:
+        store = ResultStore(out_dir, study.identity(), force=force)
+        for name in study.skipped:
+            print(f"note: {name} not sampled: scenario {study.scenario.name} has no such field",
+                  file=sys.stderr)
+        jobs = [j for j in study.jobs() if not store.done(j["sample"], j["controller"])]
+        total = len(study.samples) * len(study.controllers)
+        if progress:
+            print(f"{study.kind}: {total} runs ({len(study.samples)} samples x "
+                  f"{len(study.controllers)} controller(s)); {total - len(jobs)} already in "
+                  f"{store.dir}", file=sys.stderr)
+        parts.append((study, store, jobs))
+    todo = sum(len(jobs) for *_, jobs in parts)
+
+    def run(c, n):
+        for _, store, _ in parts:
+            store.open()
+        _submit_and_collect(c, parts, n, progress, on_row, batch)
+
     try:
-        if jobs and client is None:
-            n = min(workers or default_workers(), len(jobs))
+        if todo and client is None:
+            n = min(workers or default_workers(), todo)
             with dask_client(n, scheduler) as own:
-                store.open()
-                _submit_and_collect(own, study, jobs, store, progress, on_row)
-        elif jobs:
-            store.open()
-            _submit_and_collect(client, study, jobs, store, progress, on_row)
+                run(own, n if scheduler is None else _worker_count(own))
+        elif todo:
+            run(client, _worker_count(client))
         else:
-            store.open()
+            for _, store, _ in parts:
+                store.open()
     except interrupts.Interrupted as exc:
-        store.record_state("interrupted", study, str(exc))
+        for study, store, _ in parts:
+            store.record_state("interrupted", study, str(exc))
         raise
-    store.record_state("complete", study)
-    return store.table(study)
+    for study, store, _ in parts:
+        store.record_state("complete", study)
+    return [store.table(study) for study, store, _ in parts]
 
 
-def _submit_and_collect(client, study, jobs, store, progress, on_row):
+def _worker_count(client):
+    """Threads of the cluster's workers now (at least 1: workers may join later)."""
+    return max(1, sum(client.nthreads().values()))
+
+
+_SHIPPED = weakref.WeakKeyDictionary()   # Client -> names of the plugins it registered
+POLL = 0.05   # s between looks at the futures while none is ready (Meter.tick)
+
+
+def ship_fmus(client, study):
+    """Register the study's FMUs with the cluster (cosim.studies.worker.FmuShipment),
+    once per client and set of files: a tuning run's many studies send them once."""
+    from .worker import FmuShipment
+    name = "cosim-fmus-" + "-".join(sorted(d[:12] for d in study.digests.values()))
+    shipped = _SHIPPED.setdefault(client, set())
+    if name not in shipped:
+        blobs = {study.digests[n]: (n, Path(p).read_bytes()) for n, p in study.fmu_files.items()}
+        client.register_plugin(FmuShipment(blobs), name=name)
+        shipped.add(name)
+
+
+def _batches(parts, workers, batch):
+    """[(store, jobs of the batch, payload)] of every part, guided across
+    all of them (cosim.studies.batching.sizes)."""
+    out = []
+    after = sum(len(jobs) for *_, jobs in parts)
+    for study, store, jobs in parts:
+        after -= len(jobs)
+        cap = batch or batching.batch_size(study.run_seconds())
+        sizes = batching.sizes(len(jobs), workers, cap, after)
+        out += [(store, part, payload) for part, payload in batching.pack(jobs, sizes)]
+    return out
+
+
+def _submit_and_collect(client, parts, workers, progress, on_row, batch):
     from distributed import as_completed
-    from tqdm import tqdm
 
-    from .worker import FmuShipment, empty_row, run_sample
-    blobs = {file_sha256(p): (name, Path(p).read_bytes()) for name, p in study.fmu_files.items()}
-    client.register_plugin(FmuShipment(blobs), name="cosim-fmus-" + "-".join(
-        sorted(d[:12] for d in blobs)))
+    from .worker import empty_row, run_batch
+    for study, _, jobs in parts:
+        if jobs:
+            ship_fmus(client, study)
     token = uuid.uuid4().hex[:8]
-    keys = [f"cosim-{j['sample']}-{j['controller']}-{token}" for j in jobs]
-    by_key = dict(zip(keys, jobs, strict=True))
-    futures = client.map(run_sample, jobs, key=keys, retries=RETRIES, pure=False)
+    batches = _batches(parts, workers, batch)
+    keys = [f"cosim-{k}-{jobs[0]['sample']}-{jobs[0]['controller']}-{len(jobs)}-{token}"
+            for k, (_, jobs, _) in enumerate(batches)]
+    by_key = dict(zip(keys, batches, strict=True))
+    futures = client.map(run_batch, [payload for *_, payload in batches], key=keys,
+                         retries=RETRIES, pure=False)
     failed = 0
-    bar = tqdm(total=len(jobs), unit="run", file=sys.stderr, dynamic_ncols=True,
-               disable=None if progress else True)  # None: only on a terminal
+    label = " + ".join(dict.fromkeys(study.kind for study, *_ in parts))
+    meter = Meter(label, sum(len(jobs) for *_, jobs in parts), enabled=progress)
     try:
-        for fut in as_completed(futures):
-            if fut.status == "finished":
-                row = fut.result()
-            else:  # worker died too often, or a task kept raising
-                exc = fut.exception()
-                row = empty_row(by_key[fut.key], "crashed", f"{type(exc).__name__}: {exc}")
-            fut.release()
-            store.add(row)
-            failed += row["status"] != "ok"
-            bar.set_postfix(failed=failed, refresh=False)
-            bar.update()
-            if on_row:
-                on_row(row)
+        ready = as_completed(futures, loop=client.loop)
+        while not ready.is_empty():
+            done = ready.next_batch(block=False)
+            if not done:
+                meter.tick()
+                time.sleep(POLL)   # interruptible: a signal raises here (interrupts)
+                continue
+            for fut in done:
+                store, jobs, _ = by_key[fut.key]
+                if fut.status == "finished":
+                    rows = fut.result()
+                else:  # worker died too often, or a task kept raising
+                    exc = fut.exception()
+                    rows = [empty_row(j, "crashed", f"{type(exc).__name__}: {exc}")
+                            for j in jobs]
+                fut.release()
+                store.add(rows)
+                failed += sum(r["status"] != "ok" for r in rows)
+                meter.update(len(rows), failed=failed)
+                for row in rows if on_row else ():
+                    on_row(row)
     except BaseException:
         with interrupts.deferred():   # a second Ctrl-C must not break the clean-up
             client.cancel(futures)
         raise
     finally:
-        bar.close()
+        meter.close()

@@ -1,7 +1,8 @@
-"""The worker side of a study: the task that runs one co-simulation and turns
-its trace into a row of metrics, and the plugin that brings the FMUs to each
-worker. Imported by Dask workers (and by the client only when it submits, as
-distributed takes most of a second to import)."""
+"""The worker side of a study: the task that runs a batch of co-simulations
+(cosim.studies.batching) and turns each trace into a row of metrics, and the
+plugin that brings the FMUs to each worker. Imported by Dask workers (and by
+the client only when it submits, as distributed takes most of a second to
+import)."""
 
 import math
 import time
@@ -17,7 +18,7 @@ from ..setup.actuator import Actuator
 from ..setup.parameters import merge
 from ..setup.registry import Preset
 from ..setup.scenario import Scenario
-from . import sampling
+from . import batching, sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "steady_error_max", "n_shifts", "n_unsettled", "hold_at_limit_max",
@@ -131,3 +132,9 @@ def run_sample(job):
         row["status"], row["error"] = "failed", str(exc)
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def run_batch(payload):
+    """The rows of a batch's runs, in order (cosim.studies.batching.pack):
+    one run after another on this worker's reused instances."""
+    return [run_sample(job) for job in batching.unpack(payload)]

@@ -6,8 +6,9 @@ Each gain set runs on every variant four times: with and without one sample
 of delay (``gauss-seidel``, ``jacobi``), and without and with a constant load
 of LOAD_FORCE on the fork from t = 0 (the scenario's own disturbance, if any,
 gives way to it). The runs of a batch form two studies (one per algorithm)
-whose samples are (gain set, variant, load) rows, stored under DIR/evals, so
-a rerun reuses every run that finished.
+whose samples are (gain set, variant, load) rows, run together
+(cosim.studies.study.execute_many) and stored under DIR/evals, so a rerun
+reuses every run that finished.
 """
 
 import hashlib
@@ -20,7 +21,7 @@ import pandas as pd
 from ...analysis import metrics as metrics_mod
 from ...errors import UsageError
 from ...setup.scenario import Scenario
-from ..study import Study, execute
+from ..study import Study, execute_many
 from .engine import Constraint
 
 LOAD_FORCE = 100.0          # N, the load of the steady-error constraint
@@ -88,6 +89,7 @@ class CosimObjective:
         self.scenario = _with_step_disturbance(scenario)
         self.evals = out_dir / "evals"
         self.runs_per_trial = 2 * len(ALGORITHMS) * len(variants)
+        self._first = None   # the first Study: its FMU files serve every later one
 
     def _samples(self, batch):
         """Rows (gain set i, variant j, load l) with id (i M + j) 2 + l."""
@@ -106,14 +108,17 @@ class CosimObjective:
     def evaluate_many(self, batch):
         samples = self._samples(batch)
         key = hashlib.sha256(json.dumps(batch, sort_keys=True).encode()).hexdigest()[:16]
-        tables = {}
+        studies = []
         for algorithm in ALGORITHMS:
             study = Study("tune", self.scenario, [self.controller], samples, {"gains": batch},
                           stop_time=self.stop_time, algorithm=algorithm,
                           system_file=self.system_file, flavour=self.flavour,
-                          actuator=self.actuator)
-            tables[algorithm] = execute(study, self.evals / f"{key}-{algorithm}",
-                                        client=self.client, progress=False, on_row=self.on_row)
+                          actuator=self.actuator, like=self._first)
+            self._first = self._first or study
+            studies.append((study, self.evals / f"{key}-{algorithm}"))
+        # both algorithms' runs on the cluster together (no idle worker between them)
+        tables = dict(zip(ALGORITHMS, execute_many(studies, client=self.client, progress=False,
+                                                   on_row=self.on_row), strict=True))
         per = 2 * len(self.variants)
         return [aggregate({a: t[(t["sample"] // per) == i] for a, t in tables.items()})
                 for i in range(len(batch))]
