@@ -46,3 +46,25 @@ def test_one_flavour_only(capsys):
     r = _short(capsys, "--fmus", "native", "--no-libcosim")
     assert r["fmus"] == "native" and "rtf_master" not in r and "rtf_libcosim_native" not in r
     assert all(r[k] > 0 for k in NATIVE_KEYS if k != "rtf_libcosim_native")
+
+
+@pytest.mark.slow
+def test_studies_json_has_the_rates_and_their_ratios(capsys, native_fmu_paths):
+    assert cli.main(["bench", "--studies", "--json", "--mc-samples", "2", "6",
+                     "--tune-budgets", "1", "2"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    # (marginal rates of so few runs may come out of any sign on a busy machine: no timing here)
+    for key in ("mc_runs_per_s", "mc_runs_per_cpu_s", "tune_trials_per_s",
+                "tune_trials_per_cpu_s"):
+        assert isinstance(r[key], float), key
+    assert r["mc_limit_runs_per_s"] > 0 and r["mc_limit_runs_per_cpu_s"] > 0
+    assert r["ratio_mc_over_limit"] == pytest.approx(r["mc_runs_per_s"] / r["mc_limit_runs_per_s"])
+    assert r["ratio_tune_runs_over_mc"] == pytest.approx(
+        r["tune_runs_per_s"] / r["mc_runs_per_s"])
+    assert r["mc_samples"] == [2, 6] and r["workers"] == 1
+
+
+@pytest.mark.parametrize("argv", [["--mc-samples", "5", "5"], ["--tune-budgets", "3", "1"]])
+def test_studies_sizes_are_checked(argv, capsys):
+    assert cli.main(["bench", "--studies", *argv]) == 2
+    assert "FEW < MANY" in capsys.readouterr().err
