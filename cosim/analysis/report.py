@@ -278,12 +278,15 @@ def _pick(data, scenario, labels):
     return [data.by(scenario, n) for n in labels]
 
 
-def make_figures(data, fig_dir):
-    """[(section, caption, png)] for the paper's Figs. 3-15 and the chatter views."""
+def make_figures(data, fig_dir, log=None):
+    """[(section, caption, png)] for the paper's Figs. 3-15 and the chatter views;
+    a line on ``log`` per figure (drawing them all takes seconds)."""
     out = []
 
     def add(section, caption, fig, stem):
         out.append((section, caption, figures.save(fig, fig_dir, stem)))
+        if log:
+            print(f"  figure {len(out)}: {stem}", file=log, flush=True)
 
     def stop(name):
         return _stop(scenario_mod.load(name), data.stop_time)
@@ -463,12 +466,12 @@ def render(data, figs, command, notes_html="", scorecard_html=""):
     return "\n".join(parts)
 
 
-def write(out_dir, data, command="cosim report", scorecard_html=""):
+def write(out_dir, data, command="cosim report", scorecard_html="", log=None):
     """OUT/figures/*.png|svg and OUT/report.html of ``data`` (collect());
-    returns the page's path."""
+    returns the page's path. ``log``: a line per figure."""
     out_dir = Path(out_dir)
     with interrupts.deferred():   # a signal now waits for the page to be complete
-        figs = make_figures(data, out_dir / "figures")
+        figs = make_figures(data, out_dir / "figures", log)
         page = out_dir / "report.html"
         files.write_text(page, render(data, figs, command, notes(data), scorecard_html))
     interrupts.check()

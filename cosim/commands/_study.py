@@ -68,6 +68,8 @@ def _execute_and_report(study, args, title, best, out):
         print(f"\ncosim: {exc or 'interrupted'}; finished runs are kept in {out}: rerun the "
               "same command to resume", file=sys.stderr)
         return getattr(exc, "exit_code", 130)
+    if not args.quiet:   # the plots of a large study take seconds
+        print(f"writing the tables and plots in {out} ...", file=sys.stderr, flush=True)
     with interrupts.deferred():   # the report files are written whole
         md = study_report.write(table, out, study.parameters, title, args.spec_settle,
                                 args.spec_overshoot, best=best)

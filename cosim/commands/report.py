@@ -51,6 +51,7 @@ def _report(args, cmd, out):
                                 actuator=actuator_mod.Actuator(plant=args.plant),
                                 square=data.runs["square"])
     page = report.write(out, data, command=cmd,
-                        scorecard_html=scorecard.html_section(card, args.samples, args.seed))
+                        scorecard_html=scorecard.html_section(card, args.samples, args.seed),
+                        log=sys.stderr)
     print(f"wrote {page}")
     return 0
