@@ -1,7 +1,7 @@
 """Studies: many independent co-simulations of one scenario (Monte Carlo
 samples or sweep points, times one or more controllers) run on Dask.
 
-- The runs travel in batches (``plan_batches``): one Dask task runs several,
+- The runs travel in batches (cosim.studies.batching): one Dask task runs several,
   sized to about BATCH_SECONDS of work, on the worker's reused FMU
   instances. A task costs Dask a few milliseconds on the scheduler, the
   worker and here, about as much as a short native run steps: one task a
@@ -205,9 +205,11 @@ class ResultStore:
 
     Granularity is the run: a run is done when its row is in any file, and a
     rerun submits exactly the runs that are not (in new batches). A batch
-    that did not finish (interrupted, its worker killed for good) wrote no
-    file: its runs are run again. A first run's file name is never taken
-    twice, as a run with a file is never submitted again."""
+    that did not finish (the study interrupted while it ran) wrote no file:
+    its runs are run again. (One whose worker died more often than Dask
+    allows is stored as ``crashed`` rows, as a run was before batches.) A
+    first run's file name is never taken twice, as a run with a file is
+    never submitted again."""
 
     def __init__(self, out_dir, identity, force=False):
         self.dir = Path(out_dir)

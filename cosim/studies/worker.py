@@ -4,6 +4,7 @@ plugin that brings the FMUs to each worker. Imported by Dask workers (and by
 the client only when it submits, as distributed takes most of a second to
 import)."""
 
+import json
 import math
 import time
 from pathlib import Path
@@ -98,6 +99,23 @@ def _worker_paths(digests):
     return {name: _WORKER_FMUS[d] for name, d in digests.items()}
 
 
+_SCENARIOS = {}      # (source, canonical data) -> Scenario, the last few of this process
+SCENARIO_CACHE = 16
+
+
+def _scenario(data, source):
+    """Scenario(data, source), built once for the runs of a study that share
+    it (checking and building one reads its schema: a fair part of a short
+    native run). A Scenario is not changed by a run."""
+    key = (str(source), json.dumps(data, sort_keys=True))
+    scen = _SCENARIOS.get(key)
+    if scen is None:
+        if len(_SCENARIOS) >= SCENARIO_CACHE:
+            _SCENARIOS.pop(next(iter(_SCENARIOS)))
+        scen = _SCENARIOS[key] = Scenario(data, source)
+    return scen
+
+
 def run_sample(job):
     """One co-simulation of a study: its result row. The worker keeps its FMU
     instances from run to run (fmi2Reset instead of a new instance each time;
@@ -118,7 +136,7 @@ def run_sample(job):
             data[section] = dict(data.get(section, {}), **fields)
         s = job["settings"]
         result, _, summary, _ = run_scenario(
-            Scenario(data, job["source"]), controller=controller,
+            _scenario(data, job["source"]), controller=controller,
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
             keep=False, fmu_paths=_worker_paths(job["fmus"]), flavour=s["fmus"],
