@@ -72,3 +72,18 @@ def test_a_short_or_quiet_phase_writes_nothing_to_a_log():
     quiet.update(4)
     quiet.close()
     assert log.getvalue() == ""
+
+
+def test_the_first_line_is_due_after_the_callers_last_one():
+    """A cluster that took 6 s to start after the caller's line: the meter's
+    first plain line comes at its first tick, not 5 s later."""
+    clock, log = Clock(), io.StringIO()
+    clock.t = 6.0
+    meter = progress.Meter("scorecard", 10, stream=log, clock=clock, tty=False, since=0.0)
+    clock.t = 6.05
+    meter.tick()
+    assert _plain_lines(log) == ["scorecard: 0/10 runs, 0 s so far"]
+    later = progress.Meter("scorecard", 10, stream=log, clock=clock, tty=False)
+    clock.t = 7.0
+    later.tick()
+    assert len(_plain_lines(log)) == 1

@@ -60,18 +60,23 @@ class Meter:
     due, ``note(text)`` writes a line of its own (above the redrawn one on a
     terminal), ``close()`` ends the phase (a last plain line if any was
     written). ``enabled=False``: silent (``--quiet``). ``tty``: whether
-    the stream is a terminal (default: ask it).
+    the stream is a terminal (default: ask it). ``since``: the ``clock``
+    time of the caller's last line, when it was written before this phase
+    began (e.g. before the seconds of starting a cluster): the first plain
+    line is due PLAIN_EVERY after it.
     """
 
     def __init__(self, label: str, total: int, unit: str = "runs",
                  stream: IO[str] | None = None, clock: Callable[[], float] = time.monotonic,
-                 tty: bool | None = None, enabled: bool = True) -> None:
+                 tty: bool | None = None, enabled: bool = True,
+                 since: float | None = None) -> None:
         self.label, self.total, self.unit = label, total, unit
         self.stream = sys.stderr if stream is None else stream
         self.clock, self.enabled = clock, enabled
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) if tty is None else tty
         self.done = self.failed = 0
-        self.start = self.last = clock()
+        self.start = clock()
+        self.last = self.start if since is None else min(since, self.start)
         self._drawn = 0       # width of the line drawn in place (terminal)
         self._plain = False   # a plain line was written
 

@@ -412,14 +412,20 @@ def _execute(studies, workers, scheduler, client, progress, on_row, force, batch
         parts.append((study, store, jobs))
     todo = sum(len(jobs) for *_, jobs in parts)
 
+    said = time.monotonic()   # when the last line went out (Meter's since)
+
     def run(c, n):
         for _, store, _ in parts:
             store.open()
-        _submit_and_collect(c, parts, n, progress, on_row, batch)
+        _submit_and_collect(c, parts, n, progress, on_row, batch, said)
 
     try:
         if todo and client is None:
             n = min(workers or default_workers(), todo)
+            if progress:   # (starting the workers takes seconds on a busy machine)
+                print(f"connecting to the Dask scheduler at {scheduler} ..." if scheduler else
+                      f"starting {n} local Dask worker(s) ...", file=sys.stderr, flush=True)
+                said = time.monotonic()
             with dask_client(n, scheduler) as own:
                 run(own, n if scheduler is None else _worker_count(own))
         elif todo:
@@ -470,7 +476,7 @@ def _batches(parts, workers, batch):
     return out
 
 
-def _submit_and_collect(client, parts, workers, progress, on_row, batch):
+def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=None):
     from distributed import as_completed
 
     from .worker import empty_row, run_batch
@@ -486,7 +492,7 @@ def _submit_and_collect(client, parts, workers, progress, on_row, batch):
                          retries=RETRIES, pure=False)
     failed = 0
     label = " + ".join(dict.fromkeys(study.kind for study, *_ in parts))
-    meter = Meter(label, sum(len(jobs) for *_, jobs in parts), enabled=progress)
+    meter = Meter(label, sum(len(jobs) for *_, jobs in parts), enabled=progress, since=said)
     try:
         ready = as_completed(futures, loop=client.loop)
         while not ready.is_empty():
