@@ -112,3 +112,29 @@ def test_a_worker_killed_mid_batch_loses_no_run(two_workers, tmp_path, native_fm
     clean = execute(native_study(12), tmp_path / "c", client=two_workers, progress=False)
     pd.testing.assert_frame_equal(comparable(table), comparable(clean))
     assert (table["status"] == "ok").all()
+
+
+def test_the_collection_loop_ticks_the_meter_while_no_run_is_done(two_workers, tmp_path,
+                                                                  monkeypatch, capsys,
+                                                                  fmu_paths):
+    """A log gets its plain line while the runs are still going: the loop that
+    waits for the batches ticks the meter (here on a clock that moves 6 s a
+    look), not only when a batch comes back."""
+    from cosim.engine import progress
+    from cosim.studies import study as study_mod
+    events, now = [], [0.0]
+
+    def clock():
+        now[0] += 6.0
+        return now[0]
+
+    class Recording(progress.Meter):
+        def tick(self):
+            events.append(("tick", self.done))
+            super().tick()
+
+    monkeypatch.setattr(study_mod, "Meter",
+                        lambda *a, **kw: Recording(*a, **dict(kw, clock=clock, tty=False)))
+    execute(mc_study(1, controllers=["ftac"]), tmp_path, client=two_workers)
+    assert events[0] == ("tick", 0)               # waiting, before the run came back
+    assert "montecarlo: 0/1 runs" in capsys.readouterr().err
