@@ -138,3 +138,16 @@ def test_the_collection_loop_ticks_the_meter_while_no_run_is_done(two_workers, t
     execute(mc_study(1, controllers=["ftac"]), tmp_path, client=two_workers)
     assert events[0] == ("tick", 0)               # waiting, before the run came back
     assert "montecarlo: 0/1 runs" in capsys.readouterr().err
+
+
+def test_a_callers_meter_counts_the_runs_and_stays_open(two_workers, tmp_path, fmu_paths):
+    """``cosim tune`` counts every trial's runs into one meter, across its studies."""
+    import io
+
+    from cosim.engine import progress
+    log = io.StringIO()
+    meter = progress.Meter("tune", 4, stream=log, tty=False)
+    for name in ("a", "b"):
+        execute(mc_study(1), tmp_path / name, client=two_workers, progress=False, meter=meter)
+    assert meter.done == 4 and meter.enabled     # 2 x (1 sample x 2 controllers), not closed
+    meter.close()

@@ -274,7 +274,7 @@ def _search(args, tuner, scen, variants, stop, out, per_trial, finished, actuato
         with study_mod.dask_client(args.workers, args.scheduler) as client:
             obj = objective_mod.CosimObjective(args.controller, scen, variants, out, client,
                                                stop_time=stop, system_file=args.system,
-                                               on_row=lambda row: bar.update(),
+                                               meter=bar,
                                                flavour=args.fmus, actuator=actuator)
             tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget, on_trial=on_trial)
     except (KeyboardInterrupt, Interrupted) as exc:

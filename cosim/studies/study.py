@@ -360,7 +360,7 @@ def local_cluster(n_workers):
 
 
 def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=True,
-            on_row=None, force=False, held=False, batch=None):
+            on_row=None, force=False, held=False, batch=None, meter=None):
     """Run every (sample, controller) not yet in ``out_dir``; returns the table.
 
     ``client``: an existing distributed Client (tests share one); otherwise
@@ -373,14 +373,16 @@ def execute(study, out_dir, workers=None, scheduler=None, client=None, progress=
     the most runs a Dask task carries (default: about
     cosim.studies.batching.BATCH_SECONDS of them); the table does not depend
     on it. ``progress``: the header line and a Meter (cosim.engine.progress)
-    on stderr; ``on_row(row)`` after each run is stored.
+    on stderr; ``on_row(row)`` after each run is stored. ``meter``: the
+    caller's Meter instead, which the runs count into and the wait ticks (a
+    tuning run's, over all its trials), left open.
     """
     return execute_many([(study, out_dir)], workers, scheduler, client, progress, on_row,
-                        force, held, batch)[0]
+                        force, held, batch, meter)[0]
 
 
 def execute_many(studies, workers=None, scheduler=None, client=None, progress=True,
-                 on_row=None, force=False, held=False, batch=None):
+                 on_row=None, force=False, held=False, batch=None, meter=None):
     """``execute`` of several [(study, out_dir)] at once, their tables in
     order: the batches of all go to the cluster together, so the workers do
     not idle at the end of one while the next waits (``cosim tune`` runs a
@@ -393,10 +395,11 @@ def execute_many(studies, workers=None, scheduler=None, client=None, progress=Tr
         if not held:   # one process per study folder
             for _, out_dir in studies:
                 held_dirs.enter_context(files.claimed(files.check_out_dir(out_dir)))
-        return _execute(studies, workers, scheduler, client, progress, on_row, force, batch)
+        return _execute(studies, workers, scheduler, client, progress, on_row, force, batch,
+                        meter)
 
 
-def _execute(studies, workers, scheduler, client, progress, on_row, force, batch):
+def _execute(studies, workers, scheduler, client, progress, on_row, force, batch, meter):
     parts = []   # (study, its store, its runs to do)
     for study, out_dir in studies:
         store = ResultStore(out_dir, study.identity(), force=force)
@@ -417,7 +420,7 @@ def _execute(studies, workers, scheduler, client, progress, on_row, force, batch
     def run(c, n):
         for _, store, _ in parts:
             store.open()
-        _submit_and_collect(c, parts, n, progress, on_row, batch, said)
+        _submit_and_collect(c, parts, n, progress, on_row, batch, said, meter)
 
     try:
         if todo and client is None:
@@ -476,7 +479,8 @@ def _batches(parts, workers, batch):
     return out
 
 
-def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=None):
+def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=None,
+                        meter=None):
     from distributed import as_completed
 
     from .worker import empty_row, run_batch
@@ -490,9 +494,11 @@ def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=No
     by_key = dict(zip(keys, batches, strict=True))
     futures = client.map(run_batch, [payload for *_, payload in batches], key=keys,
                          retries=RETRIES, pure=False)
-    failed = 0
-    label = " + ".join(dict.fromkeys(study.kind for study, *_ in parts))
-    meter = Meter(label, sum(len(jobs) for *_, jobs in parts), enabled=progress, since=said)
+    own = meter is None
+    if own:
+        label = " + ".join(dict.fromkeys(study.kind for study, *_ in parts))
+        meter = Meter(label, sum(len(jobs) for *_, jobs in parts), enabled=progress,
+                      since=said)
     try:
         ready = as_completed(futures, loop=client.loop)
         while not ready.is_empty():
@@ -511,8 +517,8 @@ def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=No
                             for j in jobs]
                 fut.release()
                 store.add(rows)
-                failed += sum(r["status"] != "ok" for r in rows)
-                meter.update(len(rows), failed=failed)
+                meter.update(len(rows),
+                             failed=meter.failed + sum(r["status"] != "ok" for r in rows))
                 for row in rows if on_row else ():
                     on_row(row)
     except BaseException:
@@ -520,4 +526,5 @@ def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=No
             client.cancel(futures)
         raise
     finally:
-        meter.close()
+        if own:
+            meter.close()

@@ -82,10 +82,11 @@ def _with_step_disturbance(scenario):
 
 class CosimObjective:
     def __init__(self, controller, scenario, variants, out_dir, client, stop_time=None,
-                 system_file=None, on_row=None, flavour=None, actuator=None):
+                 system_file=None, on_row=None, flavour=None, actuator=None, meter=None):
         self.controller, self.variants, self.client = controller, variants, client
         self.flavour, self.actuator = flavour, actuator
         self.stop_time, self.system_file, self.on_row = stop_time, system_file, on_row
+        self.meter = meter   # the tuning run's progress (cosim.engine.progress.Meter)
         self.scenario = _with_step_disturbance(scenario)
         self.evals = out_dir / "evals"
         self.runs_per_trial = 2 * len(ALGORITHMS) * len(variants)
@@ -118,7 +119,8 @@ class CosimObjective:
             studies.append((study, self.evals / f"{key}-{algorithm}"))
         # both algorithms' runs on the cluster together (no idle worker between them)
         tables = dict(zip(ALGORITHMS, execute_many(studies, client=self.client, progress=False,
-                                                   on_row=self.on_row), strict=True))
+                                                   on_row=self.on_row, meter=self.meter),
+                          strict=True))
         per = 2 * len(self.variants)
         return [aggregate({a: t[(t["sample"] // per) == i] for a, t in tables.items()})
                 for i in range(len(batch))]
