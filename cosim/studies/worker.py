@@ -1,8 +1,10 @@
-"""The worker side of a study: the task that runs one co-simulation and turns
-its trace into a row of metrics, and the plugin that brings the FMUs to each
-worker. Imported by Dask workers (and by the client only when it submits, as
-distributed takes most of a second to import)."""
+"""The worker side of a study: the task that runs a batch of co-simulations
+(cosim.studies.batching) and turns each trace into a row of metrics, and the
+plugin that brings the FMUs to each worker. Imported by Dask workers (and by
+the client only when it submits, as distributed takes most of a second to
+import)."""
 
+import json
 import math
 import time
 from pathlib import Path
@@ -17,7 +19,7 @@ from ..setup.actuator import Actuator
 from ..setup.parameters import merge
 from ..setup.registry import Preset
 from ..setup.scenario import Scenario
-from . import sampling
+from . import batching, sampling
 
 METRICS = ("settling_time_max", "overshoot_max", "rms_error", "final_error_max",
            "steady_error_max", "n_shifts", "n_unsettled", "hold_at_limit_max",
@@ -97,6 +99,23 @@ def _worker_paths(digests):
     return {name: _WORKER_FMUS[d] for name, d in digests.items()}
 
 
+_SCENARIOS = {}      # (source, canonical data) -> Scenario, the last few of this process
+SCENARIO_CACHE = 16
+
+
+def _scenario(data, source):
+    """Scenario(data, source), built once for the runs of a study that share
+    it (checking and building one reads its schema: a fair part of a short
+    native run). A Scenario is not changed by a run."""
+    key = (str(source), json.dumps(data, sort_keys=True))
+    scen = _SCENARIOS.get(key)
+    if scen is None:
+        if len(_SCENARIOS) >= SCENARIO_CACHE:
+            _SCENARIOS.pop(next(iter(_SCENARIOS)))
+        scen = _SCENARIOS[key] = Scenario(data, source)
+    return scen
+
+
 def run_sample(job):
     """One co-simulation of a study: its result row. The worker keeps its FMU
     instances from run to run (fmi2Reset instead of a new instance each time;
@@ -117,7 +136,7 @@ def run_sample(job):
             data[section] = dict(data.get(section, {}), **fields)
         s = job["settings"]
         result, _, summary, _ = run_scenario(
-            Scenario(data, job["source"]), controller=controller,
+            _scenario(data, job["source"]), controller=controller,
             stop_time=s["stop_time"], step=s["step"], algorithm=s["algorithm"],
             overrides=merge(s["overrides"], fmu_params), system_file=s["system"],
             keep=False, fmu_paths=_worker_paths(job["fmus"]), flavour=s["fmus"],
@@ -131,3 +150,9 @@ def run_sample(job):
         row["status"], row["error"] = "failed", str(exc)
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def run_batch(payload):
+    """The rows of a batch's runs, in order (cosim.studies.batching.pack):
+    one run after another on this worker's reused instances."""
+    return [run_sample(job) for job in batching.unpack(payload)]
