@@ -105,11 +105,13 @@ def test_a_worker_killed_mid_batch_loses_no_run(two_workers, tmp_path, native_fm
             os.kill(pids[busy[0]], signal.SIGKILL)
             killed.append(busy[0])
 
-    table = execute(native_study(12), tmp_path / "k", client=two_workers, progress=False,
+    # ten batches of 4 on two workers: when the first comes back, the others are still
+    # assigned to the workers (with 3 batches of milliseconds each, all could be done)
+    table = execute(native_study(40), tmp_path / "k", client=two_workers, progress=False,
                     batch=4, on_row=kill_a_busy_worker)
     assert killed, "no worker was busy to be killed"
     two_workers.wait_for_workers(2, timeout=60)
-    clean = execute(native_study(12), tmp_path / "c", client=two_workers, progress=False)
+    clean = execute(native_study(40), tmp_path / "c", client=two_workers, progress=False)
     pd.testing.assert_frame_equal(comparable(table), comparable(clean))
     assert (table["status"] == "ok").all()
 

@@ -14,14 +14,16 @@ NAME = "ShiftActuatorPlant"
 
 @pytest.fixture
 def builds(monkeypatch):
+    """The names of the FMUs whose full check ran: plan() renders and hashes
+    every input of one FMU (what ensure() may skip), whether it then builds."""
     calls = []
-    real = native_fmus.build
+    real = native_fmus.plan
 
-    def build(name, **kw):
+    def plan(name, *args, **kw):
         calls.append(name)
-        return real(name, **kw)
+        return real(name, *args, **kw)
 
-    monkeypatch.setattr(native_fmus, "build", build)
+    monkeypatch.setattr(native_fmus, "plan", plan)
     return calls
 
 

@@ -8,19 +8,19 @@ pytest.importorskip("libcosimpy")
 
 from cosim.analysis.runs import run_scenario  # noqa: E402
 from cosim.engine import libcosim  # noqa: E402
-from cosim.setup import native_fmus, scenario as scenario_mod, system as system_mod  # noqa: E402
+from cosim.setup import flavours, scenario as scenario_mod, system as system_mod  # noqa: E402
 from cosim.setup.experiment import prepare  # noqa: E402
 
 
 def _traces(scenario, stop, step, flavour="python"):
     """Our Jacobi trace and libcosim's, both over the Python or both over the native FMUs."""
     scen = scenario_mod.load(scenario)
-    paths = None if flavour == "python" else native_fmus.ensure(
-        sorted(set(system_mod.load(None, "ftac").components.values())))
+    paths = flavours.ensure(sorted(set(system_mod.load(None, "ftac").components.values())),
+                            flavour)
     result, frame, _, _ = run_scenario(scen, stop_time=stop, step=step, algorithm="jacobi",
-                                       fmu_paths=paths)
+                                       fmu_paths=paths, flavour=flavour)
     assert result.status == "ok"
-    exp = prepare(scen, fmu_paths=paths)
+    exp = prepare(scen, fmu_paths=paths, flavour=flavour)
     cols, theirs = libcosim.trace(exp.fmu_files(), scen.components(), exp.system.connections,
                                   result.parameters, stop, step)
     ours = frame[cols].to_numpy()[1:]       # libcosim cannot show t_0

@@ -1,4 +1,4 @@
-"""The build's progress (cosim.setup.meter) on a fake clock: a plain line at
+"""The build's progress (cosim.engine.progress.Meter, the studies' meter too) on a fake clock: a plain line at
 least every 10 s off a terminal, also while one unit takes minutes; a line
 redrawn in place on a terminal, nothing for a phase under 2 s; and a native
 build that reports through it while its binaries compile."""
@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim.setup import meter as meter_mod, native_fmus
-from cosim.setup.meter import Meter
+from cosim.engine import progress as meter_mod
+from cosim.engine.progress import Meter
+from cosim.setup import native_fmus
 
 
 class Clock:
@@ -51,7 +52,7 @@ def test_off_a_terminal_a_line_at_least_every_10_s_while_nothing_finishes():
         for t in range(1, 95):
             clock.t = float(t)
             if t in (60, 70, 80, 90):   # one long unit (a cold runtime), then quick ones
-                m.advance()
+                m.update()
             else:
                 m.tick()
             new = out.getvalue().splitlines()[len(printed):]
@@ -64,7 +65,8 @@ def test_off_a_terminal_a_line_at_least_every_10_s_while_nothing_finishes():
     # before the first unit: the time so far; after: a rate and the time left
     assert "so far" in printed[0][1] and "/s" not in printed[0][1]
     after = [line for t, line in printed if t >= 60][0]
-    assert after.startswith("native FMUs: 1/4 binaries, 1.00/min, about 3 min 00 s left"), after
+    assert after.startswith("native FMUs: 1/4 binaries, 1 binaries/min, about 3 min 00 s left"), \
+        after
 
 
 def test_a_phase_under_2_s_prints_nothing_on_a_terminal_and_off_it():
@@ -73,13 +75,13 @@ def test_a_phase_under_2_s_prints_nothing_on_a_terminal_and_off_it():
         with Meter("pythonfmu FMUs", 2, "FMUs", stream=out, clock=clock, tty=tty,
                    beat=3600) as m:
             clock.t = 0.8
-            m.advance()
+            m.update()
             clock.t = 1.9
-            m.advance()
+            m.update()
         assert out.getvalue() == "", tty
 
 
-def test_on_a_terminal_the_line_is_redrawn_in_place_from_2_s_on():
+def test_on_a_terminal_the_line_is_redrawn_in_place_from_2_s_on_and_cleared():
     clock, out = Clock(step=0.0), io.StringIO()
     with Meter("native FMUs", 3, "binaries", stream=out, clock=clock, tty=True,
                beat=3600) as m:
@@ -88,13 +90,13 @@ def test_on_a_terminal_the_line_is_redrawn_in_place_from_2_s_on():
         assert out.getvalue() == ""
         for t in (2.5, 3.5, 4.5):
             clock.t = t
-            m.advance()
+            m.update()
         clock.t = 5.0
     text = out.getvalue()
-    assert text.startswith("\r") and text.endswith("\n") and text.count("\n") == 1
-    frames = text.rstrip("\n").split("\r")[1:]
-    assert len(frames) == 4 and frames[-1].rstrip() == "native FMUs: 3/3 binaries in 5 s"
-    assert "1/3 binaries, 0.40/s, about 5 s left" in frames[0]
+    assert text.startswith("\r") and text.endswith("\r") and "\n" not in text
+    frames = [f for f in text.split("\r")[1:] if f.strip()]
+    assert len(frames) == 3 and frames[-1].strip() == "native FMUs: 3/3 binaries in 4 s"
+    assert "1/3 binaries, 0.4 binaries/s, about 5 s left" in frames[0]
 
 
 class SlowToolchain:
@@ -154,9 +156,9 @@ def _fake_clock_meter(clock):
         def isatty(self):
             return False
 
-    def init(self, label, total, unit="", stream=None, **kwargs):
+    def init(self, label, total, unit="runs", stream=None, **kwargs):
         real_init(self, label, total, unit, stream=Stamped(), clock=clock, tty=False,
-                  beat=0.001)
+                  beat=0.001, enabled=kwargs.get("enabled", True))
     return init
 
 
@@ -164,11 +166,12 @@ def test_the_duration_reads_in_minutes_past_one():
     assert meter_mod._duration(59.4) == "59 s" and meter_mod._duration(61) == "1 min 01 s"
 
 
-@pytest.mark.parametrize("done,expected", [(5, "0.25/s"), (1, "3.00/min")])
+@pytest.mark.parametrize("done,expected", [(5, "0.25 runs/s"), (1, "3 runs/min")])
 def test_a_rate_under_one_every_10_s_reads_per_minute(done, expected):
-    m = Meter("x", 10, "runs", stream=io.StringIO(), clock=lambda: 0.0, tty=False)
-    m.started, m.done = 0.0, done
-    assert expected in m.status(20.0)
+    times = iter([0.0, 20.0])
+    m = Meter("x", 10, "runs", stream=io.StringIO(), clock=lambda: next(times), tty=False)
+    m.done = done
+    assert expected in m.text()
 
 
 def test_cosim_dist_reports_its_packing_phase_off_a_terminal(tmp_path, monkeypatch, capsys):

@@ -157,17 +157,25 @@ def test_a_changed_input_file_is_another_study(client, tmp_path, capsys):
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == written
 
 
+# where each flavour refuses R_a < 0: the C twin when it is set (its range check), the
+# pythonfmu twin at initialization
+REFUSED = {"native": "parameter R_a = -1.0 is outside its valid range",
+           "python": "initialization"}
+
+
 @pytest.mark.slow
-def test_failed_samples_are_captured_and_others_go_on(client, tmp_path):
-    # R_a < 0 is refused at initialization; F_c = 1e306 N makes the plant ODE so
-    # stiff that its integrator gives up within the first step (the FMU refuses it)
+@pytest.mark.parametrize("flavour", sorted(REFUSED))
+def test_failed_samples_are_captured_and_others_go_on(client, tmp_path, flavour):
+    # R_a < 0 is refused; F_c = 1e306 N makes the plant ODE so stiff that its
+    # integrator gives up within the first step (the FMU refuses it)
     grid = sampling.parse_grid(["plant.R_a=0.4933,-1,0.6", "plant.F_c=20,1e306"])
-    study = Study("sweep", short_bench(), ["ftac"], sampling.factorial(grid), {"grid": grid})
+    study = Study("sweep", short_bench(), ["ftac"], sampling.factorial(grid), {"grid": grid},
+                  flavour=flavour)
     table = execute(study, tmp_path, client=client, progress=False)
     assert len(table) == 6
     init = table[table["plant.R_a"] == -1]
     assert (init["status"] == "failed").all()
-    assert init["error"].str.contains("initialization").all()
+    assert init["error"].str.contains(REFUSED[flavour]).all()
     blown = table[(table["plant.R_a"] != -1) & (table["plant.F_c"] == 1e306)]
     assert (blown["status"] == "failed").all()
     assert blown["error"].str.contains("fmi2DoStep at t = 0").all()
@@ -220,10 +228,13 @@ def test_killed_worker_loses_no_sample(client, tmp_path):
             os.kill(pids[busy[0]], signal.SIGKILL)
             killed.append(busy[0])
 
-    table = execute(mc_study(5, controllers=["ftac"]), tmp_path, client=client, progress=False,
-                    on_row=kill_a_busy_worker)
+    # one run a task and 20 of them: when the first row is back, the other 19 are still
+    # queued on the two workers (the native runs take milliseconds: with 5 runs, or with
+    # the batches a study makes by default, all could be done before the first row)
+    table = execute(mc_study(20, controllers=["ftac"]), tmp_path, client=client,
+                    progress=False, on_row=kill_a_busy_worker, batch=1)
     assert killed, "no worker was busy to be killed"
-    assert sorted(table["sample"]) == [0, 1, 2, 3, 4] and (table["status"] == "ok").all()
+    assert sorted(table["sample"]) == list(range(20)) and (table["status"] == "ok").all()
     client.wait_for_workers(2, timeout=60)
 
 

@@ -1,7 +1,7 @@
 """cosim dist: the release bundle for people who use the FMUs (cosim.setup.dist)."""
 
+from ..engine.progress import BEAT, Meter
 from ..setup import dist, flavours, fmus, native_fmus
-from ..setup.meter import Meter
 
 
 def add_parser(sub):
@@ -14,13 +14,13 @@ def add_parser(sub):
 
 
 def run(args):
-    # The build step first, each flavour with its progress (cosim.setup.meter): then
+    # The build step first, each flavour with its progress (cosim.engine.progress): then
     # packing the bundle finds every FMU up to date and is one phase of seconds.
     flavours.ensure(fmus.available(), "python")
     flavours.ensure(native_fmus.available(), "native")
-    with Meter("release bundle", 1, "bundle") as meter:
+    with Meter("release bundle", 1, "bundle", beat=BEAT) as meter:
         entries = dist.write(args.out)
-        meter.advance()
+        meter.update()
     fmu_count = sum(1 for name in entries if name.startswith("fmus/"))
     ssps = sum(1 for name in entries if name.startswith("ssp/"))
     ssvs = sum(1 for name in entries if name.startswith("parameters/"))

@@ -17,8 +17,8 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from ..engine.progress import BEAT, Meter
 from ..errors import CosimError
-from .meter import Meter
 from .paths import LOADER, PACKAGE, PACKAGE_ROOT, REPO, SOURCES, default_build_dir
 
 DOC_GENERATOR = Path(__file__).resolve().parent / "fmu_docs.py"
@@ -167,10 +167,10 @@ def build_many(names: Iterable[str], force: bool = False,
     print(f"building {len(todo)} pythonfmu FMU{'s' if len(todo) > 1 else ''}: "
           + ", ".join(f"{n}{why(damage)}" for n, damage in todo.items()),
           file=sys.stderr, flush=True)
-    with Meter("pythonfmu FMUs", len(todo), "FMUs") as meter:
+    with Meter("pythonfmu FMUs", len(todo), "FMUs", beat=BEAT) as meter:
         for n in todo:
             out[n] = build(n, force=True, build_dir=build_dir, quiet=True)
-            meter.advance()
+            meter.update()
     return out
 
 

@@ -15,8 +15,8 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..engine.progress import BEAT, Meter
 from .fmus import BUILD_DIR, make_dir
-from .meter import Meter
 from .paths import SOURCES
 
 if TYPE_CHECKING:
@@ -43,11 +43,11 @@ def library(base: str | Path | None = None) -> Path:
     make_dir(folder)
     link = [] if sys.platform == "win32" else ["-lm"]
     with tempfile.TemporaryDirectory(dir=folder) as tmp, \
-            Meter("stepping kernel", 1, "library") as meter:   # zig's runtime, if cold
+            Meter("stepping kernel", 1, "library", beat=BEAT) as meter:   # zig's runtime, if cold
         out = Path(tmp) / target.name
         tc.compile(tc.host_target(), [SOURCE], SOURCE.parent, out, link)
         os.replace(out, target)
-        meter.advance()
+        meter.update()
     for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions
         if old != target:
             old.unlink(missing_ok=True)

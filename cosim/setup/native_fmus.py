@@ -21,7 +21,6 @@ import hashlib
 import html
 import importlib.metadata
 import importlib.util
-import io
 import os
 import platform as platform_mod
 import re
@@ -39,9 +38,9 @@ from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
 
+from ..engine.progress import BEAT, Meter
 from . import fmu_docs, native_header, zig_lib
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
-from .meter import Meter
 from .registry import PRESET_DIR
 
 NATIVE = SOURCES / "native"
@@ -353,8 +352,7 @@ def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
             for fname, data in todo.files.items():
                 (scratch[todo.name] / "sources" / fname).write_bytes(data)
         jobs = _jobs(plans, tc)
-        meter = Meter("native FMUs", len(jobs), "binaries",
-                      stream=io.StringIO() if quiet else None)
+        meter = Meter("native FMUs", len(jobs), "binaries", enabled=not quiet, beat=BEAT)
         parts: dict[tuple[str, str], list[Path]] = {}
         with ThreadPoolExecutor(max_workers=len({t for _, _, t in jobs})) as pool, meter:
             running = {pool.submit(_compile, tc, scratch[job[0].name], *job): job for job in jobs}
@@ -362,7 +360,7 @@ def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
                 for done in as_completed(running):
                     todo, platform, _ = running[done]
                     parts.setdefault((todo.name, platform), []).append(done.result())
-                    meter.advance()
+                    meter.update()
             except BaseException:
                 for job in running:   # the queued ones: a failed build stops now
                     job.cancel()

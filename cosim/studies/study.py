@@ -509,6 +509,11 @@ def _submit_and_collect(client, parts, workers, progress, on_row, batch, said=No
                 continue
             for fut in done:
                 store, jobs, _ = by_key[fut.key]
+                if fut.status not in ("finished", "error"):
+                    # its result was held by a worker that died since (the one on_row
+                    # may have killed): Dask computes it again, and we wait for it again
+                    ready.add(fut)
+                    continue
                 if fut.status == "finished":
                     rows = fut.result()
                 else:  # worker died too often, or a task kept raising
