@@ -161,3 +161,155 @@ def test_no_module_names_a_model_or_a_controller_preset_in_code():
                           and (s in names or word.search(s))})
             for name, path in modules().items()}
     assert {name: found for name, found in hits.items() if found} == {}
+
+
+# ---------------------------------------------------------------- one boundary for writes
+
+WRITE_MODE = set("wax+")
+# calls that make, fill or move a file by its path (cosim.engine.files does them)
+WRITING_CALLS = {"os.replace", "os.rename", "os.link", "os.symlink", "os.fdopen", "os.truncate",
+                 "tempfile.mkstemp", "tempfile.NamedTemporaryFile", "shutil.copy",
+                 "shutil.copy2", "shutil.copyfile", "shutil.copytree", "shutil.move"}
+OS_OPEN_WRITES = {"O_WRONLY", "O_RDWR", "O_CREAT", "O_TRUNC", "O_APPEND"}
+PATH_METHODS = {"write_text", "write_bytes", "touch", "symlink_to", "hardlink_to"}
+# methods that write their first argument: a file object from cosim.engine.files, or a path
+WRITER_METHODS = {"to_csv", "to_parquet", "to_json", "to_feather", "to_excel", "savefig",
+                  "write_html", "write_image"}
+NUMPY_WRITERS = {f"{np}.{f}" for np in ("np", "numpy") for f in ("save", "savetxt", "savez")}
+# What writes outside cosim.engine.files, and why that is right: {module: {call: reason}}.
+# An entry no longer needed fails too.
+WRITES_ELSEWHERE = {
+    "cosim.engine.isolation": {
+        "os.open": "cuts a child's staged trace after its last whole line, in place (no new "
+                   "file, never through a link); files.install then renames it into place",
+    },
+    "cosim.engine.recording": {
+        "ParquetWriter": "pyarrow fills, by its name, the file files.staged made (O_EXCL, "
+                         "hidden); files.publish renames it into place",
+    },
+}
+
+
+def _dotted(node):
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        inner = _dotted(node.value)
+        return f"{inner}.{node.attr}" if inner else None
+    return None
+
+
+def _mode(call, position):
+    """The mode argument of ``call`` (positional ``position`` or mode=): its
+    text, '' when absent, None when it is not a constant."""
+    node = next((k.value for k in call.keywords if k.arg == "mode"), None)
+    if node is None and len(call.args) > position:
+        node = call.args[position]
+    if node is None:
+        return ""
+    return node.value if isinstance(node, ast.Constant) and isinstance(node.value, str) else None
+
+
+def _writes_mode(mode):
+    return mode is None or bool(WRITE_MODE & set(mode))
+
+
+def _file_objects(tree, from_files):
+    """Names that hold an open file from cosim.engine.files: ``with files.X(...)
+    as NAME`` (or a function imported from it), and parameters annotated IO."""
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.With, ast.AsyncWith)):
+            for item in node.items:
+                func = item.context_expr.func if isinstance(item.context_expr, ast.Call) else None
+                dotted = _dotted(func) if func is not None else None
+                if dotted and (dotted.split(".")[0] == "files" or dotted in from_files) and \
+                        isinstance(item.optional_vars, ast.Name):
+                    names.add(item.optional_vars.id)
+        elif isinstance(node, ast.arg) and node.annotation is not None and \
+                ast.unparse(node.annotation).split("[")[0] in ("IO", "BinaryIO", "TextIO"):
+            names.add(node.arg)
+    return names
+
+
+def direct_writes(path):
+    """[(call, line)] of the calls in a module that write a file directly."""
+    tree = ast.parse(path.read_text())
+    from_files = {a.asname or a.name for node in ast.walk(tree)
+                  if isinstance(node, ast.ImportFrom) and (node.module or "").endswith("files")
+                  for a in node.names}
+    handles = _file_objects(tree, from_files)
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = _dotted(node.func) or ""
+        method = node.func.attr if isinstance(node.func, ast.Attribute) else None
+        receiver = _dotted(node.func.value) if method else None
+        first = node.args[0] if node.args else None
+        hit = None
+        if name == "open":
+            hit = "open" if _writes_mode(_mode(node, 1)) and _mode(node, 1) != "" else None
+        elif name in WRITING_CALLS:
+            hit = name
+        elif name == "os.open":
+            flags = {n.attr for n in ast.walk(node) if isinstance(n, ast.Attribute)}
+            hit = name if flags & OS_OPEN_WRITES else None
+        elif name.split(".")[-1] == "ZipFile":
+            mode = _mode(node, 1)
+            to_file = isinstance(first, ast.Name) and first.id in handles
+            hit = "ZipFile" if mode != "" and _writes_mode(mode) and not to_file else None
+        elif method == "open" and receiver != "files":   # Path.open(mode), zf.open(name, mode)
+            given = node.args + [k.value for k in node.keywords if k.arg == "mode"]
+            modes = [a.value for a in given
+                     if isinstance(a, ast.Constant) and isinstance(a.value, str)]
+            hit = ".open" if any(WRITE_MODE & set(m) for m in modes) else None
+        elif method in PATH_METHODS and receiver != "files":
+            hit = f".{method}"
+        elif method in ("rename", "replace") and len(node.args) == 1 and not node.keywords:
+            hit = f".{method}"        # Path's (str.replace takes two arguments)
+        elif name.split(".")[-1] == "ParquetWriter":
+            hit = "ParquetWriter" if not (isinstance(first, ast.Name) and first.id in handles) \
+                else None
+        elif (method in WRITER_METHODS or name in NUMPY_WRITERS) and first is not None and \
+                not (isinstance(first, ast.Name) and first.id in handles):
+            hit = f".{method}"
+        if hit:
+            found.append((hit, node.lineno))
+    return found
+
+
+def test_files_are_written_only_through_the_files_module():
+    """Every output is written whole (a temporary name, renamed when complete)
+    and an OSError while writing is one line naming the file: that holds
+    because cosim.engine.files is the only module that writes. Scratch files
+    say so at the call (files.scratch_open, ...)."""
+    found = {name: direct_writes(path) for name, path in modules().items()
+             if name != "cosim.engine.files"}
+    unexplained = {name: [(call, line) for call, line in hits
+                          if call not in WRITES_ELSEWHERE.get(name, {})]
+                   for name, hits in found.items()}
+    assert {name: hits for name, hits in unexplained.items() if hits} == {}
+    stale = {(name, call) for name, calls in WRITES_ELSEWHERE.items() for call in calls
+             if call not in {c for c, _ in found.get(name, [])}}
+    assert stale == set()
+
+
+@pytest.mark.parametrize("code, call", [
+    ("open(p, 'w')", "open"), ("open(p, mode='ab')", "open"), ("p.write_text('x')", ".write_text"),
+    ("os.replace(a, b)", "os.replace"), ("tempfile.mkstemp()", "tempfile.mkstemp"),
+    ("shutil.copy2(a, b)", "shutil.copy2"), ("zipfile.ZipFile(p, 'w')", "ZipFile"),
+    ("p.rename(q)", ".rename"), ("os.open(p, os.O_WRONLY | os.O_CREAT)", "os.open"),
+    ("frame.to_csv(out / 'a.csv')", ".to_csv"), ("Path(p).open('w')", ".open"),
+    ("np.save(p, a)", ".save"), ("pq.ParquetWriter(str(p), schema)", "ParquetWriter"),
+])
+def test_the_write_probe_sees_each_kind_of_write(tmp_path, code, call):
+    """The probe is not vacuous; and what is not a write (reading, str.replace,
+    a files.replacing handle) passes."""
+    module = tmp_path / "m.py"
+    module.write_text(code + "\n")
+    assert [c for c, _ in direct_writes(module)] == [call]
+    module.write_text("open(p)\nzf.open(info)\ns.replace('a', 'b')\nfiles.write_text(p, s)\n"
+                      "with files.replacing(p) as fh:\n    frame.to_csv(fh)\n"
+                      "    zipfile.ZipFile(fh, 'w')\n")
+    assert direct_writes(module) == []

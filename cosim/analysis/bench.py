@@ -293,7 +293,7 @@ def _csv_write(rows, path):
     """(wall, CPU) seconds of writing ``rows`` as the CSV trace (write_rows in
     chunks of the Recorder's size): the cost a CSV run adds to its stepping."""
     t0, cpu0 = time.perf_counter(), time.process_time()
-    with open(path, "w") as fh:
+    with files.scratch_open(path, "w") as fh:
         for i in range(0, len(rows), CSV_CHUNK):
             write_rows(fh, rows[i:i + CSV_CHUNK])
     return time.perf_counter() - t0, time.process_time() - cpu0

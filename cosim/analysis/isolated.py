@@ -81,7 +81,7 @@ def simulate(path, timeout=TIMEOUT):
     reason, the trace's CSV text or None). Never raises for what the FMU does."""
     folder = Path(tempfile.mkdtemp(prefix="isolated-", dir=files.scratch()))
     try:
-        with open(folder / "log.txt", "wb") as log:
+        with files.scratch_open(folder / "log.txt") as log:
             proc = subprocess.Popen(
                 [sys.executable, "-m", __name__, str(path), str(folder / "out.csv"),
                  str(folder / "status.json")],

@@ -208,7 +208,7 @@ def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=(), 
                                  document=recording.sidecar(result, **info, rows=0))
             inst = FmuInstance(md.modelName, path)
             try:
-                with open(tmp, "w", newline="") as fh:
+                with files.open_staged(out_csv, "w", newline="") as fh:
                     trace = _Trace(fh, flush_rows)
                     result.status, result.reason, result.steps_done = _steps(
                         inst, trace, start, h, n, stop, values, inputs, outputs)

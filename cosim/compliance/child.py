@@ -22,6 +22,8 @@ import subprocess
 import time
 from pathlib import Path
 
+from ..engine import files
+
 try:
     import resource
 except ImportError:  # not POSIX: the CLI still starts; cosim check needs a linux64 binary
@@ -115,7 +117,7 @@ class Child:
     def __init__(self, argv, folder, name, env=None, memory=None, pass_fds=()):
         folder = Path(folder)
         self.out_path, self.err_path = folder / f"{name}.out", folder / f"{name}.err"
-        with open(self.out_path, "wb") as out, open(self.err_path, "wb") as err:
+        with files.scratch_open(self.out_path) as out, files.scratch_open(self.err_path) as err:
             self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out,
                                          stderr=err, env=env, start_new_session=True,
                                          pass_fds=pass_fds, preexec_fn=preexec(memory))

@@ -3,13 +3,12 @@ the shared libraries it needs (a Python-runtime FMU is named as such), and a
 run in a separate plain C host process with no Python in its environment."""
 
 import ctypes
-import os
 import re
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
+from ..engine import files
 from ..setup.paths import HOSTS
 from . import BINARY, FAIL, NA, PASS, XML, child, probe
 
@@ -169,10 +168,10 @@ def _input_file(folder, variables, rows):
     lines = [",".join(HOST_TYPES[v.type] + str(v.valueReference) for v in variables)]
     lines += [",".join(str(int(x)) if isinstance(x, (bool, int)) else repr(float(x)) for x in row)
               for row in rows]
-    fd, path = tempfile.mkstemp(dir=folder, prefix="inputs_", suffix=".txt")
-    with os.fdopen(fd, "w") as fh:
+    path = files.scratch_new(folder, prefix="inputs_", suffix=".txt")
+    with files.scratch_open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
-    return path
+    return str(path)
 
 
 @probe("c-host", "FMI 2.0 §2.1 (C API, any importer)")

@@ -2,9 +2,9 @@
 (an RFC 8089 file URI: ``file:///p``, ``file:/p``, ``file://localhost/p``,
 percent-encoded characters) reaches the same folder, so the run is the same."""
 
-import shutil
 from pathlib import Path
 
+from ..engine import files
 from . import FAIL, NA, PASS, probe
 from .driver import OK, Dut, uri_forms
 
@@ -30,7 +30,7 @@ def resource_uris(ctx):
     resources = Path(f.unzipdir) / "resources"
     folder = Path(ctx.scratch) / "res dir %20 ü#x"
     if resources.is_dir():
-        shutil.copytree(resources, folder, dirs_exist_ok=True)
+        files.copy_tree(resources, folder)
     else:
         folder.mkdir(parents=True, exist_ok=True)
     reference = _run(f, resources.as_uri())

@@ -19,6 +19,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
 
+from ..engine import files
 from . import FAIL, NA, PASS, Result, registered
 from .names import UnsafeName, identifier, source_file
 
@@ -62,29 +63,29 @@ def build(path, folder):
     with archive.open_package(path, path, FmuError) as pkg:
         pkg.extract([n for n in pkg.names() if n.startswith("sources/")], unzipdir)
     try:
-        model, files = _sources(unzipdir)
+        model, cfiles = _sources(unzipdir)
     except UnsafeName as exc:
         return None, f"not built: {exc}"
     src = Path(unzipdir) / "sources"
-    if not files or not all((src / f).is_file() for f in files):
+    if not cfiles or not all((src / f).is_file() for f in cfiles):
         return None, "no sources/ for the declared source files"
     cc = _compiler()
     if cc is None:
         return None, "no compiler (gcc, or the ziglang package)"
     command, flags, _ = cc
     copy = Path(folder) / "fmu"
-    shutil.copytree(unzipdir, copy)
+    files.copy_tree(unzipdir, copy)
     so = copy / "binaries" / "linux64" / f"{model}.so"
     so.parent.mkdir(parents=True, exist_ok=True)
     proc = subprocess.run(command + ["-shared", "-fPIC", "-g", "-O1", *flags, f"-I{src}",
                                      "-DFMI_VERSION=2", "-o", str(so)]
-                          + [str(src / f) for f in files] + ["-lm"],
+                          + [str(src / f) for f in cfiles] + ["-lm"],
                           capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         errors = [ln for ln in proc.stderr.splitlines() if "error" in ln] or ["?"]
         return None, "the build failed: " + errors[0][:200]
     fmu = Path(folder) / Path(path).name
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+    with files.scratch_open(fmu) as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
         for p in sorted(copy.rglob("*")):
             zf.write(p, p.relative_to(copy).as_posix())
     return fmu, None

@@ -17,6 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..engine import files
 from . import FAIL, MEMORY, NA, PASS, REACH, TIMEOUT, Result, registered
 from .child import Child, reap
 from .names import printable
@@ -38,7 +39,7 @@ class _Pass:
 
     def __init__(self, args, scratch, number, env, timeout, memory):
         report = Path(scratch) / f"report{number}.jsonl"
-        fd = os.open(report, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        fd = files.channel(report)
         try:
             argv = [sys.executable, "-m", "cosim.compliance.runner", str(fd), *args]
             self.child = Child(argv, scratch, f"pass{number}", env=env, memory=memory,

@@ -17,6 +17,8 @@ from collections.abc import Iterable
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
+from . import files
+
 MAX_ENTRIES = 10_000                  # entries in one archive
 MAX_ENTRY_BYTES = 256 * 2 ** 20       # uncompressed bytes of one entry
 MAX_TOTAL_BYTES = 512 * 2 ** 20       # uncompressed bytes extracted from one archive
@@ -84,7 +86,7 @@ class Package:
                 target.mkdir(parents=True, exist_ok=True)
                 continue
             target.parent.mkdir(parents=True, exist_ok=True)
-            with self._reading(), self.zf.open(info) as src, open(target, "wb") as dst:
+            with self._reading(), self.zf.open(info) as src, files.scratch_open(target) as dst:
                 shutil.copyfileobj(src, dst, _CHUNK)
             self.extracted += info.file_size
 

@@ -1,11 +1,25 @@
 """How cosim writes files: every output whole or not at all, one process per
 output folder, and nothing left behind by a process that died.
 
+This module is the one place that writes files (tests/test_architecture.py
+fails on a write anywhere else), so that every output gets these guarantees
+and every OSError becomes one line instead of an "internal error":
+
 - ``replacing(path)`` writes an output under a fresh hidden temporary name in
   its folder (``tempfile.mkstemp``: created with O_EXCL, so a symlink or file
   planted at a predictable name is never followed or overwritten) and renames
   it into place only when it is complete; on any failure the temporary file
   is removed and the final name keeps what it had.
+- ``staged(path)``, ``open_staged`` and ``publish(*paths)``: the same for
+  outputs written over a run and published together, in order (a run's
+  trace, then the JSON describing it); ``discard`` removes them.
+- ``install(built, path)`` renames a file another program made (a compiler,
+  a child process) into place; ``publish_tree`` puts a folder's copy in place
+  whole.
+- ``scratch_open``, ``scratch_new``, ``channel`` and ``copy_tree`` write
+  inside a scratch folder (a TemporaryDirectory, ``scratch()``): files no one
+  reads as an output (unpacked entries, a child's log, a compiler's inputs),
+  written directly; saying so at the call is what lets them skip the rename.
 - ``claimed(folder)`` holds an exclusive lock (flock) on the output folder
   itself for as long as a command writes there: a second cosim process gets
   one line naming the holder, not a folder with the results of two runs.
@@ -113,6 +127,18 @@ def replacing(path: str | Path, mode: str = "wb", **options: Any) -> Iterator[IO
             tmp.unlink(missing_ok=True)
 
 
+def install(built: str | Path, path: str | Path) -> Path:
+    """Rename ``built``, a complete file another program wrote (a compiler's
+    output, a child's trace) in a scratch folder on the same file system, to
+    ``path``, replacing what was there; OSError becomes WriteError naming
+    ``path``."""
+    try:
+        os.replace(built, path)
+    except OSError as exc:
+        raise WriteError(path, exc) from None
+    return Path(path)
+
+
 def write_text(path: str | Path, text: str) -> Path:
     with replacing(path, "w") as fh:
         fh.write(text)
@@ -137,6 +163,82 @@ def save_figure(fig: Any, path: str | Path, keep_open: bool = False, **options: 
             import matplotlib.pyplot as plt
             plt.close(fig)
     return path
+
+
+# ---------------------------------------------------------------- outputs published together
+
+_STAGED: dict[Path, Path] = {}   # final path -> the temporary file it is written under
+
+
+def staged(path: str | Path) -> Path:
+    """The hidden temporary file ``path`` is written under until publish()
+    (made on first use, as ``temporary``)."""
+    path = Path(path)
+    if path not in _STAGED:
+        with _signals_held():
+            _STAGED[path] = temporary(path)
+    return _STAGED[path]
+
+
+def open_staged(path: str | Path, mode: str = "w", **options: Any) -> IO[Any]:
+    """staged(path) opened for writing (open()'s ``mode`` and ``options``);
+    OSError becomes WriteError naming ``path``."""
+    try:
+        return open(staged(path), mode, **options)
+    except OSError as exc:
+        raise WriteError(path, exc) from None
+
+
+def publish(*paths: str | Path) -> None:
+    """Rename each path's staged file into place, in the order given; if one
+    cannot be, the rest are discarded and WriteError names it."""
+    for i, path in enumerate(paths):
+        try:
+            os.replace(staged(path), path)
+        except OSError as exc:
+            discard(*paths[i:])
+            raise WriteError(path, exc) from None
+        del _STAGED[Path(path)]
+
+
+def discard(*paths: str | Path) -> None:
+    """Remove the staged files of ``paths`` (those that have one)."""
+    for path in paths:
+        tmp = _STAGED.pop(Path(path), None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+# ---------------------------------------------------------------- folders
+
+def publish_tree(src: str | Path, final: str | Path) -> Path:
+    """A copy of the folder ``src`` as ``final`` (hard links where the file
+    system allows, else copies; symlinks kept), made under a hidden temporary
+    name next to it and renamed into place, so a reader sees no folder or the
+    whole one. Another process's complete copy there first is kept. OSError
+    becomes WriteError naming ``final``."""
+    final = Path(final)
+    tmp = None
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}{TEMP_MARK}"
+                                    f"{os.getpid()}-"))
+        shutil.copytree(src, tmp / final.name, copy_function=_link_or_copy, symlinks=True)
+        os.rename(tmp / final.name, final)
+    except OSError as exc:
+        if not final.is_dir():
+            raise WriteError(final, exc) from None
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def _link_or_copy(src: str, dst: str) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:   # another file system, or no hard links: a copy
+        shutil.copy2(src, dst)
 
 
 def mkdir(folder: str | Path) -> Path:
@@ -251,6 +353,50 @@ def claimed(folder: str | Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
+
+
+# ---------------------------------------------------------------- scratch files
+
+def scratch_open(path: str | Path, mode: str = "wb", **options: Any) -> IO[Any]:
+    """``path``, a file inside a scratch folder (a TemporaryDirectory, scratch(),
+    a probe's folder), opened for writing directly (open()'s ``mode`` and
+    ``options``): an unpacked entry, a child's log, a compiler's input, that
+    nothing reads as an output. OSError becomes WriteError naming ``path``."""
+    try:
+        return open(path, mode, **options)
+    except OSError as exc:
+        raise WriteError(path, exc) from None
+
+
+def scratch_new(folder: str | Path, prefix: str = "", suffix: str = "") -> Path:
+    """A new empty file with a name of its own in the scratch folder ``folder``
+    (``tempfile.mkstemp``), for one of several files of a kind there."""
+    try:
+        fd, name = tempfile.mkstemp(dir=folder, prefix=prefix, suffix=suffix)
+    except OSError as exc:
+        raise WriteError(Path(folder) / f"{prefix}*{suffix}", exc) from None
+    os.close(fd)
+    return Path(name)
+
+
+def channel(path: str | Path) -> int:
+    """A descriptor, open for writing, of ``path``: a new file (O_EXCL) only this
+    user can read, in a scratch folder; a child process writes its reports
+    there through the descriptor it inherits. The caller closes it."""
+    try:
+        return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise WriteError(path, exc) from None
+
+
+def copy_tree(src: str | Path, dst: str | Path) -> Path:
+    """A copy of the folder ``src`` at ``dst`` in a scratch folder (merged into
+    what is there); OSError becomes WriteError naming ``dst``."""
+    try:
+        shutil.copytree(src, dst, dirs_exist_ok=True)
+    except OSError as exc:   # (shutil.Error is one too)
+        raise WriteError(dst, exc) from None
+    return Path(dst)
 
 
 # ---------------------------------------------------------------- unpack folders

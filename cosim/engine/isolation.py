@@ -376,9 +376,9 @@ def _keep_trace(tmp, final):
         if not lines:
             tmp.unlink()
             return None
-        os.replace(tmp, final)
     except OSError as exc:
         raise files.WriteError(final, exc) from None
+    files.install(tmp, final)
     return lines - 1
 
 

@@ -2,7 +2,7 @@
 files put in place only when the run has ended.
 
 The CSV and JSON are written as hidden temporary files next to their final
-names (cosim.engine.files.temporary: O_EXCL, never through a planted link) and
+names (cosim.engine.files.staged: O_EXCL, never through a planted link) and
 renamed into place by ``publish`` (CSV first, then the JSON that describes
 it), so a run that stops, fails or is interrupted leaves either the previous
 pair or the new complete one, and a run that cannot start leaves the
@@ -10,7 +10,6 @@ previous results untouched.
 """
 
 import json
-import os
 import platform
 from collections.abc import Sequence
 from pathlib import Path
@@ -32,36 +31,10 @@ CHUNK = {"csv": 5000, "parquet": 25000}
 CSV_BYTES_PER_VALUE = 22
 
 
-# final path -> the temporary file it is written under until publish()
-_PENDING: dict[Path, Path] = {}
-
-
-def temporary(path: str | Path) -> Path:
-    """The hidden temporary file ``path`` is written under until publish()
-    (made on first use)."""
-    path = Path(path)
-    if path not in _PENDING:
-        _PENDING[path] = files.temporary(path)
-    return _PENDING[path]
-
-
-def publish(*paths: str | Path) -> None:
-    """Rename each path's temporary file into place, in the order given; if
-    one cannot be, the rest are discarded and WriteError names it."""
-    for i, path in enumerate(paths):
-        try:
-            os.replace(temporary(path), path)
-        except OSError as exc:
-            discard(*paths[i:])
-            raise files.WriteError(path, exc) from None
-        del _PENDING[Path(path)]
-
-
-def discard(*paths: str | Path) -> None:
-    for path in paths:
-        tmp = _PENDING.pop(Path(path), None)
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
+# A run's trace and JSON are staged and published together (cosim.engine.files).
+temporary = files.staged
+publish = files.publish
+discard = files.discard
 
 
 class Recorder:
@@ -104,10 +77,11 @@ class Recorder:
         if self.csv_path:
             self.csv_path.parent.mkdir(parents=True, exist_ok=True)
             if trace_format == "csv":
-                self._fh = open(temporary(self.csv_path), "w", newline="")
+                self._fh = files.open_staged(self.csv_path, "w", newline="")
                 self._fh.write(header_line(self.columns))
             else:
-                self._fh = ParquetTrace(temporary(self.csv_path), self.columns)
+                # (pyarrow writes the staged file by its name: its own buffered sink)
+                self._fh = ParquetTrace(files.staged(self.csv_path), self.columns)
 
     def begin(self, t0: float, step: float, steps: int, values: Sequence[float]) -> None:
         if self.sink:
@@ -249,5 +223,6 @@ def sidecar(result: Any, **info: Any) -> dict[str, Any]:
 def write_sidecar(path: str | Path, result: Any, **info: Any) -> dict[str, Any]:
     """sidecar() written under the temporary name (publish() puts it in place)."""
     doc = sidecar(result, **info)
-    temporary(path).write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
+    with files.open_staged(path, "w") as fh:
+        fh.write(json.dumps(doc, indent=2, sort_keys=False) + "\n")
     return doc

@@ -16,6 +16,7 @@ import types
 from pathlib import Path
 from typing import Any
 
+from ..engine import files
 from . import hosts
 from .paths import DOCS, PACKAGE, SOURCES
 
@@ -236,5 +237,5 @@ def write(name: str, folder: str | Path, hosts: str | None = None) -> Path:
     """Write documentation/index.html content for ``name`` into ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "index.html").write_text(render(name, hosts))
+    files.write_text(folder / "index.html", render(name, hosts))
     return folder

@@ -10,13 +10,13 @@ Python versions) changes. Their native C twins go to ``build/fmus/native/``
 """
 
 import hashlib
-import os
 import subprocess
 import sys
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from ..engine import files
 from ..errors import CosimError
 from .meter import Meter
 from .paths import LOADER, PACKAGE, PACKAGE_ROOT, REPO, SOURCES, default_build_dir
@@ -106,7 +106,7 @@ def build(name: str, force: bool = False, build_dir: str | Path | None = None,
                                str(LOADER)], capture_output=True, text=True, cwd=SOURCES)
         if proc.returncode != 0 or not built.is_file():
             raise BuildError(f"building {name} failed:\n{proc.stderr.strip()}")
-        os.replace(built, target)
+        files.install(built, target)
     write_stamp(target, digest)
     return target, True
 
@@ -121,7 +121,7 @@ def _stamp(target):
 
 def write_stamp(target: str | Path, digest: str) -> None:
     """TARGET.sha256: the inputs' digest, then the built file's own sha256."""
-    _stamp(target).write_text(f"{digest}\n{_file_hash(target)}\n")
+    files.write_text(_stamp(target), f"{digest}\n{_file_hash(target)}\n")
 
 
 def why(damage: str) -> str:

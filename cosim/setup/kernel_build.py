@@ -9,12 +9,12 @@ removes the earlier versions (a process that loaded one keeps its mapping).
 """
 
 import hashlib
-import os
 import sys
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..engine import files
 from .fmus import BUILD_DIR, make_dir
 from .meter import Meter
 from .paths import SOURCES
@@ -46,7 +46,7 @@ def library(base: str | Path | None = None) -> Path:
             Meter("stepping kernel", 1, "library") as meter:   # zig's runtime, if cold
         out = Path(tmp) / target.name
         tc.compile(tc.host_target(), [SOURCE], SOURCE.parent, out, link)
-        os.replace(out, target)
+        files.install(out, target)
         meter.advance()
     for old in folder.glob(f"cosim_kernel-*{_suffix()}"):   # earlier versions
         if old != target:

@@ -39,6 +39,7 @@ from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
 
+from ..engine import files
 from . import fmu_docs, native_header, zig_lib
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 from .meter import Meter
@@ -178,10 +179,10 @@ class Toolchain:
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def write_zip(target: str | Path | IO[bytes], entries: Mapping[str, bytes]) -> None:
+def write_zip(target: IO[bytes], entries: Mapping[str, bytes]) -> None:
     """Write ``entries`` ({name: bytes}, in their order) as a deflated zip whose
-    bytes depend on the names and contents alone (no time, no file mode), to a
-    path or an open binary file (e.g. cosim.engine.files.replacing's)."""
+    bytes depend on the names and contents alone (no time, no file mode), to
+    an open binary file (cosim.engine.files.replacing's)."""
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in entries.items():
             info = zipfile.ZipInfo(name, ZIP_EPOCH)
@@ -351,7 +352,7 @@ def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
                 tempfile.TemporaryDirectory(dir=todo.target.parent)))
             (scratch[todo.name] / "sources").mkdir()
             for fname, data in todo.files.items():
-                (scratch[todo.name] / "sources" / fname).write_bytes(data)
+                files.write_bytes(scratch[todo.name] / "sources" / fname, data)
         jobs = _jobs(plans, tc)
         meter = Meter("native FMUs", len(jobs), "binaries",
                       stream=io.StringIO() if quiet else None)
@@ -390,9 +391,8 @@ def _package(todo: Plan, tc: Toolchain, scratch: Path, parts) -> None:
         entries[f"binaries/{platform}/{todo.name}{suffix}"] = binary.read_bytes()
     entries.update((f"sources/{f}", todo.files[f]) for f in sorted(todo.files))
     entries["documentation/index.html"] = todo.docs
-    built = scratch / todo.target.name
-    write_zip(built, entries)
-    os.replace(built, todo.target)
+    with files.replacing(todo.target) as fh:
+        write_zip(fh, entries)
     write_stamp(todo.target, todo.digest)
 
 
@@ -443,10 +443,7 @@ def _record_checked(target, inputs):
     seen = _seen(inputs, target)
     if seen is None:
         return
-    fd, tmp = tempfile.mkstemp(dir=Path(target).parent, prefix=".checked-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(seen + "\n")
-    os.replace(tmp, _checked(target))
+    files.write_text(_checked(target), seen + "\n")
 
 
 def ensure(names: Iterable[str] | None = None,

@@ -17,9 +17,9 @@ folder under the final name is complete.
 import importlib.metadata
 import importlib.util
 import os
-import shutil
-import tempfile
 from pathlib import Path
+
+from ..engine import files
 
 
 def package_lib() -> Path | None:
@@ -37,13 +37,6 @@ def cache_root() -> Path:
     return Path(cache) / "shift-actuator-cosim"
 
 
-def _link_or_copy(src: str, dst: str) -> None:
-    try:
-        os.link(src, dst)
-    except OSError:   # another file system, or no hard links: a copy
-        shutil.copy2(src, dst)
-
-
 def stable_lib(root: Path | None = None) -> Path | None:
     """The shared library folder of the installed ziglang version, made on
     first use; None without ziglang or when it cannot be made (zig then uses
@@ -55,17 +48,7 @@ def stable_lib(root: Path | None = None) -> Path | None:
     final = (root or cache_root()) / "zig" / version / "lib"
     if final.is_dir():
         return final
-    try:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=".lib-"))
-    except OSError:
+    try:   # hard links where it can: no second copy of the library on disk
+        return files.publish_tree(lib, final)
+    except files.WriteError:   # no shared folder
         return None
-    try:
-        shutil.copytree(lib, tmp / "lib", copy_function=_link_or_copy, symlinks=True)
-        os.rename(tmp / "lib", final)
-    except OSError:
-        if not final.is_dir():   # not another process's, complete: no shared folder
-            return None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return final
