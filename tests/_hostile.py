@@ -10,7 +10,6 @@ use it (tests/test_hostile_*.py).
     fmu = build(tmp_path, "ids", identifier="../../escape", names={0: 'y,z'})
 """
 
-import shutil
 import subprocess
 import uuid
 import zipfile
@@ -18,6 +17,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import pytest
+
+from cosim.setup import compilers
 
 SOURCE = Path(__file__).with_name("hostile_fmu") / "hostile.c"
 
@@ -41,10 +42,10 @@ def c_string(text):
 
 
 def _compiler():
-    cc = shutil.which("gcc") or shutil.which("cc")
+    cc = compilers.system()   # this machine's: the hostile FMU runs here
     if cc is None:
-        pytest.skip("no C compiler (gcc or cc): the hostile FMU is compiled here")
-    return cc
+        pytest.skip("no C compiler (cc, gcc or clang): the hostile FMU is compiled here")
+    return cc[0]
 
 
 def model_description(identifier, guid, names=None, descriptions=None, nvars=6,

@@ -9,13 +9,12 @@ called through model.h's three functions, exactly as the FMI glue calls them.
 
 import ctypes
 import functools
-import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from cosim.setup import fmu_docs, native_header
+from cosim.setup import compilers, fmu_docs, native_header
 
 NATIVE = Path(__file__).resolve().parents[1] / "fmu_sources" / "native"
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-fPIC",
@@ -24,7 +23,9 @@ MSG = 1024   # the glue's MSG_SIZE
 
 
 def compiler():
-    return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    """This machine's C compiler, the cores being built for here (cosim.setup.compilers)."""
+    found = compilers.system()
+    return found[0] if found else None
 
 
 def _headers(name, out_dir):

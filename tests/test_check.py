@@ -5,7 +5,6 @@ deliberately broken FMU built here (tests/broken_fmu/broken.c)."""
 import csv
 import json
 import re
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -14,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from cosim.compliance import registered
-from cosim.setup import fmus, native_fmus
+from cosim.setup import compilers, fmus, native_fmus
 
 BROKEN_SOURCE = Path(__file__).with_name("broken_fmu") / "broken.c"
 
@@ -66,15 +65,16 @@ def test_a_pythonfmu_fmu_is_flagged_for_its_python_runtime_and_state_machine(tmp
 def broken_fmu(tmp_path_factory):
     """PIDController's modelDescription over the binary of tests/broken_fmu/broken.c,
     which it carries as its one source file."""
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not found: the broken FMU is compiled with gcc")
+    cc = compilers.system()
+    if cc is None:
+        pytest.skip("no C compiler (cc, gcc or clang): the broken FMU is compiled here")
     folder = tmp_path_factory.mktemp("broken")
     with zipfile.ZipFile(native_fmus.ensure()["PIDController"]) as zf:
         md = zf.read("modelDescription.xml").decode()
     md = re.sub(r"<SourceFiles>.*?</SourceFiles>", '<SourceFiles><File name="broken.c"/>'
                 "</SourceFiles>", md, flags=re.S)
     so = folder / "PIDController.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-fvisibility=hidden", "-O1", "-o", str(so),
+    subprocess.run([*cc, "-shared", "-fPIC", "-fvisibility=hidden", "-O1", "-o", str(so),
                     str(BROKEN_SOURCE)], check=True)
     fmu = folder / "Broken.fmu"
     with zipfile.ZipFile(fmu, "w") as zf:

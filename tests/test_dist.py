@@ -6,7 +6,6 @@ an empty environment) and gives fmpy's trace bit for bit."""
 
 import hashlib
 import math
-import shutil
 import subprocess
 import zipfile
 from xml.etree import ElementTree as ET
@@ -16,7 +15,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim.setup import dist, native_fmus
+from cosim.setup import compilers, dist, native_fmus
 from cosim.setup.actuator import Actuator
 from cosim.setup.registry import registry
 from cosim.setup.ssp import NS, schema_errors
@@ -112,12 +111,12 @@ def test_parameter_sets_are_valid_ssv_with_exactly_the_layers_and_presets_values
         assert got["L_a"] == (CATALOGUE["L_a"] if fmu == "StateEstimator" else l_eq), fmu
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to compile the bundle's host")
+@pytest.mark.skipif(compilers.system() is None, reason="needs a C compiler for the bundle's host")
 def test_the_bundles_c_host_runs_every_native_fmu_of_the_bundle_alone(bundle, tmp_path):
     root, _ = bundle
     exe = tmp_path / "host"
-    subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(exe), str(root / "host" / "host.c"),
-                    "-ldl"], check=True)
+    subprocess.run([*compilers.system(), "-std=c11", "-O1", "-o", str(exe),
+                    str(root / "host" / "host.c"), "-ldl"], check=True)
     for fmu in sorted((root / "fmus" / "native").glob("*.fmu")):
         folder = tmp_path / fmu.stem
         with zipfile.ZipFile(fmu) as zf:

@@ -1,9 +1,8 @@
-"""Every FMU outside Python: a C host (gcc, dlopen) with the environment that
+"""Every FMU outside Python: a C host (the system cc, dlopen) with the environment that
 docs/hosts.md documents, whose embedded interpreter runs in a venv without
 numpy/scipy/pandas; its trace must equal fmpy's."""
 
 import os
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -12,7 +11,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from cosim.setup import fmus, hosts
+from cosim.setup import compilers, fmus, hosts
 from cosim.setup.paths import HOSTS
 
 HOST_SOURCE = str(HOSTS / "host.c")
@@ -26,10 +25,11 @@ MARKER = "host test venv: no numpy"
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not found: the C-host test needs gcc to compile fmu_sources/hosts/host.c")
+    cc = compilers.system()
+    if cc is None:
+        pytest.skip("no C compiler (cc, gcc or clang) to compile fmu_sources/hosts/host.c")
     exe = tmp_path_factory.mktemp("c_host") / "host"
-    subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), HOST_SOURCE,
+    subprocess.run([*cc, "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), HOST_SOURCE,
                     "-ldl"], check=True)
     return exe
 

@@ -4,14 +4,13 @@ what docs/hosts.md promises, rebuilds happen only on change, and without
 ziglang the system compiler still gives a linux64 FMU."""
 
 import importlib.util
-import shutil
 import subprocess
 import zipfile
 
 import pytest
 from fmpy import read_model_description
 
-from cosim.setup import native_fmus, native_header
+from cosim.setup import compilers, native_fmus, native_header
 from shiftact.interface import OUTPUT
 
 pytestmark = pytest.mark.native   # the C FMUs or their cores
@@ -44,7 +43,7 @@ def paths():
     return native_fmus.ensure()
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc to read the header back")
+@pytest.mark.skipif(compilers.system() is None, reason="needs a C compiler to read the header back")
 @pytest.mark.parametrize("name", NAMES)
 def test_generated_header_reads_back_as_the_interface_and_the_model_description(
         paths, name, tmp_path):
@@ -55,8 +54,8 @@ def test_generated_header_reads_back_as_the_interface_and_the_model_description(
     src = tmp_path / "dump.c"
     src.write_text(DUMP.replace("%(last)s", itf.variables[-1].name))
     exe = tmp_path / "dump"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path / "sources"),
-                    "-o", str(exe), str(src)], check=True)
+    subprocess.run([*compilers.system(), "-std=c99", "-Wall", "-Werror", "-I",
+                    str(tmp_path / "sources"), "-o", str(exe), str(src)], check=True)
     lines = subprocess.run([str(exe)], capture_output=True, text=True,
                            check=True).stdout.splitlines()
     model, token, nvars, npar, nin, nout = lines[0].split()
@@ -113,7 +112,7 @@ def test_rebuild_only_on_change_and_the_guid_follows_the_sources(tmp_path):
 
 def test_without_ziglang_the_system_cc_builds_linux64_with_a_notice(tmp_path, monkeypatch,
                                                                    capsys):
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
+    if compilers.system() is None:
         pytest.skip("no system C compiler")
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",

@@ -16,7 +16,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 
 from cosim.compliance.loading import BARE_ENV, FMI2_CS
-from cosim.setup import native_fmus, native_header
+from cosim.setup import compilers, native_fmus, native_header
 from test_hosts import EXERCISE, HOST_SOURCE, STEP, STOP
 
 pytestmark = pytest.mark.native   # the C FMUs or their cores
@@ -42,9 +42,10 @@ def unzipped(tmp_path_factory):
 
 
 def _compile_linux(source, exe):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not found: the C-host tests compile fmu_sources/hosts/*.c with gcc")
-    subprocess.run(["gcc", "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), str(source),
+    cc = compilers.system()
+    if cc is None:
+        pytest.skip("no C compiler (cc, gcc or clang) to compile fmu_sources/hosts/*.c")
+    subprocess.run([*cc, "-std=c11", "-Wall", "-Werror", "-O1", "-o", str(exe), str(source),
                     "-ldl"], check=True)
     return exe
 

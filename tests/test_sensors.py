@@ -3,13 +3,13 @@ implementation of xoshiro256** / splitmix64 / Box-Muller compiled here, noise
 statistics, quantisation, delay, and exact repeatability by seed."""
 
 import math
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from cosim.setup import compilers
 from shiftact.plant import REAL_SENSORS, ActuatorPlant
 from shiftact.sensors import Xoshiro256, quantise
 
@@ -48,12 +48,12 @@ int main(int argc, char **argv) {
 
 @pytest.fixture(scope="module")
 def c_reference(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
+    cc = compilers.system()
     if cc is None:
         pytest.skip("no C compiler")
     d = tmp_path_factory.mktemp("prng")
     (d / "ref.c").write_text(C_REFERENCE)
-    subprocess.run([cc, "-O2", "-std=c99", "-ffp-contract=off", str(d / "ref.c"), "-o",
+    subprocess.run([*cc, "-O2", "-std=c99", "-ffp-contract=off", str(d / "ref.c"), "-o",
                     str(d / "ref"), "-lm"], check=True)
     return d / "ref"
 

@@ -22,7 +22,7 @@ import pytest
 from _state_fuzz import CHECKSUM_OFFSET, checksum
 from _tiers import first_fast
 from cosim.engine.instance import FmuInstance
-from cosim.setup import native_fmus
+from cosim.setup import compilers, native_fmus
 from cosim.setup.actuator import Actuator
 from cosim.setup.experiment import prepare
 
@@ -121,14 +121,10 @@ def states(native_paths):
 
 def sanitizer_runtime():
     """(compiler, libasan path) or the reason there is none."""
-    cc = shutil.which("gcc")
-    if cc is None:
-        return None, "no gcc for an AddressSanitizer build (.ci/run installs it)"
-    lib = subprocess.run([cc, "-print-file-name=libasan.so"], capture_output=True,
-                         text=True).stdout.strip()
-    if not os.path.isabs(lib) or not os.path.exists(lib):
-        return None, f"{cc} has no AddressSanitizer runtime (libasan)"
-    return (cc, lib), None
+    found = compilers.sanitizing()   # the first in cosim.setup.compilers.ORDER with libasan
+    if found is None:
+        return None, "no compiler with an AddressSanitizer runtime (.ci/run installs gcc's)"
+    return (found[0][0], found[1]), None
 
 
 class SanitizedBuilds(dict):

@@ -13,8 +13,6 @@ master's trace bit for bit.
 """
 
 import ctypes
-import importlib.util
-import shutil
 import subprocess
 import sys
 import time
@@ -24,7 +22,7 @@ import numpy as np
 
 from ..engine import instance
 from ..errors import CosimError
-from ..setup import flavours
+from ..setup import compilers, flavours
 from ..setup.paths import HOSTS
 from ..setup.ssp import SOURCE_FMU, SOURCE_OUTPUTS
 from ..setup.ssp_export import source_parameters
@@ -90,19 +88,9 @@ def _lean(sim, n, h):
 
 
 # ---- the C loop -----------------------------------------------------------------
-def compiler():
-    """The command that compiles loop.c for this machine: cc (or gcc), else zig cc."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc:
-        return [cc]
-    if importlib.util.find_spec("ziglang") is not None:
-        return [sys.executable, "-m", "ziglang", "cc"]
-    return None
-
-
 def build_loop(folder):
     """Compile loop.c into ``folder``; returns the executable."""
-    cc = compiler()
+    cc = compilers.find()   # this machine's (cosim.setup.compilers)
     if cc is None:
         raise CosimError("no C compiler for the C loop (install cc, or pip install ziglang)")
     exe = Path(folder) / "loop"

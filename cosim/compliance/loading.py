@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 from ..engine import files
+from ..setup import compilers
 from ..setup.paths import HOSTS
 from . import BINARY, FAIL, NA, PASS, XML, child, probe
 
@@ -85,21 +86,9 @@ def runtime(ctx):
     return PASS, f"needs {', '.join(needed) or 'nothing'}"
 
 
-def compiler():
-    """A C compiler command: gcc, cc, or zig cc from the ziglang package; None."""
-    for cc in ("gcc", "cc"):
-        if shutil.which(cc):
-            return [cc]
-    import importlib.util
-    import sys
-    if importlib.util.find_spec("ziglang") is not None:
-        return [sys.executable, "-m", "ziglang", "cc"]
-    return None
-
-
 def build_host(folder):
     """Compile fmu_sources/hosts/host.c into ``folder``; the executable, or None."""
-    cc = compiler()
+    cc = compilers.find()
     if cc is None:
         return None
     exe = Path(folder) / "host"
@@ -183,7 +172,7 @@ def c_host(ctx):
         return NA, "the C host starts at t = 0"
     ran = host_trace(ctx, 10)
     if ran is None:
-        return NA, "no C compiler (gcc, cc or the ziglang package)"
+        return NA, "no C compiler (cc, gcc, clang or the ziglang package)"
     failed = host_failure(ran, ctx.fmu, 10)
     if failed:
         return FAIL, failed

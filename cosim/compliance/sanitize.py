@@ -1,6 +1,7 @@
 """``cosim check --sanitize``: the FMU's sources/ built with AddressSanitizer
-and UBSan (gcc; zig cc of the ziglang package gives UBSan in trap mode only,
-having no ASan runtime), packed into a copy of the FMU, and the run-time
+and UBSan (the first compiler of cosim.setup.compilers with an ASan runtime,
+gcc's; zig cc of the ziglang package gives UBSan in trap mode only, having no
+ASan runtime), packed into a copy of the FMU, and the run-time
 probes rerun against that build with the sanitizer runtime preloaded. A
 sanitizer report aborts the child process: the probe running then fails with
 the report's first line.
@@ -12,7 +13,6 @@ nothing is compiled. The rerun has no address-space limit (ASan reserves
 terabytes of shadow memory); the time limit holds."""
 
 import os
-import shutil
 import subprocess
 import tempfile
 import zipfile
@@ -20,6 +20,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from ..engine import files
+from ..setup import compilers
 from . import FAIL, NA, PASS, Result, registered
 from .names import UnsafeName, identifier, source_file
 
@@ -39,19 +40,15 @@ def _sources(unzipdir):
 
 
 def _compiler():
-    """(command, flags, runtime to preload or None) of the best sanitizer build here."""
-    gcc = shutil.which("gcc")
-    if gcc:
-        lib = subprocess.run([gcc, "-print-file-name=libasan.so"], capture_output=True,
-                             text=True).stdout.strip()
-        if os.path.isabs(lib) and Path(lib).exists():
-            return [gcc], ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
-                           "-fno-omit-frame-pointer"], lib
-    import importlib.util
-    import sys
-    if importlib.util.find_spec("ziglang") is not None:
-        return [sys.executable, "-m", "ziglang", "cc"], ["-fsanitize=undefined",
-                                                         "-fsanitize-trap=undefined"], None
+    """(command, flags, runtime to preload or None) of the best sanitizer build
+    here (cosim.setup.compilers: the first with ASan, else zig cc's UBSan)."""
+    found = compilers.sanitizing()
+    if found:
+        return found[0], ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
+                          "-fno-omit-frame-pointer"], found[1]
+    zig = compilers.zig()
+    if zig:
+        return zig, ["-fsanitize=undefined", "-fsanitize-trap=undefined"], None
     return None
 
 
@@ -71,7 +68,7 @@ def build(path, folder):
         return None, "no sources/ for the declared source files"
     cc = _compiler()
     if cc is None:
-        return None, "no compiler (gcc, or the ziglang package)"
+        return None, "no compiler (one with AddressSanitizer, or the ziglang package)"
     command, flags, _ = cc
     copy = Path(folder) / "fmu"
     files.copy_tree(unzipdir, copy)

@@ -40,7 +40,7 @@ def fmpy_vs_c_host(ctx):
         return NA, "String inputs: fmpy's input table and the C host set numbers only"
     ran = host_trace(ctx, steps, schedule)
     if ran is None:
-        return NA, "no C compiler (gcc, cc or the ziglang package)"
+        return NA, "no C compiler (cc, gcc, clang or the ziglang package)"
     failed = host_failure(ran, f, steps)
     if failed:
         return FAIL, failed

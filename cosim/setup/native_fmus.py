@@ -40,7 +40,7 @@ from xml.etree.ElementTree import ElementTree, indent
 from shiftact import model_description
 
 from ..engine import files
-from . import fmu_docs, native_header, zig_lib
+from . import compilers, fmu_docs, native_header, zig_lib
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 from .meter import Meter
 from .registry import PRESET_DIR
@@ -85,8 +85,9 @@ class Toolchain:
     """zig cc from the ziglang package, else the system cc (linux64 only)."""
 
     def __init__(self) -> None:
-        if importlib.util.find_spec("ziglang") is not None:
-            self.cc = [sys.executable, "-m", "ziglang", "cc"]
+        zig = compilers.zig()   # the one that cross-compiles (cosim.setup.compilers)
+        if zig is not None:
+            self.cc = zig
             # the package's version names its zig: no subprocess on every run's build check
             version: object = importlib.metadata.version("ziglang")
             self.zig = True
@@ -98,9 +99,10 @@ class Toolchain:
                     + PLATFORMS["darwin64"][1:]
             self.notice = None
         else:
-            cc = shutil.which("cc") or shutil.which("gcc")
-            if cc is None:
+            found = compilers.system()
+            if found is None:
                 raise BuildError("no C compiler: pip install ziglang (or install cc)")
+            cc = found[0]
             self.cc, self.zig, self.lipo, self.lib_dir = [cc], False, None, None
             version = subprocess.run([cc, "--version"], capture_output=True,
                                      text=True).stdout.splitlines()[:1]
