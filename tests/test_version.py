@@ -45,3 +45,16 @@ def test_a_version_change_rebuilds_the_python_fmus(monkeypatch):
     before = fmus._inputs_hash("ShiftActuatorPlant")
     monkeypatch.setattr(model_description, "VERSION", VERSION + ".post1")
     assert fmus._inputs_hash("ShiftActuatorPlant") != before
+
+
+def test_cosim_reads_the_version_through_its_one_reader():
+    """shiftact.model_description reads the version (cosim.setup.version passes
+    it on); a module asking the metadata itself would fail in a checkout that
+    is not installed."""
+    asks = re.compile(r"""version\(\s*(["']""" + re.escape(model_description.DISTRIBUTION)
+                      + r"""["']|DISTRIBUTION)""")
+    for path in (REPO / "cosim").rglob("*.py"):
+        assert not asks.search(path.read_text()), path
+    assert asks.search('importlib.metadata.version("shift-actuator-cosim")')   # not vacuous
+    from cosim.setup.version import VERSION as seen
+    assert seen == VERSION

@@ -25,11 +25,10 @@ def add_parser(sub):
 
 
 def run(args):
-    import importlib.metadata
-
     from ..analysis import crosscheck
     from ..engine import files
     from ..setup import native_fmus
+    from ..setup.version import VERSION
     if args.imports and not Path(args.imports).is_dir():
         raise UsageError(f"--import: no such folder: {args.imports}")
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*", args.exporter_version):
@@ -38,7 +37,7 @@ def run(args):
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         raise UsageError(f"--timeout must be > 0 and finite, got {args.timeout}")
     out = files.check_out_dir(args.out, what="OUT")
-    version = importlib.metadata.version("shift-actuator-cosim")
+    version = VERSION
     with files.claimed(out):
         folders = crosscheck.export(out, list(native_fmus.ensure().values()), version)
         for folder in folders:
