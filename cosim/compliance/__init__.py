@@ -9,17 +9,20 @@ the FMU is reported, not fatal. The test suite uses the same probes on this
 project's FMUs.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 PASS, FAIL, NA = "pass", "fail", "n.a."
 TIMEOUT = 60.0       # default seconds one probe may take (--timeout)
 MEMORY = 4 << 30     # default bytes of address space of the probes' process (--memory-limit)
 
-PROBES = {}          # name -> (function, FMI 2.0 section, one-line summary)
+# name -> (function, FMI 2.0 section, one-line summary)
+PROBES: dict[str, tuple[Callable[..., Any], str, str]] = {}
 # how far into the FMU a probe goes: its XML, its binary loaded, an instance, steps.
 # After a hang the suite runs no further probe that goes as far (cosim.compliance.suite).
 XML, BINARY, INSTANCE, STEPS = range(4)
-REACH = {}           # name -> XML, BINARY, INSTANCE or STEPS
+REACH: dict[str, int] = {}   # name -> XML, BINARY, INSTANCE or STEPS
 FAMILIES = ("description", "loading", "lifecycle", "resources", "instances", "states", "fuzz",
             "traces")
 
@@ -66,8 +69,8 @@ class Context:
     fmu: object
     fuzz: int = 20
     seed: int = 0
-    input_csv: str = None
-    scratch: str = None
+    input_csv: str | None = None
+    scratch: str | None = None
     timeout: float = 60.0     # seconds a probe may take (a process it starts gets less)
     notes: dict = field(default_factory=dict)
 

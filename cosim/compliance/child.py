@@ -27,7 +27,7 @@ from ..engine import files
 try:
     import resource
 except ImportError:  # not POSIX: the CLI still starts; cosim check needs a linux64 binary
-    resource = None
+    resource = None  # type: ignore[assignment]
 
 PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
 POLL = 0.05          # seconds between looks at a running child
@@ -54,7 +54,7 @@ def preexec(memory=None):
     return limit
 
 
-_ADOPTING = []       # [True] once adopt() took this process's orphans
+_ADOPTING: list[bool] = []   # [True] once adopt() took this process's orphans
 
 
 def adopt():
