@@ -67,3 +67,12 @@ def test_the_readme_speaks_a_control_engineers_words():
     """Outside the quoted command output, no name only this project uses."""
     text = re.sub(r"<!-- output: .*?<!-- /output -->", "", README, flags=re.S)
     assert not PROJECT_WORDS.findall(text)
+
+
+def test_contributing_names_every_function_a_native_core_defines():
+    """Adding a model: the C functions CONTRIBUTING.md lists are model.h's."""
+    header = (REPO / "fmu_sources" / "native" / "model.h").read_text()
+    needed = set(re.findall(r"^\w+ \**(model_\w+)\(", header, re.M))
+    assert len(needed) == 5
+    section = (REPO / "CONTRIBUTING.md").read_text().split("## Adding a model")[1].split("\n## ")[0]
+    assert needed <= set(re.findall(r"`(model_\w+)`", section))
