@@ -26,7 +26,7 @@ def add_parser(sub):
 
 def run(args):
     """Build what ``args`` names, both flavours; one line per FMU (on stdout;
-    the progress of each flavour's builds goes to stderr: cosim.setup.meter)."""
+    the progress of each flavour's builds goes to stderr: cosim.engine.progress)."""
     names = args.names or available()
     built = list(build_many(names, force=args.force, build_dir=args.out).values())
     built += native_fmus.build_many([n for n in names if n in native_fmus.available()],

@@ -3,13 +3,13 @@ the shared libraries it needs (a Python-runtime FMU is named as such), and a
 run in a separate plain C host process with no Python in its environment."""
 
 import ctypes
-import os
 import re
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
+from ..engine import files
+from ..setup import compilers
 from ..setup.paths import HOSTS
 from . import BINARY, FAIL, NA, PASS, XML, child, probe
 
@@ -86,21 +86,9 @@ def runtime(ctx):
     return PASS, f"needs {', '.join(needed) or 'nothing'}"
 
 
-def compiler():
-    """A C compiler command: gcc, cc, or zig cc from the ziglang package; None."""
-    for cc in ("gcc", "cc"):
-        if shutil.which(cc):
-            return [cc]
-    import importlib.util
-    import sys
-    if importlib.util.find_spec("ziglang") is not None:
-        return [sys.executable, "-m", "ziglang", "cc"]
-    return None
-
-
 def build_host(folder):
     """Compile fmu_sources/hosts/host.c into ``folder``; the executable, or None."""
-    cc = compiler()
+    cc = compilers.find()
     if cc is None:
         return None
     exe = Path(folder) / "host"
@@ -169,10 +157,10 @@ def _input_file(folder, variables, rows):
     lines = [",".join(HOST_TYPES[v.type] + str(v.valueReference) for v in variables)]
     lines += [",".join(str(int(x)) if isinstance(x, (bool, int)) else repr(float(x)) for x in row)
               for row in rows]
-    fd, path = tempfile.mkstemp(dir=folder, prefix="inputs_", suffix=".txt")
-    with os.fdopen(fd, "w") as fh:
+    path = files.scratch_new(folder, prefix="inputs_", suffix=".txt")
+    with files.scratch_open(path, "w") as fh:
         fh.write("\n".join(lines) + "\n")
-    return path
+    return str(path)
 
 
 @probe("c-host", "FMI 2.0 §2.1 (C API, any importer)")
@@ -184,7 +172,7 @@ def c_host(ctx):
         return NA, "the C host starts at t = 0"
     ran = host_trace(ctx, 10)
     if ran is None:
-        return NA, "no C compiler (gcc, cc or the ziglang package)"
+        return NA, "no C compiler (cc, gcc, clang or the ziglang package)"
     failed = host_failure(ran, ctx.fmu, 10)
     if failed:
         return FAIL, failed

@@ -11,7 +11,7 @@ Without ziglang the system ``cc`` builds linux64 only. The sources travel in
 themselves. A build is redone only when the hash of everything that goes into
 the FMU (sources, modelDescription, documentation, toolchain) changes. The
 binaries of every FMU to build compile in one pool (build_all), each target's
-first one early, with progress on stderr (cosim.setup.meter); zig reads the
+first one early, with progress on stderr (cosim.engine.progress); zig reads the
 library folder every venv shares (cosim.setup.zig_lib), so it builds each
 target's C runtime once per machine.
 """
@@ -38,8 +38,9 @@ from xml.etree.ElementTree import ElementTree, indent
 
 from shiftact import model_description
 
+from ..engine import files
 from ..engine.progress import BEAT, Meter
-from . import fmu_docs, native_header, zig_lib
+from . import compilers, fmu_docs, native_header, zig_lib
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 from .registry import PRESET_DIR
 
@@ -83,8 +84,9 @@ class Toolchain:
     """zig cc from the ziglang package, else the system cc (linux64 only)."""
 
     def __init__(self) -> None:
-        if importlib.util.find_spec("ziglang") is not None:
-            self.cc = [sys.executable, "-m", "ziglang", "cc"]
+        zig = compilers.zig()   # the one that cross-compiles (cosim.setup.compilers)
+        if zig is not None:
+            self.cc = zig
             # the package's version names its zig: no subprocess on every run's build check
             version: object = importlib.metadata.version("ziglang")
             self.zig = True
@@ -96,9 +98,10 @@ class Toolchain:
                     + PLATFORMS["darwin64"][1:]
             self.notice = None
         else:
-            cc = shutil.which("cc") or shutil.which("gcc")
-            if cc is None:
+            found = compilers.system()
+            if found is None:
                 raise BuildError("no C compiler: pip install ziglang (or install cc)")
+            cc = found[0]
             self.cc, self.zig, self.lipo, self.lib_dir = [cc], False, None, None
             version = subprocess.run([cc, "--version"], capture_output=True,
                                      text=True).stdout.splitlines()[:1]
@@ -177,10 +180,10 @@ class Toolchain:
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def write_zip(target: str | Path | IO[bytes], entries: Mapping[str, bytes]) -> None:
+def write_zip(target: IO[bytes], entries: Mapping[str, bytes]) -> None:
     """Write ``entries`` ({name: bytes}, in their order) as a deflated zip whose
-    bytes depend on the names and contents alone (no time, no file mode), to a
-    path or an open binary file (e.g. cosim.engine.files.replacing's)."""
+    bytes depend on the names and contents alone (no time, no file mode), to
+    an open binary file (cosim.engine.files.replacing's)."""
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in entries.items():
             info = zipfile.ZipInfo(name, ZIP_EPOCH)
@@ -332,7 +335,7 @@ def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
               quiet: bool = False) -> None:
     """Build the FMUs of ``plans``: every binary of every one of them (FMU x
     target) in one pool, then each FMU's zip, written under a temporary name
-    and renamed into place. A Meter shows the binaries done (cosim.setup.meter)."""
+    and renamed into place. A Meter shows the binaries done (cosim.engine.progress)."""
     if not plans:
         return
     tc = toolchain or Toolchain()
@@ -350,7 +353,7 @@ def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
                 tempfile.TemporaryDirectory(dir=todo.target.parent)))
             (scratch[todo.name] / "sources").mkdir()
             for fname, data in todo.files.items():
-                (scratch[todo.name] / "sources" / fname).write_bytes(data)
+                files.write_bytes(scratch[todo.name] / "sources" / fname, data)
         jobs = _jobs(plans, tc)
         meter = Meter("native FMUs", len(jobs), "binaries", enabled=not quiet, beat=BEAT)
         parts: dict[tuple[str, str], list[Path]] = {}
@@ -388,9 +391,8 @@ def _package(todo: Plan, tc: Toolchain, scratch: Path, parts) -> None:
         entries[f"binaries/{platform}/{todo.name}{suffix}"] = binary.read_bytes()
     entries.update((f"sources/{f}", todo.files[f]) for f in sorted(todo.files))
     entries["documentation/index.html"] = todo.docs
-    built = scratch / todo.target.name
-    write_zip(built, entries)
-    os.replace(built, todo.target)
+    with files.replacing(todo.target) as fh:
+        write_zip(fh, entries)
     write_stamp(todo.target, todo.digest)
 
 
@@ -441,10 +443,7 @@ def _record_checked(target, inputs):
     seen = _seen(inputs, target)
     if seen is None:
         return
-    fd, tmp = tempfile.mkstemp(dir=Path(target).parent, prefix=".checked-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(seen + "\n")
-    os.replace(tmp, _checked(target))
+    files.write_text(_checked(target), seen + "\n")
 
 
 def ensure(names: Iterable[str] | None = None,

@@ -450,7 +450,8 @@ def _worker_count(client):
     return max(1, sum(client.nthreads().values()))
 
 
-_SHIPPED = weakref.WeakKeyDictionary()   # Client -> names of the plugins it registered
+# Client -> names of the plugins it registered
+_SHIPPED: "weakref.WeakKeyDictionary[object, set[str]]" = weakref.WeakKeyDictionary()
 POLL = 0.05   # s between looks at the futures while none is ready (Meter.tick)
 
 
