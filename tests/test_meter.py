@@ -1,7 +1,8 @@
 """The build's progress (cosim.engine.progress.Meter, the studies' meter too)
 on a fake clock: a plain line at least every 10 s off a terminal, also while
-one unit takes minutes; a line redrawn in place on a terminal, nothing for a phase under 2 s; and a native
-build that reports through it while its binaries compile."""
+one unit takes minutes; a line redrawn in place on a terminal, nothing for a
+phase under 2 s; and a native build that reports through it while its
+binaries compile."""
 
 import io
 import re
