@@ -130,6 +130,49 @@ def test_c_loop_runs_the_bench_with_every_controller(linux_loops):
         assert abs(x[round(14.9 / STEP)] - 0.0164) < 1e-3, controller
 
 
+def test_c_loop_reads_a_file_of_arguments_with_relative_folders_and_names_columns(
+        loop, unzipped, linux_loops, tmp_path):
+    """-f FILE (comments, line breaks) in place of the words, FMU folders relative
+    to the current one (as the bundle's loops/*.txt have them), and
+    @i.vr=NAME: a header line, then the same rows as the plain arguments."""
+    controller = CONTROLLERS[0]
+    argv = _loop_argv(unzipped, controller)
+    names = [f"{fmu}.{out}" for fmu, out in _loop_outputs(controller)]
+    for i, name in enumerate(names):
+        argv[-len(names) + i] += f"={name}"
+    base = Path(os.path.commonpath([str(unzipped[n][0]) for n in _loop_fmus(controller)]))
+    words = [os.path.relpath(w, base) if w.startswith(str(base)) else w for w in argv]
+    (tmp_path / "args.txt").write_text("# the bench\n" + "\n".join(
+        f"{w}  # word {i}" if i % 2 else w for i, w in enumerate(words)) + "\n")
+    proc = subprocess.run([str(loop), "-f", str(tmp_path / "args.txt")], capture_output=True,
+                          text=True, env=BARE_ENV, cwd=base, timeout=300)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    header, *rows = proc.stdout.splitlines()
+    assert header.split(",") == ["time"] + names
+    np.testing.assert_array_equal(_rows("\n".join(rows)), linux_loops[controller])
+
+
+@pytest.mark.parametrize("target", [None, "x86_64-linux-gnu", "x86_64-windows-gnu",
+                                    "x86_64-macos"])
+@pytest.mark.parametrize("source", ["host.c", "loop.c"])
+def test_c_hosts_are_c99_without_warnings(source, target, tmp_path):
+    """gcc for this machine, and clang (zig cc) for Linux, Windows and macOS:
+    -std=c99 -Wall -Wextra -Werror (MSVC itself is not at hand)."""
+    if target is None:
+        if shutil.which("gcc") is None:
+            pytest.skip("gcc not found")
+        cc = ["gcc"]
+    else:
+        if importlib.util.find_spec("ziglang") is None:
+            pytest.skip("ziglang is not installed: no clang for other targets")
+        cc = native_fmus.toolchain().cc + ["-target", target]
+    env = None if target is None else native_fmus.toolchain().environment()
+    proc = subprocess.run(cc + ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-o",
+                                str(tmp_path / "x.o"), str(LOOP_SOURCE.with_name(source))],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+
+
 def test_c_loop_gauss_seidel_gives_the_masters_trace_bit_for_bit(tmp_path):
     """loop.c -g (the floor of cosim bench) over the native FMUs, the scenario's
     signals from ReferenceSource: the master's whole 25 s bench trace."""

@@ -5,6 +5,9 @@
 #ifndef FMI_HOST_H
 #define FMI_HOST_H
 
+#ifdef _MSC_VER
+#define _CRT_SECURE_NO_WARNINGS /* MSVC: fopen, sscanf and strtok are standard C99 */
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,9 +28,19 @@ static const char *library_error(void)
     return text;
 }
 static void close_library(void *lib) { FreeLibrary((HMODULE)lib); }
+#include <direct.h>
+#define current_dir _getcwd
+#define IS_ABSOLUTE(p) ((p)[0] == '/' || (p)[0] == '\\' || ((p)[0] && (p)[1] == ':'))
 #else
 #include <dlfcn.h>
+#include <unistd.h>
+#ifdef __APPLE__
+#define BINARY_FORMAT "%s/binaries/darwin64/%s.dylib"
+#else
 #define BINARY_FORMAT "%s/binaries/linux64/%s.so"
+#endif
+#define current_dir getcwd
+#define IS_ABSOLUTE(p) ((p)[0] == '/')
 static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
 static void *library_symbol(void *lib, const char *name) { return dlsym(lib, name); }
 static const char *library_error(void) { return dlerror(); }
@@ -118,13 +131,25 @@ static Fmu load_fmu(const char *dir, const char *model)
 }
 
 /* fmi2Instantiate as co-simulation with DIR/resources as a file URI
- * (file:///C:/dir on Windows, file:///dir elsewhere); NULL on failure. */
+ * (file:///C:/dir on Windows, file:///dir elsewhere); a relative DIR is taken
+ * from the current folder, as a URI must be absolute. NULL on failure. */
 static Component instantiate_fmu(const Fmu *f, const char *name, const char *guid,
                                  const char *dir, const Callbacks *cb)
 {
-    char resources[4096];
-    snprintf(resources, sizeof resources, "file://%s%s/resources", dir[0] == '/' ? "" : "/",
-             dir);
+    char path[4096], resources[4200];
+    path[0] = '\0';
+    if (!IS_ABSOLUTE(dir) && current_dir(path, (int)sizeof path - 1))
+        strcat(path, "/");
+    else
+        path[0] = '\0';
+    strncat(path, dir, sizeof path - strlen(path) - 1);
+#ifdef _WIN32
+    for (char *p = path; *p; p++)
+        if (*p == '\\')
+            *p = '/';
+#endif
+    snprintf(resources, sizeof resources, "file://%s%s/resources", path[0] == '/' ? "" : "/",
+             path);
     return f->instantiate(name, 1 /* co-simulation */, guid, resources, cb, 0, 0);
 }
 
