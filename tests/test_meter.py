@@ -180,15 +180,16 @@ def test_cosim_dist_reports_its_packing_phase_off_a_terminal(tmp_path, monkeypat
     monkeypatch.setattr(meter_mod.Meter, "__init__", _fake_clock_meter(clock))
     monkeypatch.setattr(dist_command.flavours, "ensure", lambda names, flavour: {})
 
-    def write(out):
+    def write(out, python=False):
         due, give_up = clock.peek() + 25, time.monotonic() + 1.0
         while clock.peek() < due and time.monotonic() < give_up:
             time.sleep(0.001)
-        return {"fmus/native/X.fmu": b"", "ssp/x.ssp": b"", "parameters/x.ssv": b""}
+        return {"fmus/native/X.fmu": b"", "ssp/x.ssp": b"", "reference/x-jacobi.csv": b"",
+                "parameters/x.ssv": b""}
 
     monkeypatch.setattr(dist_command.dist, "write", write)
     assert main(["dist", str(tmp_path / "bundle.zip")]) == 0
     captured = capsys.readouterr()
     lines = [line for line in captured.err.splitlines() if line.startswith("release bundle:")]
     assert len(lines) >= 3 and lines[-1].startswith("release bundle: 1/1 bundle in ")
-    assert "1 FMUs, 1 SSP packages, 1 parameter sets" in captured.out
+    assert "1 FMUs, 1 SSP packages with 1 reference traces, 1 parameter sets" in captured.out

@@ -22,12 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..engine import instance
 from ..errors import CosimError
-from ..setup import flavours
+from ..setup import loop_args
 from ..setup.paths import HOSTS
-from ..setup.ssp import SOURCE_FMU, SOURCE_OUTPUTS
-from ..setup.ssp_export import source_parameters
 
 LOOP_SOURCE = HOSTS / "loop.c"
 
@@ -115,35 +112,13 @@ def build_loop(folder):
 
 
 def loop_arguments(setup):
-    """(argv after the executable, trace columns) of loop.c for ``setup``: its
-    FMU instances in the master's order, then a native ReferenceSource carrying
-    the scenario's signals; every parameter value; every output printed."""
-    order = list(setup.system.components)
-    files = setup.fmu_files()
-    files["reference"] = flavours.ensure([SOURCE_FMU], "native")[SOURCE_FMU]
-    mds, argv, specs, columns = {}, ["-g", "-t", repr(setup.stop_time), repr(setup.step)], [], []
-    params = dict(setup.parameters, reference=source_parameters(setup.scenario))
-    for inst in order + ["reference"]:
-        md, folder = instance.load(files[inst])
-        mds[inst] = {v.name: v for v in md.modelVariables}
-        argv.append(f"{folder},{md.coSimulation.modelIdentifier},{md.guid}")
-    number = {inst: i for i, inst in enumerate(order + ["reference"])}
-    for inst, values in params.items():
-        specs += [f"{number[inst]}.i{mds[inst][k].valueReference}={int(v)}"
-                  if mds[inst][k].type == "Integer" else
-                  f"{number[inst]}.{mds[inst][k].valueReference}={float(v)!r}"
-                  for k, v in values.items()]
-    signal = {sig: f"reference.{out}" for out, sig in SOURCE_OUTPUTS.items()}
-    for src, dst in setup.system.connections:
-        (si, sv), (di, dv) = signal.get(src, src).split(".", 1), dst.split(".", 1)
-        specs.append(f"{number[si]}.{mds[si][sv].valueReference}>"
-                     f"{number[di]}.{mds[di][dv].valueReference}")
-    for inst in order + ["reference"]:
-        for name, v in mds[inst].items():
-            if v.causality == "output":
-                specs.append(f"@{number[inst]}.{v.valueReference}")
-                columns.append(SOURCE_OUTPUTS[name] if inst == "reference" else f"{inst}.{name}")
-    return argv + ["--"] + specs, ["time"] + columns
+    """(argv after the executable, trace columns) of loop.c for ``setup``
+    (cosim.setup.loop_args: the master's order, then a native ReferenceSource
+    carrying the scenario's signals; every parameter value; every output
+    printed), timed (-t), Gauss-Seidel (-g)."""
+    args = loop_args.arguments(setup)
+    return (["-g", "-t", repr(setup.stop_time), repr(setup.step)] + args.fmus + ["--"]
+            + args.specs, ["time"] + args.columns)
 
 
 def run_loop(exe, argv):

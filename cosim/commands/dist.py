@@ -5,25 +5,31 @@ from ..setup.meter import Meter
 
 
 def add_parser(sub):
-    p = sub.add_parser("dist", description="Write OUT.zip: the native and pythonfmu FMUs, the "
-                       "closed loops as SSP packages (paper and real actuator; exact state and "
-                       "position sensing), SSV parameter sets (real loads and sensors, the "
-                       "estimator, every controller preset), the plain C hosts, a README and "
-                       "SHA256SUMS. Its users need no Python.")
+    p = sub.add_parser("dist", description="Write OUT.zip: the native FMUs, the closed loops as "
+                       "SSP packages (paper and real actuator; exact state and position "
+                       "sensing) with their wiring tables, C-loop arguments and reference "
+                       "traces (zero delay and one step of delay), SSV parameter sets (real "
+                       "loads and sensors, the estimator, every controller preset), the plain "
+                       "C hosts, a README and SHA256SUMS. Its users need no Python.")
     p.add_argument("out", help="output .zip file")
+    p.add_argument("--with-python", action="store_true",
+                   help="also the pythonfmu FMUs (fmus/python/): the readable reference for "
+                   "Python hosts; outside Python they need libpython in the host")
 
 
 def run(args):
     # The build step first, each flavour with its progress (cosim.setup.meter): then
     # packing the bundle finds every FMU up to date and is one phase of seconds.
-    flavours.ensure(fmus.available(), "python")
+    if args.with_python:
+        flavours.ensure(fmus.available(), "python")
     flavours.ensure(native_fmus.available(), "native")
     with Meter("release bundle", 1, "bundle") as meter:
-        entries = dist.write(args.out)
+        entries = dist.write(args.out, python=args.with_python)
         meter.advance()
     fmu_count = sum(1 for name in entries if name.startswith("fmus/"))
     ssps = sum(1 for name in entries if name.startswith("ssp/"))
+    refs = sum(1 for name in entries if name.startswith("reference/"))
     ssvs = sum(1 for name in entries if name.startswith("parameters/"))
-    print(f"wrote {args.out}: {fmu_count} FMUs, {ssps} SSP packages, {ssvs} parameter sets, "
-          f"the C hosts, README.txt, SHA256SUMS")
+    print(f"wrote {args.out}: {fmu_count} FMUs, {ssps} SSP packages with {refs} reference "
+          f"traces, {ssvs} parameter sets, the C hosts, README.txt, SHA256SUMS")
     return 0

@@ -9,7 +9,8 @@ minute), so:
   quick phase prints nothing;
 - elsewhere (a CI log, a pipe) a plain line is printed at least every
   PLAIN_EVERY seconds, also while no unit finishes, so a log shows the
-  phase is alive; a phase that printed any line closes with one more.
+  phase is alive; a phase that printed any line closes with one more, and
+  so does one that took SHOW_AFTER or more and ended without an exception.
 
 A heartbeat thread redraws between units. The clock is a parameter, so the
 tests drive a phase with a fake one.
@@ -58,13 +59,15 @@ class Meter:
         self._thread.start()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        # A phase that failed and showed nothing stays silent: its error is then
+        # the command's one line (a full disk, a signal), not "0/1 ... in 3 s".
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
         with self._lock:
             now = self.clock()
-            if self.shown or now - self.started >= SHOW_AFTER:
+            if self.shown or (exc_type is None and now - self.started >= SHOW_AFTER):
                 self._print(self.status(now, final=True), final=True)
 
     def _heartbeat(self) -> None:

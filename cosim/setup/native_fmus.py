@@ -178,15 +178,18 @@ class Toolchain:
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def write_zip(target: str | Path | IO[bytes], entries: Mapping[str, bytes]) -> None:
+def write_zip(target: str | Path | IO[bytes], entries: Mapping[str, bytes],
+              mode: int = 0o644) -> None:
     """Write ``entries`` ({name: bytes}, in their order) as a deflated zip whose
-    bytes depend on the names and contents alone (no time, no file mode), to a
-    path or an open binary file (e.g. cosim.engine.files.replacing's)."""
+    bytes depend on the names and contents alone (a fixed time, every entry
+    ``mode``: the FMUs' 0o644 as published; the bundle marks its entries
+    regular files too, stat.S_IFREG, so that unzip and zipinfo see files), to
+    a path or an open binary file (e.g. cosim.engine.files.replacing's)."""
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in entries.items():
             info = zipfile.ZipInfo(name, ZIP_EPOCH)
             info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
+            info.external_attr = mode << 16
             zf.writestr(info, data)
 
 

@@ -1,5 +1,5 @@
 """The wiring recipes of docs/hosts.md, written out of the SSP packages that
-``cosim dist`` ships (cosim.setup.dist.LOOPS), so that what a host user types
+``cosim dist`` ships (cosim.setup.release_loops.LOOPS), so that what a host user types
 in is the packages' own data and cannot drift from them: the execution order
 (the components in document order, the order our Gauss-Seidel master steps
 them), the connection table (with each input's unit and meaning from the
@@ -15,13 +15,13 @@ from pathlib import Path
 
 from ..engine.instance import load
 from . import scenario as scenario_mod, ssp, ssp_export
-from .dist import LOOPS
+from .release_loops import LOOPS
 
 SCENARIO = "bench"
 
 
 def package(loop, out_path, scenario=SCENARIO):
-    """Write the SSP package of ``loop`` (a dist.LOOPS stem) with the native FMUs."""
+    """Write the SSP package of ``loop`` (a release_loops.LOOPS stem) with the native FMUs."""
     found = {stem: (actuator, controller) for stem, actuator, controller in LOOPS}
     if loop not in found:
         raise KeyError(f"no loop {loop!r} (have: {', '.join(found)})")
@@ -64,6 +64,14 @@ def reference_parameters(system):
         rows.append(f"| `{name}` | {v.valueReference} | {value:g} | {v.unit or ''} | "
                     f"{v.description or ''} |")
     return "\n".join(rows) + "\n"
+
+
+def tables(system):
+    """The execution order, the connection table and, for a package with a
+    ReferenceSource, its parameters (Markdown): what the bundle's
+    wiring/LOOP.md holds."""
+    return f"Execution order: {order(system)}.\n\n{connections(system)}\n" + \
+        f"ReferenceSource parameters:\n\n{reference_parameters(system)}"
 
 
 def block(spec):

@@ -1,0 +1,17 @@
+"""The closed loops the release bundle ships as SSP packages (cosim.setup.dist),
+in a module of their own so that the bundle, its loop checks
+(cosim.setup.loop_checks) and the wiring recipes of docs/hosts.md
+(cosim.setup.wiring) name the same four without importing each other."""
+
+from . import actuator as actuator_mod
+from .registry import registry
+
+_FTAC = registry().proposed().base
+# (file stem, actuator, controller preset): the loops an SSP host can open as they are
+LOOPS = (
+    ("exact-state-paper", actuator_mod.Actuator(), _FTAC),
+    ("exact-state-real", actuator_mod.Actuator(loads="real"), f"{_FTAC}-tuned-real"),
+    ("position-sensing-paper", actuator_mod.Actuator(sensing="position"), _FTAC),
+    ("position-sensing-real", actuator_mod.Actuator(sensing="position", loads="real"),
+     f"{_FTAC}-tuned-real"),
+)
