@@ -174,9 +174,13 @@ def test_the_bundles_c_host_runs_every_native_fmu_of_the_bundle_alone(bundle, tm
 
 # ---- checking a loop without Python (README.txt, host/loop.c -c) -----------------
 
-def _readme_commands(root):
-    """The shell lines of README.txt's "Checking a loop without Python" ($ ...)."""
-    return re.findall(r"^    \$ (.+)$", (root / "README.txt").read_text(), re.M)
+def _readme_commands(root, section):
+    """The shell lines ($ ...) of README.txt's section that starts with ``section``
+    (up to the next line that is not indented)."""
+    text = (root / "README.txt").read_text()
+    body = re.search(rf"^{re.escape(section)}.*\n((?:[ \t]+.*\n|\n)*)", text, re.M)
+    assert body, section
+    return re.findall(r"^    \$ (.+)$", body.group(1), re.M)
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +190,7 @@ def checked(bundle):
     if shutil.which("gcc") is None:
         pytest.skip("needs gcc to build the bundle's loop host")
     root, _ = bundle
-    commands = _readme_commands(root)
+    commands = _readme_commands(root, "Checking a loop without Python")
     assert len(commands) == 4 and commands[0].startswith("gcc ")
     proc = subprocess.run(["bash", "-e", "-c", "\n".join(commands)], cwd=root,
                           capture_output=True, text=True, env=BARE_ENV, timeout=300)
@@ -210,6 +214,20 @@ def test_the_readmes_commands_build_the_loop_and_pass_both_references(checked):
     # every signal exact on the machine that built the references
     devs = [line.split()[1] for line in out.splitlines() if re.match(r"\w+\.\w+ ", line)]
     assert len(devs) == 2 * n and set(devs) == {"0.000e+00"}
+
+
+def test_the_readmes_host_example_runs_the_plant(checked):
+    """host.c's example in README.txt, as written, after the loop's commands
+    have unpacked the FMUs: 1 s of the plant at a duty of 0.35."""
+    root, _ = checked
+    commands = _readme_commands(root, "host.c: one FMU")
+    assert len(commands) == 3 and commands[0].startswith("gcc ")
+    proc = subprocess.run(["bash", "-e", "-c", "\n".join(commands)], cwd=root,
+                          capture_output=True, text=True, env=BARE_ENV, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    rows = np.loadtxt(proc.stdout.splitlines(), delimiter=",")
+    assert rows.shape == (1001, 3) and rows[-1, 0] == 1.0
+    assert rows[-1, 1] > rows[0, 1] and rows[:, 2].max() > 0      # the fork moves out
 
 
 @pytest.mark.parametrize("stem", [s for s, *_ in dist.LOOPS])
@@ -309,6 +327,7 @@ def test_the_win64_loop_passes_the_paper_references_under_wine(checked, tmp_path
     of the bundle, run as README.txt says: the *-paper loops PASS at the default
     tolerance in both couplings (another libm: last bits only, README.txt)."""
     import importlib.util
+
     from test_native_hosts import _wine
     exe = _wine()
     if exe is None or importlib.util.find_spec("ziglang") is None:

@@ -13,6 +13,8 @@ DEFAULT_TOL = 1e-9      # loop.c's -r default (fmu_sources/hosts/loop.c)
 # each native FMU unzipped into unpacked/<FMU>/, where loops/*.txt look for them
 UNPACK_POSIX = ('for f in fmus/native/*.fmu; do n=$(basename "$f" .fmu); '
                 'mkdir -p unpacked/$n && unzip -qo "$f" -d unpacked/$n; done')
+GUID_LINE = ("GUID=$(grep -o 'guid=\"[^\"]*\"' unpacked/ShiftActuatorPlant/modelDescription.xml"
+             " | cut -d'\"' -f2)")
 UNPACK_WINDOWS = (r"for %f in (fmus\native\*.fmu) do "
                   r"@(mkdir unpacked\%~nf 2>nul & tar -xf %f -C unpacked\%~nf)")
 
@@ -87,7 +89,8 @@ Start here
                       it against a reference); fmi_host.h and compare.h are
                       theirs.
 
-The loops (LOOP above): {", ".join(stem for stem, *_ in LOOPS)}.
+The loops (LOOP above):
+  {", ".join(stem for stem, *_ in LOOPS)}.
 {"" if python else chr(10) + PYTHON_OUT}
 Coupling: zero delay or one step of delay
   The headline numbers couple with zero delay (Gauss-Seidel in the package's
@@ -98,13 +101,13 @@ Coupling: zero delay or one step of delay
   with the reference of its coupling: LOOP-gauss-seidel.csv or LOOP-jacobi.csv.
 
 Building the hosts (from this folder)
-  gcc    gcc -std=c99 -O2 -Wall -o host host/host.c -ldl
+  gcc    gcc -std=c99 -O2 -Wall -o fmuhost host/host.c -ldl
          gcc -std=c99 -O2 -Wall -o loop host/loop.c -ldl
-  clang  clang -std=c99 -O2 -Wall -o host host/host.c -ldl
+  clang  clang -std=c99 -O2 -Wall -o fmuhost host/host.c -ldl
          clang -std=c99 -O2 -Wall -o loop host/loop.c -ldl
          (macOS too: the hosts load binaries/darwin64/*.dylib there)
   MSVC   (x64 Native Tools Command Prompt)
-         cl /nologo /O2 /W3 /Fe:host.exe host\\host.c
+         cl /nologo /O2 /W3 /Fe:fmuhost.exe host\\host.c
          cl /nologo /O2 /W3 /Fe:loop.exe host\\loop.c
   They load binaries/linux64/*.so, binaries/win64/*.dll (Windows builds) or
   binaries/darwin64/*.dylib (macOS builds) of an unpacked FMU.
@@ -141,7 +144,8 @@ Checking a loop without Python
   an exact check on Linux x86_64.
 
 host.c: one FMU
-  host DIR MODEL_ID GUID STOP STEP OUT_VRS [VR=VALUE ...] [@INPUTS]
+  fmuhost DIR MODEL_ID GUID STOP STEP OUT_VRS [VR=VALUE ...] [@INPUTS]
+  (built as fmuhost: host/ is the sources' folder)
   DIR         the folder the FMU is unpacked in (unpacked/<FMU>)
   MODEL_ID    the FMU's name (modelIdentifier in its modelDescription.xml)
   GUID        the guid attribute of its modelDescription.xml (with the braces)
@@ -158,9 +162,11 @@ host.c: one FMU
                 0.35,0
                 0.35,20
   It prints one CSV row per communication point: the time, then OUT_VRS.
-  E.g. the plant with the duty u (vr 0) at 0.35, printing x and v (vr 2, 3):
-    ./host unpacked/ShiftActuatorPlant ShiftActuatorPlant "$GUID" 1.0 0.001 2,3 0=0.35
-  (GUID=$(grep -o 'guid="[^"]*"' unpacked/ShiftActuatorPlant/modelDescription.xml | cut -d'"' -f2)).
+  E.g. the plant (unpacked as above) with the duty u (vr 0) held at 0.35 for
+  1 s, printing its position x and velocity v (vr 2 and 3):
+    $ gcc -std=c99 -O2 -Wall -o fmuhost host/host.c -ldl
+    $ {GUID_LINE}
+    $ ./fmuhost unpacked/ShiftActuatorPlant ShiftActuatorPlant "$GUID" 1.0 0.001 2,3 0=0.35
   Value references: each FMU's modelDescription.xml and documentation/index.html;
   for the loops, wiring/*.md and loops/*.txt.
 
@@ -187,7 +193,7 @@ loop.c: a closed loop
 
 Parameter sets by hand: after fmi2EnterInitializationMode, fmi2SetReal the
 Real values and fmi2SetInteger the Integer ones of a set, by the value
-references of the modelDescription; e.g. with host.c, `host DIR
+references of the modelDescription; e.g. with host.c, `fmuhost DIR
 ShiftActuatorPlant GUID 25 0.001 VRS 42=30.0 i40=2` (F_s = 30 N, sensor_delay
 = 2 steps). A value outside its range fails fmi2ExitInitializationMode.
 
