@@ -293,6 +293,29 @@ def test_a_perturbed_reference_fails_and_names_the_signal(checked, tmp_path):
     assert proc.returncode == 2 and "has no column plant.x" in proc.stderr
 
 
+def test_a_quoted_column_name_survives_the_loops_header_and_its_comparison(checked,
+                                                                           tmp_path):
+    """@i.vr=NAME with a quote and a comma: loop writes the header as RFC 4180
+    has it (Python's csv reads the name back) and -c matches it again."""
+    import csv
+    root, _ = checked
+    stem = dist.LOOPS[0][0]
+    text = (root / "loops" / f"{stem}.txt").read_text()
+    assert text.count("=plant.x  #") == 1
+    args = tmp_path / "args.txt"
+    args.write_text(text.replace("=plant.x  #", '=plant"x",m  #'))
+    proc = _loop(root, "-g", "-f", str(args))
+    assert proc.returncode == 0, proc.stderr
+    trace = tmp_path / "trace.csv"
+    trace.write_text(proc.stdout)
+    with trace.open(newline="") as fh:
+        header = next(csv.reader(fh))
+    assert 'plant"x",m' in header and "plant.x" not in header
+    check = _loop(root, "-g", "-c", str(trace), "-f", str(args))
+    assert check.returncode == 0 and "25001 rows" in check.stdout.splitlines()[-1], check.stdout
+    assert any(line.startswith('plant"x",m ') for line in check.stdout.splitlines())
+
+
 def test_the_references_are_the_masters_traces_every_10th_row(checked):
     """reference/LOOP-COUPLING.csv: cosim run LOOP.ssp [--algorithm jacobi], the
     whole bench, rows t = 0, 10 ms, ..., 25 s; loop.c without -c prints the

@@ -130,8 +130,11 @@ static void print_name(const char *name)
         return;
     }
     printf(",\"");
-    for (; *name; name++)
-        printf(*name == '"' ? "\"\"" : "%c", *name);
+    for (; *name; name++) {
+        if (*name == '"')
+            putchar('"');
+        putchar(*name);
+    }
     putchar('"');
 }
 
