@@ -60,7 +60,7 @@ class Meter:
     due, ``note(text)`` writes a line of its own (above the redrawn one on a
     terminal), ``close()`` ends the phase: the line drawn in place is
     cleared, and a log that got a plain line (or a phase of QUIET_START or
-    more) gets a last one. ``enabled=False``: silent (``--quiet``).
+    more that did not fail) gets a last one. ``enabled=False``: silent (``--quiet``).
     ``tty``: whether the stream is a terminal (default: ask it). ``since``:
     the ``clock`` time of the caller's last line, when it was written before
     this phase began (e.g. before the seconds of starting a cluster): the
@@ -95,8 +95,10 @@ class Meter:
             self._heart.start()
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        # A phase that failed and showed nothing stays silent: its error is then
+        # the command's one line (a full disk, a signal), not "0/1 ... in 3 s".
+        self.close(failed=exc_type is not None)
 
     def _heartbeat(self) -> None:
         while not self._stop.wait(self.beat):
@@ -150,7 +152,8 @@ class Meter:
             if self.tty:
                 self._draw()
 
-    def close(self) -> None:
+    def close(self, failed: bool = False) -> None:
+        """End the phase; ``failed``: no last line unless a plain one was written."""
         self._stop.set()
         if self._heart is not None and self._heart is not threading.current_thread():
             self._heart.join()
@@ -159,7 +162,7 @@ class Meter:
                 return
             if self.tty:
                 self._clear()
-            elif self._plain or self.clock() - self.start >= QUIET_START:
+            elif self._plain or (not failed and self.clock() - self.start >= QUIET_START):
                 self._line(self.text())
             self.enabled = False
 
