@@ -57,6 +57,17 @@ def _studies(args):
                          f"{tune[1]}")
     report = throughput.measure(few, many, tuple(tune) if tune[1] else None,
                                 progress=lambda m: print(f"  {m} ...", file=sys.stderr,
-                                                         flush=True))
+                                                         flush=True),
+                                tune_command=_tune_command)
     print(json.dumps(report, indent=2) if args.json else throughput.format_report(report))
     return 0
+
+
+def _tune_command(argv):
+    """``cosim tune ARGV`` in this process (cosim bench --studies times it)."""
+    import argparse
+
+    from . import tune
+    sub = argparse.ArgumentParser(prog="cosim").add_subparsers(dest="command")
+    tune.add_parser(sub)
+    return tune.run(sub.choices["tune"].parse_args(argv))

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from ..setup import scenario as scenario_mod
+from ..setup.registry import registry
 from . import sampling
 from .study import Study, execute, local_cluster, nominal_values
 
@@ -33,8 +34,10 @@ TUNE_FEW, TUNE_MANY = 4, 20
 TUNE_SAMPLES = 8
 
 
-def mc_study(n, seed=0, stop_time=MC_STOP, flavour="native", controller="ftac"):
-    """``cosim montecarlo bench --samples n --seed seed --stop-time stop_time``."""
+def mc_study(n, seed=0, stop_time=MC_STOP, flavour="native", controller=None):
+    """``cosim montecarlo bench --samples n --seed seed --stop-time stop_time``
+    of ``controller`` (default: the default controller, the registry's)."""
+    controller = controller or registry().default_controller()
     scen = scenario_mod.load("bench")
     entries = sampling.load_uncertainty()
     dists, _ = sampling.resolve(entries, nominal_values(list(entries), scen, [controller],
@@ -84,17 +87,18 @@ def _timed(client, fn):
     return w1 - w0, (c1 - c0) + sum(k1[a] - k0[a] for a in k1)
 
 
-def _tune(address, budget, out):
-    from ..cli import main
-    code = main(["tune", "ftac", "bench", "--budget", str(budget), "--samples",
-                 str(TUNE_SAMPLES), "--fmus", "native", "--scheduler", address, "--out", str(out),
-                 "--quiet"])
+def _tune(command, address, budget, out):
+    code = command([registry().default_controller(), "bench", "--budget", str(budget),
+                    "--samples", str(TUNE_SAMPLES), "--fmus", "native", "--scheduler", address,
+                    "--out", str(out), "--quiet"])
     if code not in (0, 1):   # 1: no trial met every constraint (a short budget may not)
         raise RuntimeError(f"cosim tune exited {code}")
 
 
-def measure(few=FEW, many=MANY, tune=(TUNE_FEW, TUNE_MANY), progress=None):
-    """The figures of the module's docstring, as a dict (tune=None: no tuning)."""
+def measure(few=FEW, many=MANY, tune=(TUNE_FEW, TUNE_MANY), progress=None, tune_command=None):
+    """The figures of the module's docstring, as a dict (tune=None: no tuning).
+    ``tune_command(argv)``: ``cosim tune ARGV``'s exit code (the commands layer
+    hands it in: a study module does not run commands)."""
     from distributed import Client
     say = progress or (lambda _msg: None)
     out = {"mc_stop_s": MC_STOP, "mc_samples": [few, many], "workers": 1}
@@ -123,7 +127,8 @@ def measure(few=FEW, many=MANY, tune=(TUNE_FEW, TUNE_MANY), progress=None):
             t = {}
             for budget in tune:
                 say(f"tune, {budget} trials")
-                t[budget] = _timed(client, lambda b=budget: _tune(address, b, tmp / f"tune{b}"))
+                t[budget] = _timed(client, lambda b=budget: _tune(tune_command, address, b,
+                                                                tmp / f"tune{b}"))
             trials = tune[1] - tune[0]
             out["tune_budgets"] = list(tune)
             out["tune_trials_per_s"] = trials / (t[tune[1]][0] - t[tune[0]][0])
