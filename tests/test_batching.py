@@ -5,15 +5,13 @@ bit), a rerun resumes per run from batch files and from the per-run files of
 studies made before batches, and a worker killed mid-batch loses nothing."""
 
 import json
-import os
-import signal
 
 import pandas as pd
 import pytest
 
 from cosim.studies import batching
 from cosim.studies.study import ResultStore, execute, execute_many, local_cluster
-from test_study import comparable, mc_study
+from test_study import comparable, mc_study, worker_killer
 
 pytest.importorskip("distributed")
 
@@ -94,16 +92,7 @@ def test_two_studies_at_once_equal_each_alone(two_workers, tmp_path, native_fmu_
 
 @pytest.mark.slow
 def test_a_worker_killed_mid_batch_loses_no_run(two_workers, tmp_path, native_fmu_paths):
-    pids = two_workers.run(os.getpid)
-    killed = []
-
-    def kill_a_busy_worker(row):
-        if killed:
-            return
-        busy = [w for w, keys in two_workers.processing().items() if keys]
-        if busy:
-            os.kill(pids[busy[0]], signal.SIGKILL)
-            killed.append(busy[0])
+    kill_a_busy_worker, killed = worker_killer(two_workers)
 
     # ten batches of 4 on two workers: when the first comes back, the others are still
     # assigned to the workers (with 3 batches of milliseconds each, all could be done)

@@ -215,8 +215,9 @@ def test_interrupted_study_resumes_without_redoing_runs(client, tmp_path):
         execute(mc_study(3, seed=8), tmp_path, client=client, progress=False)
 
 
-@pytest.mark.slow
-def test_killed_worker_loses_no_sample(client, tmp_path):
+def worker_killer(client):
+    """(on_row, killed): on_row SIGKILLs the first worker it finds with work
+    assigned, once; ``killed`` then holds its address."""
     pids = client.run(os.getpid)
     killed = []
 
@@ -227,7 +228,12 @@ def test_killed_worker_loses_no_sample(client, tmp_path):
         if busy:
             os.kill(pids[busy[0]], signal.SIGKILL)
             killed.append(busy[0])
+    return kill_a_busy_worker, killed
 
+
+@pytest.mark.slow
+def test_killed_worker_loses_no_sample(client, tmp_path):
+    kill_a_busy_worker, killed = worker_killer(client)
     # one run a task and 20 of them: when the first row is back, the other 19 are still
     # queued on the two workers (the native runs take milliseconds: with 5 runs, or with
     # the batches a study makes by default, all could be done before the first row)
