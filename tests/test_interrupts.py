@@ -22,6 +22,7 @@ import pytest
 
 from _tiers import first_fast
 from cosim.setup import scenario as scenario_mod
+from cosim.studies.study import stored_rows
 
 COSIM = [sys.executable, "-m", "cosim"]
 REPEATS = 20          # per signal
@@ -98,10 +99,13 @@ def test_run_interrupted_at_random_times_leaves_a_complete_trace(tmp_path, fmu_p
         assert all(pool.map(one, range(REPEATS))), "a signal in the loop left no trace"
 
 
+# the pythonfmu FMUs keep the signal at 2 s inside the runs of the first results: with the
+# native ones, compare has its first tables whole by then and is interrupted in its
+# scorecard, which keeps them (nothing done is lost; each file is whole or absent)
 @pytest.mark.parametrize("command, signum", first_fast([
-    (["compare", "bench"], signal.SIGINT),
+    (["compare", "bench", "--fmus", "python"], signal.SIGINT),
     (["validate", "bench"], signal.SIGTERM),
-    (["report", "--stop-time", "3"], signal.SIGINT),
+    (["report", "--stop-time", "3", "--fmus", "python"], signal.SIGINT),
 ], unpack=True))
 def test_commands_writing_whole_results_leave_none_when_interrupted(tmp_path, fmu_paths,
                                                                      command, signum):
@@ -130,12 +134,14 @@ def test_study_interrupted_keeps_finished_runs_and_resumes(tmp_path, fmu_paths):
     scen = tmp_path / "short.toml"
     scen.write_text(text.replace("stop_time = 25.0", "stop_time = 0.4"))
     out = tmp_path / "mc"
+    # the pythonfmu FMUs: runs of tens of ms, a run a task (the native ones finish the 60
+    # runs in about a second, in batches, before a signal could land in the middle)
     argv = [*COSIM, "montecarlo", str(scen), "--samples", "60", "--workers", "2", "--quiet",
-            "--out", str(out)]
+            "--fmus", "python", "--out", str(out)]
     runs = out / "runs"
 
     def count():
-        return len(list(runs.glob("*.json"))) if runs.exists() else 0
+        return len(list(stored_rows(runs))) if runs.exists() else 0
 
     seen = 0
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -157,6 +163,5 @@ def test_study_interrupted_keeps_finished_runs_and_resumes(tmp_path, fmu_paths):
     assert json.loads((out / "state.json").read_text())["status"] == "complete"
     assert count() == 60
     assert {n: (runs / n).stat().st_mtime_ns for n in stamps} == stamps   # not redone
-    for path in runs.glob("*.json"):
-        assert json.loads(path.read_text())["status"] == "ok"
+    assert {row["status"] for row in stored_rows(runs)} == {"ok"}
     assert Path(out / "results.parquet").exists()

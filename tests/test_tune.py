@@ -16,7 +16,7 @@ from cosim.errors import UsageError
 from cosim.setup import scenario as scenario_mod
 from cosim.setup.registry import registry
 from cosim.setup.scenario import tomllib
-from cosim.studies.study import draw_variants
+from cosim.studies.study import draw_variants, stored_rows
 from cosim.studies.tuning import engine, objective, outputs, space
 from shiftact import adaptive, ftac, pid
 
@@ -536,7 +536,8 @@ def test_corners_join_the_identity_and_the_record(tmp_path, capsys, fmu_paths):
         "plant.T_amb": [20.0, 30.0]}
     record = tomllib.loads((out / "ftac-tuned-short.toml").read_text())["tuning"]
     assert (record["samples"], record["corners"]) == (1, 2)
-    assert len(list((out / "evals").rglob("runs/*.json"))) == 2 * 3 * 2   # 2 corners + 1 draw
+    assert sum(len(list(stored_rows(runs))) for runs in (out / "evals").glob("*/runs")) \
+        == 2 * 3 * 2   # 2 corners + 1 draw
     without = tmp_path / "n.toml"
     without.write_text(mild)
     capsys.readouterr()

@@ -197,6 +197,14 @@ STATE = "state.json"      # how the last execution ended and how far it got
 RUNS = "runs"             # one <sample>-<controller>.json per finished batch of runs
 
 
+def stored_rows(runs):
+    """Every row stored in a study's ``runs`` folder, file by file: a batch's
+    file holds a list of rows, a file of a study made before batches one row."""
+    for path in sorted(Path(runs).glob("*.json")):
+        doc = json.loads(path.read_text())
+        yield from doc if isinstance(doc, list) else [doc]
+
+
 class ResultStore:
     """DIR/study.json (what the study is) + DIR/runs/<sample>-<controller>.json,
     one file per finished batch, named after its first run, written
@@ -266,11 +274,9 @@ class ResultStore:
         if self._rows is None:
             self._rows = {}
             if not self.force:
-                for path in sorted(self.runs.glob("*.json")):
-                    doc = json.loads(path.read_text())
-                    for row in doc if isinstance(doc, list) else [doc]:
-                        if "sample" in row and "controller" in row:
-                            self._rows[(int(row["sample"]), row["controller"])] = row
+                for row in stored_rows(self.runs):
+                    if "sample" in row and "controller" in row:
+                        self._rows[(int(row["sample"]), row["controller"])] = row
         return self._rows
 
     def record_state(self, status, study, reason=None):
