@@ -4,8 +4,8 @@ FMU does: print forged lines, hang, crash, call exit(), fork helpers that
 keep the output open, allocate without end.
 
 The child runs in a session of its own with its stdin closed and its stdout
-and stderr in a log file (never the caller's), under limits of memory and
-file size, and writes its trace and a JSON status into a scratch folder of
+and stderr in log files (never the caller's), under limits of memory and
+file size (cosim.engine.child), and writes its trace and a JSON status into a scratch folder of
 the caller's; the caller waits at most ``timeout`` seconds (a signal still
 ends the wait) and then kills the child's whole process group; a caller
 killed with SIGKILL takes the child with it (Linux). A helper that leaves the
@@ -16,52 +16,19 @@ group with setsid() survives: only a container or cgroup reaches it.
 
 import json
 import os
-import resource
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from ..engine import files
+from ..engine.child import Child
 
 TIMEOUT = 120.0               # s of wall clock for one run (the --timeout default)
 MEMORY = 4 * 2 ** 30          # bytes of address space of the child
-FILE_SIZE = 2 ** 30           # bytes of any file it writes (its log, its trace)
-_POLL = 0.05                  # s between looks at the child
-_PR_SET_PDEATHSIG = 1         # prctl(2)
 # numpy's BLAS reserves address space per thread, which MEMORY would count
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-
-
-def _lower(kind, value):
-    """Set the limit ``kind`` to ``value`` or below: a lower one the user set
-    (ulimit) stays, as only root may raise a hard limit."""
-    soft, hard = resource.getrlimit(kind)
-    hard = value if hard == resource.RLIM_INFINITY else min(value, hard)
-    soft = hard if soft == resource.RLIM_INFINITY else min(soft, hard)
-    resource.setrlimit(kind, (soft, hard))
-
-
-def _limits():
-    """In the child before exec: its address space and files bounded, no core
-    file, and (Linux) SIGKILL when the caller dies, even of kill -9."""
-    _lower(resource.RLIMIT_AS, MEMORY)
-    _lower(resource.RLIMIT_FSIZE, FILE_SIZE)
-    _lower(resource.RLIMIT_CORE, 0)
-    if sys.platform.startswith("linux"):
-        import ctypes
-        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-
-
-def _kill_group(proc):
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
-    proc.wait()
 
 
 def _ended(code, folder):
@@ -78,19 +45,19 @@ def _ended(code, folder):
 
 def simulate(path, timeout=TIMEOUT):
     """Run the FMU at ``path`` alone (its DefaultExperiment) in a child; (status,
-    reason, the trace's CSV text or None). Never raises for what the FMU does."""
+    reason, the trace's CSV text or None). Never raises for what the FMU does.
+    The child is a cosim.engine.child.Child: its own session, its output in
+    log files, MEMORY bytes and a file size of FILE_SIZE at most, killed with
+    its group once it ends or overruns (a signal still ends the wait)."""
     folder = Path(tempfile.mkdtemp(prefix="isolated-", dir=files.scratch()))
     try:
-        with files.scratch_open(folder / "log.txt") as log:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", __name__, str(path), str(folder / "out.csv"),
-                 str(folder / "status.json")],
-                stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
-                preexec_fn=_limits, env=dict(os.environ, TMPDIR=str(folder), **_ONE_THREAD))
+        child = Child([sys.executable, "-m", __name__, str(path), str(folder / "out.csv"),
+                       str(folder / "status.json")], folder, "log", memory=MEMORY,
+                      env=dict(os.environ, TMPDIR=str(folder), **_ONE_THREAD))
         try:
-            code = _wait(proc, timeout)
+            code = child.poll(timeout)
         finally:
-            _kill_group(proc)      # the helpers it left in its group, and it on a signal
+            child.kill()     # the helpers it left in its group, and it on a signal
         if code is None:
             return "failed", f"no result within {timeout:g} s (the FMU's process was killed)", None
         status, reason = _ended(code, folder)
@@ -101,18 +68,6 @@ def simulate(path, timeout=TIMEOUT):
         return status, reason, trace
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-
-
-def _wait(proc, timeout):
-    """The child's exit code, or None after ``timeout`` s; in short waits, so a
-    signal's handler runs at once."""
-    deadline = time.monotonic() + timeout
-    while (left := deadline - time.monotonic()) > 0:
-        try:
-            return proc.wait(timeout=min(_POLL, left))
-        except subprocess.TimeoutExpired:
-            pass
-    return None
 
 
 def _child(path, out_csv, status_json):

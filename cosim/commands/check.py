@@ -71,7 +71,8 @@ def _outputs(args):
 
 def run(args):
     from ..analysis.single import Inputs
-    from ..compliance import FAIL, child, suite
+    from ..compliance import FAIL, suite
+    from ..engine import child
     from ..engine.files import write_text
     from ..engine.instance import load
     if args.fuzz < 0:

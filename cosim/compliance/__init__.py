@@ -4,7 +4,7 @@ Each probe family is one module (description, loading, lifecycle, resources,
 instances, states, fuzz, traces, sanitize); a probe is a function registered
 with :func:`probe` that takes a :class:`Context` and returns a
 :class:`Result`. The suite (cosim.compliance.suite) runs them per FMU in a
-child process (cosim.compliance.child), so a probe that crashes or hangs
+child process (cosim.engine.child), so a probe that crashes or hangs
 the FMU is reported, not fatal. The test suite uses the same probes on this
 project's FMUs.
 """

@@ -8,10 +8,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from ..engine import files
+from ..engine import child, files
 from ..setup import compilers
 from ..setup.paths import HOSTS
-from . import BINARY, FAIL, NA, PASS, XML, child, probe
+from . import BINARY, FAIL, NA, PASS, XML, probe
 
 PLATFORM = "linux64"
 BARE_ENV = {"PATH": "/usr/bin:/bin"}   # no LD_PRELOAD, no PYTHONHOME, no PYTHONPATH

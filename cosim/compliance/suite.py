@@ -1,5 +1,5 @@
 """``cosim check``: every probe on every FMU, each FMU's probes in a child
-process (cosim.compliance.runner, bounded by cosim.compliance.child) so a
+process (cosim.compliance.runner, bounded by cosim.engine.child) so a
 crash or hang is a failed probe, and the rows as a table, JSON or HTML.
 
 The verdict is the child's report file, read as it grows: a probe that takes
@@ -18,8 +18,8 @@ import time
 from pathlib import Path
 
 from ..engine import files
+from ..engine.child import Child, reap
 from . import FAIL, MEMORY, NA, PASS, REACH, TIMEOUT, Result, registered
-from .child import Child, reap
 from .names import printable
 
 SANITIZER_REPORT = "Sanitizer"

@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from . import files
+from .child import kill_group
 from .interrupts import SIGNALS, reason as signal_reason
 
 REPORT_FD = "COSIM_REPORT_FD"   # the child's report pipe; set by the parent only
@@ -209,13 +210,6 @@ class _Relay:
             pass
 
 
-def _kill_group(pid):
-    try:
-        os.killpg(pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
-
-
 def supervise(argv: list[str], folder: str | Path) -> int:
     """Run ``cosim ARGV`` in a supervised child, holding ``folder`` (the run's
     output folder, which exists) for it; the command's exit code."""
@@ -240,7 +234,7 @@ def supervise(argv: list[str], folder: str | Path) -> int:
         try:
             signum, killed = _wait(proc, pumps, signals)
         finally:
-            _kill_group(proc.pid)      # what the FMU forked into the group goes too
+            kill_group(proc.pid)      # what the FMU forked into the group goes too
             proc.wait()                # (ended, or killed just now: the group is its own)
             for pump in pumps:
                 pump.read()
@@ -276,7 +270,7 @@ def _wait(proc, pumps, signals):
             if asked_at is not None and not killed and \
                     (len(signals.received) > 1 or time.monotonic() - asked_at > GRACE_S):
                 killed = True
-                _kill_group(proc.pid)
+                kill_group(proc.pid)
             for key, _ in sel.select(timeout=POLL_S):
                 key.data.read()
     finally:

@@ -1,5 +1,5 @@
-"""The processes ``cosim check`` starts to run an FMU's code, bounded whatever
-the FMU does.
+"""The processes that run an FMU's code out of this one (``cosim check``'s
+probes, ``cross-check --import``'s runs), bounded whatever the FMU does.
 
 - Their stdout and stderr go to files in the check's scratch folder, never to
   pipes: a helper process the FMU forks inherits them, and a file has no
@@ -11,8 +11,9 @@ the FMU does.
   when its parent dies, and ``reap()`` kills it.
 - ``preexec`` caps the address space (RLIMIT_AS) and the size of any file
   the child writes (RLIMIT_FSIZE: an FMU printing in a loop cannot fill the
-  disk), and asks for SIGKILL when this process dies (PR_SET_PDEATHSIG):
-  nothing outlives the check.
+  disk), writes no core file, and asks for SIGKILL when this process dies
+  (PR_SET_PDEATHSIG): nothing outlives the command. A lower limit the user
+  set (ulimit) stays.
 """
 
 import ctypes
@@ -42,15 +43,25 @@ def _prctl(option, value):
         return -1
 
 
+def _lower(kind, value):
+    """Set the limit ``kind`` to ``value`` or below: a lower one the user set
+    stays, as only root may raise a hard limit."""
+    soft, hard = resource.getrlimit(kind)
+    hard = value if hard == resource.RLIM_INFINITY else min(value, hard)
+    soft = hard if soft == resource.RLIM_INFINITY else min(soft, hard)
+    resource.setrlimit(kind, (soft, hard))
+
+
 def preexec(memory=None):
     """The function a child runs before exec: the address-space cap (bytes, or
-    None for none), the file-size cap and death with this process. (It runs
-    between fork and exec: it imports nothing.)"""
+    None for none), the file-size cap, no core file and death with this
+    process. (It runs between fork and exec: it imports nothing.)"""
     def limit():
         _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (FILE_SIZE, FILE_SIZE))
+        _lower(resource.RLIMIT_FSIZE, FILE_SIZE)
+        _lower(resource.RLIMIT_CORE, 0)
         if memory:
-            resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+            _lower(resource.RLIMIT_AS, memory)
     return limit
 
 
@@ -111,8 +122,9 @@ def kill_group(pgid):
 
 class Child:
     """One bounded process: ``argv`` with stdout and stderr in files under
-    ``folder``, its own session, ``memory`` bytes of address space at most;
-    ``pass_fds``: descriptors it inherits (its report channel)."""
+    ``folder`` (``name``.out, ``name``.err), its own session, ``memory`` bytes
+    of address space at most; ``pass_fds``: descriptors it inherits (its
+    report channel)."""
 
     def __init__(self, argv, folder, name, env=None, memory=None, pass_fds=()):
         folder = Path(folder)
