@@ -151,7 +151,7 @@ def test_declared_sources_naming_host_files_are_not_compiled(tmp_path):
 @pytest.mark.parametrize("name", ["/abs/x", "../x", "a/b", "a.b", "", "x y", "1x", "x\0y",
                                   "\u00fc", None])
 def test_only_a_plain_c_identifier_names_a_binary(name):
-    from cosim.compliance.names import UnsafeName, identifier
+    from cosim.engine.names import UnsafeName, identifier
     with pytest.raises(UnsafeName, match="not a plain C identifier"):
         identifier(name)
     assert identifier("Model_2") == "Model_2"
@@ -160,7 +160,7 @@ def test_only_a_plain_c_identifier_names_a_binary(name):
 @pytest.mark.parametrize("name", ["/etc/passwd", "../x.c", "a/../b.c", "a//b.c", "./a.c", "",
                                   "a\\b.c", "a\nb.c", "a/", None])
 def test_only_a_plain_relative_path_names_a_source_file(name):
-    from cosim.compliance.names import UnsafeName, source_file
+    from cosim.engine.names import UnsafeName, source_file
     with pytest.raises(UnsafeName, match="not a plain relative path"):
         source_file(name)
     assert source_file("solver/model-2.c") == "solver/model-2.c"

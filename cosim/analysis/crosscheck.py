@@ -26,7 +26,7 @@ import re
 import shutil
 from pathlib import Path
 
-from ..engine import archive, files
+from ..engine import archive, files, names
 from ..errors import CosimError
 from . import isolated
 from .single import experiment, simulate
@@ -37,7 +37,6 @@ REF_EXTRA = "extra/org.fmi-standard.fmi-ls-ref"
 # The rules cap a _ref.csv at 1 MB: our references cover the first second of
 # the DefaultExperiment (the bench's 25 s) at its 1 ms step, 1001 rows.
 REF_STOP = 1.0
-IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # a CSV header cell written as it is: what would need quoting is refused
 _PLAIN_CELL = re.compile(r"[^,\"\r\n]*")
 
@@ -50,7 +49,8 @@ class CrossCheckError(CosimError):
 
 def printable(text, limit=120):
     """FMU-controlled ``text`` for one line of output: control characters
-    escaped, at most ``limit`` characters."""
+    escaped, at most ``limit`` characters (a backslash stays: the text is
+    mostly a repr(), escaped already)."""
     text = "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in str(text))
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
@@ -59,7 +59,7 @@ def model_identifier(md):
     """The co-simulation modelIdentifier, which names files here: a plain C
     identifier (FMI 2.0 2.2.1), else CrossCheckError."""
     ident = getattr(md.coSimulation, "modelIdentifier", None)
-    if not isinstance(ident, str) or not IDENTIFIER.fullmatch(ident):
+    if not isinstance(ident, str) or not names.IDENTIFIER.fullmatch(ident):
         raise CrossCheckError(f"modelIdentifier {printable(repr(ident))} is not a plain C "
                               "identifier (it would name files)")
     return ident

@@ -5,8 +5,8 @@ import zipfile
 from collections import Counter
 from xml.etree import ElementTree
 
+from ..engine.names import UnsafeName, source_file
 from . import FAIL, INSTANCE, NA, PASS, XML, failures, probe
-from .names import UnsafeName, source_file
 
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 

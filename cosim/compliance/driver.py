@@ -20,7 +20,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
 )
 
-from .names import identifier
+from ..engine.names import identifier
 
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = 0, 1, 2, 3, 4, 5
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")

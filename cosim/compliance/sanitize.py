@@ -8,7 +8,7 @@ the report's first line.
 
 The modelIdentifier and the declared source files name paths here (the
 binary built, the files compiled), so they are checked first
-(cosim.compliance.names): a name that is not plain fails the build row and
+(cosim.engine.names): a name that is not plain fails the build row and
 nothing is compiled. The rerun has no address-space limit (ASan reserves
 terabytes of shadow memory); the time limit holds."""
 
@@ -20,9 +20,9 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from ..engine import files
+from ..engine.names import UnsafeName, identifier, source_file
 from ..setup import compilers
 from . import FAIL, NA, PASS, Result, registered
-from .names import UnsafeName, identifier, source_file
 
 # the XML-only and process-launching families are not rerun: the C host and
 # fmpy's own loader cannot load a binary that needs the sanitizer runtime

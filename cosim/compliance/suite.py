@@ -19,8 +19,8 @@ from pathlib import Path
 
 from ..engine import files
 from ..engine.child import Child, reap
+from ..engine.names import printable
 from . import FAIL, MEMORY, NA, PASS, REACH, TIMEOUT, Result, registered
-from .names import printable
 
 SANITIZER_REPORT = "Sanitizer"
 ROW_LOG = 64 << 10   # characters of the FMU's log kept in one row
