@@ -17,10 +17,7 @@ from ..engine.recording import (
     FORMATS,
     SUFFIX,
     Recorder,
-    discard,
-    publish,
     sidecar,
-    temporary,
     write_sidecar,
 )
 from ..errors import UsageError
@@ -147,7 +144,8 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
                         **({"isolated": True} if isolation.child() else {}))
             if out_dir and isolation.child():   # a foreign FMU's run: a crash keeps the rows
                 observers.insert(1, isolation.RowFlusher(rec))
-                isolation.report(event="begin", temporary=str(temporary(files[trace_format])),
+                isolation.report(event="begin",
+                                 temporary=str(files_mod.staged(files[trace_format])),
                                  trace=str(files[trace_format]), json=str(files["json"]),
                                  document=sidecar(sim.result(), **info, rows=0,
                                                   trace={"file": files[trace_format].name,
@@ -179,9 +177,9 @@ def run_scenario(scenario, controller=None, stop_time=None, step=None,
                               **({"decimate": decimate} if decimate != 1 else {}),
                               summary=summary,
                               **({"realtime": result.realtime} if result.realtime else {}))
-                publish(files[trace_format], files["json"])
+                files_mod.publish(files[trace_format], files["json"])
         except BaseException as exc:
-            discard(*files.values())
+            files_mod.discard(*files.values())
             if isinstance(exc, OSError) and files:   # writing the JSON
                 raise files_mod.WriteError(files["json"], exc) from None
             raise
@@ -196,4 +194,4 @@ def _abandon(rec, files):
             rec.close()
         except OSError:
             pass
-    discard(*files.values())
+    files_mod.discard(*files.values())

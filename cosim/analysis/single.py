@@ -201,7 +201,7 @@ def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=(), 
     written = (out_csv, json_path) if json_path else (out_csv,)
     with interrupts.deferred():
         try:
-            tmp = recording.temporary(out_csv)
+            tmp = files.staged(out_csv)
             if json_path:
                 isolation.report(event="begin", temporary=str(tmp), trace=str(out_csv),
                                  json=str(json_path),
@@ -217,9 +217,9 @@ def simulate(path, out_csv, stop_time=None, step=None, input_csv=None, sets=(), 
             result.wall_time = time.perf_counter() - t0
             if json_path:
                 recording.write_sidecar(json_path, result, **info, rows=trace.rows)
-            recording.publish(*written)
+            files.publish(*written)
         except BaseException as exc:     # no temporary file stays, whatever failed
-            recording.discard(*written)
+            files.discard(*written)
             if isinstance(exc, OSError):
                 raise files.WriteError(out_csv, exc) from None
             raise

@@ -31,12 +31,6 @@ CHUNK = {"csv": 5000, "parquet": 25000}
 CSV_BYTES_PER_VALUE = 22
 
 
-# A run's trace and JSON are staged and published together (cosim.engine.files).
-temporary = files.staged
-publish = files.publish
-discard = files.discard
-
-
 class Recorder:
     """An observer of the master's loop (cosim.engine.master): the first row at
     begin, the rows of each block, every ``decimate``-th row kept; ``csv_path``
