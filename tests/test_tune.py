@@ -12,6 +12,7 @@ import pytest
 
 from cosim.analysis.runs import run_scenario
 from cosim.cli import main
+from cosim.commands import tune as tune_cmd
 from cosim.commands.tune import default_seed
 from cosim.errors import UsageError
 from cosim.setup import scenario as scenario_mod
@@ -19,7 +20,7 @@ from cosim.setup.actuator import Actuator
 from cosim.setup.registry import PLANTS, registry
 from cosim.setup.scenario import tomllib
 from cosim.studies.study import draw_variants, stored_rows
-from cosim.studies.tuning import engine, objective, outputs, space
+from cosim.studies.tuning import engine, nominal, objective, outputs, space
 from shiftact import adaptive, ftac, pid
 
 SPACE = space.from_table({"a": (0.1, 100.0, "log"), "b": (-1.0, 1.0, "linear")})
@@ -260,6 +261,8 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     assert {g: params[g] for g in ftac.TUNABLE} == {g: best[g] for g in ftac.TUNABLE}
     record = tomllib.loads((out / "ftac-tuned-short.toml").read_text())["tuning"]
     assert (record["budget"], record["seed"], record["samples"]) == (3, 3, 1)
+    # the best one holds on the nominal plant too (its runs kept for a rerun)
+    assert record["nominal_rejected"] == 0 and any((out / "nominal" / "evals").iterdir())
 
     # the load run's steady error, measured here from a trace of our own
     variants = draw_variants(["ftac"], scenario_mod.load(scen), 1, 3)[0]
@@ -293,6 +296,43 @@ def test_cli_tune_end_to_end(tmp_path, capsys, fmu_paths):
     capsys.readouterr()
     assert main(cmd[:-2] + ["--samples", "2", "--out", str(out)]) == 2
     assert "different settings" in capsys.readouterr().err
+
+
+def test_a_best_trial_the_nominal_plant_rejects_is_not_the_preset(tmp_path, capsys, fmu_paths,
+                                                                   monkeypatch):
+    """The nominal check's verdict (cosim.studies.tuning.nominal, tested
+    there) decides the preset: the next trial when the best breaks a limit on
+    the nominal plant, none at all when every candidate does."""
+    scen = tmp_path / "short.toml"
+    scen.write_text(SHORT)
+    out = tmp_path / "tune"
+    cmd = ["tune", "ftac", str(scen), "--budget", "3", "--samples", "1", "--workers", "1",
+           "--seed", "3", "--seeds", "1", "--out", str(out), "--name", "n"]
+    real_choose = nominal.choose
+
+    def reject_the_best(per_search, names, evaluate_many, constraints, batch):
+        ranked = nominal.ranked(per_search)
+        best = ranked[0][1]["trial"]
+        def no_best(batch_gains):
+            metrics = evaluate_many(batch_gains)
+            for gains, m in zip(batch_gains, metrics, strict=True):
+                if gains == {g: float(ranked[0][1][g]) for g in names}:
+                    m["overshoot_max"] = 1.0
+            return metrics
+        chosen = real_choose(per_search, names, no_best, constraints, batch)
+        assert chosen[2] == [(0, best, ["overshoot"])]
+        return chosen
+
+    monkeypatch.setattr(tune_cmd.nominal, "choose", reject_the_best)
+    assert main(cmd) == 0
+    text = (out / "n.toml").read_text()
+    assert "# Nominal check: the better feasible trials break a limit" in text
+    assert tomllib.loads(text)["tuning"]["nominal_rejected"] == 1
+    monkeypatch.setattr(tune_cmd.nominal, "choose", lambda *a: (None, None, [(0, 1, ["x"])]))
+    (out / "n.toml").unlink()
+    capsys.readouterr()
+    assert main(cmd) == 1 and not (out / "n.toml").exists()
+    assert "on the nominal plant; no preset written" in capsys.readouterr().err
 
 
 def test_ftac_tuning_contains_the_conventional_optimum(tmp_path, capsys, fmu_paths):

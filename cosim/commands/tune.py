@@ -18,6 +18,7 @@ from ..setup.registry import Preset, registry
 from ..studies import study as study_mod
 from ..studies.tuning import (
     engine,
+    nominal,
     objective as objective_mod,
     outputs,
     searches,
@@ -140,6 +141,7 @@ def _clear(out):
     if not (out / engine.STATE_FILE).exists():
         return
     files.remove_tree(out / "evals")
+    files.remove_tree(out / nominal.FOLDER)
     files.remove(out / outputs.TRIALS_FILE, out / outputs.PLOT_FILE,
                  *(p for p in out.glob("*.toml") if "\n[tuning]\n" in p.read_text()))
 
@@ -280,13 +282,19 @@ def _tune(args, tuners, scen, variants, skipped, stop, out, actuator, n_corners)
               f"{sum(f for f, _ in done)} trials already in {out}"
               + (f", {unfinished} interrupted ones to evaluate again" if unfinished else ""),
               file=sys.stderr)
-    code = _search(args, tuners, scen, variants, stop, out, per_trial, actuator)
-    report = _report(args, tuners, scen, out, stop, actuator, n_corners,
-                     interrupted=bool(code))
+    with study_mod.shared_client(args.workers, args.scheduler) as shared:
+        code = _search(args, tuners, scen, variants, stop, out, per_trial, actuator, shared)
+        try:
+            report = _report(args, tuners, scen, out, stop, actuator, n_corners, shared,
+                             interrupted=bool(code))
+        except (KeyboardInterrupt, Interrupted) as exc:
+            print(f"\ninterrupted; the trials and the nominal check's runs are kept in {out}: "
+                  "rerun the same command to continue", file=sys.stderr)
+            return getattr(exc, "exit_code", 130)
     return code or report
 
 
-def _search(args, tuners, scen, variants, stop, out, per_trial, actuator):
+def _search(args, tuners, scen, variants, stop, out, per_trial, actuator, shared):
     """Run each search to its budget or convergence, on one Dask client;
     a search already there only says why it stopped (Tuner.run)."""
     constraints = tuners[0].constraints
@@ -301,23 +309,23 @@ def _search(args, tuners, scen, variants, stop, out, per_trial, actuator):
     if not todo:
         return 0
     try:
-        with study_mod.started_client(args.workers, args.scheduler, not args.quiet) as client:
-            for tuner in todo:
-                k = tuners.index(tuner)
-                finished, _ = _finished(tuner)
-                bar = Meter(f"tune, search {k + 1}/{len(tuners)}" if len(tuners) > 1 else "tune",
-                            max(0, args.budget - finished) * per_trial,
-                            enabled=not args.quiet and finished < args.budget,
-                            beat=BEAT).__enter__()   # (the heartbeat: asks, tells, set-up)
-                try:
-                    obj = objective_mod.CosimObjective(
-                        args.controller, scen, variants, out, client, stop_time=stop,
-                        system_file=args.system, meter=bar, flavour=args.fmus,
-                        actuator=actuator, constraints=None if args.no_prune else constraints)
-                    tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget,
-                              patience=args.patience, on_trial=_progress(args, tuner, bar))
-                finally:
-                    bar.close()
+        client = shared.get(not args.quiet)
+        for tuner in todo:
+            k = tuners.index(tuner)
+            finished, _ = _finished(tuner)
+            bar = Meter(f"tune, search {k + 1}/{len(tuners)}" if len(tuners) > 1 else "tune",
+                        max(0, args.budget - finished) * per_trial,
+                        enabled=not args.quiet and finished < args.budget,
+                        beat=BEAT).__enter__()   # (the heartbeat: asks, tells, set-up)
+            try:
+                obj = objective_mod.CosimObjective(
+                    args.controller, scen, variants, out, client, stop_time=stop,
+                    system_file=args.system, meter=bar, flavour=args.fmus,
+                    actuator=actuator, constraints=None if args.no_prune else constraints)
+                tuner.run(evaluate_many=obj.evaluate_many, budget=args.budget,
+                          patience=args.patience, on_trial=_progress(args, tuner, bar))
+            finally:
+                bar.close()
     except (KeyboardInterrupt, Interrupted) as exc:
         print(f"\ninterrupted; finished trials and runs are kept in {out}: rerun the same "
               "command to continue", file=sys.stderr)
@@ -348,7 +356,19 @@ def preset_values(settings, gains):
     return registry().model(settings["fmu"]).base, dict(settings["preset"], **gains)
 
 
-def _report(args, tuners, scen, out, stop, actuator, n_corners, interrupted=False):
+def _nominal(args, tuner, per_search, scen, out, stop, actuator, shared):
+    """(k, record, rejected) of the best feasible trial that also meets the
+    constraints on the nominal plant (cosim.studies.tuning.nominal); its runs
+    are kept in ``out``/nominal."""
+    obj = objective_mod.CosimObjective(
+        args.controller, scen, nominal.frame(), out / nominal.FOLDER, shared, stop_time=stop,
+        system_file=args.system, flavour=args.fmus, actuator=actuator,
+        constraints=None if args.no_prune else tuner.constraints)
+    return nominal.choose(per_search, tuner.space.names, obj.evaluate_many, tuner.constraints,
+                          args.batch)
+
+
+def _report(args, tuners, scen, out, stop, actuator, n_corners, shared, interrupted=False):
     tuner = tuners[0]
     per_search = [t.records() for t in tuners]
     records = [dict(r, search=k) for k, recs in enumerate(per_search) for r in recs]
@@ -363,6 +383,15 @@ def _report(args, tuners, scen, out, stop, actuator, n_corners, interrupted=Fals
             print(f"cosim: error: none of the {done} trials meets every constraint; no preset "
                   f"written (trials: {files[0]})", file=sys.stderr)
         return 1
+    rejected = []
+    if not interrupted:   # (an interrupted run's preset is its best so far)
+        best_search, best, rejected = _nominal(args, tuner, per_search, scen, out, stop,
+                                               actuator, shared)
+        if best is None:
+            print(f"cosim: error: none of the best {len(rejected)} feasible trials meets every "
+                  f"constraint on the nominal plant; no preset written (trials: {files[0]}; "
+                  f"they break: {nominal.note(rejected)[0]})", file=sys.stderr)
+            return 1
     # not CONTROLLER-tuned: the shipped presets (cosim/presets/) own those names
     name = args.name or f"{args.controller}-tuned-{scen.name}{actuator.suffix()}"
     gains = {g: best[g] for g in tuner.space.names}
@@ -375,7 +404,8 @@ def _report(args, tuners, scen, out, stop, actuator, n_corners, interrupted=Fals
         "hold_at_limit_max", "steady_error_max")})
     record.update({m: best[m] for m, _ in objective_mod.SHIFT_CONSTRAINTS.values()
                    if math.isfinite(best.get(m, math.nan))})
-    record.update(best_search=best_search, patience=args.patience,
+    record.update(best_search=best_search, nominal_rejected=len(rejected),
+                  patience=args.patience,
                   pruned=not args.no_prune, recentre=not args.no_recentre,
                   **searches.record(per_search, [t.stopped for t in tuners]))
     if "seed_from" in tuner.identity["settings"]:
@@ -400,7 +430,7 @@ def _report(args, tuners, scen, out, stop, actuator, n_corners, interrupted=Fals
     preset_path = outputs.write_preset(
         out / f"{name}.toml", name, base, values, record,
         [f"{base} gains found by cosim tune (docs/tuning.md); SI units.",
-         "Reproduce: " + shlex.join(command), *_recentred_note(record),
+         "Reproduce: " + shlex.join(command), *_recentred_note(record), *nominal.note(rejected),
          "Use: --controller THIS_FILE, or copy it into cosim/presets/ for --controller "
          f"{name}."], plant=actuator.plant)
     files.append(preset_path)
@@ -411,6 +441,8 @@ def _report(args, tuners, scen, out, stop, actuator, n_corners, interrupted=Fals
                   f"trials feasible ({record['seed_pruned'][k]} pruned), stopped: "
                   f"{record['seed_stopped'][k]}; best "
                   + (f"{b['objective'] * 1e3:.2f} ms (trial {b['trial']})" if b else "none"))
+        for line in nominal.note(rejected):
+            print(line)
         print(f"best: search {best_search}, trial {best['trial']} of {done}: mean settling "
               f"{best['settling_mean'] * 1e3:.1f} ms (worst variant "
               f"{best['settling_max_ideal'] * 1e3:.1f} ms; with one sample of delay "
