@@ -15,7 +15,7 @@ from cosim.setup.scenario import tomllib
 from cosim.studies.tuning import objective
 
 # (preset names, base controllers) of each set tuned with one budget
-SETS = {"ideal": ("ftac-tuned", "adaptive-tuned", "pid-tuned"),
+SETS = {"ideal": ("ftac-tuned", "adaptive-tuned", "pid-tuned", "cascade-tuned"),
         "real": ("ftac-tuned-real", "adaptive-tuned-real", "pid-tuned-real")}
 # the effort a set shares: its settings (a search's trial count is its outcome: it stops
 # after `patience` trials without improvement, at most `budget`)
