@@ -18,10 +18,10 @@ import tempfile
 from decimal import ROUND_HALF_UP, Decimal
 
 # the laws the verdict compares, as the README names them: each -real preset was tuned on
-# the ironless real actuator with position sensing, the plant COMMAND runs
+# the iron-core catalogue real actuator with position sensing, the plant COMMAND runs
 LAWS = (("ftac-tuned-real", "FTAC"), ("adaptive-tuned-real", "conventional adaptive"),
-        ("pid-tuned-real", "PID"))
-COMMAND = ("cosim compare bench --plant ironless --loads real --sensing position --fmus native "
+        ("pid-tuned-real", "PID"), ("cascade-tuned-real", "cascade"))
+COMMAND = ("cosim compare bench --plant catalogue --loads real --sensing position --fmus native "
            f"--controllers {','.join(p for p, _ in LAWS)} --no-worst --samples 0")
 # (row label, scorecard column, scale to the unit shown, unit, places or significant digits)
 ROWS = (("settling time (2 %)", "settling_mean", 1, "s", ("places", 3)),
