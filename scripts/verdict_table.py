@@ -1,15 +1,20 @@
 """The README verdict's table: one bench shift of each law on the real actuator,
-from the scorecard of one `cosim compare` (COMMAND), laws as columns, the best
-of each row in bold. README.md quotes it (python scripts/refresh_docs.py
-rewrites it there, after a re-tune: the lead's one command).
+from the scorecard of one `cosim compare` (COMMAND), and the worst over the
+plant variants and corners each was tuned on, from its preset's [tuning]
+record; laws as columns, the time-optimal bound within the same limits as the
+last, the best law of each row in bold (a settling row: every law that ties
+with the best, by two communication steps or the seed spread). README.md
+quotes it (python scripts/refresh_docs.py rewrites it there, after a re-tune:
+the lead's one command).
 
     python scripts/verdict_table.py
 
-Figures are rounded half up from the scorecard's printed digits, so the table
-says what the scorecard says at a reader's precision.
+Figures are rounded half up from the printed digits (the scorecard's, the
+record's repr), so the table says what they say at a reader's precision.
 """
 
 import argparse
+import math
 import re
 import shlex
 import subprocess
@@ -23,21 +28,40 @@ LAWS = (("ftac-tuned-real", "FTAC"), ("adaptive-tuned-real", "conventional adapt
         ("pid-tuned-real", "PID"), ("cascade-tuned-real", "cascade"))
 COMMAND = ("cosim compare bench --plant catalogue --loads real --sensing position --fmus native "
            f"--controllers {','.join(p for p, _ in LAWS)} --no-worst --samples 0")
-# (row label, scorecard column, scale to the unit shown, unit, places or significant digits)
-ROWS = (("settling time (2 %)", "settling_mean", 1, "s", ("places", 3)),
-        ("sleeve speed at engagement", "engage_speed_max", 1, "m/s", ("places", 3)),
-        ("peak axial force", "peak_force_max", Decimal("0.001"), "kN", ("places", 2)),
-        ("energy per shift", "energy_mean", 1, "J", ("places", 1)),
-        ("offset under a 100 N load", "load_offset", 1, "mm", ("digits", 2)))
+BOUND = "time-optimal bound within limits"   # its row in the first table, a column here
+STEP = 0.001   # s, the communication step: settling within two of them ties
+# (row label, source, column, scale to the unit shown, unit, places or significant digits):
+# "nominal" is COMMAND's scorecard (the bound's figure from its first table), "worst" the
+# preset's [tuning] record: the largest over the variants and corners it was tuned on, with
+# and without one step of delay (tests/test_presets.py replays it)
+ROWS = (("settling time (2 %)", "nominal", "settling_mean", 1, "s", ("places", 3)),
+        ("above the bound within limits", "nominal", "settling_above_bound", 1, "%",
+         ("places", 0)),
+        ("worst tuning variant: settling", "worst", "settling_max_ideal", 1, "s", ("places", 3)),
+        ("sleeve speed at engagement", "nominal", "engage_speed_max", 1, "m/s", ("places", 3)),
+        ("peak axial force", "nominal", "peak_force_max", Decimal("0.001"), "kN", ("places", 2)),
+        ("worst tuning variant: peak force", "worst", "peak_force_max", Decimal("0.001"), "kN",
+         ("places", 2)),
+        ("energy per shift", "nominal", "energy_mean", 1, "J", ("places", 1)),
+        ("offset under a 100 N load", "nominal", "load_offset", 1, "mm", ("digits", 2)))
+SETTLING = {"settling_mean", "settling_max_ideal"}   # ranked with the tie rule
+UNRANKED = {"settling_above_bound"}                   # restates the settling row
+
+
+def tables(output):
+    """[{first cell: {column: printed figure}}] of the output's Markdown tables."""
+    out = []
+    for block in re.findall(r"(?:^\|.*\n?)+", output, re.M):
+        lines = block.splitlines()
+        names = [c.strip().split(" [")[0] for c in lines[0].strip().strip("|").split("|")]
+        rows = ([c.strip() for c in line.strip().strip("|").split("|")] for line in lines[2:])
+        out.append({row[0]: dict(zip(names, row, strict=True)) for row in rows})
+    return out
 
 
 def scorecard(output):
     """{preset: {column: printed figure}} of the scorecard, the output's second table."""
-    tables = re.findall(r"(?:^\|.*\n?)+", output, re.M)
-    lines = tables[1].splitlines()
-    names = [c.strip().split(" [")[0] for c in lines[0].strip().strip("|").split("|")]
-    rows = ([c.strip() for c in line.strip().strip("|").split("|")] for line in lines[2:])
-    return {row[0]: dict(zip(names, row, strict=True)) for row in rows}
+    return tables(output)[1]
 
 
 def rounded(figure, scale, precision):
@@ -49,15 +73,49 @@ def rounded(figure, scale, precision):
     return x.quantize(Decimal(1).scaleb(-n), rounding=ROUND_HALF_UP)
 
 
-def table(cards):
-    lines = ["| | " + " | ".join(label for _, label in LAWS) + " |",
-             "|---|" + "---|" * len(LAWS)]
-    for label, column, scale, unit, precision in ROWS:
-        figures = [rounded(cards[preset][column], scale, precision) for preset, _ in LAWS]
-        best = min(figures)                   # every row: lower is better
-        cells = [f"**{f} {unit}**" if f == best else f"{f} {unit}" for f in figures]
+def spread(record):
+    """The spread of a [tuning] record's best objective across its searches (s)."""
+    bests = [b for b in record.get("seed_best", []) if math.isfinite(b)]
+    return max(bests) - min(bests) if len(bests) >= 2 else 0.0
+
+
+def best_cells(column, figures, records):
+    """The indices of the laws bold in a row: the lowest; on a settling row every law
+    that ties with it (a gap within two communication steps or the larger of the two
+    laws' seed spreads, cosim.studies.tuning.searches.tied); none for UNRANKED."""
+    if column in UNRANKED:
+        return set()
+    low = min(range(len(figures)), key=lambda i: figures[i])
+    if column not in SETTLING:
+        return {i for i, f in enumerate(figures) if f == figures[low]}
+    margin = [max(2 * STEP, spread(records[i]), spread(records[low])) for i in range(len(figures))]
+    return {i for i, f in enumerate(figures) if float(f - figures[low]) <= margin[i] + 1e-12}
+
+
+def table(cards, bound, records):
+    """The verdict's table: the laws and the bound within limits as columns."""
+    lines = ["| | " + " | ".join(label for _, label in LAWS) + " | bound within limits |",
+             "|---|" + "---|" * (len(LAWS) + 1)]
+    for label, source, column, scale, unit, precision in ROWS:
+        if source == "nominal":
+            printed = [cards[preset][column] for preset, _ in LAWS]
+            limit = bound.get(column, "n/a")
+        else:
+            printed = [repr(float(records[i][column])) for i in range(len(LAWS))]
+            limit = "n/a"
+        figures = [rounded(f, scale, precision) for f in printed]
+        bold = best_cells(column, figures, records)
+        cells = [f"**{f} {unit}**" if i in bold else f"{f} {unit}" for i, f in enumerate(figures)]
+        cells.append("-" if limit == "n/a" else f"{rounded(limit, scale, precision)} {unit}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def records():
+    """The [tuning] record of each law's preset, in LAWS order."""
+    from cosim.setup.registry import PRESET_DIR
+    from cosim.studies.tuning.searches import tuning_record
+    return [tuning_record(PRESET_DIR / f"{preset}.toml") for preset, _ in LAWS]
 
 
 def main(argv=None):
@@ -69,7 +127,8 @@ def main(argv=None):
     if proc.returncode != 0:
         print(proc.stderr, file=sys.stderr)
         return proc.returncode
-    print(table(scorecard(proc.stdout)), end="")
+    found = tables(proc.stdout)
+    print(table(found[1], found[0][BOUND], records()), end="")
     return 0
 
 

@@ -2,6 +2,7 @@
 README and docs speak to their readers."""
 
 import re
+from decimal import Decimal
 from pathlib import Path
 
 import pytest
@@ -84,25 +85,49 @@ def test_the_verdict_table_is_the_scorecard_rounded_half_up_with_the_best_in_bol
     """scripts/verdict_table.py (the verdict's generated table): printed digits
     rounded half up (0.1345 s -> 0.135 s, never 0.134 by binary rounding), kN
     from N, two significant digits for the offset, the lowest of a row bold
-    (each of a tie)."""
+    (each of a tie); settling ties within two steps or the larger seed spread;
+    the worst rows from the records; the bound within limits as the last column."""
     import importlib.util
     spec = importlib.util.spec_from_file_location("verdict_table",
                                                   REPO / "scripts" / "verdict_table.py")
     vt = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(vt)
     assert str(vt.rounded("0.1345", 1, ("places", 3))) == "0.135"
-    assert str(vt.rounded("2036", vt.ROWS[2][2], ("places", 2))) == "2.04"
+    assert str(vt.rounded("2036", Decimal("0.001"), ("places", 2))) == "2.04"
     assert str(vt.rounded("0.01043", 1, ("digits", 2))) == "0.010"
-    columns = [column for _, column, *_ in vt.ROWS]
+    columns = sorted({column for _, source, column, *_ in vt.ROWS if source == "nominal"})
     head = "| controller | " + " | ".join(f"{c} [u]" for c in columns) + " |\n"
     head += "|---|" + "---|" * len(columns) + "\n"
-    figures = {"ftac-tuned-real": ("0.142", "0.05549", "1647", "20.24", "0.1257"),
-               "adaptive-tuned-real": ("0.1438", "0.0591", "1726", "28.17", "0.1523"),
-               "pid-tuned-real": ("0.1345", "0.05549", "2036", "24.23", "0.01043")}
-    body = "".join(f"| {p} | " + " | ".join(f) + " |\n" for p, f in figures.items())
-    output = "| other | table |\n|---|---|\n| a | b |\n\nscorecard:\n" + head + body
-    table = vt.table(vt.scorecard(output)).splitlines()
-    assert table[2] == "| settling time (2 %) | 0.142 s | 0.144 s | **0.135 s** |"
-    assert table[3] == "| sleeve speed at engagement | **0.055 m/s** | 0.059 m/s | **0.055 m/s** |"
-    assert table[4] == "| peak axial force | **1.65 kN** | 1.73 kN | 2.04 kN |"
-    assert table[6] == "| offset under a 100 N load | 0.13 mm | 0.15 mm | **0.010 mm** |"
+    nominal = {"settling_mean": ("0.1420", "0.1438", "0.1345", "0.1600"),
+               "settling_above_bound": ("26.2", "27.8", "19.6", "42.2"),
+               "engage_speed_max": ("0.05549", "0.0591", "0.05549", "0.07"),
+               "peak_force_max": ("1647", "1726", "2036", "2500"),
+               "energy_mean": ("20.24", "28.17", "24.23", "30"),
+               "load_offset": ("0.1257", "0.1523", "0.01043", "0.02")}
+    body = "".join(f"| {p} | " + " | ".join(nominal[c][i] for c in columns) + " |\n"
+                   for i, (p, _) in enumerate(vt.LAWS))
+    bound = f"| {vt.BOUND} | " + " | ".join(
+        {"settling_mean": "0.1125", "settling_above_bound": "0", "engage_speed_max": "0.39",
+         "peak_force_max": "2970", "energy_mean": "38.6"}.get(c, "n/a") for c in columns)
+    output = head + bound + " |\n\nscorecard:\n" + head + body
+    records = [{"settling_max_ideal": 0.166, "peak_force_max": 2520.0,
+                "seed_best": [0.14, 0.15, 0.141]},   # a 10 ms spread: ties the PID's 7.5 ms gap
+               {"settling_max_ideal": 0.153, "peak_force_max": 2270.0, "seed_best": [0.14]},
+               {"settling_max_ideal": 0.157, "peak_force_max": 2540.0,
+                "seed_best": [0.134, 0.135, 0.1345]},
+               {"settling_max_ideal": 0.2, "peak_force_max": 2600.0, "seed_best": [0.16, 0.2]}]
+    found = vt.tables(output)
+    table = vt.table(found[1], found[0][vt.BOUND], records).splitlines()
+    assert table[0].endswith("| cascade | bound within limits |")
+    assert table[2] == "| settling time (2 %) | **0.142 s** | 0.144 s | **0.135 s** " \
+                       "| **0.160 s** | 0.113 s |"   # the cascade's 40 ms spread ties it too
+    assert table[3] == "| above the bound within limits | 26 % | 28 % | 20 % | 42 % | 0 % |"
+    assert table[4] == "| worst tuning variant: settling | 0.166 s | **0.153 s** | 0.157 s " \
+                       "| 0.200 s | - |"
+    assert table[5] == "| sleeve speed at engagement | **0.055 m/s** | 0.059 m/s " \
+                       "| **0.055 m/s** | 0.070 m/s | 0.390 m/s |"
+    assert table[6] == "| peak axial force | **1.65 kN** | 1.73 kN | 2.04 kN | 2.50 kN | 2.97 kN |"
+    assert table[7] == "| worst tuning variant: peak force | 2.52 kN | **2.27 kN** | 2.54 kN " \
+                       "| 2.60 kN | - |"
+    assert table[9] == "| offset under a 100 N load | 0.13 mm | 0.15 mm | **0.010 mm** " \
+                       "| 0.020 mm | - |"
