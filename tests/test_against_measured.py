@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cosim import cli
-from cosim.analysis import against_measured as am
+from cosim.analysis import against_measured as am, validation_table
 from cosim.analysis.runs import run_scenario
 from cosim.setup import scenario as scenario_mod
 from cosim.setup.actuator import Actuator
@@ -38,11 +38,21 @@ def test_rows_carry_the_published_figure_its_source_and_the_kind_tolerance():
     assert am.row(force, 1160.0).passed is False
     for fig in am.FIGURES:
         assert fig.source.startswith(("http://", "https://"))
-        assert fig.metric == "shift_time" and fig.unit == "s"
-        assert am.row(fig, fig.published).tolerance == 0.10
+        assert (fig.metric, fig.unit, am.row(fig, fig.published).tolerance) in (
+            ("shift_time", "s", 0.10), ("peak_force", "N", 0.15))
+    assert len(am.FIGURES) >= 3
 
 
-@pytest.mark.parametrize("fig", am.FIGURES, ids=lambda f: f.scenario)
+@pytest.mark.parametrize("simulated,ok", [(1200.0, True), (5000.0, True), (1020.0, True),
+                                          (1019.9, False), (float("nan"), False)])
+def test_a_published_lower_bound_passes_above_it_less_the_tolerance(simulated, ok):
+    r = am.Row("f", "doi", 1200.0, simulated, "N", 0.15, at_least=True)
+    assert r.passed is ok and r.bound == "at least"
+    assert am.Row("f", "doi", 1200.0, 5000.0, "N", 0.15).passed is False   # (a value: within)
+    assert ">= 1200" in validation_table.render([r])
+
+
+@pytest.mark.parametrize("fig", am.FIGURES, ids=lambda f: f"{f.scenario}-{f.metric}")
 def test_each_bench_scenario_gives_the_plant_its_inertia_and_speed_difference(fig):
     scen = scenario_mod.load(am.scenario_file(fig.scenario))
     plant = scen.parameters["plant"]
@@ -81,8 +91,8 @@ def test_the_simulated_figure_is_the_plant_fmus_first_shift(measured_rows):
 def test_a_larger_speed_difference_lengthens_the_simulated_shift(measured_rows, tmp_path):
     """The benches' data reach the plant: the 500 r/min bench shifts sooner than
     the 620 r/min one, and the same bench from 900 r/min later still."""
-    by_source = {r.source: r.simulated for r in measured_rows}
-    t620, t500 = (by_source[f.source] for f in am.FIGURES)
+    t620, t500 = (r.simulated for f, r in zip(am.FIGURES, measured_rows, strict=True)
+                  if f.metric == "shift_time")
     assert t500 < t620
     text = am.scenario_file(am.FIGURES[0].scenario).read_text()
     fast = tmp_path / "fast.toml"
@@ -109,4 +119,4 @@ def test_the_command_exits_1_when_a_figure_fails_and_writes_the_rows(measured_ro
     assert [r["pass"] for r in rows] == [True, False]
     assert rows[0]["simulated"] == pytest.approx(got, rel=1e-12)
     assert all(tuple(r) == ("figure", "source", "published", "simulated", "unit",
-                            "tolerance", "pass") for r in rows)
+                            "tolerance", "bound", "pass") for r in rows)

@@ -9,7 +9,9 @@ driveline. The actuator stays ours (its --plant and --sensing, with the real
 loads: the cone, the ring and the dog teeth), driven by the proposed law's
 preset tuned on the real actuator. The simulated value is the metric of the
 run's first shift (cosim.analysis.shift) on the plant FMU, set beside the
-published one with a relative tolerance: +-10 % on times, +-15 % on forces.
+published one with a relative tolerance: +-10 % on times, +-15 % on forces. A
+publication that gives only a lower bound (the 2014 bench's synchronising force,
+"more than 1200 N") is one too: the simulation must reach it less the tolerance.
 
 Only figures whose value and bench data could be read in the publication are
 listed; the source is a DOI or URL. Published figures of these benches that
@@ -46,12 +48,16 @@ class Figure:
     published: float
     unit: str
     kind: str
+    at_least: bool = False   # the publication gives only a lower bound
 
 
 FIGURES = (
     Figure("shift time, 0.03 kg m^2 from 620 r/min",
            "http://szajbj.com/jcsam/article/abstract/20140403", "jcsam-2014-620rpm",
            "shift_time", 0.135, "s", "time"),
+    Figure("synchronising force, 0.03 kg m^2 from 620 r/min (above)",
+           "http://szajbj.com/jcsam/article/abstract/20140403", "jcsam-2014-620rpm",
+           "peak_force", 1200.0, "N", "force", at_least=True),
     Figure("shift time (3-4), 0.03 kg m^2 from 500 r/min",
            "http://www.j-csam.org/jcsamen/article/abstract/20131005", "jcsam-2013-500rpm",
            "shift_time", 0.120, "s", "time"),
@@ -60,7 +66,8 @@ FIGURES = (
 
 def row(fig: Figure, simulated: float) -> Row:
     """The row of one figure, with the tolerance of its kind."""
-    return Row(fig.figure, fig.source, fig.published, simulated, fig.unit, TOLERANCE[fig.kind])
+    return Row(fig.figure, fig.source, fig.published, simulated, fig.unit, TOLERANCE[fig.kind],
+               fig.at_least)
 
 
 def default_controller() -> str:

@@ -5,8 +5,11 @@ tolerance it must meet and the publication it comes from.
 One row type and one rendering for every kind of validation (the motor's data
 sheet, a published measured shift), so a reader compares like with like and a
 program reads every kind of validation from the same JSON: a list of
-{figure, source, published, simulated, unit, tolerance, pass}, ``source`` a URL
-or a DOI, ``tolerance`` relative to the published value (0.05: within 5 %).
+{figure, source, published, simulated, unit, tolerance, bound, pass}, ``source``
+a URL or a DOI, ``tolerance`` relative to the published value (0.05: within 5 %),
+``bound`` "within" (the simulation within the tolerance of the published value)
+or "at least" (a publication that gives only a lower bound: the simulation above
+it less the tolerance).
 """
 
 import json
@@ -28,6 +31,14 @@ class Row:
     simulated: float
     unit: str
     tolerance: float    # largest accepted |simulated - published| / |published|
+    at_least: bool = False   # the publication gives a lower bound ("> 1200 N")
+
+    @property
+    def bound(self) -> str:
+        """How ``published`` bounds the simulation: "within" the tolerance of it,
+        or "at least" it less the tolerance (a publication that gives only a
+        lower bound, such as a force above 1200 N)."""
+        return "at least" if self.at_least else "within"
 
     @property
     def deviation(self) -> float:
@@ -38,8 +49,12 @@ class Row:
 
     @property
     def passed(self) -> bool:
-        """Within the tolerance; a non-finite simulation never passes."""
-        return math.isfinite(self.simulated) and abs(self.deviation) <= self.tolerance
+        """Within the tolerance (above the bound less it, for a lower bound); a
+        non-finite simulation never passes."""
+        if not math.isfinite(self.simulated):
+            return False
+        return self.deviation >= -self.tolerance if self.at_least else \
+            abs(self.deviation) <= self.tolerance
 
     def record(self) -> dict[str, object]:
         """The row as the JSON list holds it (a non-finite simulation as null: JSON has
@@ -47,7 +62,7 @@ class Row:
         simulated = self.simulated if math.isfinite(self.simulated) else None
         return {"figure": self.figure, "source": self.source, "published": self.published,
                 "simulated": simulated, "unit": self.unit, "tolerance": self.tolerance,
-                "pass": self.passed}
+                "bound": self.bound, "pass": self.passed}
 
 
 def all_passed(rows: Iterable[Row]) -> bool:
@@ -62,7 +77,8 @@ def render(rows: Sequence[Row]) -> str:
     lines = [f"{'figure':{width}s} {'published':>11s} {'simulated':>11s} {'unit':6s} "
              f"{'deviation':>9s} {'tol':>6s}  verdict  source"]
     for row in rows:
-        lines.append(f"{row.figure:{width}s} {row.published:11.5g} {row.simulated:11.5g} "
+        published = f"{'>= ' if row.at_least else ''}{row.published:.5g}"
+        lines.append(f"{row.figure:{width}s} {published:>11s} {row.simulated:11.5g} "
                      f"{row.unit:6s} {100.0 * row.deviation:+8.2f}% {100.0 * row.tolerance:5.1f}%"
                      f"  {'PASS' if row.passed else 'FAIL':7s}  [{sources.index(row.source) + 1}]")
     lines += [f"[{n}] {source}" for n, source in enumerate(sources, 1)]
