@@ -16,7 +16,7 @@ from cosim.studies.tuning import objective
 
 # (preset names, base controllers) of each set tuned with one budget
 SETS = {"ideal": ("ftac-tuned", "adaptive-tuned", "pid-tuned", "cascade-tuned"),
-        "real": ("ftac-tuned-real", "adaptive-tuned-real", "pid-tuned-real")}
+        "real": ("ftac-tuned-real", "adaptive-tuned-real", "pid-tuned-real", "cascade-tuned-real")}
 # the effort a set shares: its settings (a search's trial count is its outcome: it stops
 # after `patience` trials without improvement, at most `budget`)
 EFFORT = ("scenario", "stop_time", "budget", "patience", "seeds", "seed", "samples", "corners",
