@@ -226,3 +226,27 @@ def test_report_over_the_native_fmus_is_the_same_page(tmp_path, python_report):
     assert "cosim report --stop-time 0.3 --fmus native --samples 2" in pages["native"]
     same = {f: re.sub(r"<code>cosim report[^<]*</code>", "", p) for f, p in pages.items()}
     assert same["native"] == same["python"]
+
+
+def test_compare_runs_by_default_the_sets_made_for_the_actuators_plant():
+    """A parameter set belongs to the plant it was tuned on: on a real actuator
+    compare's default is the -tuned-real set made for its plant (else the
+    idealised set, if made for it), the shipped defaults, and the paper's set
+    only on the paper's plant; the idealised bench keeps its default."""
+    from cosim.setup.actuator import Actuator
+    from cosim.setup.registry import registry
+    reg = registry()
+    assert comparison.default_controllers(Actuator()) == comparison.default_controllers()
+    defaults = list(reg.preset_sets(""))
+    for plant in ("catalogue", "ironless", "paper"):
+        names = list(comparison.default_controllers(
+            Actuator(sensing="position", loads="real", plant=plant)))
+        real = [n for n in reg.preset_sets(comparison.REAL_SET) if reg.presets[n].plant == plant]
+        ideal = [n for n in reg.preset_sets("-tuned") if reg.presets[n].plant == plant]
+        paper = list(reg.preset_sets("-paper")) if plant == "paper" else []
+        assert names == (real or ideal) + defaults + paper, plant
+        assert all(reg.presets[n].plant == plant for n in real or ideal)
+    # (the catalogue plant has its own tuned set, four laws; the paper's real actuator none)
+    catalogue = comparison.default_controllers(Actuator(loads="real", plant="catalogue"))
+    assert sum(n.endswith(comparison.REAL_SET) for n in catalogue) == 4
+    assert "ftac-tuned" in comparison.default_controllers(Actuator(loads="real"))

@@ -20,11 +20,28 @@ PRESET_SETS = (("-tuned", "equal-effort tuning", "_tuned"), ("", "shipped defaul
                ("-paper", "paper's set", "_paperset"))
 
 
-def default_controllers():
+REAL_SET = "-tuned-real"   # the tuned set of the real actuator (cosim tune --loads real ...)
+
+
+def default_controllers(actuator=None):
     """The presets ``cosim compare`` runs by default: each set of PRESET_SETS,
-    the controllers of the registry in rank order, the presets that exist."""
-    return tuple(name for suffix, _, _ in PRESET_SETS
-                 for name in registry().preset_sets(suffix))
+    the controllers of the registry in rank order, the presets that exist. On
+    a real actuator (not the idealised bench) the tuned set is the one made for
+    its plant, REAL_SET (else the idealised set, if made for that plant), and
+    the paper's set runs only on the paper's plant: a parameter set belongs to
+    the plant it was tuned on."""
+    reg = registry()
+    if actuator is None or actuator.ideal:
+        return tuple(name for suffix, _, _ in PRESET_SETS for name in reg.preset_sets(suffix))
+
+    def own(suffix):
+        return [n for n in reg.preset_sets(suffix) if reg.presets[n].plant == actuator.plant]
+
+    names = own(REAL_SET) or own("-tuned")
+    for suffix, _, _ in PRESET_SETS[1:]:
+        names += [n for n in reg.preset_sets(suffix)
+                  if suffix != "-paper" or actuator.plant == "paper"]
+    return tuple(names)
 
 
 class Run:

@@ -17,8 +17,11 @@ def add_parser(sub):
                        "write a metrics table (metrics.csv, metrics.md) and overlaid figures "
                        "(PNG + SVG).")
     p.add_argument("scenario", help="scenario name or .toml file")
-    p.add_argument("--controllers", default=",".join(comparison.default_controllers()),
-                   help="comma-separated controller names (default: %(default)s)")
+    p.add_argument("--controllers", default=None,
+                   help="comma-separated controller names (default on the idealised bench: "
+                   f"{','.join(comparison.default_controllers())}; on a real actuator the "
+                   f"{comparison.REAL_SET} set made for its --plant in place of the -tuned one, "
+                   "and the -paper set only on the paper's plant)")
     opt.add_actuator(p)
     opt.add_stop_time(p)
     opt.add_step(p)
@@ -87,8 +90,9 @@ def write_scorecard(rows, extra, scen, out):
 def run(args):
     scorecard.check_args(args.samples, args.seed, args.workers)
     scen = scenario_mod.load(args.scenario)
-    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     actuator = actuator_mod.from_args(args)
+    names = list(comparison.default_controllers(actuator)) if args.controllers is None else \
+        [n.strip() for n in args.controllers.split(",") if n.strip()]
     out = files.check_out_dir(args.out or opt.RESULTS / f"compare-{scen.folder_name}"
                                                         f"{actuator.suffix()}")
     with files.claimed(out):   # one process at a time writes there
