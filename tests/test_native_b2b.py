@@ -643,6 +643,13 @@ def random_sync_plant(rng, seed):
              dw_clash=_scale(rng, 0.3, 1.5))
     u = _piecewise(rng, len(inputs), lambda: float(rng.choice([-1.0, 1.0])
                                                    * rng.uniform(0.5, 1.2)), 150)
+    # the oil's temperature, its own stream so the draws above stay as they were: the
+    # Walther line and the drag factor (T_oil = T_oil_ref in a third of the cases)
+    oil = np.random.default_rng(seed + 9000)
+    T_ref = float(oil.uniform(-40.0, 150.0))
+    cold = T_ref if oil.random() < 0.3 else float(oil.uniform(-40.0, 150.0))
+    p.update(T_oil_ref=T_ref, T_oil=cold, oil_nu_hot=_scale(oil, 1.35e-5, 0.5),
+             oil_nu_cold=_scale(oil, 0.05, 1.0), drag_exp=float(oil.uniform(0.0, 0.5)))
     return p, [(a, 0.0) for a in u], hs
 
 
@@ -819,7 +826,8 @@ def test_real_plant_check_messages(cores):
                 rng.uniform(-0.01, 0.06))
         p = {k: pick() for k in ("x0", "x_min", "x_max", "sync_start", "sync_end", "block_at",
                                  "sensor_delay", "seed", "m", "m_fork", "backlash", "J_sync",
-                                 "J_in", "dw0", "dw_tol", "dog_at")}
+                                 "J_in", "dw0", "dw_tol", "dog_at", "oil_nu_hot",
+                                 "oil_nu_cold")}
         expected = plant.check_geometry(_full(plant.INTERFACE, p))
         assert cores["ShiftActuatorPlant"].check(p) == (len(expected), expected)
 

@@ -11,6 +11,7 @@
 #include <stdint.h>
 
 #include "sensors.h"   /* splitmix64, TWO_POW_M53 */
+#include "pyfloat.h"   /* py_pow: the ** of loads.oil_viscosity */
 
 #define LOADS_PI 3.141592653589793        /* math.pi */
 #define F_EFF 1.0                         /* loads.F_EFF */
@@ -189,6 +190,42 @@ static int free_flight_gear(const double gear[2], const double dir[2], const int
             return k;
     }
     return -1;
+}
+
+/* loads.oil_viscosity: the Walther (ASTM D341) line through two points, A and B */
+#define OIL_T_HOT 100.0
+#define OIL_T_COLD (-40.0)
+#define OIL_KELVIN 273.15
+#define WALTHER_SHIFT 0.7
+#define OIL_MM2 1e6
+
+typedef struct {
+    double A, B;
+} Walther;
+
+static void walther_fit(Walther *w, double nu_hot, double nu_cold)
+{
+    double y_hot = log10(log10(nu_hot * OIL_MM2 + WALTHER_SHIFT));
+    double y_cold = log10(log10(nu_cold * OIL_MM2 + WALTHER_SHIFT));
+    double x_hot = log10(OIL_T_HOT + OIL_KELVIN);
+    double x_cold = log10(OIL_T_COLD + OIL_KELVIN);
+    w->B = (y_cold - y_hot) / (x_hot - x_cold);
+    w->A = y_hot + w->B * x_hot;
+}
+
+static double walther_nu(const Walther *w, double T)
+{
+    return (py_pow(10.0, py_pow(10.0, w->A - w->B * log10(T + OIL_KELVIN), NULL), NULL)
+            - WALTHER_SHIFT) / OIL_MM2;
+}
+
+/* loads.oil_drag_factor */
+static double oil_drag_factor(double nu_hot, double nu_cold, double T_oil, double T_oil_ref,
+                              double drag_exp)
+{
+    Walther w;
+    walther_fit(&w, nu_hot, nu_cold);
+    return py_pow(walther_nu(&w, T_oil) / walther_nu(&w, T_oil_ref), drag_exp, NULL);
 }
 
 #endif /* LOADS_H */

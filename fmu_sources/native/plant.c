@@ -346,6 +346,14 @@ int model_check(const double *v, char *msg, size_t n)
         append(msg, n, &used, text);
         problems++;
     }
+    if (v[VR_J_in] > 0.0 && !(v[VR_oil_nu_hot] < v[VR_oil_nu_cold])) {
+        py_repr(v[VR_oil_nu_hot], ra, sizeof ra);
+        py_repr(v[VR_oil_nu_cold], rb, sizeof rb);
+        snprintf(text, sizeof text, "parameter oil_nu_hot = %s must be smaller than "
+                 "oil_nu_cold = %s (oil thickens in the cold)", ra, rb);
+        append(msg, n, &used, text);
+        problems++;
+    }
     if (v[VR_J_in] > 0.0 && !(v[VR_dog_at] < v[VR_block_at])) {
         py_repr(v[VR_dog_at], ra, sizeof ra);
         py_repr(v[VR_block_at], rb, sizeof rb);
@@ -372,6 +380,7 @@ int model_check(const double *v, char *msg, size_t n)
 static void derive_extended(ModelData *m, const double *v)
 {
     int k;
+    double drag;
     m->two_mass = v[VR_backlash] > 0.0;
     m->thermal = v[VR_R_th] > 0.0;
     m->i_T = m->two_mass ? 7 : 5;
@@ -410,9 +419,11 @@ static void derive_extended(ModelData *m, const double *v)
     m->dw0 = v[VR_dw0];
     m->dw_tol = v[VR_dw_tol];
     m->cone = v[VR_mu_cone] * v[VR_R_cone] / sin(v[VR_alpha_cone]);
-    /* _drag_torques: -T_drag at the upshift gear, +T_drag at the other */
+    /* _drag_torques: -T at the upshift gear, +T at the other, T_drag at T_oil */
+    drag = v[VR_T_drag] * oil_drag_factor(v[VR_oil_nu_hot], v[VR_oil_nu_cold], v[VR_T_oil],
+                                          v[VR_T_oil_ref], v[VR_drag_exp]);
     for (k = 0; k < 2; k++)
-        m->drags[k] = (int)v[VR_upshift_gear] == k + 1 ? -v[VR_T_drag] : v[VR_T_drag];
+        m->drags[k] = (int)v[VR_upshift_gear] == k + 1 ? -drag : drag;
     m->dw_clash = v[VR_dw_clash];
     m->dog_seed = v[VR_dog_seed];
     m->dog_at = v[VR_dog_at];

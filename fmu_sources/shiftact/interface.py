@@ -127,6 +127,7 @@ UNITS = {
     "1/K": ({"K": -1}, ()),
     "degC": ({"K": 1, "offset": 273.15}, ()),   # FMI 2.0: BaseUnit K with offset
     "rad/s": ({"rad": 1, "s": -1}, (("rpm", 60.0 / (2.0 * 3.141592653589793)),)),
+    "m2/s": ({"m": 2, "s": -1}, (("mm2/s", 1e6),)),   # kinematic viscosity; mm2/s = cSt
 }
 
 

@@ -247,6 +247,46 @@ def dog_teeth(gears, F_dog, dog_at, dog_width, v_eps):
     return force
 
 
+# The Walther line's two points (docs/model.md, "Synchroniser with a driveline"): the
+# kinematic viscosities oil_nu_hot at 100 degC (SAE J306's grade temperature, on every
+# product sheet) and oil_nu_cold at -40 degC (the 75W Brookfield point, the cold end of
+# the oil's range, so the range is interpolated, not extrapolated).
+OIL_T_HOT, OIL_T_COLD = 100.0, -40.0
+KELVIN = 273.15
+WALTHER_SHIFT = 0.7      # mm^2/s: ASTM D341's constant, for nu >= 2 mm^2/s
+MM2 = 1e6                # mm^2/s per m^2/s
+
+
+def oil_viscosity(nu_hot, nu_cold):
+    """The oil's kinematic viscosity against temperature, ASTM D341's Walther form
+    log10(log10(nu + 0.7)) = A - B log10(T) (nu in mm^2/s, T in K) through
+    (OIL_T_HOT, nu_hot) and (OIL_T_COLD, nu_cold), both in m^2/s: the standard's
+    straight line of a petroleum or synthetic oil from two measured points, which a
+    product sheet or a viscosity grade gives. nu(T [degC]) -> m^2/s."""
+    log10 = math.log10
+    y_hot = log10(log10(nu_hot * MM2 + WALTHER_SHIFT))
+    y_cold = log10(log10(nu_cold * MM2 + WALTHER_SHIFT))
+    x_hot = log10(OIL_T_HOT + KELVIN)
+    x_cold = log10(OIL_T_COLD + KELVIN)
+    B = (y_cold - y_hot) / (x_hot - x_cold)
+    A = y_hot + B * x_hot
+
+    def nu(T):
+        return (10.0 ** (10.0 ** (A - B * log10(T + KELVIN))) - WALTHER_SHIFT) / MM2
+
+    return nu
+
+
+def oil_drag_factor(nu_hot, nu_cold, T_oil, T_oil_ref, drag_exp):
+    """How much the drag grows as the oil cools from T_oil_ref to T_oil:
+    (nu(T_oil)/nu(T_oil_ref))^drag_exp, a drag torque that scales with the viscosity
+    to a power (Palmgren's no-load bearing torque, M0 ~ (nu n)^(2/3); gear churning,
+    ~ nu^0.21 after Changenet and Velex). A ratio of two viscosities raised to the
+    power, so T_oil = T_oil_ref gives x/x = 1.0 and 1.0^e = 1.0: exactly 1."""
+    nu = oil_viscosity(nu_hot, nu_cold)
+    return (nu(T_oil) / nu(T_oil_ref)) ** drag_exp
+
+
 # splitmix64's increment: its n-th output for seed s is the mix of s + (n + 1) GAMMA.
 _GAMMA = 0x9E3779B97F4A7C15
 

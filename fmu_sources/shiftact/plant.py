@@ -240,6 +240,22 @@ INTERFACE = Interface("ShiftActuatorPlant", (
         "Seed of the dog-tooth phase drawn at each ring release, scaling that shift's "
         "second bump F_dog by 0..1 (integer; 0: the full F_dog every shift)",
         lo=0.0, hi=2.0 ** 53),
+    # ---- the drag's rise in the cold (docs/model.md, "Synchroniser with a driveline");
+    # T_oil = T_oil_ref (the start values) keeps T_drag as given (a factor of exactly 1).
+    Var("T_oil", PARAMETER, 80.0, "degC",
+        "Transmission oil temperature: the drag is T_drag (nu(T_oil)/nu(T_oil_ref))^drag_exp",
+        lo=-40.0, hi=150.0),
+    Var("T_oil_ref", PARAMETER, 80.0, "degC",
+        "Oil temperature at which T_drag is given (a warm gearbox)", lo=-40.0, hi=150.0),
+    Var("oil_nu_hot", PARAMETER, 1.35e-5, "m2/s",
+        "Oil kinematic viscosity at 100 degC: the Walther (ASTM D341) line's hot point "
+        "(SAE J306 75W-90: 13.5 mm2/s, the grade's lower limit)", lo=2e-6, hi=1.0),
+    Var("oil_nu_cold", PARAMETER, 0.16666666666666666, "m2/s",
+        "Oil kinematic viscosity at -40 degC: the Walther line's cold point (SAE J306 75W: "
+        "150 000 mPa s Brookfield at most, / 900 kg/m3)", lo=2e-6, hi=1.0),
+    Var("drag_exp", PARAMETER, 0.21, "1",
+        "Exponent of the viscosity ratio in the drag (0.21: gear churning, Changenet and "
+        "Velex; 2/3: Palmgren's no-load bearing torque; 1: viscous shear)", lo=0.0, hi=1.0),
 ], model_exchange=MODEL_EXCHANGE)   # the native plant's Model Exchange (shiftact.plant_me)
 
 
@@ -349,6 +365,9 @@ def check_geometry(p):
     if p["J_in"] > 0.0 and not p["dw_tol"] < p["dw0"]:
         problems.append(f"parameter dw_tol = {p['dw_tol']!r} must be smaller than "
                         f"dw0 = {p['dw0']!r}")
+    if p["J_in"] > 0.0 and not p["oil_nu_hot"] < p["oil_nu_cold"]:
+        problems.append(f"parameter oil_nu_hot = {p['oil_nu_hot']!r} must be smaller than "
+                        f"oil_nu_cold = {p['oil_nu_cold']!r} (oil thickens in the cold)")
     if p["J_in"] > 0.0 and not p["dog_at"] < p["block_at"]:
         problems.append(f"parameter dog_at = {p['dog_at']!r} must be smaller than "
                         f"block_at = {p['block_at']!r} (the teeth meet after the ring)")
@@ -602,10 +621,14 @@ def _extended_rhs(p, lead, J_t, gears, given, flying, dog_factors):
 
 
 def _drag_torques(p):
-    """The drag torque on d(dw)/dt per gear: +T_drag (re-opens dw), -T_drag at the
-    upshift_gear (it slows the input shaft towards the higher gear's speed)."""
+    """The drag torque on d(dw)/dt per gear: +T (re-opens dw), -T at the upshift_gear
+    (it slows the input shaft towards the higher gear's speed), T = T_drag at the oil's
+    temperature (loads.oil_drag_factor: exactly T_drag at T_oil = T_oil_ref). Once, at
+    set-up: the oil temperature is a parameter, so the stepping path pays nothing."""
     up = int(p["upshift_gear"])
-    return tuple(-p["T_drag"] if up == g + 1 else p["T_drag"] for g in (0, 1))
+    T = p["T_drag"] * loads.oil_drag_factor(p["oil_nu_hot"], p["oil_nu_cold"], p["T_oil"],
+                                            p["T_oil_ref"], p["drag_exp"])
+    return tuple(-T if up == g + 1 else T for g in (0, 1))
 
 
 def _bristles(p):
