@@ -67,7 +67,7 @@ FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 BLOCK = re.compile(r"(<!-- (output|table(?: \d+)?)( \{[^}]*\})?: ((?:cosim|python scripts/\w+\.py)"
                    r"(?: [^>]*?)?) -->\n)(.*?)(<!-- /\2 -->)", re.S)
 WIRING = re.compile(r"(<!-- wiring: ([^>]*?) -->\n)(.*?)(<!-- /wiring -->)", re.S)
-VALUE = re.compile(r"(<!-- value: ((?:cosim|python scripts/\w+\.py) [^|>]*?) \| "
+VALUE = re.compile(r"(<!-- value: ((?:cosim|python scripts/\w+\.py)(?: [^|>]*?)?) \| "
                    r"(/[^>]*?/|[\w./: -]+?) \| ([^>]*?) -->)(.*?)(<!-- /value -->)")
 FMUS = re.compile(r"(<!-- fmus: (count|names) -->)(.*?)(<!-- /fmus -->)", re.S)
 WORDS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",

@@ -103,6 +103,16 @@ def test_a_measurement_script_is_quoted_like_a_command():
     assert not agree("python scripts/libcosim_agreement.py", row, row.replace("yes", "no"))
 
 
+def test_a_value_block_of_a_command_without_arguments_is_found():
+    """A script that takes no argument quotes its figures too (the regex once wanted one)."""
+    text = ("<!-- value: python scripts/oil_drag_study.py | table1:-40:drag | .3g -->6.46"
+            "<!-- /value --> and <!-- value: cosim bench --json | machine.cores | d -->2"
+            "<!-- /value -->")
+    assert refresh_docs.value_blocks(text) == [
+        ("python scripts/oil_drag_study.py", "table1:-40:drag", ".3g", "6.46"),
+        ("cosim bench --json", "machine.cores", "d", "2")]
+
+
 def test_a_wall_time_agrees_within_a_factor_and_a_stale_one_does_not():
     """The Quickstart once quoted 18.11 s for a run that took 2.1 s: caught;
     the same run on a busier machine (2.5x) is not a stale quote; a machine
