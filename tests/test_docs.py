@@ -103,16 +103,6 @@ def test_a_measurement_script_is_quoted_like_a_command():
     assert not agree("python scripts/libcosim_agreement.py", row, row.replace("yes", "no"))
 
 
-def test_a_value_block_of_a_command_without_arguments_is_found():
-    """A script that takes no argument quotes its figures too (the regex once wanted one)."""
-    text = ("<!-- value: python scripts/oil_drag_study.py | table1:-40:drag | .3g -->6.46"
-            "<!-- /value --> and <!-- value: cosim bench --json | machine.cores | d -->2"
-            "<!-- /value -->")
-    assert refresh_docs.value_blocks(text) == [
-        ("python scripts/oil_drag_study.py", "table1:-40:drag", ".3g", "6.46"),
-        ("cosim bench --json", "machine.cores", "d", "2")]
-
-
 def test_a_wall_time_agrees_within_a_factor_and_a_stale_one_does_not():
     """The Quickstart once quoted 18.11 s for a run that took 2.1 s: caught;
     the same run on a busier machine (2.5x) is not a stale quote; a machine
@@ -140,6 +130,11 @@ def test_a_value_block_quotes_one_figure_of_a_json_output():
     assert refresh_docs.value_blocks(text) == [
         ("cosim bench --json", "machine.load_average.0", ".0f", "9"),
         ("cosim bench --json", "a.x/a.y", ".1f", "2.7")]
+    # a command without arguments too (a script's table cell)
+    assert refresh_docs.value_blocks(
+        "<!-- value: python scripts/oil_drag_study.py | table1:-40:drag | .3g -->6.46"
+        "<!-- /value -->") == [("python scripts/oil_drag_study.py", "table1:-40:drag", ".3g",
+                                "6.46")]
     fresh = '{"machine": {"load_average": [1.6, 2.0]}, "a": {"x": 6.6, "y": 2.0}}'
     assert refresh_docs.pick("max |dx| = 1.211e-11 m <= tol", r"/max \|dx\| = (\S+) m/",
                              ".1e") == "1.2e-11"
