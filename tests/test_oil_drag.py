@@ -1,4 +1,4 @@
-"""The synchroniser's drag in cold oil (docs/model.md, "Synchroniser with a driveline"):
+"""The synchroniser's drag in cold oil (docs/model.md, "The drag in cold oil"):
 the Walther (ASTM D341) line of shiftact.loads against its two points and against its
 constants root-solved again in 40 digits, the drag factor exactly 1 at the reference
 temperature, the cone's impulse balance with the cold drag, a closed-loop downshift

@@ -247,7 +247,7 @@ def dog_teeth(gears, F_dog, dog_at, dog_width, v_eps):
     return force
 
 
-# The Walther line's two points (docs/model.md, "Synchroniser with a driveline"): the
+# The Walther line's two points (docs/model.md, "The drag in cold oil"): the
 # kinematic viscosities oil_nu_hot at 100 degC (SAE J306's grade temperature, on every
 # product sheet) and oil_nu_cold at -40 degC (the 75W Brookfield point, the cold end of
 # the oil's range, so the range is interpolated, not extrapolated).

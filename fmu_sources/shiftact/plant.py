@@ -240,7 +240,7 @@ INTERFACE = Interface("ShiftActuatorPlant", (
         "Seed of the dog-tooth phase drawn at each ring release, scaling that shift's "
         "second bump F_dog by 0..1 (integer; 0: the full F_dog every shift)",
         lo=0.0, hi=2.0 ** 53),
-    # ---- the drag's rise in the cold (docs/model.md, "Synchroniser with a driveline");
+    # ---- the drag's rise in the cold (docs/model.md, "The drag in cold oil");
     # T_oil = T_oil_ref (the start values) keeps T_drag as given (a factor of exactly 1).
     Var("T_oil", PARAMETER, 80.0, "degC",
         "Transmission oil temperature: the drag is T_drag (nu(T_oil)/nu(T_oil_ref))^drag_exp",
