@@ -130,6 +130,11 @@ def test_a_value_block_quotes_one_figure_of_a_json_output():
     assert refresh_docs.value_blocks(text) == [
         ("cosim bench --json", "machine.load_average.0", ".0f", "9"),
         ("cosim bench --json", "a.x/a.y", ".1f", "2.7")]
+    # a command without arguments too (a script's table cell)
+    assert refresh_docs.value_blocks(
+        "<!-- value: python scripts/oil_drag_study.py | table1:-40:drag | .3g -->6.46"
+        "<!-- /value -->") == [("python scripts/oil_drag_study.py", "table1:-40:drag", ".3g",
+                                "6.46")]
     fresh = '{"machine": {"load_average": [1.6, 2.0]}, "a": {"x": 6.6, "y": 2.0}}'
     assert refresh_docs.pick("max |dx| = 1.211e-11 m <= tol", r"/max \|dx\| = (\S+) m/",
                              ".1e") == "1.2e-11"
