@@ -73,6 +73,9 @@ FMUS = re.compile(r"(<!-- fmus: (count|names) -->)(.*?)(<!-- /fmus -->)", re.S)
 WORDS = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
          "eleven", "twelve")
 TIMED = ("cosim bench",)
+# commands whose exit status 1 is their verdict, not an error: `cosim validate` exits 1 when
+# a figure is outside its tolerance, and a page quotes that table as it is
+VERDICT_EXIT = ("cosim validate",)
 TIMING = [re.compile(p) for p in (
     r"(?<= in )\d+\.\d+(?= s wall)",                      # cosim run
     r"(?<=co-simulation )\d+\.\d+(?= s, reference )",     # cosim validate
@@ -183,7 +186,8 @@ def run(command):
     with tempfile.TemporaryDirectory() as scratch:
         proc = subprocess.run([sys.executable, *head, *argv[1:]], capture_output=True,
                               text=True, cwd=scratch, timeout=3600)
-    if proc.returncode != 0:
+    verdict = proc.returncode == 1 and command.startswith(VERDICT_EXIT) and proc.stdout
+    if proc.returncode != 0 and not verdict:
         raise RuntimeError(f"{command} exited {proc.returncode}: {proc.stderr.strip()}")
     return proc.stdout
 

@@ -222,3 +222,19 @@ def test_an_fmu_count_follows_the_registry(monkeypatch):
     assert refresh_docs.recount(mark) == ("the <!-- fmus: count -->three<!-- /fmus --> FMUs "
                                           "(<!-- fmus: names -->" + ", ".join(
                                               f"`{n}`" for n in models) + "<!-- /fmus -->)")
+
+
+def test_a_verdict_exit_is_quoted_and_any_other_failure_is_an_error(monkeypatch):
+    """`cosim validate` exits 1 when a figure misses its tolerance: that table is
+    what a page quotes; exit 1 of another command, or 2 of validate, is an error."""
+    import subprocess
+
+    def fake(code, out):
+        return lambda *a, **k: subprocess.CompletedProcess(a, code, out, "why")
+    monkeypatch.setattr(refresh_docs.subprocess, "run", fake(1, "rows\n1 of 3: FAIL\n"))
+    assert refresh_docs.run("cosim validate --against measured") == "rows\n1 of 3: FAIL\n"
+    with pytest.raises(RuntimeError, match="exited 1"):
+        refresh_docs.run("cosim compare bench")
+    monkeypatch.setattr(refresh_docs.subprocess, "run", fake(2, ""))
+    with pytest.raises(RuntimeError, match="exited 2"):
+        refresh_docs.run("cosim validate --against measured")
