@@ -2,8 +2,8 @@
 from the scorecard of one `cosim compare` (COMMAND), and the worst over the
 plant variants and corners each was tuned on, from its preset's [tuning]
 record; laws as columns, the time-optimal bound within the same limits as the
-last, the best law of each row in bold (a settling row: every law that ties
-with the best, by two communication steps or the seed spread). README.md
+last, the best law of each row in bold (a settling row: every law no other law
+is faster than by more than two communication steps and the seed spreads). README.md
 quotes it (python scripts/refresh_docs.py rewrites it there, after a re-tune:
 the lead's one command).
 
@@ -81,15 +81,18 @@ def spread(record):
 
 def best_cells(column, figures, records):
     """The indices of the laws bold in a row: the lowest; on a settling row every law
-    that ties with it (a gap within two communication steps or the larger of the two
-    laws' seed spreads, cosim.studies.tuning.searches.tied); none for UNRANKED."""
+    no other law beats (a law is slower only by a gap beyond both two communication
+    steps and the larger of the two laws' seed spreads, cosim.studies.tuning.searches.tied);
+    none for UNRANKED."""
     if column in UNRANKED:
         return set()
-    low = min(range(len(figures)), key=lambda i: figures[i])
     if column not in SETTLING:
-        return {i for i, f in enumerate(figures) if f == figures[low]}
-    margin = [max(2 * STEP, spread(records[i]), spread(records[low])) for i in range(len(figures))]
-    return {i for i, f in enumerate(figures) if float(f - figures[low]) <= margin[i] + 1e-12}
+        return {i for i, f in enumerate(figures) if f == min(figures)}
+
+    def beats(j, i):
+        margin = max(2 * STEP, spread(records[i]), spread(records[j]))
+        return float(figures[i] - figures[j]) > margin + 1e-12
+    return {i for i in range(len(figures)) if not any(beats(j, i) for j in range(len(figures)))}
 
 
 def table(cards, bound, records):

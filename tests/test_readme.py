@@ -131,3 +131,10 @@ def test_the_verdict_table_is_the_scorecard_rounded_half_up_with_the_best_in_bol
                        "| 2.60 kN | - |"
     assert table[9] == "| offset under a 100 N load | 0.13 mm | 0.15 mm | **0.010 mm** " \
                        "| 0.020 mm | - |"
+    # bold: not beaten by any law, not "tied with the fastest": a fastest law with a wide
+    # spread ties with all, yet the conventional law here beats the PID by more than both
+    # of theirs
+    figures = [Decimal(f) for f in ("0.192", "0.194", "0.222", "0.201")]
+    spreads = [{"seed_best": [b, b + w]} for b, w in ((0.18, 0.105), (0.18, 0.017),
+                                                     (0.2, 0.0105), (0.19, 0.0046))]
+    assert vt.best_cells("settling_mean", figures, spreads) == {0, 1, 3}
