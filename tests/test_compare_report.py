@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from cosim import cli
-from cosim.analysis import bound, bound_limits, comparison
+from cosim.analysis import bound, bound_limits, comparison, report
 from cosim.analysis.report import PRESETS
 from cosim.analysis.streamed import summarise
 from cosim.setup import scenario
@@ -129,6 +129,12 @@ def test_report_is_one_self_contained_page(python_report):
         assert f"<td>{label}</td>" in actuator
     assert {"actuator_tracking.png", "actuator_hold_ripple.png", "actuator_duty.png"} <= set(pngs)
     assert all((out / "figures" / p.replace(".png", ".svg")).exists() for p in pngs)
+    # the verdict: the tuned set made for the catalogue plant, with its records
+    verdict = page.split("<h2>The verdict: the tuned laws on the real actuator</h2>")[1]
+    verdict = verdict.split("<h2>")[0]
+    for name in report.verdict_presets():
+        assert verdict.count(f"<td>{name}</td>") == 2, name   # runs' table, records' table
+    assert len(report.verdict_presets()) == 4
     claims = page.split("<h2>Claims</h2>")[1].split("</table>")[0]
     verdicts = re.findall(r"<b>(reproduced|partly|not reproduced)</b>", claims)
     assert len(verdicts) == 7 * len(PRESETS)
@@ -250,3 +256,19 @@ def test_compare_runs_by_default_the_sets_made_for_the_actuators_plant():
     catalogue = comparison.default_controllers(Actuator(loads="real", plant="catalogue"))
     assert sum(n.endswith(comparison.REAL_SET) for n in catalogue) == 4
     assert "ftac-tuned" in comparison.default_controllers(Actuator(loads="real"))
+
+
+def test_the_reports_verdict_rows_say_who_is_slower_beyond_the_tie_rule():
+    """searches.verdict_rows: a preset is slower than another only by a gap beyond
+    both seed spreads and two steps (searches.tied)."""
+    from cosim.studies.tuning import searches
+
+    def rec(objective, bests):
+        return {"settling_mean": objective, "seed_best": bests, "stopped": "converged",
+                "settling_max_ideal": objective + 0.02, "peak_force_max": 2000.0,
+                "energy_max": 30.0, "engage_speed_max": 0.1}
+    records = {"a": rec(0.184, [0.184, 0.185, 0.290]), "b": rec(0.185, [0.185, 0.202]),
+               "c": rec(0.206, [0.206, 0.2165]), "d": rec(0.188, [0.188, 0.1925])}
+    rows = {r[0]: r for r in searches.verdict_rows(records, 1e-3)}
+    assert [rows[n][-1] for n in "abcd"] == ["none", "none", "b, d", "none"]
+    assert rows["a"][1:5] == ("184.00", "184.00 / 185.00 / 290.00", "106.00", "converged")

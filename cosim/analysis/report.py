@@ -47,15 +47,25 @@ ACTUATOR_STOP = 8.0
 WHOLE = Actuator("position", "real")
 
 
+# The verdict's actuator (the README's): the tuned set made for its plant, on the bench.
+VERDICT = Actuator("position", "real", plant="catalogue")
+VERDICT_COLS = ["settling_mean", "settling_above_bound", "shift_time_mean", "engage_speed_max",
+                "peak_force_max", "energy_mean", "hold_at_limit_share"]
+
+
 class Data:
     """All runs of a report: runs[scenario] (one per controller); beta and s1
     sweeps of the FTAC, one list of runs per entry of PRESETS."""
 
     def __init__(self, runs, beta, s1, stop_time, actuators=(), whole=(), loads="ideal",
-                 flavour=None):
+                 flavour=None, verdict=()):
         self.runs, self.beta, self.s1, self.stop_time = runs, beta, s1, stop_time
         self.actuators = list(actuators)   # one FTAC run per entry of ACTUATORS
         self.whole = list(whole)           # the FTAC on WHOLE (collect_whole)
+        self.verdict = list(verdict)       # the tuned set on VERDICT (collect_verdict)
+        self.verdict_bounds = comparison.bounds_of(
+            [r for r in self.verdict if r.metrics], bound_limits.limits_for(VERDICT.loads),
+            flavour) if self.verdict else []
         # the time-optimal bounds' rows of each stepping scenario (comparison.bounds_of),
         # within the limits of the runs' loads
         self.bounds = {name: comparison.bounds_of(runs[name], bound_limits.limits_for(loads),
@@ -89,7 +99,23 @@ def collect(stop_time=None, log=None, flavour=None, plant="paper"):
                                stop_time=stop, log=log, flavour=flavour, actuator=base)
           for _, ftac, _ in PRESETS]
     return Data(runs, beta, s1, stop_time, collect_actuators(stop_time, log, flavour, plant),
-                collect_whole(stop_time, log, flavour, plant), base.loads, flavour)
+                collect_whole(stop_time, log, flavour, plant), base.loads, flavour,
+                collect_verdict(stop_time, log, flavour))
+
+
+def verdict_presets():
+    """The tuned set made for VERDICT's plant (comparison.REAL_SET), in rank order."""
+    reg = registry()
+    return [n for n in reg.preset_sets(comparison.REAL_SET)
+            if reg.presets[n].plant == VERDICT.plant]
+
+
+def collect_verdict(stop_time=None, log=None, flavour=None):
+    """Each preset of verdict_presets() on the bench on VERDICT (the README's verdict)."""
+    bench = scenario_mod.load("bench")
+    return comparison.run_cases(bench, comparison.controller_cases(verdict_presets()),
+                                stop_time=_stop(bench, stop_time), log=log, flavour=flavour,
+                                actuator=VERDICT)
 
 
 def actuator_label(actuator, algorithm):
@@ -460,7 +486,7 @@ def traces_note(traces):
             "shift.</p>")
 
 
-def render(data, figs, command, notes_html="", scorecard_html="", traces=None):
+def render(data, figs, command, notes_html="", scorecard_html="", traces=None, verdict_html=""):
     """The page; ``traces``: the file name of the interactive traces page
     beside it, None when it could not be written (traces_page.ABSENT)."""
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>FTAC paper "
@@ -473,6 +499,7 @@ def render(data, figs, command, notes_html="", scorecard_html="", traces=None):
              "<h2>Bench: settling / overshoot / IAE</h2>",
              html_table(_with_bound(data, "bench"), BENCH_COLS),
              scorecard_html,
+             verdict_html,
              "<h2>Claims</h2>", claims_table(claims(data)),
              "<p>Thresholds: a time matches the paper's when within "
              f"{TOL:.0%}; 'partly' when the ordering holds but a number or a second part "
@@ -504,9 +531,36 @@ def render(data, figs, command, notes_html="", scorecard_html="", traces=None):
     return "\n".join(parts)
 
 
-def write(out_dir, data, command="cosim report", scorecard_html="", log=None):
+VERDICT_HEAD = ("preset", "tuning objective [ms]", "best of each search [ms]", "spread [ms]",
+                "stopped", "worst variant: settling [ms]", "worst: peak force [N]",
+                "worst: energy [J]", "worst: engagement speed [m/s]", "slower than")
+
+
+def verdict_section(data, records=()):
+    """The README's verdict as measured here: the tuned set on VERDICT beside the
+    bounds, then ``records``: one row of VERDICT_HEAD per preset from its
+    [tuning] record (cosim.studies.tuning.searches.verdict_rows)."""
+    if not data.verdict:
+        return ""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in VERDICT_HEAD)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>"
+                   for row in records)
+    return (f"<h2>The verdict: the tuned laws on the real actuator</h2><p>The presets tuned "
+            f"for the {html.escape(VERDICT.label())} with equal effort (three searches each, "
+            "docs/tuning.md) on the whole bench, beside the time-optimal bound and the bound "
+            "within the same limits (the percentages are against it); then each preset's own "
+            "tuning record: the searches' bests, the worst over the variants and corners it "
+            "was tuned on (with and without one step of delay), and the laws it is slower "
+            "than by more than both seed spreads and two communication steps (otherwise a "
+            "tie).</p>"
+            + html_table(comparison.table(data.verdict, data.verdict_bounds), VERDICT_COLS)
+            + (scroll_box(f"<table><tr>{head}</tr>{body}</table>") if records else ""))
+
+
+def write(out_dir, data, command="cosim report", scorecard_html="", log=None, records=()):
     """OUT/figures/*.png|svg and OUT/report.html of ``data`` (collect());
-    returns the page's path. ``log``: a line per figure."""
+    returns the page's path. ``log``: a line per figure; ``records``: the
+    verdict's rows of the tuned presets' records (verdict_section)."""
     out_dir = Path(out_dir)
     with interrupts.deferred():   # a signal now waits for the page to be complete
         figs = make_figures(data, out_dir / "figures", log)
@@ -515,7 +569,7 @@ def write(out_dir, data, command="cosim report", scorecard_html="", log=None):
             files.remove(out_dir / traces_page.NAME)
         page = out_dir / "report.html"
         files.write_text(page, render(data, figs, command, notes(data), scorecard_html,
-                                      traces and traces.name))
+                                      traces and traces.name, verdict_section(data, records)))
     interrupts.check()
     return page
 

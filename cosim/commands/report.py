@@ -6,7 +6,9 @@ import sys
 from ..analysis import report
 from ..engine import files
 from ..setup import actuator as actuator_mod, scenario as scenario_mod
+from ..setup.registry import PRESET_DIR
 from ..studies import scorecard
+from ..studies.tuning import searches
 from . import _options as opt
 
 
@@ -54,8 +56,10 @@ def _report(args, cmd, out):
                                 actuator=actuator_mod.Actuator(plant=args.plant),
                                 square=data.runs["square"],
                                 worst_dir=None if args.no_worst else out / "worst")
+    records = {n: searches.tuning_record(PRESET_DIR / f"{n}.toml")
+               for n in report.verdict_presets()}
     page = report.write(out, data, command=cmd,
                         scorecard_html=scorecard.html_section(card, args.samples, args.seed),
-                        log=sys.stderr)
+                        log=sys.stderr, records=searches.verdict_rows(records, bench.step))
     print(f"wrote {page}")
     return 0

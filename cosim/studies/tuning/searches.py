@@ -98,3 +98,23 @@ def tuning_record(path):
     """The [tuning] table of a preset file ({} for a preset written by hand)."""
     with open(path, "rb") as fh:
         return tomllib.load(fh).get("tuning", {})
+
+
+def verdict_rows(records, step):
+    """One row per preset of ``records`` ({name: [tuning] record}) for the
+    report's verdict (cosim.analysis.report.VERDICT_HEAD): its objective, each
+    search's best and their spread (ms), how the searches stopped, its worst
+    tuning variant (settling ms, force N, energy J, engagement m/s), and the
+    presets it is slower than beyond the tie rule (tied, on ``step`` s)."""
+    rows = []
+    for name, rec in records.items():
+        slower = [o for o, other in records.items() if o != name
+                  and other["settling_mean"] < rec["settling_mean"]
+                  and not tied(rec, other, step)]
+        rows.append((name, f"{rec['settling_mean'] * 1e3:.2f}",
+                     " / ".join(f"{b * 1e3:.2f}" for b in rec.get("seed_best", [])),
+                     f"{seed_spread(rec) * 1e3:.2f}", rec.get("stopped", "n/a"),
+                     f"{rec['settling_max_ideal'] * 1e3:.1f}", f"{rec['peak_force_max']:.0f}",
+                     f"{rec['energy_max']:.1f}", f"{rec['engage_speed_max']:.3f}",
+                     ", ".join(slower) or "none"))
+    return rows
