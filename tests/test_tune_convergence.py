@@ -12,6 +12,7 @@ import pytest
 
 from cosim.analysis.runs import run_scenario
 from cosim.cli import main
+from cosim.engine import kernel
 from cosim.setup import scenario as scenario_mod
 from cosim.setup.registry import PRESET_DIR, registry
 from cosim.setup.scenario import tomllib
@@ -140,9 +141,11 @@ def test_presets_without_the_seed_fields_still_load(tmp_path):
         best = record["seed_best"]
         assert record["seeds"] == 3 == len(best)
         assert searches.seed_spread(record) == max(best) - min(best) > 0.0
-    # the -real set, tuned with one search, has them
-    record = searches.tuning_record(PRESET_DIR / "pid-tuned-real.toml")
-    assert record["seeds"] == 1 and searches.seed_spread(record) == 0.0
+    # the -real set too: three searches, every one converged
+    for name in registry().preset_sets("-tuned-real"):
+        record = searches.tuning_record(PRESET_DIR / f"{name}.toml")
+        assert record["seeds"] == 3 == len(record["seed_best"]), name
+        assert record["stopped"] == "converged" and searches.seed_spread(record) > 0.0, name
 
 
 # ---------------------------------------------------------------- pruning
@@ -173,7 +176,8 @@ def same(a, b):
     return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
-def test_a_chattering_hold_stops_the_run_as_soon_as_its_share_is_certain(fmu_paths):
+def test_a_chattering_hold_stops_the_run_as_soon_as_its_share_is_certain(fmu_paths,
+                                                                          monkeypatch):
     """The paper's k2 = k3 = 2000 limit-cycle at 1 ms: the hold after the
     first shift (from 6 s to the next at 10 s) has over 1 % of its 4000
     samples at the limit long before it ends, and the run stops at the row
@@ -192,9 +196,15 @@ def test_a_chattering_hold_stops_the_run_as_soon_as_its_share_is_certain(fmu_pat
     assert res.steps_done < 10000 and part["steps"] == [] and "run" not in part
     assert len(part["hold"]) == 1 and part["hold"][0]["at_limit_share"] >= 0.01
     assert 6.0 < part["hold"][0]["to"] < 10.0
-    _, _, python_loop, _ = run_scenario(scen, limits={"hold_at_limit": 0.01}, loop="python",
-                                        **kw)
+    py_res, _, python_loop, _ = run_scenario(scen, limits={"hold_at_limit": 0.01},
+                                             loop="python", **kw)
     assert same(python_loop, part)
+    # the steps counted are those up to the deciding row, whatever the chunks' lengths
+    # (the kernel sizes them by wall time: one chunk may reach the end of the run)
+    monkeypatch.setattr(kernel, "CHUNK_S", 1e3)
+    big, _, _, _ = run_scenario(scen, limits={"hold_at_limit": 0.01}, **kw)
+    assert big.steps_done == py_res.steps_done == res.steps_done
+    assert res.steps_done == round(part["hold"][0]["to"] / scen.step) + 1
 
 
 @pytest.mark.slow

@@ -153,7 +153,7 @@ class StreamingSummary:
             why = self._close(c0 + pos)
             if why:   # the segment starting here is not judged: no rows of it count
                 self._stopped = True
-                raise RunStopped(why)
+                raise RunStopped(why, steps=c0 + pos)
             self._open = (self._next, edge, c0 + pos)
             self._next += 1
 
@@ -186,7 +186,8 @@ class StreamingSummary:
         t_stop = float(rows[last, 0])
         self.holds[-1]["to"] = self._hold_ends[-1] = t_stop
         raise RunStopped(f"hold from {t_edge + metrics.HOLD_DELAY:g} s: {int(counts[hit])} of "
-                         f"its at most {most} samples at the duty limit by {t_stop:g} s")
+                         f"its at most {most} samples at the duty limit by {t_stop:g} s",
+                         steps=first + last + 1)
 
     def _kept(self):
         rows = np.concatenate(self._blocks) if len(self._blocks) > 1 else self._blocks[0]

@@ -26,7 +26,9 @@ pacer) gets every step as its own block.
 An output that becomes NaN or infinite fails the run at that step (after its
 row was delivered): a result built on it would look valid. An observer that
 has seen enough (a tuning run's verdict, cosim.analysis.streamed) raises
-RunStopped from rows(): the loop ends after that block, status ``stopped``.
+RunStopped from rows(): the loop ends after that block, status ``stopped``,
+and ``steps_done`` counts the steps up to the row it stopped at (the stepping
+may have gone on to the end of the block, whose length depends on timing).
 """
 
 import math
@@ -52,7 +54,14 @@ class MasterError(CosimError, ValueError):
 
 class RunStopped(Exception):
     """Raised by an observer's rows(): the run needs no more steps (its message
-    says why); the loop stops after the block it was handed."""
+    says why); the loop stops after the block it was handed. ``steps``: how
+    many steps the run needed, up to the row that decided it (None: the whole
+    block), so that a stopped run's step count does not depend on how the
+    stepping chunked its rows."""
+
+    def __init__(self, why, steps=None):
+        super().__init__(why)
+        self.steps = steps
 
 
 class RunResult:
@@ -209,6 +218,7 @@ class CoSimulation:
                 res.status = "ok"
         except RunStopped as exc:
             res.status, res.reason = "stopped", str(exc)
+            done = done if exc.steps is None else min(done, exc.steps)
         except NonFinite as exc:
             res.status, res.reason, res.nonfinite = "failed", str(exc), [exc.column]
         except FmuError as exc:
