@@ -22,6 +22,7 @@ from _fmu_harness import Harness
 from cosim.analysis import bound, bound_limits, comparison, metrics, shift
 from cosim.setup import scenario as scenario_mod
 from cosim.setup.actuator import Actuator
+from cosim.setup.registry import registry
 from cosim.studies.tuning import objective
 
 G1, G2 = 0.0164, 0.0466
@@ -193,12 +194,13 @@ def test_the_down_shift_drives_the_other_way_within_the_limits(plant, native_fmu
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", ["ftac-tuned-real", "pid-tuned-real"])
+@pytest.mark.parametrize("preset", registry().preset_sets("-tuned-real"))
 def test_no_tuned_law_settles_faster_than_the_bound_within_limits(preset, native_fmu_paths,
                                                                   tmp_path):
-    """The real set meets the same limits on this plant, so it settles no sooner."""
+    """The real set meets the same limits on the plant it was tuned for, so it
+    settles no sooner than the bound within them there."""
     scen = scenario_mod.load("bench")
-    actuator = Actuator(sensing="position", loads="real", plant=PLANT)
+    actuator = Actuator(sensing="position", loads="real", plant=registry().presets[preset].plant)
     (run,) = comparison.run_cases(scen, [(preset, preset, {})], stop_time=5.4, log=False,
                                   actuator=actuator, flavour="native")
     comparison.add_bound([run])

@@ -13,7 +13,7 @@ STOP = 7.0   # one shift (at 5 s) and the hold before it: the check's shortest s
 
 def test_a_preset_is_judged_on_its_own_plant_by_its_own_limits():
     actuator, scen, stop, limits = coupling.own_setting("ftac-tuned-real")
-    assert actuator == Actuator(sensing="position", loads="real", plant="ironless")
+    assert actuator == Actuator(sensing="position", loads="real", plant="catalogue")
     assert (scen, stop) == ("bench", 12.0)
     bounds = {c.name: c.bound for c in limits}
     assert bounds == {"overshoot": 0.5e-3, "hold_at_limit": 0.01, "steady_error": 0.0002,

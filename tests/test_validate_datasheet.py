@@ -13,7 +13,7 @@ from cosim.analysis.validation_table import Row, all_passed, render
 from cosim.cli import main
 from shiftact.plant import CATALOGUE, INTERFACE
 
-KEYS = {"figure", "source", "published", "simulated", "unit", "tolerance", "pass"}
+KEYS = {"figure", "source", "published", "simulated", "unit", "tolerance", "bound", "pass"}
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_command_prints_the_table_and_writes_the_rows(tmp_path, native_fmu_paths
     rows = json.loads(out.read_text())
     assert [r["figure"] for r in rows] == [f.name for f in datasheet.FIGURES["catalogue"]]
     for row in rows:
-        assert set(row) == KEYS and row["pass"] is True
+        assert set(row) == KEYS and row["pass"] is True and row["bound"] == "within"
         assert row["source"].startswith("https://")
         assert abs(row["simulated"] - row["published"]) <= row["tolerance"] * row["published"]
 

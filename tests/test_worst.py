@@ -11,10 +11,13 @@ import pytest
 from cosim import cli
 from cosim.setup import scenario
 from cosim.setup.actuator import Actuator
+from cosim.setup.registry import registry
 from cosim.studies import scorecard, worst
 from cosim.studies.tuning import variants
 
-REAL = Actuator(sensing="position", loads="real", plant="ironless")   # the -real set's plant
+# the -real set's actuator: the plant it was tuned on (its presets' `plant`)
+REAL = Actuator(sensing="position", loads="real",
+                plant=registry().presets["ftac-tuned-real"].plant)
 
 
 def test_a_tuned_preset_is_judged_on_its_own_tuning_variants():
@@ -71,7 +74,7 @@ def test_each_worst_column_is_the_max_over_separately_run_variants(tmp_path, fmu
     for i, values in enumerate(table.to_dict("records")):
         out = tmp_path / f"v{i}"
         sets = sum((["--set", f"{k}={v!r}"] for k, v in values.items()), [])
-        assert cli.main(["run", "bench", "--controller", name, "--plant", "ironless",
+        assert cli.main(["run", "bench", "--controller", name, "--plant", REAL.plant,
                          "--loads", "real", "--sensing", "position", "--fmus", "native",
                          "--stop-time", str(stop), "--quiet", "--out", str(out), *sets]) == 0
         run = json.loads((out / "bench.json").read_text())
@@ -84,4 +87,6 @@ def test_each_worst_column_is_the_max_over_separately_run_variants(tmp_path, fmu
                         ("worst_engage_speed", "engage_speed"), ("worst_temp_rise",
                                                                  "temp_rise")):
         assert got[column] == max(s[key] for s in steps), column
-    assert got["worst_temp_rise"] > 0.0 and got["worst_peak_force"] > 1000.0
+    assert got["worst_energy"] > 0.0 and got["worst_peak_force"] > 1000.0
+    # (the catalogue motor has no thermal set, docs/model.md 6: no heating to compare)
+    assert (got["worst_temp_rise"] > 0.0) == (REAL.plant != "catalogue")
