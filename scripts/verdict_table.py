@@ -35,17 +35,13 @@ STEP = 0.001   # s, the communication step: settling within two of them ties
 # preset's [tuning] record: the largest over the variants and corners it was tuned on, with
 # and without one step of delay (tests/test_presets.py replays it)
 ROWS = (("settling time (2 %)", "nominal", "settling_mean", 1, "s", ("places", 3)),
-        ("above the bound within limits", "nominal", "settling_above_bound", 1, "%",
-         ("places", 0)),
         ("worst tuning variant: settling", "worst", "settling_max_ideal", 1, "s", ("places", 3)),
         ("sleeve speed at engagement", "nominal", "engage_speed_max", 1, "m/s", ("places", 3)),
         ("peak axial force", "nominal", "peak_force_max", Decimal("0.001"), "kN", ("places", 2)),
         ("worst tuning variant: peak force", "worst", "peak_force_max", Decimal("0.001"), "kN",
          ("places", 2)),
-        ("energy per shift", "nominal", "energy_mean", 1, "J", ("places", 1)),
-        ("offset under a 100 N load", "nominal", "load_offset", 1, "mm", ("digits", 2)))
+        ("energy per shift", "nominal", "energy_mean", 1, "J", ("places", 1)))
 SETTLING = {"settling_mean", "settling_max_ideal"}   # ranked with the tie rule
-UNRANKED = {"settling_above_bound"}                   # restates the settling row
 
 
 def tables(output):
@@ -82,10 +78,7 @@ def spread(record):
 def best_cells(column, figures, records):
     """The indices of the laws bold in a row: the lowest; on a settling row every law
     no other law beats (a law is slower only by a gap beyond both two communication
-    steps and the larger of the two laws' seed spreads, cosim.studies.tuning.searches.tied);
-    none for UNRANKED."""
-    if column in UNRANKED:
-        return set()
+    steps and the larger of the two laws' seed spreads, cosim.studies.tuning.searches.tied)."""
     if column not in SETTLING:
         return {i for i, f in enumerate(figures) if f == min(figures)}
 

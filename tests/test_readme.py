@@ -58,8 +58,10 @@ def test_no_readme_table_is_wider_than_ten_columns():
 def test_the_verdict_is_a_few_sentences_and_one_small_table():
     verdict = README.split("<!-- verdict -->")[1].split("<!-- /verdict -->")[0]
     tables = _tables(verdict)
-    assert len(tables) == 1 and _width(tables[0]) <= 4 and len(tables[0].splitlines()) <= 8
-    prose = re.sub(r"(?:^\|.*\n?)+", "", verdict, flags=re.M)
+    # at most 8 columns (issue 33: the laws and the bound within limits side by side)
+    assert len(tables) == 1 and _width(tables[0]) <= 8 and len(tables[0].splitlines()) <= 8
+    prose = re.sub(r"<!--.*?-->", "", verdict, flags=re.S)   # (marks a reader does not see)
+    prose = re.sub(r"(?:^\|.*\n?)+", "", prose, flags=re.M)
     prose = re.sub(r"\]\([^)]*\)", "]", prose)                  # link targets
     assert len(re.findall(r"\d+(?:\.\d+)?", prose)) <= 12
 
@@ -99,16 +101,14 @@ def test_the_verdict_table_is_the_scorecard_rounded_half_up_with_the_best_in_bol
     head = "| controller | " + " | ".join(f"{c} [u]" for c in columns) + " |\n"
     head += "|---|" + "---|" * len(columns) + "\n"
     nominal = {"settling_mean": ("0.1420", "0.1438", "0.1345", "0.1600"),
-               "settling_above_bound": ("26.2", "27.8", "19.6", "42.2"),
                "engage_speed_max": ("0.05549", "0.0591", "0.05549", "0.07"),
                "peak_force_max": ("1647", "1726", "2036", "2500"),
-               "energy_mean": ("20.24", "28.17", "24.23", "30"),
-               "load_offset": ("0.1257", "0.1523", "0.01043", "0.02")}
+               "energy_mean": ("20.24", "28.17", "24.23", "30")}
     body = "".join(f"| {p} | " + " | ".join(nominal[c][i] for c in columns) + " |\n"
                    for i, (p, _) in enumerate(vt.LAWS))
     bound = f"| {vt.BOUND} | " + " | ".join(
-        {"settling_mean": "0.1125", "settling_above_bound": "0", "engage_speed_max": "0.39",
-         "peak_force_max": "2970", "energy_mean": "38.6"}.get(c, "n/a") for c in columns)
+        {"settling_mean": "0.1125", "engage_speed_max": "0.39", "peak_force_max": "2970",
+         "energy_mean": "38.6"}.get(c, "n/a") for c in columns)
     output = head + bound + " |\n\nscorecard:\n" + head + body
     records = [{"settling_max_ideal": 0.166, "peak_force_max": 2520.0,
                 "seed_best": [0.14, 0.15, 0.141]},   # a 10 ms spread: ties the PID's 7.5 ms gap
@@ -121,16 +121,14 @@ def test_the_verdict_table_is_the_scorecard_rounded_half_up_with_the_best_in_bol
     assert table[0].endswith("| cascade | bound within limits |")
     assert table[2] == "| settling time (2 %) | **0.142 s** | 0.144 s | **0.135 s** " \
                        "| **0.160 s** | 0.113 s |"   # the cascade's 40 ms spread ties it too
-    assert table[3] == "| above the bound within limits | 26 % | 28 % | 20 % | 42 % | 0 % |"
-    assert table[4] == "| worst tuning variant: settling | 0.166 s | **0.153 s** | 0.157 s " \
+    assert table[3] == "| worst tuning variant: settling | 0.166 s | **0.153 s** | 0.157 s " \
                        "| 0.200 s | - |"
-    assert table[5] == "| sleeve speed at engagement | **0.055 m/s** | 0.059 m/s " \
+    assert table[4] == "| sleeve speed at engagement | **0.055 m/s** | 0.059 m/s " \
                        "| **0.055 m/s** | 0.070 m/s | 0.390 m/s |"
-    assert table[6] == "| peak axial force | **1.65 kN** | 1.73 kN | 2.04 kN | 2.50 kN | 2.97 kN |"
-    assert table[7] == "| worst tuning variant: peak force | 2.52 kN | **2.27 kN** | 2.54 kN " \
+    assert table[5] == "| peak axial force | **1.65 kN** | 1.73 kN | 2.04 kN | 2.50 kN | 2.97 kN |"
+    assert table[6] == "| worst tuning variant: peak force | 2.52 kN | **2.27 kN** | 2.54 kN " \
                        "| 2.60 kN | - |"
-    assert table[9] == "| offset under a 100 N load | 0.13 mm | 0.15 mm | **0.010 mm** " \
-                       "| 0.020 mm | - |"
+    assert table[7] == "| energy per shift | **20.2 J** | 28.2 J | 24.2 J | 30.0 J | 38.6 J |"
     # bold: not beaten by any law, not "tied with the fastest": a fastest law with a wide
     # spread ties with all, yet the conventional law here beats the PID by more than both
     # of theirs
