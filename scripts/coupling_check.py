@@ -22,6 +22,7 @@ from pathlib import Path
 from cosim.setup.actuator import Actuator
 from cosim.setup.registry import registry
 from cosim.studies import coupling
+from cosim.studies.study import dask_client
 
 # the real loads the controllers' defaults are offered on (docs/cli.md, docs/cascade.md)
 REAL_LOADS = (Actuator(loads="real"), Actuator(sensing="position", loads="real"))
@@ -48,11 +49,11 @@ def main(argv=None):
     else:
         cases = [(n, None) for n in (args.presets.split(",") if args.presets else reg.presets)]
     results = []
-    for name, actuator in cases:
-        print(f"checking {name} ...", file=sys.stderr, flush=True)
-        results.append(coupling.check(name, args.out, stop_time=args.stop_time,
-                                      flavour=args.fmus, workers=args.workers,
-                                      actuator=actuator))
+    with dask_client(args.workers, None) as client:   # one cluster for every check
+        for name, actuator in cases:
+            print(f"checking {name} ...", file=sys.stderr, flush=True)
+            results.append(coupling.check(name, args.out, stop_time=args.stop_time,
+                                          flavour=args.fmus, actuator=actuator, client=client))
     print(coupling.table(results))
     return 0 if args.exit_zero or all(r["passed"] for r in results) else 1
 

@@ -56,6 +56,14 @@ def bounds(plant, tmp_path_factory, native_fmu_paths):
     return free, within, cache
 
 
+@pytest.fixture(scope="module")
+def real_cache(tmp_path_factory):
+    """One bound cache for the tests of the tuned set's own plant: each of its
+    presets meets the same bound of the same plant and shift (a search each
+    would be the module's largest cost)."""
+    return tmp_path_factory.mktemp("real-bounds")
+
+
 def judged(trace_x, u, i, f_fork, extra, plant, start=G1, target=G2):
     """Settling, overshoot and the shift metrics of one shift's trace."""
     t = np.arange(len(trace_x)) * H
@@ -196,7 +204,7 @@ def test_the_down_shift_drives_the_other_way_within_the_limits(plant, native_fmu
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", registry().preset_sets("-tuned-real"))
 def test_no_tuned_law_settles_faster_than_the_bound_within_limits(preset, native_fmu_paths,
-                                                                  tmp_path):
+                                                                  real_cache):
     """The real set meets the same limits on the plant it was tuned for, so it
     settles no sooner than the bound within them there."""
     scen = scenario_mod.load("bench")
@@ -205,7 +213,7 @@ def test_no_tuned_law_settles_faster_than_the_bound_within_limits(preset, native
                                   actuator=actuator, flavour="native")
     comparison.add_bound([run])
     label, row = comparison.add_bound_within([run], bound_limits.limits_for("real"), "native",
-                                             cache=tmp_path)
+                                             cache=real_cache)
     assert label == comparison.WITHIN_LABEL
     (step,) = run.metrics["steps"]
     (within,) = run.metrics["bound_within"]["per_step"]

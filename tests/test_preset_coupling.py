@@ -30,6 +30,7 @@ import pytest
 from cosim.setup.actuator import Actuator
 from cosim.setup.registry import registry
 from cosim.studies import coupling
+from cosim.studies.study import dask_client
 
 pytestmark = [pytest.mark.slow, pytest.mark.native]
 
@@ -54,8 +55,16 @@ def out(tmp_path_factory):
     return tmp_path_factory.mktemp("coupling")
 
 
-def _check(name, out, actuator=None):
-    return coupling.check(name, out, flavour="native", workers=1, actuator=actuator)
+@pytest.fixture(scope="module")
+def client():
+    """One single-worker cluster for the module's checks (its start costs more
+    than a check's runs)."""
+    with dask_client(1, None) as c:
+        yield c
+
+
+def _check(name, out, client, actuator=None):
+    return coupling.check(name, out, flavour="native", actuator=actuator, client=client)
 
 
 def test_the_presets_fall_into_the_three_kinds():
@@ -65,15 +74,15 @@ def test_the_presets_fall_into_the_three_kinds():
 
 
 @pytest.mark.parametrize("name", TUNED)
-def test_every_tuned_preset_meets_its_own_limits_on_its_own_plant(out, name):
-    result = _check(name, out)
+def test_every_tuned_preset_meets_its_own_limits_on_its_own_plant(out, client, name):
+    result = _check(name, out, client)
     assert result["passed"], result
     assert result["hold_at_limit_max"] < 0.01
 
 
 @pytest.mark.parametrize("name", PAPER_SETS)
-def test_the_papers_sets_meet_what_the_paper_published_on_its_plant(out, name):
-    result = _check(name, out)
+def test_the_papers_sets_meet_what_the_paper_published_on_its_plant(out, client, name):
+    result = _check(name, out, client)
     assert result["actuator"] == Actuator().label()
     assert set(result["violated"]) <= NOT_PUBLISHED, result
     assert result["overshoot_max"] <= 0.5e-3 and result["bad_runs"] == 0
@@ -87,7 +96,7 @@ def _default_case(name, where):
 
 @pytest.mark.parametrize("name,where", [
     _default_case(name, where) for name in DEFAULTS for where in ("own", *REAL_LOADS)])
-def test_every_default_holds_quietly_with_one_step_of_delay(out, name, where):
-    result = _check(name, out, REAL_LOADS.get(where))
+def test_every_default_holds_quietly_with_one_step_of_delay(out, client, name, where):
+    result = _check(name, out, client, REAL_LOADS.get(where))
     assert result["hold_at_limit_max"] < 0.01, result
     assert result["bad_runs"] == 0, result

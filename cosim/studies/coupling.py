@@ -15,6 +15,7 @@ delay; this check is the nominal plant alone, for every shipped preset, so a
 preset shipped without tuning (a default, the paper's set) is judged too."""
 
 import math
+from contextlib import ExitStack
 
 import pandas as pd
 
@@ -41,13 +42,15 @@ def own_setting(name):
 
 
 def check(name, out_dir, stop_time=None, flavour=None, workers=None, scheduler=None,
-          actuator=None):
+          actuator=None, client=None):
     """{"preset", "actuator", "passed", "violated": [constraint names], and the
     Jacobi metrics (SI)} of one preset on its own nominal plant; the runs are
     stored under ``out_dir``/NAME (a rerun reuses them). ``stop_time`` caps the
     scenario (default: the tuning record's, else the scenario's). ``actuator``
     judges it on another actuator by the same limits (an untuned default on the
-    real loads the docs offer it for); its runs go under ``out_dir``/NAME-SUFFIX."""
+    real loads the docs offer it for); its runs go under ``out_dir``/NAME-SUFFIX.
+    ``client``: a Dask client to run on (one for many checks: a cluster's start
+    costs more than a check's runs), else one of ``workers`` for this check."""
     own, scen_name, recorded, limits = own_setting(name)
     folder = str(name) if actuator is None else f"{name}{actuator.suffix()}"
     actuator = own if actuator is None else actuator
@@ -55,7 +58,9 @@ def check(name, out_dir, stop_time=None, flavour=None, workers=None, scheduler=N
     stop = stop_time or recorded or scen.stop_time
     objective.check_scenario(scen, stop)
     nominal = pd.DataFrame([{}], index=pd.RangeIndex(1, name="sample"))
-    with dask_client(workers, scheduler) as client:
+    with ExitStack() as held:
+        if client is None:
+            client = held.enter_context(dask_client(workers, scheduler))
         obj = objective.CosimObjective(name, scen, nominal, out_dir / folder, client,
                                        stop_time=stop,
                                        flavour=flavour, actuator=actuator)
