@@ -292,6 +292,18 @@ static int is_integer(double x)
     return x - x == 0.0 && x == floor(x);
 }
 
+/* _not_smaller: parameter a not below parameter b (why: the reason, appended) */
+static void not_smaller(const double *v, int a, int b, const char *why, char *msg, size_t n,
+                        size_t *used)
+{
+    char ra[32], rb[32], text[256];
+    py_repr(v[a], ra, sizeof ra);
+    py_repr(v[b], rb, sizeof rb);
+    snprintf(text, sizeof text, "parameter %s = %s must be smaller than %s = %s%s", VAR_NAME[a],
+             ra, VAR_NAME[b], rb, why);
+    append(msg, n, used, text);
+}
+
 /* check_geometry, its problems in its order */
 int model_check(const double *v, char *msg, size_t n)
 {
@@ -321,11 +333,7 @@ int model_check(const double *v, char *msg, size_t n)
             problems++;
         }
     if (v[VR_backlash] > 0.0 && !(v[VR_m_fork] < v[VR_m])) {
-        py_repr(v[VR_m_fork], ra, sizeof ra);
-        py_repr(v[VR_m], rb, sizeof rb);
-        snprintf(text, sizeof text, "parameter m_fork = %s must be smaller than m = %s (the "
-                 "fork is part of the moving mass)", ra, rb);
-        append(msg, n, &used, text);
+        not_smaller(v, VR_m_fork, VR_m, " (the fork is part of the moving mass)", msg, n, &used);
         problems++;
     }
     if ((v[VR_J_sync] > 0.0 || v[VR_J_in] > 0.0)
@@ -339,40 +347,24 @@ int model_check(const double *v, char *msg, size_t n)
         problems++;
     }
     if (v[VR_J_in] > 0.0 && !(v[VR_dw_tol] < v[VR_dw0])) {
-        py_repr(v[VR_dw_tol], ra, sizeof ra);
-        py_repr(v[VR_dw0], rb, sizeof rb);
-        snprintf(text, sizeof text, "parameter dw_tol = %s must be smaller than dw0 = %s", ra,
-                 rb);
-        append(msg, n, &used, text);
+        not_smaller(v, VR_dw_tol, VR_dw0, "", msg, n, &used);
         problems++;
     }
     if (v[VR_J_in] > 0.0 && !(v[VR_oil_nu_hot] < v[VR_oil_nu_cold])) {
-        py_repr(v[VR_oil_nu_hot], ra, sizeof ra);
-        py_repr(v[VR_oil_nu_cold], rb, sizeof rb);
-        snprintf(text, sizeof text, "parameter oil_nu_hot = %s must be smaller than "
-                 "oil_nu_cold = %s (oil thickens in the cold)", ra, rb);
-        append(msg, n, &used, text);
+        not_smaller(v, VR_oil_nu_hot, VR_oil_nu_cold, " (oil thickens in the cold)", msg, n,
+                    &used);
         problems++;
     }
     if (v[VR_J_in] > 0.0 && !(v[VR_dog_at] < v[VR_block_at])) {
-        py_repr(v[VR_dog_at], ra, sizeof ra);
-        py_repr(v[VR_block_at], rb, sizeof rb);
-        snprintf(text, sizeof text, "parameter dog_at = %s must be smaller than block_at = %s "
-                 "(the teeth meet after the ring)", ra, rb);
-        append(msg, n, &used, text);
+        not_smaller(v, VR_dog_at, VR_block_at, " (the teeth meet after the ring)", msg, n,
+                    &used);
         problems++;
     }
-    for (k = 0; k < 3; k++) {
-        double a = v[pairs[k][0]], b = v[pairs[k][1]];
-        if (a >= b) {
-            py_repr(a, ra, sizeof ra);
-            py_repr(b, rb, sizeof rb);
-            snprintf(text, sizeof text, "parameter %s = %s must be smaller than %s = %s",
-                     VAR_NAME[pairs[k][0]], ra, VAR_NAME[pairs[k][1]], rb);
-            append(msg, n, &used, text);
+    for (k = 0; k < 3; k++)
+        if (v[pairs[k][0]] >= v[pairs[k][1]]) {
+            not_smaller(v, pairs[k][0], pairs[k][1], "", msg, n, &used);
             problems++;
         }
-    }
     return problems;
 }
 

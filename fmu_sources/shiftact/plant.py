@@ -346,6 +346,11 @@ def _is_integer(value):
     return value - value == 0.0 and value == math.floor(value)   # finite first: floor(inf) raises
 
 
+def _not_smaller(p, a, b, why=""):
+    """The problem of parameter a not below parameter b (``why``: the reason, appended)."""
+    return f"parameter {a} = {p[a]!r} must be smaller than {b} = {p[b]!r}{why}"
+
+
 def check_geometry(p):
     """Cross-parameter consistency the per-variable ranges cannot express."""
     problems = []
@@ -356,30 +361,21 @@ def check_geometry(p):
         if not _is_integer(p[name]):
             problems.append(f"parameter {name} = {p[name]!r} must be a whole number")
     if p["backlash"] > 0.0 and not p["m_fork"] < p["m"]:
-        problems.append(f"parameter m_fork = {p['m_fork']!r} must be smaller than "
-                        f"m = {p['m']!r} (the fork is part of the moving mass)")
+        problems.append(_not_smaller(p, "m_fork", "m", " (the fork is part of the moving mass)"))
     if ((p["J_sync"] > 0.0 or p["J_in"] > 0.0)
             and not p["sync_end"] < p["block_at"] < p["sync_start"]):
         problems.append(f"parameter block_at = {p['block_at']!r} must lie inside the "
                         f"synchroniser window ({p['sync_end']!r}, {p['sync_start']!r})")
     if p["J_in"] > 0.0 and not p["dw_tol"] < p["dw0"]:
-        problems.append(f"parameter dw_tol = {p['dw_tol']!r} must be smaller than "
-                        f"dw0 = {p['dw0']!r}")
+        problems.append(_not_smaller(p, "dw_tol", "dw0"))
     if p["J_in"] > 0.0 and not p["oil_nu_hot"] < p["oil_nu_cold"]:
-        problems.append(f"parameter oil_nu_hot = {p['oil_nu_hot']!r} must be smaller than "
-                        f"oil_nu_cold = {p['oil_nu_cold']!r} (oil thickens in the cold)")
+        problems.append(_not_smaller(p, "oil_nu_hot", "oil_nu_cold",
+                                     " (oil thickens in the cold)"))
     if p["J_in"] > 0.0 and not p["dog_at"] < p["block_at"]:
-        problems.append(f"parameter dog_at = {p['dog_at']!r} must be smaller than "
-                        f"block_at = {p['block_at']!r} (the teeth meet after the ring)")
-    if p["sync_end"] >= p["sync_start"]:
-        problems.append(f"parameter sync_end = {p['sync_end']!r} must be smaller than "
-                        f"sync_start = {p['sync_start']!r}")
-    if p["x_min"] >= p["x_max"]:
-        problems.append(f"parameter x_min = {p['x_min']!r} must be smaller than "
-                        f"x_max = {p['x_max']!r}")
-    if p["x_gear1"] >= p["x_gear2"]:
-        problems.append(f"parameter x_gear1 = {p['x_gear1']!r} must be smaller than "
-                        f"x_gear2 = {p['x_gear2']!r}")
+        problems.append(_not_smaller(p, "dog_at", "block_at", " (the teeth meet after the ring)"))
+    for a, b in (("sync_end", "sync_start"), ("x_min", "x_max"), ("x_gear1", "x_gear2")):
+        if p[a] >= p[b]:
+            problems.append(_not_smaller(p, a, b))
     return problems
 
 
