@@ -20,7 +20,7 @@ from cosim.setup.actuator import Actuator
 from cosim.setup.registry import PLANTS, registry
 from cosim.setup.scenario import tomllib
 from cosim.studies.study import draw_variants, stored_rows
-from cosim.studies.tuning import engine, nominal, objective, outputs, space
+from cosim.studies.tuning import engine, nominal, objective, outputs, searches, space
 from shiftact import adaptive, ftac, pid
 
 SPACE = space.from_table({"a": (0.1, 100.0, "log"), "b": (-1.0, 1.0, "linear")})
@@ -311,7 +311,7 @@ def test_a_best_trial_the_nominal_plant_rejects_is_not_the_preset(tmp_path, caps
     real_choose = nominal.choose
 
     def reject_the_best(per_search, names, evaluate_many, constraints, batch):
-        ranked = nominal.ranked(per_search)
+        ranked = searches.ranked(per_search)
         best = ranked[0][1]["trial"]
         def no_best(batch_gains):
             metrics = evaluate_many(batch_gains)

@@ -5,7 +5,7 @@ trial overshot there."""
 
 import math
 
-from cosim.studies.tuning import engine, nominal
+from cosim.studies.tuning import engine, nominal, searches
 
 OVERSHOOT = engine.Constraint("overshoot", "overshoot_max", 0.5e-3)
 HOLD = engine.Constraint("hold_at_limit", "hold_at_limit_max", 0.01, strict=True)
@@ -21,8 +21,9 @@ SEARCHES = [[_rec(0, 0.20, k=0.0), _rec(1, 0.15, k=1.0), _rec(2, 0.10, feasible=
 
 
 def test_ranked_is_the_order_of_the_objective_then_search_then_trial():
-    order = [(k, r["trial"]) for k, r in nominal.ranked(SEARCHES)]
+    order = [(k, r["trial"]) for k, r in searches.ranked(SEARCHES)]
     assert order == [(0, 1), (1, 0), (1, 1), (0, 0)]   # (infeasible and infinite ones out)
+    assert searches.overall_best(SEARCHES) == searches.ranked(SEARCHES)[0]
 
 
 def _evaluator(overshoot_of_k, seen):

@@ -13,21 +13,12 @@ most CANDIDATES of them. The objective stays the variants' (the nominal runs
 only accept or reject), so every law is ranked by the same measure.
 """
 
-import math
-
 import pandas as pd
+
+from . import searches
 
 CANDIDATES = 12   # feasible trials tried on the nominal plant before giving up
 FOLDER = "nominal"   # under the tuning folder: the nominal runs (a rerun reuses them)
-
-
-def ranked(per_search):
-    """[(search k, record)] of the feasible finished trials of every search,
-    best first: the lowest objective, then the earliest search and trial
-    (searches.overall_best's order)."""
-    found = [(r["objective"], k, r["trial"], k, r) for k, recs in enumerate(per_search)
-             for r in recs if r["feasible"] and math.isfinite(r["objective"])]
-    return [(k, r) for *_, k, r in sorted(found, key=lambda f: f[:3])]
 
 
 def frame():
@@ -41,9 +32,9 @@ def choose(per_search, names, evaluate_many, constraints, batch, limit=CANDIDATE
     CosimObjective on frame()), tried ``batch`` at a time up to ``limit``;
     ``rejected`` lists (k, trial, [broken constraints]) of the better ones
     that did not. (None, None, rejected) when none of them holds."""
-    candidates, rejected = ranked(per_search)[:limit], []
-    for start in range(0, len(candidates), max(1, batch)):
-        part = candidates[start:start + max(1, batch)]
+    candidates, rejected, batch = searches.ranked(per_search)[:limit], [], max(1, batch)
+    for start in range(0, len(candidates), batch):
+        part = candidates[start:start + batch]
         results = evaluate_many([{g: float(r[g]) for g in names} for _, r in part])
         for (k, rec), metrics in zip(part, results, strict=True):
             broken = [c.name for c in constraints if c.violation(metrics) > 0]

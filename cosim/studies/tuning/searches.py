@@ -44,15 +44,20 @@ def search_dir(out, k):
     return Path(out) if k == 0 else Path(out) / SEARCH_DIR.format(k=k)
 
 
+def ranked(searches):
+    """[(k, record)] of the feasible finished trials of every search, best
+    first: the lowest objective, then the earliest search and trial (a trial
+    that violates a constraint is never among them: engine.best's rule)."""
+    found = [(r["objective"], k, r["trial"], r) for k, recs in enumerate(searches)
+             for r in recs if r["feasible"] and math.isfinite(r["objective"])]
+    return [(k, r) for _, k, _, r in sorted(found, key=lambda f: f[:3])]
+
+
 def overall_best(searches):
     """(k, record) of the best feasible trial over the searches' records (the
     lowest objective, the earliest search of equals), or (None, None)."""
-    found = [(b["objective"], k, b) for k, recs in enumerate(searches)
-             if (b := engine.best(recs)) is not None]
-    if not found:
-        return None, None
-    _, k, b = min(found, key=lambda f: (f[0], f[1]))
-    return k, b
+    order = ranked(searches)
+    return order[0] if order else (None, None)
 
 
 def record(searches, stopped):
