@@ -14,13 +14,15 @@ record's repr), so the table says what they say at a reader's precision.
 """
 
 import argparse
-import math
 import re
 import shlex
 import subprocess
 import sys
 import tempfile
 from decimal import ROUND_HALF_UP, Decimal
+
+from cosim.setup.registry import PRESET_DIR
+from cosim.studies.tuning.searches import seed_spread, tuning_record
 
 # the laws the verdict compares, as the README names them: each -real preset was tuned on
 # the iron-core catalogue real actuator with position sensing, the plant COMMAND runs
@@ -55,11 +57,6 @@ def tables(output):
     return out
 
 
-def scorecard(output):
-    """{preset: {column: printed figure}} of the scorecard, the output's second table."""
-    return tables(output)[1]
-
-
 def rounded(figure, scale, precision):
     """The printed ``figure`` times ``scale``, rounded half up as ``precision`` says."""
     x = Decimal(figure) * Decimal(scale)
@@ -69,12 +66,6 @@ def rounded(figure, scale, precision):
     return x.quantize(Decimal(1).scaleb(-n), rounding=ROUND_HALF_UP)
 
 
-def spread(record):
-    """The spread of a [tuning] record's best objective across its searches (s)."""
-    bests = [b for b in record.get("seed_best", []) if math.isfinite(b)]
-    return max(bests) - min(bests) if len(bests) >= 2 else 0.0
-
-
 def best_cells(column, figures, records):
     """The indices of the laws bold in a row: the lowest; on a settling row every law
     no other law beats (a law is slower only by a gap beyond both two communication
@@ -82,8 +73,8 @@ def best_cells(column, figures, records):
     if column not in SETTLING:
         return {i for i, f in enumerate(figures) if f == min(figures)}
 
-    def beats(j, i):
-        margin = max(2 * STEP, spread(records[i]), spread(records[j]))
+    def beats(j, i):   # (on the printed decimals: a gap of exactly two steps ties)
+        margin = max(2 * STEP, seed_spread(records[i]), seed_spread(records[j]))
         return float(figures[i] - figures[j]) > margin + 1e-12
     return {i for i in range(len(figures)) if not any(beats(j, i) for j in range(len(figures)))}
 
@@ -109,8 +100,6 @@ def table(cards, bound, records):
 
 def records():
     """The [tuning] record of each law's preset, in LAWS order."""
-    from cosim.setup.registry import PRESET_DIR
-    from cosim.studies.tuning.searches import tuning_record
     return [tuning_record(PRESET_DIR / f"{preset}.toml") for preset, _ in LAWS]
 
 
