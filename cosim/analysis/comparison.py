@@ -23,6 +23,17 @@ PRESET_SETS = (("-tuned", "equal-effort tuning", "_tuned"), ("", "shipped defaul
 REAL_SET = "-tuned-real"   # the tuned set of the real actuator (cosim tune --loads real ...)
 
 
+def tuned_set(actuator):
+    """The tuned presets made for ``actuator``'s plant, in rank order: REAL_SET's,
+    else the idealised set's (a real actuator's loads and sensing on a plant that
+    only has those)."""
+    reg = registry()
+
+    def own(suffix):
+        return [n for n in reg.preset_sets(suffix) if reg.presets[n].plant == actuator.plant]
+    return own(REAL_SET) or own("-tuned")
+
+
 def default_controllers(actuator=None):
     """The presets ``cosim compare`` runs by default: each set of PRESET_SETS,
     the controllers of the registry in rank order, the presets that exist. On
@@ -33,11 +44,7 @@ def default_controllers(actuator=None):
     reg = registry()
     if actuator is None or actuator.ideal:
         return tuple(name for suffix, _, _ in PRESET_SETS for name in reg.preset_sets(suffix))
-
-    def own(suffix):
-        return [n for n in reg.preset_sets(suffix) if reg.presets[n].plant == actuator.plant]
-
-    names = own(REAL_SET) or own("-tuned")
+    names = tuned_set(actuator)
     for suffix, _, _ in PRESET_SETS[1:]:
         names += [n for n in reg.preset_sets(suffix)
                   if suffix != "-paper" or actuator.plant == "paper"]

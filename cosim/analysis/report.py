@@ -104,10 +104,8 @@ def collect(stop_time=None, log=None, flavour=None, plant="paper"):
 
 
 def verdict_presets():
-    """The tuned set made for VERDICT's plant (comparison.REAL_SET), in rank order."""
-    reg = registry()
-    return [n for n in reg.preset_sets(comparison.REAL_SET)
-            if reg.presets[n].plant == VERDICT.plant]
+    """The tuned set made for VERDICT's plant, in rank order."""
+    return comparison.tuned_set(VERDICT)
 
 
 def collect_verdict(stop_time=None, log=None, flavour=None):
