@@ -391,9 +391,10 @@ def test_the_win64_loop_passes_the_paper_references_under_wine(checked, tmp_path
         pytest.skip("needs wine and ziglang")
     root, _ = checked
     tc = native_fmus.toolchain()
-    subprocess.run(tc.cc + ["-target", "x86_64-windows-gnu", "-std=c99", "-Wall", "-Werror",
-                            "-O2", "-o", str(root / "loop.exe"), str(root / "host" / "loop.c")],
-                   check=True, env=tc.environment())
+    target = "x86_64-windows-gnu"
+    subprocess.run(tc.cc + ["-target", target, "-std=c99", "-Wall", "-Werror", "-O2", "-o",
+                            str(root / "loop.exe"), str(root / "host" / "loop.c")]
+                   + tc.program_flags(target), check=True)
     env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path_factory.mktemp("wine_home")),
            "WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all"}
     for stem in (s for s, *_ in dist.LOOPS if s.endswith("-paper")):

@@ -167,10 +167,9 @@ def test_c_hosts_are_c99_without_warnings(source, target, tmp_path):
         if importlib.util.find_spec("ziglang") is None:
             pytest.skip("ziglang is not installed: no clang for other targets")
         cc = native_fmus.toolchain().cc + ["-target", target]
-    env = None if target is None else native_fmus.toolchain().environment()
     proc = subprocess.run(cc + ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-o",
                                 str(tmp_path / "x.o"), str(LOOP_SOURCE.with_name(source))],
-                          capture_output=True, text=True, env=env)
+                          capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 
 
@@ -213,13 +212,13 @@ def loop_exe(tmp_path_factory):
     if importlib.util.find_spec("ziglang") is None:
         pytest.skip("ziglang is not installed: no compiler for the win64 host")
     exe = tmp_path_factory.mktemp("c_loop_win64") / "loop.exe"
-    # the FMUs' zig with its environment (the shared library folder, cosim.setup.zig_lib):
-    # the exe links the mingw C runtime the DLLs' build made, and only its own startup
-    # object (crt2) is new, about a second
+    # the FMUs' zig with its environment and win64 runtime (WIN64_CRT, no mingw runtime to
+    # build first): a second or two
     tc = native_fmus.toolchain()
-    subprocess.run(tc.cc + ["-target", "x86_64-windows-gnu", "-std=c11", "-Wall", "-Werror",
-                            "-O2", "-s", "-o", str(exe), str(LOOP_SOURCE)],
-                   check=True, env=tc.environment())
+    target = "x86_64-windows-gnu"
+    subprocess.run(tc.cc + ["-target", target, "-std=c11", "-Wall", "-Werror", "-O2", "-s",
+                            "-o", str(exe), str(LOOP_SOURCE)] + tc.program_flags(target),
+                   check=True)
     return exe
 
 

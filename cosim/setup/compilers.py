@@ -4,7 +4,8 @@
 of the ziglang package. A compiler of this machine comes first: what is
 compiled here for here (the C host of the compliance suite, the C loop of the
 bench, the sanitized build, the tests' cores) starts at once with it, while
-zig cc builds a target's C runtime the first time it meets it (a minute). zig
+zig cc builds a target's C runtime the first time it meets it (linux64's: several
+seconds). zig
 cc is the fallback that a plain ``pip install`` always has.
 
 Two builds pick from this order by what they need, not by another order:

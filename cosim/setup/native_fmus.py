@@ -4,16 +4,17 @@ Each FMU is the shared FMI glue (fmu_sources/native/fmi2_glue.c), the model's
 core (fmu_sources/native/<module>.c, where shiftact.<module> holds the
 model's Interface) and the header generated from that Interface
 (cosim.setup.native_header), cross-compiled with zig cc (PyPI ``ziglang``) for
-linux64 (glibc 2.17: only libc and libm), win64 (no runtime DLLs) and darwin64
+linux64 (glibc 2.17: only libc and libm), win64 (Windows' Universal CRT only, no
+mingw runtime: fmu_sources/platform/win64_crt.c) and darwin64
 (x86_64, plus arm64 in one universal file when an llvm-lipo is installed).
 Without ziglang the system ``cc`` builds linux64 only. The sources travel in
 ``sources/`` (listed in <SourceFiles>) for hosts that compile FMUs
 themselves. A build is redone only when the hash of everything that goes into
 the FMU (sources, modelDescription, documentation, toolchain) changes. The
 binaries of every FMU to build compile in one pool (build_all), each target's
-first one early, with progress on stderr (cosim.engine.progress); zig reads the
-library folder every venv shares (cosim.setup.zig_lib), so it builds each
-target's C runtime once per machine.
+first one early, with progress on stderr (cosim.engine.progress); zig builds
+the linux64 C runtime (glibc 2.17's stubs) once per machine and zig cache,
+and no other: win64 and darwin64 link the system's own libraries.
 """
 
 import glob
@@ -40,17 +41,30 @@ from shiftact import model_description
 
 from ..engine import files
 from ..engine.progress import BEAT, Meter
-from . import compilers, fmu_docs, native_header, prebuilt, zig_lib
+from . import compilers, fmu_docs, native_header, prebuilt
 from .fmus import BUILD_DIR, SOURCES, BuildError, damaged, make_dir, why, write_stamp
 from .registry import PRESET_DIR
 
 NATIVE = SOURCES / "native"
 GLUE = "fmi2_glue.c"
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fvisibility=hidden", "-s", "-Wall", "-Wextra"]
+# win64: -nostdlib, so that zig does not first build mingw-w64's static C runtime from source
+# (60-90 s of one core in an empty zig cache, the longest part of a fresh machine's first
+# build): the binaries import the Universal CRT's DLLs (part of Windows 10 and later; the
+# maths CPython uses there too) and take their entry point, printf family and stack probe
+# from WIN64_CRT. The import libraries zig makes from mingw's .def files (a second each);
+# only the DLLs a binary calls end up among its imports.
+WIN64_CRT = SOURCES / "platform" / "win64_crt.c"
+WIN64_LINK = ["-D__USE_MINGW_ANSI_STDIO=0", str(WIN64_CRT), "-nostdlib"] + [
+    f"-lapi-ms-win-crt-{part}-l1-1-0" for part in
+    ("runtime", "stdio", "math", "heap", "string", "convert", "private", "environment",
+     "filesystem", "time")] + ["-lkernel32"]
+# what a program (not a DLL) adds: mainCRTStartup and a console
+WIN64_EXE = ["-DCOSIM_WIN64_EXE", "-Wl,--entry=mainCRTStartup", "-Wl,--subsystem,console"]
 # FMI 2.0 platform folder -> (zig targets, file suffix, extra link flags)
 PLATFORMS = {
     "linux64": (["x86_64-linux-gnu.2.17"], ".so", ["-lm"]),
-    "win64": (["x86_64-windows-gnu"], ".dll", []),
+    "win64": (["x86_64-windows-gnu"], ".dll", WIN64_LINK),
     # the oldest macOS each slice supports: 10.13 for Intel, 11.0 (the first) for Apple silicon;
     # -nostdlib -lc: libSystem alone, without the compiler_rt zig would first build for each
     # slice (about 19 s of CPU apiece in an empty zig cache) and that no FMU calls: the
@@ -85,6 +99,16 @@ def lipo() -> str | None:
     return found[-1] if found else None
 
 
+def windows_headers() -> Path:
+    """mingw-w64's headers (the Windows and Universal CRT headers) in zig's
+    library folder: ZIG_LIB_DIR's, else the ziglang package's."""
+    lib = os.environ.get("ZIG_LIB_DIR")
+    if not lib:
+        spec = importlib.util.find_spec("ziglang")
+        lib = str(Path(spec.origin).parent / "lib") if spec and spec.origin else ""
+    return Path(lib) / "libc" / "include" / "any-windows-any"
+
+
 class Toolchain:
     """zig cc from the ziglang package, else the system cc (linux64 only)."""
 
@@ -95,8 +119,10 @@ class Toolchain:
             # the package's version names its zig: no subprocess on every run's build check
             version: object = importlib.metadata.version("ziglang")
             self.zig = True
-            self.lib_dir = zig_lib.stable_lib()   # one runtime build per target and machine
             self.platforms = dict(PLATFORMS)
+            # -nostdlib drops zig's libc headers too: win64 names mingw's (its Windows headers)
+            self.platforms["win64"] = PLATFORMS["win64"][:2] + (
+                ["-isystem", str(windows_headers())] + WIN64_LINK,)
             self.lipo = lipo()
             if self.lipo is None:  # x86_64 only
                 self.platforms["darwin64"] = (PLATFORMS["darwin64"][0][:1],) \
@@ -107,15 +133,15 @@ class Toolchain:
             if found is None:
                 raise BuildError(f"building native FMUs needs a C compiler: {BUILD_HINT}")
             cc = found[0]
-            self.cc, self.zig, self.lipo, self.lib_dir = [cc], False, None, None
+            self.cc, self.zig, self.lipo = [cc], False, None
             version = subprocess.run([cc, "--version"], capture_output=True,
                                      text=True).stdout.splitlines()[:1]
             self.platforms = {"linux64": (["native"], ".so", ["-lm"])}
             self.notice = ("ziglang is not installed: native FMUs get a linux64 binary from "
                            f"{cc} only (for win64 and darwin64: {BUILD_HINT})")
-        # the library folder too: the win64 binaries' bytes depend on its path
+        # and the win64 runtime's source, which the flags name by path only
         self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo),
-                              str(self.lib_dir)))
+                              hashlib.sha256(WIN64_CRT.read_bytes()).hexdigest()))
         self._cold_told = False
 
     def cold_cache_notice(self) -> str | None:
@@ -130,16 +156,7 @@ class Toolchain:
             return None
         runtimes = [p for p, (_, _, link) in self.platforms.items() if "-nostdlib" not in link]
         return (f"zig's cache ({cache}) is empty: zig first builds the C runtime of "
-                f"{', '.join(runtimes)} (a minute or two); later builds take seconds")
-
-    def environment(self) -> dict[str, str] | None:
-        """The environment of a zig cc of this toolchain (any build that should
-        share its C runtimes, the tests' hosts too): ZIG_LIB_DIR the shared
-        library folder (cosim.setup.zig_lib) unless the caller set one; None:
-        this process's."""
-        if self.lib_dir is None or "ZIG_LIB_DIR" in os.environ:
-            return None
-        return dict(os.environ, ZIG_LIB_DIR=str(self.lib_dir))
+                f"{', '.join(runtimes)} (several seconds); later builds skip it")
 
     def compile(self, target: str, sources: Sequence[Path], include: Path, out: Path,
                 link: list[str]) -> None:
@@ -153,12 +170,19 @@ class Toolchain:
         if out.suffix == ".dylib":
             cmd.append(f"-Wl,-install_name,@rpath/{out.name}")
         cmd += [os.path.relpath(s, include) for s in sources] + link
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=include,
-                              env=self.environment())
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=include)
         if proc.returncode != 0 or not out.is_file():
             raise BuildError(f"compiling {out.name} for {target} failed:\n{proc.stderr.strip()}")
         if proc.stderr.strip():  # warnings
             print(f"{out.name} ({target}):\n{proc.stderr.strip()}", file=sys.stderr)
+
+    def program_flags(self, target: str) -> list[str]:
+        """What a zig cc build of a program (a C host, not a library) for
+        ``target`` adds after its sources: for Windows, win64's runtime
+        (WIN64_LINK) with a program's entry point; nothing elsewhere."""
+        if not (self.zig and "windows" in target):
+            return []
+        return self.platforms["win64"][2] + WIN64_EXE
 
     def host_target(self) -> str:
         """The target of a binary for this machine (the stepping kernel): on
@@ -367,8 +391,9 @@ def _jobs(plans: Sequence[Plan], tc: Toolchain) -> list[tuple[Plan, str, str]]:
     return first + [(todo, p, t) for p, t in quick_first for todo in plans[1:]]
 
 
-# the platforms by the time zig takes to build their C runtime (mingw's is the longest)
-RUNTIME_ORDER = ("linux64", "darwin64", "win64")
+# the platforms by the time zig takes to build their C runtime: darwin64 and win64 link
+# -nostdlib (none), linux64 builds glibc 2.17's stubs (several seconds in an empty cache)
+RUNTIME_ORDER = ("darwin64", "win64", "linux64")
 
 
 def build_all(plans: Sequence[Plan], toolchain: "Toolchain | None" = None,
