@@ -12,6 +12,8 @@ conversion alone costs about 1 us per call), and the status is checked here.
 import atexit
 import ctypes
 import itertools
+import os
+import stat
 import tempfile
 import weakref
 import zipfile
@@ -135,10 +137,15 @@ atexit.register(_cleanup)
 
 
 def _file_key(path):
-    path = Path(path)
-    if not path.is_file():
+    """One version of one file: (device, inode, size, mtime), from one stat
+    (no path resolution: every run of a study asks again)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        st = None
+    if st is None or not stat.S_ISREG(st.st_mode):
         raise FmuError(f"FMU file not found: {path}")
-    return (str(path.resolve()), path.stat().st_mtime_ns)
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 def reusable(name: str, path: str | Path) -> "FmuInstance":
@@ -258,11 +265,21 @@ def _check_variables(md, path):
                            "causality, or inputs or parameters, is refused")
 
 
+# model description -> {name: its first variable of that name}, made once per description
+_BY_NAME: "weakref.WeakKeyDictionary[Any, dict[str, Any]]" = weakref.WeakKeyDictionary()
+
+
 def lookup(inst: str, md: Any, name: str,
            causalities: Sequence[str] | None = None) -> Any:
     """The variable ``name`` of instance ``inst`` (model description ``md``), or
     FmuError saying it does not exist or has another causality."""
-    v = next((v for v in md.modelVariables if v.name == name), None)
+    table = _BY_NAME.get(md)
+    if table is None:
+        table = {}
+        for var in md.modelVariables:
+            table.setdefault(var.name, var)
+        _BY_NAME[md] = table
+    v = table.get(name)
     if v is None:
         import difflib
         near = difflib.get_close_matches(name, [v.name for v in md.modelVariables], n=1)

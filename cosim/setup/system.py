@@ -56,8 +56,7 @@ def load(path: str | Path | None = None, controller: str | None = None) -> Syste
     except RegistryError as exc:
         raise SystemDescriptionError(str(exc)) from None
     path = Path(path) if path else SYSTEM_DIR / "default.toml"
-    data = read_toml(path, SystemDescriptionError, "system")
-    check(data, SCHEMA, path, SystemDescriptionError)
+    data = _parsed(path)
     fmu_name = preset.fmu
     comps = {inst: table["fmu"].replace("{controller}", fmu_name)
              for inst, table in data.get("components", {}).items()}
@@ -83,6 +82,30 @@ def load(path: str | Path | None = None, controller: str | None = None) -> Syste
         raise SystemDescriptionError(f"{path}: input(s) connected more than once: "
                                      f"{', '.join(sorted(dup))}")
     return System(comps, conns, path, interfaces)
+
+
+# (path, mtime, size) -> the file's checked tables: a study's worker loads the same system
+# file for every run (a millisecond of TOML apiece); load() only reads them
+_PARSED: dict[tuple, dict] = {}
+
+
+def _parsed(path: Path) -> dict:
+    """The system file's tables, parsed and checked against SCHEMA once per
+    version of the file (a changed file is read again)."""
+    try:
+        st = path.stat()
+        key: tuple = (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = ()   # read_toml says why
+    if key and key in _PARSED:
+        return _PARSED[key]
+    data = read_toml(path, SystemDescriptionError, "system")
+    check(data, SCHEMA, path, SystemDescriptionError)
+    if key:
+        if len(_PARSED) >= 16:   # bounded: a long session's many files and versions
+            _PARSED.clear()
+        _PARSED[key] = data
+    return data
 
 
 def _sensor_wires(comps, tables, conns, model):

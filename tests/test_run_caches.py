@@ -1,0 +1,100 @@
+"""What a study's worker keeps from run to run (cosim.setup.system's parsed
+system files, cosim.engine.instance's file keys and variable tables) is kept
+per version of the file it came from: a changed file is read again."""
+
+import os
+
+import pytest
+
+from cosim.engine import instance
+from cosim.setup import system
+
+SYSTEM = """connections = [
+    ["reference.x_ref", "controller.x_ref"],
+    ["plant.x", "controller.x"],
+    ["controller.u", "plant.u"],
+]
+[components.controller]
+fmu = "{controller}"
+[components.plant]
+fmu = "ShiftActuatorPlant"
+"""
+
+
+def _touch_later(path):
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+
+
+def test_a_system_file_is_parsed_once_per_version(tmp_path, monkeypatch):
+    path = tmp_path / "system.toml"
+    path.write_text(SYSTEM)
+    reads = []
+    real = system.read_toml
+    monkeypatch.setattr(system, "read_toml", lambda *a: reads.append(a) or real(*a))
+    first = system.load(path)
+    second = system.load(path)
+    assert len(reads) == 1
+    assert first.connections == second.connections and first.components == second.components
+    path.write_text(SYSTEM.replace('    ["plant.x", "controller.x"],\n', ""))
+    _touch_later(path)
+    third = system.load(path)
+    assert len(reads) == 2
+    assert ("plant.x", "controller.x") in first.connections
+    assert ("plant.x", "controller.x") not in third.connections
+
+
+def test_a_broken_system_file_is_refused_every_time(tmp_path):
+    path = tmp_path / "system.toml"
+    path.write_text("connections = [\n")
+    for _ in range(2):   # nothing cached from a failure
+        with pytest.raises(system.SystemDescriptionError, match="invalid TOML"):
+            system.load(path)
+    with pytest.raises(system.SystemDescriptionError, match="not found"):
+        system.load(tmp_path / "missing.toml")
+
+
+def test_an_fmu_file_key_follows_the_file_not_the_name(tmp_path):
+    path = tmp_path / "a.fmu"
+    path.write_bytes(b"one")
+    key = instance._file_key(path)
+    assert instance._file_key(str(path)) == key
+    link = tmp_path / "b.fmu"
+    link.symlink_to(path)
+    assert instance._file_key(link) == key              # the same file by another name
+    _touch_later(path)
+    assert instance._file_key(path) != key              # a new version
+    replaced = tmp_path / "new.fmu"
+    replaced.write_bytes(b"one")
+    os.replace(replaced, path)
+    assert instance._file_key(path)[1] != key[1]        # another file under the name
+    for bad in (tmp_path / "missing.fmu", tmp_path):
+        with pytest.raises(instance.FmuError, match="FMU file not found"):
+            instance._file_key(bad)
+
+
+class _Var:
+    def __init__(self, name, causality):
+        self.name, self.causality = name, causality
+
+
+class _Description:
+    modelName = "Probe"
+
+    def __init__(self, variables):
+        self.modelVariables = variables
+
+
+def test_lookup_finds_the_first_variable_of_a_name_and_names_a_near_miss():
+    first, second = _Var("x", "output"), _Var("x", "parameter")
+    md = _Description([first, _Var("u", "input"), second])
+    assert instance.lookup("plant", md, "x") is first
+    assert instance.lookup("plant", md, "u", ["input"]).name == "u"
+    with pytest.raises(instance.FmuError, match="did you mean 'u'"):
+        instance.lookup("plant", md, "uu")
+    with pytest.raises(instance.FmuError, match="causality 'input', expected output"):
+        instance.lookup("plant", md, "u", ["output"])
+    other = _Description([_Var("y", "output")])       # its own table
+    assert instance.lookup("plant", other, "y").name == "y"
+    with pytest.raises(instance.FmuError, match="no variable 'x'"):
+        instance.lookup("plant", other, "x")
