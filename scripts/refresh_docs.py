@@ -138,17 +138,29 @@ def pick(output, key, spec):
     return format(float(get(num)), spec)
 
 
+def _column(header, name):
+    """The index of the column ``name`` in a table's ``header`` cells: the
+    header before " [unit]" (``settling``), or the whole header without its
+    unit (``settle p95`` of "settle [s] p95", where several share "settle");
+    None if no column has that name."""
+    for strip in (lambda c: c.split(" [")[0], lambda c: re.sub(r" \[[^\]]*\]", "", c)):
+        names = [strip(c) for c in header]
+        if name in names:
+            return names.index(name)
+    return None
+
+
 def _cell(output, key):
     """The text of the cell ``tableN:ROW:COLUMN`` of ``output``'s Markdown tables."""
     head, row, column = key.split(":")
     tables = re.findall(r"(?:^\|.*\n?)+", output, re.M)
     rows = [[c.strip() for c in line.strip().strip("|").split("|")]
             for line in tables[int(head.removeprefix("table")) - 1].splitlines()]
-    names = [c.split(" [")[0] for c in rows[0]]
+    k = _column(rows[0], column)
     found = [r for r in rows[2:] if r[0] == row]
-    if not found or column not in names:
+    if not found or k is None:
         raise KeyError(f"no cell {key} in the output")
-    return found[0][names.index(column)]
+    return found[0][k]
 
 
 def revalue(text, outputs):
@@ -207,15 +219,21 @@ def columns(table, picked):
     ("name=label, name", names as the header has them before " [unit]")."""
     rows = [[c.strip() for c in line.strip().strip("|").split("|")]
             for line in table.splitlines()]
-    names = [c.split(" [")[0] for c in rows[0]]
     keep, header = [0], [rows[0][0]]
     for item in picked.split(","):
         name, _, label = (part.strip() for part in item.partition("="))
-        if name not in names:
-            raise KeyError(f"no column {name!r} in the table ({', '.join(names[1:])})")
-        k = names.index(name)
+        k = _column(rows[0], name)
+        if k is None:
+            raise KeyError(f"no column {name!r} in the table "
+                           f"({', '.join(c.split(' [')[0] for c in rows[0][1:])})")
         keep.append(k)
-        header.append(label + rows[0][k][len(name):] if label else rows[0][k])
+        cell = rows[0][k]
+        if label and cell.startswith(name):     # "settling [s]": the label, then the rest
+            cell = label + cell[len(name):]
+        elif label:                             # "settle [s] p95" as "settle p95": its unit
+            unit = re.search(r" \[[^\]]*\]", cell)
+            cell = label + (unit.group(0) if unit else "")
+        header.append(cell)
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(keep)]
     out += ["| " + " | ".join(row[k] for k in keep) + " |" for row in rows[2:]]
     return "\n".join(out) + "\n"

@@ -184,6 +184,22 @@ def test_table_quotes_pick_the_nth_table():
     assert refresh_docs.quote("table 3", out) == ""
 
 
+def test_a_column_shared_by_several_headers_is_named_whole_without_its_unit():
+    """"settle [s] p50" and "settle [s] p95" share "settle": "settle p95" names
+    the second, in a cell key and in a table mark (the label keeps the unit)."""
+    out = ("| controller | runs | settle [s] p50 | settle [s] p95 | meets spec [%] |\n"
+           "|---|---|---|---|---|\n| ftac | 200 | 0.151 | 0.184 | 100 |\n"
+           "| adaptive | 200 | 0.362 | 0.419 | 2 |\n")
+    assert refresh_docs.pick(out, "table1:adaptive:settle p95", ".3f") == "0.419"
+    assert refresh_docs.pick(out, "table1:ftac:settle", ".3f") == "0.151"   # the first
+    assert refresh_docs.pick(out, "table1:ftac:meets spec", ".0f") == "100"
+    assert refresh_docs.quote("table {settle p95=p95, meets spec}", out) == (
+        "| controller | p95 [s] | meets spec [%] |\n|---|---|---|\n| ftac | 0.184 | 100 |\n"
+        "| adaptive | 0.419 | 2 |\n")
+    with pytest.raises(KeyError, match="no cell"):
+        refresh_docs.pick(out, "table1:ftac:settle p99", ".3f")
+
+
 def test_a_table_quote_can_pick_and_name_columns():
     """A page quotes a narrow table of a wide output: the first column and the
     picked ones in the mark's order, a label in place of a name, the unit kept;
