@@ -157,15 +157,14 @@ Checking a loop without Python
   tolerance. Without -c, loop prints the trace as CSV (a header, then one row
   per 1 ms).
   What to expect: with the linux64 binaries (glibc's libm) every deviation of
-  every loop is 0, bit for bit. Another libm (the win64 DLLs; measured under
-  wine) differs in the last bits of tanh, exp, pow and cos: the *-paper loops
-  stay within 4.1e-13 of each signal's range and PASS. The *-real loops do
-  not carry over between libms: stiction, detents, backlash and the current
-  limit switch at thresholds, and a last-bit difference that flips one
-  switching decision sends the trace elsewhere (measured: up to 1.6e-7 of the
-  range with zero delay and 7.9e-6 with one step in exact state, 2.9e-9 with
-  zero delay in position sensing; with one step of delay position sensing
-  leaves the reference at t = 3.5 s, by the duty's whole range). So check a
+  every loop is 0, bit for bit. Another libm (the win64 DLLs on the Universal
+  CRT; measured under wine) differs in the last bits of tanh, exp, pow and
+  cos: the *-paper loops stay within 4.0e-13 of each signal's range and PASS.
+  The *-real loops do not carry over between libms: stiction, detents,
+  backlash and the current limit switch at thresholds, and a last-bit
+  difference that flips one switching decision sends the trace elsewhere
+  (measured: 1.9e-8 to 6.3e-6 of the range, and 8.3 % of the duty's range in
+  exact-state-catalogue-real with one step of delay). So check a
   host on Windows or macOS with the *-paper references; the *-real ones are
   an exact check on Linux x86_64.
 
