@@ -228,13 +228,11 @@ def _worst_relative(a, b):
     return float(np.max(np.max(np.abs(a - b), axis=0) / scale))
 
 
-# Measured exception to the 1e-12: the FTAC duty differs by 1.30e-12 (of its
-# largest value, 1) for a few steps after the shift at t = 15.13 s, where the
-# finite-time law amplifies last-bit differences of the two libms (wine's tanh,
-# pow, cos and exp differ from glibc's in the last bit for 6 to 16 % of random
-# arguments); it falls back below 1e-27 within 0.1 s and the plant outputs stay
-# within 1e-12 throughout (2.3e-13 at most).
-WINE_TOLERANCE = {("FiniteTimeAdaptiveController", "u"): 2e-12}
+# Measured on 2026-12-25 with the DLLs on the Universal CRT's maths (wine's): at most 3.1e-13
+# (the FTAC duty after a shift, where the finite-time law amplifies last-bit differences of
+# the two libms), the plant outputs within 7.1e-14. (With mingw's static maths the FTAC duty
+# needed 2e-12.)
+WINE_TOLERANCE = 1e-12
 
 
 @pytest.mark.slow
@@ -254,8 +252,7 @@ def test_win64_dlls_under_wine_match_the_linux_bench(wine, loop_exe, unzipped, l
     np.testing.assert_array_equal(theirs[:, 0], ours[:, 0])
     names = _loop_outputs(controller)
     for j, (fmu, output) in enumerate(names, start=1):
-        tol = WINE_TOLERANCE.get((fmu, output), 1e-12)
-        assert _worst_relative(ours[:, [j]], theirs[:, [j]]) <= tol, (fmu, output)
+        assert _worst_relative(ours[:, [j]], theirs[:, [j]]) <= WINE_TOLERANCE, (fmu, output)
 
 
 # ---- what the binaries need ----------------------------------------------------
