@@ -230,7 +230,7 @@ def _worst_relative(a, b):
 
 # Measured on 2026-12-25 with the DLLs on the Universal CRT's maths (wine's): at most 3.1e-13
 # (the FTAC duty after a shift, where the finite-time law amplifies last-bit differences of
-# the two libms), the plant outputs within 7.1e-14. (With mingw's static maths the FTAC duty
+# the two libms), the plant outputs within 7.0e-14. (With mingw's static maths the FTAC duty
 # needed 2e-12.)
 WINE_TOLERANCE = 1e-12
 
