@@ -97,8 +97,8 @@ def add_actuator(p):
     p.add_argument("--plant", default="paper", choices=actuator_mod.PLANTS,
                    help="the motor, screw and bridge values: paper (Table 1 of the paper, "
                    "default), catalogue (an iron-core 24 V motor, every value from one data "
-                   "sheet, K_t = K_e) or ironless (the ironless motor the -real presets were "
-                   "tuned on): docs/model.md")
+                   "sheet, K_t = K_e) or ironless (the earlier ironless motor, no tuned set of "
+                   "its own): docs/model.md")
     p.add_argument("--sensing", default="ideal", choices=actuator_mod.SENSING,
                    help="what the controller measures: ideal (the plant's exact x, v, a; "
                    "default) or position (the plant's position sensor x_meas through a "

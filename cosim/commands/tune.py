@@ -216,8 +216,9 @@ def default_seed(fmu, actuator):
     whose law is ``fmu``'s with parameters fixed (the FTAC's: the adaptive
     controller's), if registered and made for the plant being tuned; None for
     other controllers. A preset tuned on another motor is no optimum here: the
-    ironless motor's -tuned-real gains hold the iron-core catalogue plant at
-    the duty limit for 63 % of each hold under one step of delay."""
+    -tuned-real gains once tuned on the ironless motor held the iron-core
+    catalogue plant at the duty limit for 63 % of each hold under one step of
+    delay."""
     suffix = "-tuned" if actuator.ideal else "-tuned-real"
     presets = registry().presets
     names = [m.base + suffix for m in _seeding(fmu).values()

@@ -320,9 +320,9 @@ CATALOGUE = {
     "eta": 0.955,            # tan(lambda)/tan(lambda + rho), mu = 0.005
     "R_bat": 0.05,           # two 12 V batteries in series and 2 x 3 m of 2.5 mm^2 copper
 }
-# `--plant ironless`: the ironless maxon RE 40 set the shipped `-real` presets were tuned
-# on (their records name it), kept as it was so those records replay; docs/model.md,
-# "Ironless plant", lists where it departs from one edition of one data sheet.
+# `--plant ironless`: the earlier catalogue motor, an ironless maxon RE 40, kept as a second
+# plant as it was (no tuned set is made for it now); docs/model.md, "Ironless plant", lists
+# where it departs from one edition of one data sheet.
 IRONLESS = {
     "R_a": 0.317,            # 0.299 ohm terminal resistance + 0.018 ohm bridge R_on
     "L_a": 8.2e-5,           # terminal inductance
