@@ -9,16 +9,8 @@ import pytest
 from cosim.engine import instance
 from cosim.setup import system
 
-SYSTEM = """connections = [
-    ["reference.x_ref", "controller.x_ref"],
-    ["plant.x", "controller.x"],
-    ["controller.u", "plant.u"],
-]
-[components.controller]
-fmu = "{controller}"
-[components.plant]
-fmu = "ShiftActuatorPlant"
-"""
+SYSTEM = (system.SYSTEM_DIR / "default.toml").read_text()   # the shipped loop
+LINE = '    ["plant.a", "controller.a"],\n'                     # one of its connections
 
 
 def _touch_later(path):
@@ -36,12 +28,13 @@ def test_a_system_file_is_parsed_once_per_version(tmp_path, monkeypatch):
     second = system.load(path)
     assert len(reads) == 1
     assert first.connections == second.connections and first.components == second.components
-    path.write_text(SYSTEM.replace('    ["plant.x", "controller.x"],\n', ""))
+    assert LINE in SYSTEM
+    path.write_text(SYSTEM.replace(LINE, ""))
     _touch_later(path)
     third = system.load(path)
     assert len(reads) == 2
-    assert ("plant.x", "controller.x") in first.connections
-    assert ("plant.x", "controller.x") not in third.connections
+    assert ("plant.a", "controller.a") in first.connections
+    assert ("plant.a", "controller.a") not in third.connections
 
 
 def test_a_broken_system_file_is_refused_every_time(tmp_path):
