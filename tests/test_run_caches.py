@@ -19,6 +19,7 @@ def _touch_later(path):
 
 
 def test_a_system_file_is_parsed_once_per_version(tmp_path, monkeypatch):
+    monkeypatch.setattr(system, "_PARSED", {})   # the shipped file may be known already
     path = tmp_path / "system.toml"
     path.write_text(SYSTEM)
     reads = []
@@ -35,6 +36,34 @@ def test_a_system_file_is_parsed_once_per_version(tmp_path, monkeypatch):
     assert len(reads) == 2
     assert ("plant.a", "controller.a") in first.connections
     assert ("plant.a", "controller.a") not in third.connections
+
+
+def test_a_system_file_is_known_by_its_bytes_not_its_name_or_time(tmp_path, monkeypatch):
+    """A same-size rewrite that keeps the file's mtime, and another folder's file
+    of the same relative name, size and mtime, are each parsed for what they say;
+    a caller changing what load() built changes nothing for the next caller."""
+    one, two = tmp_path / "a", tmp_path / "b"
+    one.mkdir()
+    two.mkdir()
+    plain = SYSTEM.replace(LINE, "")
+    swapped = plain.replace('"plant.x", "controller.x"', '"plant.v", "controller.x"')
+    assert len(swapped) == len(plain)
+    (one / "s.toml").write_text(plain)
+    (two / "s.toml").write_text(swapped)
+    st = (one / "s.toml").stat()
+    os.utime(two / "s.toml", ns=(st.st_atime_ns, st.st_mtime_ns))
+    monkeypatch.chdir(one)
+    first = system.load(system.Path("s.toml"))
+    monkeypatch.chdir(two)
+    second = system.load(system.Path("s.toml"))
+    assert ("plant.x", "controller.x") in first.connections
+    assert ("plant.v", "controller.x") in second.connections
+    (two / "s.toml").write_text(plain)                   # same size, same time again
+    os.utime(two / "s.toml", ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert ("plant.x", "controller.x") in system.load(system.Path("s.toml")).connections
+    data = system._parsed(two / "s.toml")
+    data["components"].clear()                           # a caller's change
+    assert system._parsed(two / "s.toml")["components"]
 
 
 def test_a_broken_system_file_is_refused_every_time(tmp_path):
@@ -54,13 +83,14 @@ def test_an_fmu_file_key_follows_the_file_not_the_name(tmp_path):
     assert instance._file_key(str(path)) == key
     link = tmp_path / "b.fmu"
     link.symlink_to(path)
-    assert instance._file_key(link) == key              # the same file by another name
+    assert instance._file_key(link)[1:] == key[1:]      # the same file by another name,
+    assert instance._file_key(link)[0] != key[0]        # kept apart by that name
     _touch_later(path)
     assert instance._file_key(path) != key              # a new version
     replaced = tmp_path / "new.fmu"
     replaced.write_bytes(b"one")
     os.replace(replaced, path)
-    assert instance._file_key(path)[1] != key[1]        # another file under the name
+    assert instance._file_key(path)[2] != key[2]        # another file (inode) under the name
     for bad in (tmp_path / "missing.fmu", tmp_path):
         with pytest.raises(instance.FmuError, match="FMU file not found"):
             instance._file_key(bad)

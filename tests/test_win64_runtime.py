@@ -63,8 +63,9 @@ int main(int argc, char **argv)
     double x = 0.0;
     int wanted = snprintf(small, sizeof small, "%d", 123456);
     got = sscanf("2026 0.25", "%d %lf", &year, &x);
-    printf("%d|%s|%d|%d|%.17g|%.17g|%d|%s\n", wanted, small, got, year, x, 0.1, deep(1),
+    printf("%d|%s|%d|%d|%.17g|%.17g|%d|%s|", wanted, small, got, year, x, 0.1, deep(1),
            argc > 1 ? argv[1] : "-");
+    printf("%.0f|%.2f|%.16g\n", 2.5, 0.125, 589825 / 65536.0);   /* exact ties */
     fprintf(stderr, "to stderr\n");
     return 3;
 }
@@ -73,8 +74,9 @@ int main(int argc, char **argv)
 
 def test_a_win64_program_runs_on_the_runtime_under_wine(tmp_path):
     """A program built with program_flags: arguments, C99 snprintf (the length
-    it would have written), sscanf, printf of doubles, stderr, the exit code,
-    and a 64 KiB frame (the stack probe) under wine."""
+    it would have written), sscanf, printf of doubles (correctly rounded, ties
+    included), stderr, the exit code, and a 64 KiB frame (the stack probe)
+    under wine."""
     from test_native_hosts import _wine
     tc = _zig()
     wine = _wine()
@@ -90,7 +92,9 @@ def test_a_win64_program_runs_on_the_runtime_under_wine(tmp_path):
     proc = subprocess.run([wine, str(exe), "two words"], capture_output=True, text=True,
                           env=env, timeout=300)
     assert proc.returncode == 3, proc.stderr[-2000:]
-    assert proc.stdout.strip() == "6|123|2|2026|0.25|0.10000000000000001|2|two words"
+    # exact binary ties round to even, as glibc does (the CRT's standard rounding)
+    assert proc.stdout.strip() == ("6|123|2|2026|0.25|0.10000000000000001|2|two words|"
+                                   "2|0.12|9.000015258789062")
     assert "to stderr" in proc.stderr
 
 
@@ -110,6 +114,23 @@ def test_the_runtime_source_is_part_of_the_toolchain_identity(monkeypatch, tmp_p
     changed.write_text(Path(native_fmus.WIN64_CRT).read_text() + "\n/* changed */\n")
     monkeypatch.setattr(native_fmus, "WIN64_CRT", changed)
     assert native_fmus.Toolchain().identity != before
+
+
+def test_the_toolchain_identity_holds_no_installation_path(monkeypatch, tmp_path):
+    """Two checkouts or venvs (another runtime path, another ziglang folder) build
+    the same bytes, so they share FMUs in the user's cache: the identity is equal."""
+    _zig()
+    before = native_fmus.Toolchain().identity
+    assert str(native_fmus.WIN64_CRT) not in before
+    assert str(native_fmus.windows_headers()) not in before
+    moved = tmp_path / "elsewhere" / "win64_crt.c"
+    moved.parent.mkdir()
+    moved.write_bytes(Path(native_fmus.WIN64_CRT).read_bytes())
+    monkeypatch.setattr(native_fmus, "WIN64_CRT", moved)
+    monkeypatch.setattr(native_fmus, "WIN64_LINK", [str(moved) if f == str(
+        native_fmus.PLATFORMS["win64"][2][1]) else f for f in native_fmus.WIN64_LINK])
+    monkeypatch.setenv("ZIG_LIB_DIR", str(tmp_path / "zig-lib"))
+    assert native_fmus.Toolchain().identity == before
 
 
 def test_the_stepping_kernel_shares_the_linux64_fmus_runtime(tmp_path, monkeypatch):

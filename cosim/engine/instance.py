@@ -137,15 +137,17 @@ atexit.register(_cleanup)
 
 
 def _file_key(path):
-    """One version of one file: (device, inode, size, mtime), from one stat
-    (no path resolution: every run of a study asks again)."""
+    """One version of one file: its absolute name and (device, inode, size,
+    mtime) from one stat, without resolving links (every run of a study asks
+    again); the name keeps two files apart where a file system reports no
+    inode numbers (0 on some Windows shares)."""
     try:
         st = os.stat(path)
     except OSError:
         st = None
     if st is None or not stat.S_ISREG(st.st_mode):
         raise FmuError(f"FMU file not found: {path}")
-    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+    return (os.path.abspath(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 def reusable(name: str, path: str | Path) -> "FmuInstance":

@@ -99,6 +99,14 @@ def lipo() -> str | None:
     return found[-1] if found else None
 
 
+def _without_paths(platforms: Mapping[str, tuple]) -> dict[str, tuple]:
+    """``platforms`` with the win64 header folder and runtime file named, not
+    given by their (installation-dependent) paths."""
+    names = {str(windows_headers()): "WINDOWS_HEADERS", str(WIN64_CRT): "WIN64_CRT"}
+    return {p: (targets, suffix, [names.get(flag, flag) for flag in link])
+            for p, (targets, suffix, link) in platforms.items()}
+
+
 def windows_headers() -> Path:
     """mingw-w64's headers (the Windows and Universal CRT headers) in zig's
     library folder: ZIG_LIB_DIR's, else the ziglang package's."""
@@ -139,9 +147,11 @@ class Toolchain:
             self.platforms = {"linux64": (["native"], ".so", ["-lm"])}
             self.notice = ("ziglang is not installed: native FMUs get a linux64 binary from "
                            f"{cc} only (for win64 and darwin64: {BUILD_HINT})")
-        # and the win64 runtime's source, which the flags name by path only
-        self.identity = repr((self.cc[-1], version, CFLAGS, self.platforms, bool(self.lipo),
-                              hashlib.sha256(WIN64_CRT.read_bytes()).hexdigest()))
+        # the flags without the two paths they hold (the win64 headers' and runtime's: no
+        # path enters a binary, and venvs and checkouts that share the user's FMU cache must
+        # not rebuild each other's FMUs), and the win64 runtime's source by its content
+        self.identity = repr((self.cc[-1], version, CFLAGS, _without_paths(self.platforms),
+                              bool(self.lipo), hashlib.sha256(WIN64_CRT.read_bytes()).hexdigest()))
         self._cold_told = False
 
     def cold_cache_notice(self) -> str | None:

@@ -1,6 +1,7 @@
 """System descriptions: which FMUs, how they connect, which parameters apply;
 and the controller presets that --controller selects (cosim.setup.registry)."""
 
+import copy
 from pathlib import Path
 
 from ..errors import CosimError
@@ -84,28 +85,32 @@ def load(path: str | Path | None = None, controller: str | None = None) -> Syste
     return System(comps, conns, path, interfaces)
 
 
-# (path, mtime, size) -> the file's checked tables: a study's worker loads the same system
-# file for every run (a millisecond of TOML apiece); load() only reads them
-_PARSED: dict[tuple, dict] = {}
+# a system file's bytes -> its checked tables: a study's worker loads the same system file
+# for every run, and parsing and checking it takes a millisecond, reading it microseconds
+_PARSED: dict[bytes, dict] = {}
+
+
+def _bytes(path: Path) -> bytes | None:
+    try:
+        return path.read_bytes()
+    except OSError:
+        return None   # read_toml says why
 
 
 def _parsed(path: Path) -> dict:
     """The system file's tables, parsed and checked against SCHEMA once per
-    version of the file (a changed file is read again)."""
-    try:
-        st = path.stat()
-        key: tuple = (str(path), st.st_mtime_ns, st.st_size)
-    except OSError:
-        key = ()   # read_toml says why
-    if key and key in _PARSED:
-        return _PARSED[key]
-    data = read_toml(path, SystemDescriptionError, "system")
-    check(data, SCHEMA, path, SystemDescriptionError)
-    if key:
+    content (the key is the file's bytes: any change, any other file with other
+    bytes, is parsed again), as a copy the caller may change."""
+    key = _bytes(path)
+    if key is None or key not in _PARSED:
+        data = read_toml(path, SystemDescriptionError, "system")
+        check(data, SCHEMA, path, SystemDescriptionError)
+        if key is None or _bytes(path) != key:   # changed while read: not kept
+            return data
         if len(_PARSED) >= 16:   # bounded: a long session's many files and versions
             _PARSED.clear()
         _PARSED[key] = data
-    return data
+    return copy.deepcopy(_PARSED[key])
 
 
 def _sensor_wires(comps, tables, conns, model):

@@ -29,10 +29,15 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-/* the Universal CRT's printf option bits: 0 is the C99 behaviour; snprintf
- * and vsnprintf also return the length they would have written */
-#define C99_PRINTF 0
-#define C99_SNPRINTF 2   /* _CRT_INTERNAL_PRINTF_STANDARD_SNPRINTF_BEHAVIOR */
+/* the Universal CRT's printf option bits. Correct rounding of the exact
+ * binary value (_CRT_INTERNAL_PRINTF_STANDARD_ROUNDING, 0x20): without it the
+ * CRT of Windows 10 2004 and later rounds a decimal tie away from zero
+ * ("%.0f" of 2.5 gives 3, "%.2f" of 0.125 gives 0.13), and pyfloat.h's
+ * shortest round-trip digits rest on correct rounding. snprintf and
+ * vsnprintf also return the length they would have written
+ * (_CRT_INTERNAL_PRINTF_STANDARD_SNPRINTF_BEHAVIOR, 0x2), as C99 says. */
+#define C99_PRINTF 0x20
+#define C99_SNPRINTF (0x20 | 0x2)
 
 #ifdef COSIM_WIN64_EXE
 #include <corecrt_startup.h>
