@@ -121,14 +121,15 @@ def test_the_toolchain_identity_holds_no_installation_path(monkeypatch, tmp_path
     the same bytes, so they share FMUs in the user's cache: the identity is equal."""
     _zig()
     before = native_fmus.Toolchain().identity
-    assert str(native_fmus.WIN64_CRT) not in before
+    runtime = str(native_fmus.WIN64_CRT)
+    assert runtime not in before
     assert str(native_fmus.windows_headers()) not in before
     moved = tmp_path / "elsewhere" / "win64_crt.c"
     moved.parent.mkdir()
-    moved.write_bytes(Path(native_fmus.WIN64_CRT).read_bytes())
+    moved.write_bytes(Path(runtime).read_bytes())
     monkeypatch.setattr(native_fmus, "WIN64_CRT", moved)
-    monkeypatch.setattr(native_fmus, "WIN64_LINK", [str(moved) if f == str(
-        native_fmus.PLATFORMS["win64"][2][1]) else f for f in native_fmus.WIN64_LINK])
+    monkeypatch.setattr(native_fmus, "WIN64_LINK", [str(moved) if f == runtime else f
+                                                   for f in native_fmus.WIN64_LINK])
     monkeypatch.setenv("ZIG_LIB_DIR", str(tmp_path / "zig-lib"))
     assert native_fmus.Toolchain().identity == before
 
